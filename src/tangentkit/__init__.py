@@ -1,0 +1,80 @@
+"""tangentkit: tangent frames (MikkTSpace, exactly) and normal-map baking with Embree.
+
+Conventions (coordinate systems, UV origin, tangent sign, image rows) are in the README's table.
+Heavy dependencies (embreex, xatlas, OpenImageIO, numba) load when a function needs them, so
+``import tangentkit`` stays fast.
+"""
+
+from __future__ import annotations
+
+import importlib
+from importlib.metadata import PackageNotFoundError, version
+
+from ._errors import FileFormatError, MeshError, OptionError, TangentkitError
+from ._validate import DegenerateGeometryWarning
+from .mesh import Mesh
+
+try:
+    __version__ = version("tangentkit")
+except PackageNotFoundError:  # running from a source tree
+    __version__ = "0.0.0"
+
+# public name -> implementation module (loaded on first use)
+_LAZY = {
+    "load": "io",
+    "save": "io",
+    "read_image": "io",
+    "write_image": "io",
+    "corner_tangents": "tangents",
+    "vertex_tangents": "tangents",
+    "weld": "tangents",
+    "plane": "surfaces",
+    "uv_sphere": "surfaces",
+    "cylinder": "surfaces",
+    "torus": "surfaces",
+    "unwrap": "unwrap",
+    "UnwrapResult": "unwrap",
+    "RayCaster": "raycast",
+    "Hits": "raycast",
+    "encode_normals": "tangentspace",
+    "decode_normals": "tangentspace",
+    "interpolate_frames": "tangentspace",
+    "rasterize_uv": "raster",
+    "UVRaster": "raster",
+    "bake_normal_map": "bake",
+    "BakeResult": "bake",
+    "dilate": "bake",
+    "render": "shading",
+    "Camera": "shading",
+    "Light": "shading",
+    "Material": "shading",
+    "check_normal_map": "check",
+    "CheckResult": "check",
+    "height_to_normal": "bump",
+    "procedural_bump": "bump",
+    "normal_mipmaps": "bump",
+}
+
+__all__ = [
+    "__version__",
+    "Mesh",
+    "TangentkitError",
+    "MeshError",
+    "FileFormatError",
+    "OptionError",
+    "DegenerateGeometryWarning",
+    *_LAZY,
+]
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'tangentkit' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(__all__)

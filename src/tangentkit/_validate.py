@@ -1,0 +1,70 @@
+"""Validation at the public boundary: one place that turns user arrays into library arrays.
+
+Every public function calls these once; the messages say what was received.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from ._errors import MeshError
+
+__all__ = ["float_array", "index_array", "DegenerateGeometryWarning", "warn_degenerate"]
+
+
+class DegenerateGeometryWarning(UserWarning):
+    """Degenerate geometry met a documented fallback; issued once per call with the count."""
+
+
+def _rows(mask: np.ndarray, limit: int = 8) -> str:
+    rows = np.flatnonzero(mask)
+    shown = ", ".join(str(int(r)) for r in rows[:limit])
+    more = f", ... ({rows.size} rows)" if rows.size > limit else ""
+    return f"[{shown}{more}]"
+
+
+def float_array(name: str, value, columns: int, *, rows: int | None = None) -> np.ndarray:
+    """Return ``value`` as a C-contiguous float64 ``(rows, columns)`` array, or raise MeshError."""
+    try:
+        array = np.asarray(value)
+    except Exception as exc:  # ragged lists and the like
+        raise MeshError(f"{name} must be a numeric array of shape (n, {columns}): {exc}") from None
+    if array.dtype.kind not in "fiu" or array.ndim != 2 or array.shape[1] != columns:
+        shape = f"({'n' if rows is None else rows}, {columns})"
+        raise MeshError(f"{name} must be a numeric array of shape {shape}, got {array.dtype} {array.shape}")
+    if rows is not None and array.shape[0] != rows:
+        raise MeshError(f"{name} must have {rows} rows (one per {'vertex' if rows else 'row'}), got {array.shape[0]}")
+    array = np.ascontiguousarray(array, dtype=np.float64)
+    bad = ~np.isfinite(array).all(axis=1)
+    if bad.any():
+        kind = "NaN" if np.isnan(array[bad]).any() else "Inf"
+        raise MeshError(f"{name} contain {kind} at rows {_rows(bad)}")
+    return array
+
+
+def index_array(name: str, value, columns: int, count: int) -> np.ndarray:
+    """Return ``value`` as int64 ``(m, columns)`` indices into ``count`` items, or raise MeshError."""
+    array = np.asarray(value)
+    if array.ndim != 2 or array.shape[1] != columns:
+        raise MeshError(f"{name} must have shape (m, {columns}), got {array.shape}")
+    if array.size and array.dtype.kind not in "iu":
+        if array.dtype.kind == "f" and np.isfinite(array).all() and (array == np.round(array)).all():
+            array = array.astype(np.int64)
+        else:
+            raise MeshError(f"{name} must be integer indices, got {array.dtype}")
+    array = np.ascontiguousarray(array, dtype=np.int64)
+    if array.size:
+        low, high = int(array.min()), int(array.max())
+        if low < 0:
+            raise MeshError(f"{name} contain negative index {low}")
+        if high >= count:
+            raise MeshError(f"{name} refer to vertex {high} but there are {count} positions")
+    return array
+
+
+def warn_degenerate(count: int, what: str, fallback: str, *, stacklevel: int = 3) -> None:
+    """Warn once for ``count`` degenerate items (nothing when ``count`` is 0)."""
+    if count:
+        warnings.warn(f"{count} {what}: {fallback}", DegenerateGeometryWarning, stacklevel=stacklevel)

@@ -1,0 +1,1 @@
+"""The ``tangentkit`` command line: one module per subcommand, shared error handling in ``main``."""

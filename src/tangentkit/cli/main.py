@@ -1,0 +1,62 @@
+"""Entry point of the ``tangentkit`` command: subcommands, and one-line errors with exit code 2."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# subcommand modules of tangentkit.cli; each has register(subparsers) that sets ``run`` on its parser
+COMMANDS = ("demo", "tangents", "unwrap", "bake", "check", "render", "height2normal", "bump")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit code 2, no usage dump
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(2)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .. import __version__
+
+    parser = _Parser(
+        prog="tangentkit",
+        description="Tangent frames (MikkTSpace) and normal-map baking. Conventions: see the README.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"tangentkit {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f".{name}", __package__)
+        except ModuleNotFoundError as exc:
+            if exc.name == f"{__package__}.{name}":
+                continue  # subcommand not built yet
+            raise
+        module.register(subparsers)
+    return parser
+
+
+def main(argv=None) -> int:
+    from .._errors import TangentkitError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "run", None):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.run(args) or 0)
+    except TangentkitError as exc:
+        sys.stderr.write(f"tangentkit {args.command}: error: {exc}\n")
+        return 2
+    except OSError as exc:
+        sys.stderr.write(f"tangentkit {args.command}: error: {exc.strerror or exc}: {exc.filename or ''}\n".rstrip() + "\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write(f"tangentkit {args.command}: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,42 @@
+import numpy as np
+import pytest
+
+import tangentkit as tk
+
+
+def triangle(**extra):
+    return tk.Mesh(np.eye(3), [[0, 1, 2]], **extra)
+
+
+def test_mesh_converts_and_freezes():
+    mesh = tk.Mesh(np.eye(3, dtype=np.float32), np.array([[0, 1, 2]], dtype=np.int32))
+    assert mesh.positions.dtype == np.float64 and mesh.faces.dtype == np.int64
+    with pytest.raises(ValueError):
+        mesh.positions[0, 0] = 5.0
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"positions": np.zeros((3, 2))}, r"positions must be a numeric array of shape \(n, 3\), got float64 \(3, 2\)"),
+        ({"faces": [[0, 1, 2, 0]]}, r"faces must have shape \(m, 3\), got \(1, 4\)"),
+        ({"faces": [[0, 1, 3]]}, "faces refer to vertex 3 but there are 3 positions"),
+        ({"faces": [[0, -1, 2]]}, "faces contain negative index -1"),
+        ({"positions": [[0, 0, 0], [np.nan, 0, 0], [0, 1, 0]]}, r"positions contain NaN at rows \[1\]"),
+        ({"positions": [[0, 0, 0], [1, 0, 0], [0, np.inf, 0]]}, r"positions contain Inf at rows \[2\]"),
+        ({"uvs": np.zeros((2, 2))}, "uvs must have 3 rows"),
+        ({"tangents": [[1, 0, 0, 0.5]] * 3}, "tangents w must be"),
+    ],
+)
+def test_mesh_validation_names_the_problem(kwargs, message):
+    args = {"positions": np.eye(3), "faces": [[0, 1, 2]], **kwargs}
+    with pytest.raises(tk.MeshError, match=message):
+        tk.Mesh(**args)
+
+
+def test_errors_are_value_errors():
+    assert issubclass(tk.MeshError, ValueError) and issubclass(tk.FileFormatError, tk.TangentkitError)
+
+
+def test_vertex_normals_of_a_flat_triangle_point_up():
+    assert np.allclose(triangle().vertex_normals(), [[1 / np.sqrt(3)] * 3] * 3)
