@@ -1,0 +1,160 @@
+"""Ray casting with Embree (through embreex): the one module that imports it.
+
+Embree works in float32. The scene is shifted to its bounding-box centre and scaled by the inverse of
+its largest extent before it is built, so a 1e-6-sized mesh or one 1e6 away from the origin keeps the
+relative precision of a unit mesh. Rays are converted the same way, cast in batches on several threads
+(embreex releases the GIL while it traces), and distances come back in the caller's units.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._errors import MeshError, OptionError
+from ._validate import float_array
+from .mesh import Mesh
+
+__all__ = ["RayCaster", "Hits"]
+
+_BATCH = 1 << 16  # rays per embreex call: large enough to amortize the call, small enough to balance threads
+
+
+@dataclass(frozen=True)
+class Hits:
+    """Result of a ray query, one row per ray.
+
+    Attributes
+    ----------
+    triangles : (k,) int64
+        Index of the face hit, -1 for a miss.
+    barycentrics : (k, 3) float64
+        Weights of the face's three vertices at the hit (zeros for a miss).
+    distances : (k,) float64
+        Distance from the origin along the unit direction, in the caller's units (inf for a miss);
+        negative for :meth:`RayCaster.nearest_hit` hits behind the origin.
+    """
+
+    triangles: np.ndarray
+    barycentrics: np.ndarray
+    distances: np.ndarray
+
+    @property
+    def hit(self) -> np.ndarray:
+        """(k,) bool: whether each ray hit."""
+        return self.triangles >= 0
+
+
+class RayCaster:
+    """An Embree scene of one triangle mesh, built once and queried many times.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        The triangles to intersect (only positions and faces are used).
+    threads : int, optional
+        Threads to cast with; default ``os.cpu_count()``.
+
+    Examples
+    --------
+    >>> import numpy as np, tangentkit as tk
+    >>> caster = tk.RayCaster(tk.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]))
+    >>> hits = caster.first_hit([[0.25, 0.25, 1.0]], [[0.0, 0.0, -1.0]])
+    >>> int(hits.triangles[0]), float(hits.distances[0])
+    (0, 1.0)
+    """
+
+    def __init__(self, mesh: Mesh, *, threads: int | None = None) -> None:
+        if not isinstance(mesh, Mesh):
+            raise MeshError(f"RayCaster needs a tangentkit.Mesh, got {type(mesh).__name__}")
+        if mesh.n_faces == 0:
+            raise MeshError("RayCaster needs a mesh with at least one face, got 0 faces")
+        self.threads = int(threads or os.cpu_count() or 1)
+        if self.threads < 1:
+            raise OptionError(f"threads must be a positive integer, got {threads}")
+        used = mesh.positions[np.unique(mesh.faces)]
+        low, high = used.min(axis=0), used.max(axis=0)
+        self._centre = (low + high) / 2.0
+        extent = float(np.max(high - low))
+        self._scale = 1.0 / extent if extent > 0 else 1.0
+        self._scene = self._build(mesh)
+        self.n_faces = mesh.n_faces
+
+    def _to_embree(self, points: np.ndarray) -> np.ndarray:
+        """The one place where arrays become Embree's float32 unit-box coordinates."""
+        return np.ascontiguousarray((points - self._centre) * self._scale, dtype=np.float32)
+
+    def _build(self, mesh: Mesh):
+        from embreex import mesh_construction, rtcore_scene
+
+        scene = rtcore_scene.EmbreeScene()
+        mesh_construction.TriangleMesh(scene, self._to_embree(mesh.positions), mesh.faces.astype(np.int32))
+        # the first query commits the scene; do it now, on one thread, so later queries may run in parallel
+        scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32))
+        return scene
+
+    def first_hit(self, origins, directions, *, max_distance=np.inf) -> Hits:
+        """First intersection along each ray (origin + t * direction, 0 <= t <= max_distance).
+
+        Parameters
+        ----------
+        origins, directions : (k, 3) float
+            Directions need not be unit; distances are measured along the normalized direction.
+        max_distance : float or (k,) float
+            Longest distance to accept, in the caller's units.
+        """
+        origins = float_array("origins", origins, 3)
+        directions = float_array("directions", directions, 3, rows=origins.shape[0])
+        length = np.linalg.norm(directions, axis=1)
+        if np.any(length == 0):
+            raise OptionError(f"directions contain zero vectors at rows {np.flatnonzero(length == 0)[:8].tolist()}")
+        limit = np.broadcast_to(np.asarray(max_distance, dtype=np.float64), length.shape)
+        return self._cast(origins, directions / length[:, None], limit)
+
+    def nearest_hit(self, origins, directions, *, max_distance=np.inf) -> Hits:
+        """Nearest intersection along the line through each origin, forward or backward.
+
+        Backward hits get negative distances; ties go forward.
+        """
+        forward = self.first_hit(origins, directions, max_distance=max_distance)
+        backward = self.first_hit(origins, -np.asarray(directions, dtype=np.float64), max_distance=max_distance)
+        take_back = backward.distances < forward.distances
+        return Hits(
+            np.where(take_back, backward.triangles, forward.triangles),
+            np.where(take_back[:, None], backward.barycentrics, forward.barycentrics),
+            np.where(take_back, -backward.distances, forward.distances),
+        )
+
+    def _cast(self, origins: np.ndarray, directions: np.ndarray, limit: np.ndarray) -> Hits:
+        k = origins.shape[0]
+        triangles = np.full(k, -1, dtype=np.int64)
+        barycentrics = np.zeros((k, 3), dtype=np.float64)
+        distances = np.full(k, np.inf, dtype=np.float64)
+        origin32 = self._to_embree(origins)
+        direction32 = np.ascontiguousarray(directions, dtype=np.float32)
+        finite = np.isfinite(limit)
+        limit32 = np.where(finite, limit * self._scale, 1e37).astype(np.float32)
+
+        def run(start: int) -> None:
+            stop = min(start + _BATCH, k)
+            # embreex writes the distances into the array it is given: hand it a private copy
+            result = self._scene.run(origin32[start:stop], direction32[start:stop], dists=limit32[start:stop].copy(), output=1)
+            primitive = result["primID"].astype(np.int64)
+            hit = primitive >= 0
+            u = result["u"].astype(np.float64)
+            v = result["v"].astype(np.float64)
+            triangles[start:stop] = primitive
+            barycentrics[start:stop] = np.where(hit[:, None], np.column_stack([1.0 - u - v, u, v]), 0.0)
+            distances[start:stop] = np.where(hit, result["tfar"].astype(np.float64) / self._scale, np.inf)
+
+        starts = range(0, k, _BATCH)
+        if self.threads == 1 or k <= _BATCH:
+            for start in starts:
+                run(start)
+        else:
+            with ThreadPoolExecutor(self.threads) as pool:
+                list(pool.map(run, starts))
+        return Hits(triangles, barycentrics, distances)

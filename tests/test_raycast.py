@@ -1,0 +1,62 @@
+import numpy as np
+import pytest
+
+import tangentkit as tk
+
+
+def square(z=0.0, scale=1.0, offset=(0.0, 0.0, 0.0)):
+    positions = (np.array([[0, 0, z], [1, 0, z], [1, 1, z], [0, 1, z]], dtype=np.float64) * scale) + offset
+    return tk.Mesh(positions, [[0, 1, 2], [0, 2, 3]])
+
+
+def test_first_hit_distance_triangle_and_barycentrics():
+    caster = tk.RayCaster(square())
+    hits = caster.first_hit([[0.75, 0.25, 2.0], [0.25, 0.75, -3.0]], [[0, 0, -1], [0, 0, 2]])
+    assert hits.triangles.tolist() == [0, 1]
+    assert np.allclose(hits.distances, [2.0, 3.0])
+    # hit points rebuilt from the barycentrics land where the rays cross z = 0
+    positions = square().positions[square().faces[hits.triangles]]
+    points = np.einsum("kc,kcj->kj", hits.barycentrics, positions)
+    assert np.allclose(points, [[0.75, 0.25, 0.0], [0.25, 0.75, 0.0]], atol=1e-6)
+
+
+def test_miss_and_max_distance():
+    caster = tk.RayCaster(square())
+    hits = caster.first_hit([[0.5, 0.5, 1.0], [0.5, 0.5, 1.0], [5, 5, 1.0]], [[0, 0, -1]] * 3, max_distance=[0.5, 1.5, 9.0])
+    assert hits.hit.tolist() == [False, True, False]
+    assert np.isinf(hits.distances[[0, 2]]).all()
+
+
+@pytest.mark.parametrize("scale, offset", [(1e-6, 0.0), (1e6, 0.0), (1.0, 1e6), (2.0**-30, 3.0)])
+def test_tiny_huge_and_far_scenes_hit_the_same(scale, offset):
+    mesh = square(scale=scale, offset=(offset, offset, offset))
+    caster = tk.RayCaster(mesh)
+    origin = np.array([[0.3, 0.6, 1.0]]) * scale + offset
+    hits = caster.first_hit(origin, [[0, 0, -1]])
+    assert hits.triangles.tolist() == [1]
+    assert hits.distances[0] == pytest.approx(scale, rel=1e-5)
+
+
+def test_nearest_hit_looks_both_ways():
+    caster = tk.RayCaster(tk.Mesh(np.vstack([square(0.0).positions, square(1.0).positions]), [[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]]))
+    hits = caster.nearest_hit([[0.5, 0.2, 0.4], [0.5, 0.2, 0.7]], [[0, 0, 1], [0, 0, -1]])
+    assert np.allclose(hits.distances, [-0.4, -0.3])
+    assert hits.triangles.tolist() == [0, 2]
+
+
+def test_threaded_batches_agree_with_one_thread(rng):
+    mesh = square()
+    origins = np.column_stack([rng.random(200_000), rng.random(200_000), np.ones(200_000)])
+    one = tk.RayCaster(mesh, threads=1).first_hit(origins, [[0, 0, -1]] * len(origins))
+    two = tk.RayCaster(mesh, threads=2).first_hit(origins, [[0, 0, -1]] * len(origins))
+    assert np.array_equal(one.triangles, two.triangles) and one.hit.all()
+    assert np.array_equal(one.distances, two.distances)
+
+
+def test_bad_input():
+    with pytest.raises(tk.MeshError, match="at least one face"):
+        tk.RayCaster(tk.Mesh(np.eye(3), np.zeros((0, 3), dtype=np.int64)))
+    with pytest.raises(tk.OptionError, match=r"zero vectors at rows \[0\]"):
+        tk.RayCaster(square()).first_hit([[0, 0, 1]], [[0, 0, 0]])
+    with pytest.raises(tk.MeshError, match="directions must have 1 rows"):
+        tk.RayCaster(square()).first_hit([[0, 0, 1]], [[0, 0, 1], [0, 0, 1]])
