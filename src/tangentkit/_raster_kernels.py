@@ -1,0 +1,198 @@
+"""numba kernels of the UV rasterizer (see raster.py for the conventions)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def _edge(ax, ay, bx, by, px, py):
+    """Signed edge function of (a -> b) at p, computed from a canonical endpoint order.
+
+    Evaluating the shared edge of two triangles from either side gives exactly opposite values, which
+    the half-open tie rule below relies on.
+    """
+    if ax < bx or (ax == bx and ay < by):
+        return (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+    return -((ax - bx) * (py - by) - (ay - by) * (px - bx))
+
+
+@njit(cache=True, inline="always")
+def _owns_edge(dx, dy):
+    """Half-open rule: of an edge and its reverse, exactly one is owned."""
+    return dy > 0.0 or (dy == 0.0 and dx > 0.0)
+
+
+@njit(cache=True, inline="always")
+def _inside(x0, y0, x1, y1, x2, y2, sign, px, py, out):
+    """Barycentrics of p in a triangle of signed-area sign; True when p is inside under the tie rule."""
+    w0 = sign * _edge(x1, y1, x2, y2, px, py)
+    w1 = sign * _edge(x2, y2, x0, y0, px, py)
+    w2 = sign * _edge(x0, y0, x1, y1, px, py)
+    if w0 < 0.0 or w1 < 0.0 or w2 < 0.0:
+        return False
+    # edges traversed in the positive orientation: (1->2), (2->0), (0->1), reversed when sign < 0
+    if w0 == 0.0 and not _owns_edge(sign * (x2 - x1), sign * (y2 - y1)):
+        return False
+    if w1 == 0.0 and not _owns_edge(sign * (x0 - x2), sign * (y0 - y2)):
+        return False
+    if w2 == 0.0 and not _owns_edge(sign * (x1 - x0), sign * (y1 - y0)):
+        return False
+    total = w0 + w1 + w2
+    out[0] = w0 / total
+    out[1] = w1 / total
+    out[2] = w2 / total
+    return True
+
+
+@njit(cache=True)
+def sample_pass(tri, height, width, samples, owner, weights):
+    """Assign every sample point inside a triangle to the first such triangle; return the overlap count."""
+    sub = samples * samples
+    overlaps = 0
+    scratch = np.empty(3)
+    for f in range(tri.shape[0]):
+        x0, y0 = tri[f, 0, 0], tri[f, 0, 1]
+        x1, y1 = tri[f, 1, 0], tri[f, 1, 1]
+        x2, y2 = tri[f, 2, 0], tri[f, 2, 1]
+        area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
+        if area == 0.0:
+            continue  # zero UV area: no sample can be inside
+        sign = 1.0 if area > 0.0 else -1.0
+        c0 = max(int(math.floor(min(x0, x1, x2))), 0)
+        c1 = min(int(math.floor(max(x0, x1, x2))), width - 1)
+        r0 = max(int(math.floor(min(y0, y1, y2))), 0)
+        r1 = min(int(math.floor(max(y0, y1, y2))), height - 1)
+        for r in range(r0, r1 + 1):
+            for c in range(c0, c1 + 1):
+                base = (r * width + c) * sub
+                for b in range(samples):
+                    py = r + (b + 0.5) / samples
+                    for a in range(samples):
+                        px = c + (a + 0.5) / samples
+                        if _inside(x0, y0, x1, y1, x2, y2, sign, px, py, scratch):
+                            index = base + b * samples + a
+                            if owner[index] >= 0:
+                                overlaps += 1
+                            else:
+                                owner[index] = f
+                                weights[index, 0] = scratch[0]
+                                weights[index, 1] = scratch[1]
+                                weights[index, 2] = scratch[2]
+    return overlaps
+
+
+@njit(cache=True)
+def _closest(tri, f, px, py, out):
+    """Closest point of triangle f to p (Ericson, Real-Time Collision Detection 5.1.5): barycentrics, distance."""
+    ax, ay = tri[f, 0, 0], tri[f, 0, 1]
+    bx, by = tri[f, 1, 0], tri[f, 1, 1]
+    cx, cy = tri[f, 2, 0], tri[f, 2, 1]
+    abx, aby, acx, acy = bx - ax, by - ay, cx - ax, cy - ay
+    apx, apy = px - ax, py - ay
+    d1 = abx * apx + aby * apy
+    d2 = acx * apx + acy * apy
+    if d1 <= 0.0 and d2 <= 0.0:
+        out[0], out[1], out[2] = 1.0, 0.0, 0.0
+    else:
+        bpx, bpy = px - bx, py - by
+        d3 = abx * bpx + aby * bpy
+        d4 = acx * bpx + acy * bpy
+        cpx, cpy = px - cx, py - cy
+        d5 = abx * cpx + aby * cpy
+        d6 = acx * cpx + acy * cpy
+        vc = d1 * d4 - d3 * d2
+        vb = d5 * d2 - d1 * d6
+        va = d3 * d6 - d5 * d4
+        if d3 >= 0.0 and d4 <= d3:
+            out[0], out[1], out[2] = 0.0, 1.0, 0.0
+        elif d6 >= 0.0 and d5 <= d6:
+            out[0], out[1], out[2] = 0.0, 0.0, 1.0
+        elif vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+            t = d1 / (d1 - d3)
+            out[0], out[1], out[2] = 1.0 - t, t, 0.0
+        elif vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+            t = d2 / (d2 - d6)
+            out[0], out[1], out[2] = 1.0 - t, 0.0, t
+        elif va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+            t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+            out[0], out[1], out[2] = 0.0, 1.0 - t, t
+        else:
+            total = va + vb + vc
+            out[0], out[1], out[2] = va / total, vb / total, vc / total
+    qx = out[0] * ax + out[1] * bx + out[2] * cx
+    qy = out[0] * ay + out[1] * by + out[2] * cy
+    return math.sqrt((qx - px) ** 2 + (qy - py) ** 2)
+
+
+@njit(cache=True)
+def conservative_pass(tri, height, width, counts, owner, weights, distance):
+    """Give each uncovered texel a triangle touches the closest point of the nearest such triangle."""
+    reach = math.sqrt(0.5)  # a triangle within this of the centre touches the texel's circumcircle
+    scratch = np.empty(3)
+    for f in range(tri.shape[0]):
+        x0, y0 = tri[f, 0, 0], tri[f, 0, 1]
+        area = (tri[f, 1, 0] - x0) * (tri[f, 2, 1] - y0) - (tri[f, 1, 1] - y0) * (tri[f, 2, 0] - x0)
+        if area == 0.0:
+            continue  # no UV footprint: nothing of the texture belongs to it
+        xmin = min(tri[f, 0, 0], tri[f, 1, 0], tri[f, 2, 0])
+        xmax = max(tri[f, 0, 0], tri[f, 1, 0], tri[f, 2, 0])
+        ymin = min(tri[f, 0, 1], tri[f, 1, 1], tri[f, 2, 1])
+        ymax = max(tri[f, 0, 1], tri[f, 1, 1], tri[f, 2, 1])
+        c0 = max(int(math.floor(xmin - reach)), 0)
+        c1 = min(int(math.floor(xmax + reach)), width - 1)
+        r0 = max(int(math.floor(ymin - reach)), 0)
+        r1 = min(int(math.floor(ymax + reach)), height - 1)
+        for r in range(r0, r1 + 1):
+            for c in range(c0, c1 + 1):
+                texel = r * width + c
+                if counts[texel] > 0:
+                    continue
+                d = _closest(tri, f, c + 0.5, r + 0.5, scratch)
+                if d < reach and d < distance[texel]:
+                    distance[texel] = d
+                    owner[texel] = f
+                    weights[texel, 0] = scratch[0]
+                    weights[texel, 1] = scratch[1]
+                    weights[texel, 2] = scratch[2]
+
+
+@njit(cache=True)
+def compact(owner, weights, sub, extra_owner, extra_weights):
+    """Covered samples and conservative entries as flat arrays in texel order, and counts per texel."""
+    texel_count = extra_owner.shape[0]
+    counts = np.zeros(texel_count, dtype=np.int64)
+    total = 0
+    for t in range(texel_count):
+        n = 0
+        for s in range(t * sub, (t + 1) * sub):
+            if owner[s] >= 0:
+                n += 1
+        if n == 0 and extra_owner[t] >= 0:
+            n = 1
+        counts[t] = n
+        total += n
+    texels = np.empty(total, dtype=np.int64)
+    triangles = np.empty(total, dtype=np.int64)
+    barycentrics = np.empty((total, 3), dtype=np.float64)
+    conservative = np.zeros(total, dtype=np.bool_)
+    k = 0
+    for t in range(texel_count):
+        found = False
+        for s in range(t * sub, (t + 1) * sub):
+            if owner[s] >= 0:
+                texels[k] = t
+                triangles[k] = owner[s]
+                barycentrics[k, :] = weights[s, :]
+                k += 1
+                found = True
+        if not found and extra_owner[t] >= 0:
+            texels[k] = t
+            triangles[k] = extra_owner[t]
+            barycentrics[k, :] = extra_weights[t, :]
+            conservative[k] = True
+            k += 1
+    return texels, triangles, barycentrics, conservative, counts

@@ -1,0 +1,124 @@
+"""UV-space rasterization: which triangle covers each texel (sample), and where.
+
+Texel ``(row, col)`` of an ``(h, w)`` image has its centre at ``u = (col + 0.5) / w``,
+``v = 1 - (row + 0.5) / h`` (row 0 is the top of the image, v = 1). A texel is covered by a triangle when
+one of its sample points lies inside the triangle in UV space. Texels that no sample of which lies in any
+triangle but that a triangle still touches (chart borders, triangles smaller than a texel) get one
+*conservative* entry at the point of the nearest such triangle closest to the texel centre, so the baker
+writes real data there instead of leaving a gap for bilinear filtering to read.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._errors import OptionError
+from ._validate import float_array, index_array
+
+__all__ = ["rasterize_uv", "UVRaster"]
+
+
+@dataclass(frozen=True)
+class UVRaster:
+    """Coverage of a UV layout on an ``(height, width)`` texel grid, one row per covered sample.
+
+    Attributes
+    ----------
+    height, width : int
+    samples : int
+        Stratified samples per axis and texel (``samples ** 2`` per texel).
+    texels : (k,) int64
+        Flat texel index ``row * width + col`` of each entry.
+    triangles : (k,) int64
+        Face covering the entry.
+    barycentrics : (k, 3) float64
+        Weights of the face's corners at the sample point (at the closest point for conservative entries).
+    conservative : (k,) bool
+        Entries for texels touched by a triangle but with no sample inside any triangle.
+    counts : (h * w,) int64
+        Entries per texel (0 where uncovered).
+    overlaps : int
+        Samples that lay inside more than one triangle (overlapping UVs); the first face in order wins.
+    """
+
+    height: int
+    width: int
+    samples: int
+    texels: np.ndarray
+    triangles: np.ndarray
+    barycentrics: np.ndarray
+    conservative: np.ndarray
+    counts: np.ndarray
+    overlaps: int
+
+    @property
+    def mask(self) -> np.ndarray:
+        """(h, w) bool: texels that have at least one entry."""
+        return (self.counts > 0).reshape(self.height, self.width)
+
+
+def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1) -> UVRaster:
+    """Rasterize the UV triangles of a mesh onto a texel grid.
+
+    Parameters
+    ----------
+    uvs : (n, 2) float
+        Texture coordinates (v up). Coordinates outside [0, 1] are clipped away (no wrapping).
+    faces : (m, 3) int
+    height, width : int
+        Texel grid size.
+    samples : int
+        Stratified sample points per axis inside each texel (1 = the texel centre only).
+
+    Returns
+    -------
+    UVRaster
+
+    Notes
+    -----
+    A sample exactly on an edge shared by two triangles belongs to exactly one of them (a half-open
+    edge rule), so no sample is counted twice inside one chart. Entries are ordered by texel (raster
+    order, row 0 first), which keeps rays cast from them coherent.
+
+    Examples
+    --------
+    >>> raster = rasterize_uv([[0, 0], [1, 0], [0, 1]], [[0, 1, 2]], 4, 4)
+    >>> int(raster.mask.sum())  # the texel centres on or under the diagonal
+    10
+    """
+    uvs = float_array("uvs", uvs, 2)
+    faces = index_array("faces", faces, 3, uvs.shape[0])
+    for name, value in (("height", height), ("width", width), ("samples", samples)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise OptionError(f"{name} must be a positive integer, got {value!r}")
+    height, width, samples = int(height), int(width), int(samples)
+    if height * width * samples * samples > 2**31 - 1:
+        raise OptionError(f"{height}x{width} texels with {samples}x{samples} samples is too many (over 2^31)")
+    from ._raster_kernels import compact, conservative_pass, sample_pass
+
+    # texel-space coordinates: x right, y down, texel (r, c) spans [c, c+1] x [r, r+1]
+    points = np.column_stack([uvs[:, 0] * width, (1.0 - uvs[:, 1]) * height])
+    tri = np.ascontiguousarray(points[faces])  # (m, 3, 2)
+    sub = samples * samples
+    owner = np.full(height * width * sub, -1, dtype=np.int32 if faces.shape[0] < 2**31 else np.int64)
+    weights = np.empty((height * width * sub, 3), dtype=np.float64)
+    overlaps = sample_pass(tri, height, width, samples, owner, weights)
+    covered = (owner >= 0).reshape(-1, sub).any(axis=1).astype(np.int64)
+    extra_owner = np.full(height * width, -1, dtype=np.int64)
+    extra_weights = np.empty((height * width, 3), dtype=np.float64)
+    extra_distance = np.full(height * width, np.inf)
+    conservative_pass(tri, height, width, covered, extra_owner, extra_weights, extra_distance)
+    texels, triangles, barycentrics, conservative, counts = compact(owner, weights, sub, extra_owner, extra_weights)
+    return UVRaster(
+        height=height,
+        width=width,
+        samples=samples,
+        texels=texels,
+        triangles=triangles,
+        barycentrics=barycentrics,
+        conservative=conservative,
+        counts=counts,
+        overlaps=int(overlaps),
+    )

@@ -1,0 +1,83 @@
+import numpy as np
+import pytest
+
+import tangentkit as tk
+from tangentkit.raster import rasterize_uv
+
+
+def grid(n, jitter=0.0, rng=None):
+    u, v = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 1, n))
+    uvs = np.column_stack([u.ravel(), v.ravel()])
+    if jitter:
+        inner = (uvs > 0) & (uvs < 1)
+        uvs = uvs + np.where(inner, rng.uniform(-jitter, jitter, uvs.shape), 0.0)
+    index = np.arange(n * n).reshape(n, n)
+    a, b, c, d = index[:-1, :-1].ravel(), index[:-1, 1:].ravel(), index[1:, 1:].ravel(), index[1:, :-1].ravel()
+    return uvs, np.vstack([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
+
+
+@pytest.mark.parametrize("samples", [1, 3])
+def test_a_tiling_covers_every_sample_exactly_once(rng, samples):
+    # a jittered grid whose texel centres fall on shared edges and vertices: the tie rule must give
+    # each sample to exactly one triangle, with no overlaps and no holes
+    uvs, faces = grid(9, jitter=0.02, rng=rng)
+    raster = rasterize_uv(uvs, faces, 32, 32, samples=samples)
+    assert raster.overlaps == 0
+    assert np.all(raster.counts == samples * samples)
+    assert not raster.conservative.any()
+
+
+def test_edge_and_vertex_samples_are_not_double_counted():
+    uvs, faces = grid(5)
+    # scaled and shifted so that every grid line, diagonal and vertex passes through texel centres
+    raster = rasterize_uv(uvs * 0.5 + 0.5 / 8, faces, 8, 8)
+    assert raster.overlaps == 0
+    assert raster.counts.max() == 1
+
+
+def test_barycentrics_rebuild_the_texel_centre(rng):
+    uvs = rng.random((30, 2))
+    faces = np.array([[0, 1, 2]])
+    raster = rasterize_uv(uvs, faces, 64, 48, samples=1)
+    inside = ~raster.conservative
+    rows, cols = np.divmod(raster.texels[inside], 48)
+    centres = np.column_stack([(cols + 0.5) / 48, 1 - (rows + 0.5) / 64])
+    rebuilt = np.einsum("kc,kcj->kj", raster.barycentrics[inside], uvs[faces[raster.triangles[inside]]])
+    assert np.allclose(rebuilt, centres, atol=1e-12)
+    assert np.all(raster.barycentrics >= -1e-12) and np.allclose(raster.barycentrics.sum(axis=1), 1.0)
+
+
+def test_row_zero_is_the_top_of_the_image():
+    # a triangle in the top strip of UV space (v near 1) covers only the first rows
+    raster = rasterize_uv([[0, 0.9], [1, 0.9], [0.5, 1.0]], [[0, 1, 2]], 10, 10)
+    rows = raster.texels // 10
+    assert set(rows[~raster.conservative].tolist()) == {0}
+    assert set(rows[raster.conservative].tolist()) <= {0, 1}  # row 1 touches the edge at v = 0.9
+
+
+def test_sub_texel_triangle_still_gets_its_texel():
+    # a triangle a tenth of a texel across, between texel centres
+    uvs = np.array([[0.30, 0.30], [0.31, 0.30], [0.30, 0.31]])
+    raster = rasterize_uv(uvs, [[0, 1, 2]], 4, 4)
+    assert raster.conservative.tolist() == [True]
+    assert raster.texels.tolist() == [2 * 4 + 1]  # u 0.3 -> column 1, v 0.3 -> row 2
+    assert np.all(raster.barycentrics >= 0) and np.isclose(raster.barycentrics.sum(), 1.0)
+
+
+def test_overlapping_triangles_are_counted():
+    uvs = [[0, 0], [1, 0], [0, 1]]
+    raster = rasterize_uv(uvs, [[0, 1, 2], [0, 1, 2]], 8, 8)
+    assert raster.overlaps == int((raster.counts > 0).sum() - raster.conservative.sum())
+    assert set(raster.triangles.tolist()) == {0}
+
+
+def test_zero_uv_area_triangles_cover_nothing():
+    raster = rasterize_uv([[0.1, 0.1], [0.5, 0.5], [0.9, 0.9]], [[0, 1, 2]], 16, 16)
+    assert raster.texels.size == 0
+
+
+@pytest.mark.parametrize("name, value", [("height", 0), ("width", -3), ("samples", 1.5)])
+def test_sizes_must_be_positive_integers(name, value):
+    args = {"height": 4, "width": 4, "samples": 1, name: value}
+    with pytest.raises(tk.OptionError, match=f"{name} must be a positive integer, got {value!r}"):
+        rasterize_uv([[0, 0], [1, 0], [0, 1]], [[0, 1, 2]], args["height"], args["width"], samples=args["samples"])
