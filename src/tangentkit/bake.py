@@ -1,0 +1,631 @@
+"""Normal-map baking: high-poly detail into a tangent-space (or object-space) map of the low mesh.
+
+For every texel sample of the low mesh's UV layout (:func:`tangentkit.rasterize_uv`) a ray starts at
+``p + front * d`` (``p`` the low surface point, ``d`` the smooth ray direction there) and runs back
+along ``-d`` for at most ``front + rear``; the first high-poly hit (the one nearest the cage) gives the
+high mesh's interpolated vertex normal, which is encoded in the low mesh's own MikkTSpace frame at the
+same barycentric point with the exact inverse of the renderer's decode
+(:func:`tangentkit.tangentspace.encode_normals`). The Embree scene of the high mesh is built once and
+rays are cast in coherent batches (raster order) on several threads; the per-sample work around the
+rays (interpolation, encoding) runs in the same threads on the same batches.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import warnings
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from ._errors import MeshError, OptionError
+from ._validate import float_array, warn_degenerate
+from .mesh import Mesh
+
+__all__ = ["bake_normal_map", "BakeResult", "BakeWarning", "dilate", "DEFAULT_PADDING"]
+
+# 16 texels: at mip level 3 one texel spans 8 base texels, and bilinear filtering there reads the
+# level-3 texel next to the one that holds the chart border, which reaches up to 2 * 8 texels out.
+DEFAULT_PADDING = 16
+
+_CHUNK = 1 << 16  # samples per work item: one embreex call, and small enough arrays to stay in cache
+_FLAT = np.array([0.0, 0.0, 1.0])
+
+
+class BakeWarning(UserWarning):
+    """A bake went ahead with a problem in its input: overlapping UVs, most rays missing."""
+
+
+@dataclass(frozen=True, eq=False)
+class BakeResult:
+    """What :func:`bake_normal_map` produces.
+
+    Attributes
+    ----------
+    image : (h, w, 3) float32
+        The map as rgb in [0, 1], row 0 = top = v 1. Tangent space: ``rgb = (c + 1) / 2`` of the unit
+        tangent-space coefficients; object space: ``rgb = (n + 1) / 2`` of the object-space normal.
+        Missed texels hold the low mesh's own normal (flat ``(0.5, 0.5, 1)`` in tangent space) and are
+        flagged in ``miss_mask``; texels outside the charts and the padding hold ``(0.5, 0.5, 1)``.
+    mask : (h, w) bool
+        Texels covered by the low mesh's UV charts (before padding).
+    miss_mask : (h, w) bool
+        Covered texels none of whose rays hit the high mesh.
+    distances : (h, w) float32
+        Signed distance from the low surface to the high-poly hit along the ray direction (positive
+        outward, towards ``front``), averaged over the texel's hits; NaN where there is no hit.
+    padded : (h, w) bool
+        Texels that hold data after dilation (covered or filled by padding).
+    tangents : (3m, 4) float64
+        The low mesh's per-corner tangents the map was encoded with.
+    front, rear : float
+        The ray extents used, in the meshes' units.
+    space, y : str
+        The encoding.
+    singular : int
+        Samples whose tangent frame was singular (encoded in an orthonormal frame around N).
+    rays : int
+        Rays cast.
+    timings : dict of str to float
+        Wall-clock seconds of each stage (prepare, raster, build, cast, encode, dilate, total); ``cast``
+        and ``encode`` are summed over threads.
+    """
+
+    image: np.ndarray
+    mask: np.ndarray
+    miss_mask: np.ndarray
+    distances: np.ndarray
+    padded: np.ndarray
+    tangents: np.ndarray
+    front: float
+    rear: float
+    space: str
+    y: str
+    singular: int
+    rays: int
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def texels(self) -> int:
+        """Covered texels."""
+        return int(self.mask.sum())
+
+    @property
+    def misses(self) -> int:
+        """Covered texels without a hit."""
+        return int(self.miss_mask.sum())
+
+    @property
+    def miss_ratio(self) -> float:
+        return self.misses / self.texels if self.texels else 0.0
+
+    def summary(self) -> str:
+        """One line: size, covered texels, misses, time."""
+        h, w = self.mask.shape
+        line = (
+            f"baked {w}x{h} {self.space}-space map: {self.texels} texels, {self.misses} missed "
+            f"({100 * self.miss_ratio:.3g}%), {self.rays} rays, {self.timings.get('total', 0.0):.2f} s"
+        )
+        if self.miss_ratio > 0.5:
+            line += f"; most texels missed ({100 * self.miss_ratio:.1f}%): meshes do not overlap in space?"
+        return line
+
+
+# ----------------------------------------------------------------------------------------------------
+# numba kernels (compiled on first use, cached on disk)
+
+
+def _kernels():
+    import numba
+
+    @numba.njit(nogil=True, cache=True)
+    def lerp(values, faces, triangles, barycentrics):
+        k, c = triangles.shape[0], values.shape[1]
+        out = np.empty((k, c))
+        for i in range(k):
+            t = triangles[i]
+            if t < 0:
+                out[i, :] = 0.0
+                continue
+            a, b, d = faces[t, 0], faces[t, 1], faces[t, 2]
+            wa, wb, wd = barycentrics[i, 0], barycentrics[i, 1], barycentrics[i, 2]
+            for j in range(c):
+                out[i, j] = wa * values[a, j] + wb * values[b, j] + wd * values[d, j]
+        return out
+
+    @numba.njit(nogil=True, cache=True)
+    def dilate_rings(image, filled, rings):
+        h, w, channels = image.shape
+        state = np.zeros((h, w), np.uint8)  # 0 empty, 1 filled, 2 filled in this ring
+        frontier = np.empty(h * w, np.int32)
+        count = 0
+        for i in range(h):
+            for j in range(w):
+                if filled[i, j]:
+                    state[i, j] = 1
+        for i in range(h):
+            for j in range(w):
+                if state[i, j] == 1:
+                    edge = False
+                    for di in range(-1, 2):
+                        for dj in range(-1, 2):
+                            a, b = i + di, j + dj
+                            if 0 <= a < h and 0 <= b < w and state[a, b] == 0:
+                                edge = True
+                    if edge:
+                        frontier[count] = i * w + j
+                        count += 1
+        following = np.empty(h * w, np.int32)
+        total = np.zeros(channels)
+        for _ in range(rings):
+            new = 0
+            for f in range(count):
+                i, j = frontier[f] // w, frontier[f] % w
+                for di in range(-1, 2):
+                    for dj in range(-1, 2):
+                        a, b = i + di, j + dj
+                        if 0 <= a < h and 0 <= b < w and state[a, b] == 0:
+                            state[a, b] = 2
+                            following[new] = a * w + b
+                            new += 1
+            if new == 0:
+                break
+            for f in range(new):
+                i, j = following[f] // w, following[f] % w
+                total[:] = 0.0
+                weight = 0.0
+                for di in range(-1, 2):
+                    for dj in range(-1, 2):
+                        a, b = i + di, j + dj
+                        if 0 <= a < h and 0 <= b < w and state[a, b] == 1:
+                            # orthogonal neighbours count twice as much as diagonal ones
+                            s = 1.0 if (di == 0 or dj == 0) else 0.5
+                            for c in range(channels):
+                                total[c] += s * image[a, b, c]
+                            weight += s
+                for c in range(channels):
+                    image[i, j, c] = total[c] / weight
+            for f in range(new):
+                state[following[f] // w, following[f] % w] = 1
+            frontier, following = following, frontier
+            count = new
+        return state == 1
+
+    return lerp, dilate_rings
+
+
+_KERNELS = None
+
+
+def _kernel(name: str):
+    global _KERNELS
+    if _KERNELS is None:
+        lerp, dilate_rings = _kernels()
+        _KERNELS = {"lerp": lerp, "dilate": dilate_rings}
+    return _KERNELS[name]
+
+
+def _lerp(values: np.ndarray, faces: np.ndarray, triangles: np.ndarray, barycentrics: np.ndarray) -> np.ndarray:
+    return _kernel("lerp")(values, faces, triangles, barycentrics)
+
+
+def _unit(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    length = np.sqrt(np.einsum("kj,kj->k", vectors, vectors))
+    good = length > 0
+    return vectors / np.where(good, length, 1.0)[:, None], good
+
+
+# ----------------------------------------------------------------------------------------------------
+# padding
+
+
+def dilate(image, mask, *, padding: int = DEFAULT_PADDING) -> tuple[np.ndarray, np.ndarray]:
+    """Grow the texels under ``mask`` outward by ``padding`` rings of texels.
+
+    Each ring fills the empty texels touching the filled ones (8-neighbourhood) with the weighted mean of
+    their filled neighbours (orthogonal weight 1, diagonal 1/2), so every chart is extended by about
+    ``padding`` texels and bilinear or mip-mapped lookups near its border read baked data. Where two
+    charts grow into each other, each texel takes its value from whichever is closer (in rings).
+
+    Parameters
+    ----------
+    image : (h, w, c) float
+    mask : (h, w) bool
+        Texels holding data.
+    padding : int
+        Rings to grow, in texels (>= 0).
+
+    Returns
+    -------
+    image : (h, w, c) float32
+        A new image; texels outside the grown region keep their input values.
+    filled : (h, w) bool
+        Texels holding data after dilation.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> image = np.zeros((1, 5, 1), np.float32); image[0, 2] = 1.0
+    >>> mask = np.zeros((1, 5), bool); mask[0, 2] = True
+    >>> grown, filled = dilate(image, mask, padding=1)
+    >>> grown[0, :, 0].tolist(), filled[0].tolist()
+    ([0.0, 1.0, 1.0, 1.0, 0.0], [False, True, True, True, False])
+    """
+    image = np.array(image, dtype=np.float32)
+    if image.ndim == 2:
+        image = image[:, :, None]
+    mask = np.asarray(mask, dtype=bool)
+    if image.ndim != 3 or mask.shape != image.shape[:2]:
+        raise OptionError(f"image (h, w, c) and mask (h, w) must match, got {image.shape} and {mask.shape}")
+    padding = _count("padding", padding, minimum=0)
+    if padding == 0 or not mask.any():
+        return image, mask.copy()
+    filled = _kernel("dilate")(image, np.ascontiguousarray(mask), padding)
+    return image, filled
+
+
+# ----------------------------------------------------------------------------------------------------
+# the bake
+
+
+def _count(name: str, value, *, minimum: int = 1) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum:
+        kind = "a positive integer" if minimum == 1 else f"an integer >= {minimum}"
+        raise OptionError(f"{name} must be {kind}, got {value!r}")
+    return int(value)
+
+
+def _size(size) -> tuple[int, int]:
+    if isinstance(size, (tuple, list)) and len(size) == 2:
+        return _count("size height", size[0]), _count("size width", size[1])
+    side = _count("size", size)
+    return side, side
+
+
+def _distance(name: str, value) -> float | None:
+    if value is None:
+        return None
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise OptionError(f"{name} must be a distance >= 0, got {value!r}") from None
+    if not np.isfinite(number) or number < 0:
+        raise OptionError(f"{name} must be a finite distance >= 0, got {value!r}")
+    return number
+
+
+def _smooth_directions(mesh: Mesh, normals: np.ndarray) -> np.ndarray:
+    """Per-vertex ray directions: the mean of the distinct unit normals of all vertices at one position."""
+    unit, _ = _unit(normals)
+    _, group = np.unique(mesh.positions, axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    # count each distinct (position, normal) once, so a seam vertex duplicated with the same normal
+    # does not outweigh the other side of a hard edge
+    _, first = np.unique(np.column_stack([group, unit]), axis=0, return_index=True)
+    total = np.zeros((group.max() + 1, 3))
+    np.add.at(total, group[first], unit[first])
+    directions, good = _unit(total[group])
+    return np.where(good[:, None], directions, unit)
+
+
+def _default_extents(caster, low: Mesh, directions: np.ndarray) -> tuple[float, float]:
+    """front, rear from the distances between low and high along the ray directions (see bake_normal_map)."""
+    diagonal = float(np.linalg.norm(np.ptp(low.positions[np.unique(low.faces)], axis=0)))
+    stride = max(1, low.n_faces // 20000)
+    faces = low.faces[::stride]
+    third = np.full((len(faces), 3), 1.0 / 3.0)
+    points = low.positions[faces].mean(axis=1)
+    probe, good = _unit(np.einsum("kc,kcj->kj", third, directions[faces]))
+    points, probe = points[good], probe[good]
+    floor = 0.005 * diagonal
+    if len(points) == 0:
+        return floor, floor
+    hits = caster.nearest_hit(points, probe, max_distance=0.1 * diagonal)
+    distance = hits.distances[hits.hit]
+    outward, inward = distance[distance > 0], -distance[distance < 0]
+    front = max(1.5 * float(np.percentile(outward, 99)) if outward.size else 0.0, floor)
+    rear = max(1.5 * float(np.percentile(inward, 99)) if inward.size else 0.0, floor)
+    return front, rear
+
+
+def bake_normal_map(
+    high: Mesh,
+    low: Mesh,
+    *,
+    size,
+    samples: int = 1,
+    front: float | None = None,
+    rear: float | None = None,
+    cage: Mesh | None = None,
+    space: Literal["tangent", "object"] = "tangent",
+    y: Literal["+", "-"] = "+",
+    padding: int = DEFAULT_PADDING,
+    tangents=None,
+    caster=None,
+    threads: int | None = None,
+    progress: bool = False,
+) -> BakeResult:
+    """Bake the high mesh's normals into a normal map of the low mesh's UV layout.
+
+    Parameters
+    ----------
+    high : Mesh
+        The detailed surface. Its vertex normals are interpolated at each hit (smooth area-weighted
+        normals are computed when it has none).
+    low : Mesh
+        The target mesh, with UVs (v up). Its normals (smooth ones are computed when absent) are the
+        shading normals N of the tangent frames.
+    size : int or (int, int)
+        Map size in texels: ``N`` for N x N, or ``(height, width)``.
+    samples : int
+        Stratified samples per texel and axis (``samples ** 2`` rays per texel). The unit tangent-space
+        coefficients of a texel's samples are averaged and renormalized (see Notes).
+    front, rear : float, optional
+        Ray extent outside and inside the low surface, in the meshes' units. Default: 1.5 times the
+        99th percentile of the outward (inward) distance from the low surface to the high surface along
+        the ray directions, probed at (up to 20000) low face centroids within 10% of the low's
+        bounding-box diagonal, and at least 0.5% of that diagonal.
+    cage : Mesh, optional
+        A mesh with the low mesh's topology (same vertex count and faces): rays start at the cage point
+        and run through the low point, for at most their distance plus ``rear``; ``front`` is then
+        only used where cage and low coincide.
+    space : {'tangent', 'object'}
+        Tangent-space map (decoded with the low's MikkTSpace frames) or object-space map
+        (``rgb = (n + 1) / 2`` of the normal itself).
+    y : {'+', '-'}
+        Green channel: '+' is +Y (OpenGL, glTF, Blender), '-' is -Y (DirectX). Tangent space only.
+    padding : int
+        Texels to grow each chart outward by (:func:`dilate`); default 16, enough for mip level 3.
+    tangents : (3m, 4) float, optional
+        The low mesh's per-corner tangents; default: MikkTSpace tangents of its positions, normals and
+        UVs (:func:`tangentkit.corner_tangents`), i.e. what a MikkTSpace renderer computes.
+    caster : RayCaster, optional
+        A :class:`tangentkit.RayCaster` already built from ``high`` (it is built here otherwise).
+    threads : int, optional
+        Threads to cast and encode with; default ``os.cpu_count()``.
+    progress : bool
+        Show a progress bar on stderr.
+
+    Returns
+    -------
+    BakeResult
+
+    Raises
+    ------
+    MeshError
+        The low mesh has no UVs, the cage does not match the low mesh's topology, tangents do not fit.
+    OptionError
+        An option out of range (a size that is not a positive integer, say).
+
+    Warns
+    -----
+    BakeWarning
+        Overlapping UVs (the overlapping samples are averaged), or most texels missed.
+    DegenerateGeometryWarning
+        Samples with a singular tangent frame or a zero-length high normal (counted).
+
+    Notes
+    -----
+    Ray model: origin ``p + front * d``, direction ``-d``, at most ``front + rear``, first hit. ``d`` is
+    the interpolated *smooth* direction: at each vertex the mean of the low's distinct normals at that
+    position, so rays do not leave gaps along hard edges; it differs from the shading normal only there.
+
+    Supersampling averages the unit tangent-space coefficients of a texel's samples (each encoded in its
+    own sample's frame) rather than the object-space normals: the renderer interpolates the stored
+    coefficients bilinearly and decodes them with the frame of the shaded point, so the coefficient field
+    is what the map must approximate; averaging object-space normals and re-encoding them in one frame
+    adds the frame's variation across the texel as an error. Object-space maps average normals.
+
+    Misses are never hidden: a texel with no hit holds the low's own normal and is set in ``miss_mask``;
+    when more than half the texels miss, a BakeWarning says so with the ratio.
+
+    References
+    ----------
+    Mikkelsen, M. S. (2008). Simulation of wrinkled surfaces revisited. MSc thesis, University of Copenhagen.
+
+    Wald, I. et al. (2014). Embree: a kernel framework for efficient CPU ray tracing. ACM TOG 33(4).
+    """
+    from ._progress import progress as progress_bar
+    from .raster import rasterize_uv
+    from .raycast import RayCaster
+    from .tangentspace import _sign_y, encode_normals, interpolate_frames
+
+    start = time.perf_counter()
+    timings: dict[str, float] = {}
+    if not isinstance(high, Mesh) or not isinstance(low, Mesh):
+        raise MeshError(f"high and low must be tangentkit.Mesh, got {type(high).__name__} and {type(low).__name__}")
+    height, width = _size(size)
+    samples = _count("samples", samples)
+    front, rear = _distance("front", front), _distance("rear", rear)
+    padding = _count("padding", padding, minimum=0)
+    if space not in ("tangent", "object"):
+        raise OptionError(f"space must be 'tangent' or 'object', got {space!r}")
+    _sign_y(y)
+    if low.uvs is None:
+        raise MeshError(f"the low mesh {low.name!r} has no UVs; unwrap it first (tangentkit unwrap)".replace(" '' ", " "))
+    if cage is not None:
+        if not isinstance(cage, Mesh):
+            raise MeshError(f"cage must be a tangentkit.Mesh, got {type(cage).__name__}")
+        if cage.n_vertices != low.n_vertices or cage.faces.shape != low.faces.shape or not np.array_equal(cage.faces, low.faces):
+            raise MeshError(
+                f"the cage must have the low mesh's topology ({low.n_vertices} vertices, {low.n_faces} faces, same face list), "
+                f"got {cage.n_vertices} vertices, {cage.n_faces} faces"
+                + ("" if cage.faces.shape != low.faces.shape else " with a different face list")
+            )
+    if caster is not None and not isinstance(caster, RayCaster):
+        raise OptionError(f"caster must be a tangentkit.RayCaster, got {type(caster).__name__}")
+    threads = int(threads or (caster.threads if caster is not None else None) or os.cpu_count() or 1)
+
+    low_normals = low.normals if low.normals is not None else low.vertex_normals()
+    corner_normals = low_normals[low.faces.reshape(-1)]
+    if tangents is None:
+        from .tangents import corner_tangents
+
+        tangents = corner_tangents(low.positions, low_normals, low.uvs, low.faces)
+    tangents = float_array("tangents", tangents, 4, rows=3 * low.n_faces)
+    high_normals = high.normals if high.normals is not None else high.vertex_normals()
+    high_normals, _ = _unit(high_normals)
+    directions = _smooth_directions(low, low_normals)
+    unit_low_normals, _ = _unit(low_normals)
+    timings["prepare"] = time.perf_counter() - start
+
+    mark = time.perf_counter()
+    raster = rasterize_uv(low.uvs, low.faces, height, width, samples=samples)
+    timings["raster"] = time.perf_counter() - mark
+    mark = time.perf_counter()
+    if caster is None:
+        caster = RayCaster(high, threads=threads)
+    timings["build"] = time.perf_counter() - mark
+
+    mark = time.perf_counter()
+    if front is None or rear is None:
+        default_front, default_rear = _default_extents(caster, low, directions)
+        front = default_front if front is None else front
+        rear = default_rear if rear is None else rear
+    timings["extents"] = time.perf_counter() - mark
+
+    k = int(raster.triangles.shape[0])
+    triangles_all = np.ascontiguousarray(raster.triangles, dtype=np.int64)
+    barycentrics_all = np.ascontiguousarray(raster.barycentrics, dtype=np.float64)
+    coefficients = np.empty((k, 3))
+    hit = np.zeros(k, dtype=bool)
+    offsets = np.full(k, np.nan)
+    cast_seconds = np.zeros(1 + k // _CHUNK)
+    encode_seconds = np.zeros(1 + k // _CHUNK)
+    singular_counts = np.zeros(1 + k // _CHUNK, dtype=np.int64)
+    y_sign = 1.0 if y == "+" else -1.0
+    low_positions = low.positions
+    low_faces = low.faces
+    corner_faces = np.arange(3 * low.n_faces, dtype=np.int64).reshape(-1, 3)
+    cage_positions = cage.positions if cage is not None else None
+
+    def work(index: int) -> int:
+        t0 = time.perf_counter()
+        begin, end = index * _CHUNK, min((index + 1) * _CHUNK, k)
+        triangles = triangles_all[begin:end]
+        weights = barycentrics_all[begin:end]
+        points = _lerp(low_positions, low_faces, triangles, weights)
+        direction, good = _unit(_lerp(directions, low_faces, triangles, weights))
+        if not good.all():
+            direction[~good] = _lerp(unit_low_normals, low_faces, triangles[~good], weights[~good])
+        lead = np.full(end - begin, front)
+        origins = points + front * direction
+        if cage_positions is not None:
+            toward = points - _lerp(cage_positions, low_faces, triangles, weights)
+            along, usable = _unit(toward)
+            length = np.sqrt(np.einsum("kj,kj->k", toward, toward))
+            usable &= length > 1e-9 * max(front, rear, 1e-300)
+            direction[usable] = -along[usable]
+            lead[usable] = length[usable]
+            origins[usable] = points[usable] - toward[usable]
+        t1 = time.perf_counter()
+        hits = caster.first_hit(origins, -direction, max_distance=lead + rear)
+        t2 = time.perf_counter()
+        found = hits.hit
+        normals, good = _unit(_lerp(high_normals, high.faces, hits.triangles, hits.barycentrics))
+        found &= good
+        singular = int((hits.hit & ~good).sum())
+        if space == "tangent":
+            frames = interpolate_frames(tangents, corner_normals, triangles, weights)
+            encoded, bad = encode_normals(normals, frames, y=y)
+            singular += int((bad & found).sum())
+            encoded[~found] = _FLAT
+        else:
+            encoded = normals
+            encoded[~found] = _unit(_lerp(unit_low_normals, low_faces, triangles[~found], weights[~found]))[0]
+        coefficients[begin:end] = encoded
+        hit[begin:end] = found
+        offsets[begin:end] = np.where(found, lead - hits.distances, np.nan)
+        t3 = time.perf_counter()
+        cast_seconds[index] = t2 - t1
+        encode_seconds[index] = (t1 - t0) + (t3 - t2)
+        singular_counts[index] = singular
+        return end - begin
+
+    chunks = range((k + _CHUNK - 1) // _CHUNK)
+    with progress_bar(k, "baking", enabled=progress, unit="ray") as bar:
+        if threads == 1 or len(chunks) <= 1:
+            for index in chunks:
+                bar.update(work(index))
+        else:
+            with ThreadPoolExecutor(threads) as pool:
+                for done in pool.map(work, chunks):
+                    bar.update(done)
+    timings["cast"] = float(cast_seconds.sum())
+    timings["encode"] = float(encode_seconds.sum())
+    timings["rays_wall"] = time.perf_counter() - mark - timings["extents"]
+    del y_sign
+
+    mark = time.perf_counter()
+    texels = np.asarray(raster.texels, dtype=np.int64)
+    n_texels = height * width
+    entries = np.bincount(texels, minlength=n_texels)
+    hits_per_texel = np.bincount(texels, weights=hit, minlength=n_texels)
+    covered = entries > 0
+    value = np.zeros((n_texels, 3))
+    fallback = np.zeros((n_texels, 3))
+    weight = hit.astype(np.float64)
+    for c in range(3):
+        value[:, c] = np.bincount(texels, weights=coefficients[:, c] * weight, minlength=n_texels)
+        fallback[:, c] = np.bincount(texels, weights=coefficients[:, c], minlength=n_texels)
+    missed = covered & (hits_per_texel == 0)
+    value[missed] = fallback[missed]
+    value[~covered] = _FLAT
+    value, _ = _unit(value)
+    offset_sum = np.bincount(texels, weights=np.nan_to_num(offsets), minlength=n_texels)
+    distances = np.full(n_texels, np.nan, dtype=np.float32)
+    reached = hits_per_texel > 0
+    distances[reached] = offset_sum[reached] / hits_per_texel[reached]
+
+    conservative = np.asarray(raster.conservative, dtype=bool)
+    full = np.bincount(texels[~conservative], minlength=n_texels)
+    overlapping = int((full > samples * samples).sum())
+    image = ((value + 1.0) / 2.0).astype(np.float32).reshape(height, width, 3)
+    mask = covered.reshape(height, width)
+    image, padded = dilate(image, mask, padding=padding)
+    timings["dilate"] = time.perf_counter() - mark
+    timings["total"] = time.perf_counter() - start
+
+    result = BakeResult(
+        image=image,
+        mask=mask,
+        miss_mask=missed.reshape(height, width),
+        distances=distances.reshape(height, width),
+        padded=padded,
+        tangents=tangents,
+        front=float(front),
+        rear=float(rear),
+        space=space,
+        y=y,
+        singular=int(singular_counts.sum()),
+        rays=k,
+        timings=timings,
+    )
+    covered_count = int(covered.sum())
+    if overlapping > max(1, 0.001 * covered_count):
+        warnings.warn(f"the low mesh's UVs overlap at {overlapping} of {covered_count} texels; their samples were averaged", BakeWarning, stacklevel=2)
+    if result.miss_ratio > 0.5:
+        warnings.warn(f"{100 * result.miss_ratio:.1f}% of the texels missed the high mesh: do the meshes overlap in space?", BakeWarning, stacklevel=2)
+    warn_degenerate(result.singular, "samples had a singular tangent frame or a zero high-poly normal", "encoded around the normal alone")
+    return result
+
+
+def corner_mesh(low: Mesh, tangents: np.ndarray) -> Mesh:
+    """The low mesh unwelded per corner, with its normals, UVs and the given per-corner tangents.
+
+    A mesh for glTF export whose TANGENT attribute is exactly what the map was baked with (one vertex per
+    corner, so no tangent is averaged away).
+    """
+    normals = low.normals if low.normals is not None else low.vertex_normals()
+    corners = low.faces.reshape(-1)
+    return Mesh(
+        low.positions[corners],
+        np.arange(corners.size).reshape(-1, 3),
+        normals=normals[corners],
+        uvs=low.uvs[corners],
+        tangents=np.asarray(tangents, dtype=np.float64),
+        name=low.name,
+    )
