@@ -33,6 +33,8 @@ DEFAULT_PADDING = 16
 
 _CHUNK = 1 << 16  # samples per work item: one embreex call, and small enough arrays to stay in cache
 _FLAT = np.array([0.0, 0.0, 1.0])
+_EXTEND_RINGS = 2  # texels outside each chart baked from its triangles' planes, before plain dilation
+_EXTRAPOLATE = 1.0  # ... where no barycentric falls below -1 (the texel is not far from the triangle)
 
 
 class BakeWarning(UserWarning):
@@ -194,7 +196,36 @@ def _kernels():
             count = new
         return state == 1
 
-    return lerp, dilate_rings
+    @numba.njit(nogil=True, cache=True)
+    def grow_labels(labels, rings):
+        """Give empty texels (label -1) up to ``rings`` rings out the label of a nearest labelled neighbour."""
+        h, w = labels.shape
+        out = labels.copy()
+        for _ in range(rings):
+            previous = out.copy()
+            changed = False
+            for i in range(h):
+                for j in range(w):
+                    if previous[i, j] >= 0:
+                        continue
+                    best = -1
+                    # orthogonal neighbours first, then diagonal ones
+                    for pass_ in range(2):
+                        for di in range(-1, 2):
+                            for dj in range(-1, 2):
+                                if (di == 0 and dj == 0) or ((di == 0 or dj == 0) != (pass_ == 0)):
+                                    continue
+                                a, b = i + di, j + dj
+                                if best < 0 and 0 <= a < h and 0 <= b < w and previous[a, b] >= 0:
+                                    best = previous[a, b]
+                    if best >= 0:
+                        out[i, j] = best
+                        changed = True
+            if not changed:
+                break
+        return out
+
+    return lerp, dilate_rings, grow_labels
 
 
 _KERNELS = None
@@ -203,8 +234,8 @@ _KERNELS = None
 def _kernel(name: str):
     global _KERNELS
     if _KERNELS is None:
-        lerp, dilate_rings = _kernels()
-        _KERNELS = {"lerp": lerp, "dilate": dilate_rings}
+        lerp, dilate_rings, grow_labels = _kernels()
+        _KERNELS = {"lerp": lerp, "dilate": dilate_rings, "grow": grow_labels}
     return _KERNELS[name]
 
 
@@ -311,14 +342,60 @@ def _smooth_directions(mesh: Mesh, normals: np.ndarray) -> np.ndarray:
     return np.where(good[:, None], directions, unit)
 
 
+def _unclamped_barycentrics(uvs, faces, triangles, texels, height, width):
+    """Barycentrics (not clamped to the triangle) of texel centres in their triangles' UV planes, and validity."""
+    corners = uvs[faces[triangles]]  # (k, 3, 2)
+    x = corners[:, :, 0] * width
+    y = (1.0 - corners[:, :, 1]) * height
+    px = (texels % width) + 0.5
+    py = (texels // width) + 0.5
+    ex1, ey1, ex2, ey2 = x[:, 1] - x[:, 0], y[:, 1] - y[:, 0], x[:, 2] - x[:, 0], y[:, 2] - y[:, 0]
+    qx, qy = px - x[:, 0], py - y[:, 0]
+    area = ex1 * ey2 - ey1 * ex2
+    good = area != 0
+    area = np.where(good, area, 1.0)
+    b1 = (qx * ey2 - qy * ex2) / area
+    b2 = (ex1 * qy - ey1 * qx) / area
+    weights = np.column_stack([1.0 - b1 - b2, b1, b2])
+    return weights, good & (weights.min(axis=1) >= -_EXTRAPOLATE)
+
+
+def _extend(raster, uvs, faces, rings):
+    """Entries that continue each chart linearly past its border (see bake_normal_map, Notes).
+
+    Returns the raster's barycentrics with conservative entries replaced by unclamped ones where that is
+    a moderate extrapolation, the indices of the replaced entries, and extra (texels, triangles, barycentrics) for ``rings`` rings of texels
+    outside the coverage, each in the plane of the triangle of a nearest covered texel.
+    """
+    height, width = raster.height, raster.width
+    texels = np.asarray(raster.texels, dtype=np.int64)
+    triangles = np.asarray(raster.triangles, dtype=np.int64)
+    barycentrics = np.array(raster.barycentrics, dtype=np.float64)
+    border = np.flatnonzero(raster.conservative)
+    replaced = border[:0]
+    if border.size:
+        weights, good = _unclamped_barycentrics(uvs, faces, triangles[border], texels[border], height, width)
+        replaced = border[good]
+        barycentrics[replaced] = weights[good]
+    labels = np.full(height * width, -1, dtype=np.int64)
+    labels[texels[::-1]] = np.arange(texels.size - 1, -1, -1)  # first entry of each texel
+    grown = _kernel("grow")(labels.reshape(height, width), rings).reshape(-1)
+    extra = np.flatnonzero((labels < 0) & (grown >= 0))
+    extra_triangles = triangles[grown[extra]]
+    weights, good = _unclamped_barycentrics(uvs, faces, extra_triangles, extra, height, width)
+    return barycentrics, replaced, extra[good], extra_triangles[good], weights[good]
+
+
 def _default_extents(caster, low: Mesh, directions: np.ndarray) -> tuple[float, float]:
     """front, rear from the distances between low and high along the ray directions (see bake_normal_map)."""
     diagonal = float(np.linalg.norm(np.ptp(low.positions[np.unique(low.faces)], axis=0)))
     stride = max(1, low.n_faces // 20000)
     faces = low.faces[::stride]
-    third = np.full((len(faces), 3), 1.0 / 3.0)
-    points = low.positions[faces].mean(axis=1)
-    probe, good = _unit(np.einsum("kc,kcj->kj", third, directions[faces]))
+    # face centroids, edge midpoints and corners: where the low surface is farthest in and out
+    weights = np.array([[1, 1, 1], [1, 1, 0], [0, 1, 1], [1, 0, 1], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype=np.float64)
+    weights /= weights.sum(axis=1, keepdims=True)
+    points = np.einsum("sc,kcj->ksj", weights, low.positions[faces]).reshape(-1, 3)
+    probe, good = _unit(np.einsum("sc,kcj->ksj", weights, directions[faces]).reshape(-1, 3))
     points, probe = points[good], probe[good]
     floor = 0.005 * diagonal
     if len(points) == 0:
@@ -366,8 +443,8 @@ def bake_normal_map(
     front, rear : float, optional
         Ray extent outside and inside the low surface, in the meshes' units. Default: 1.5 times the
         99th percentile of the outward (inward) distance from the low surface to the high surface along
-        the ray directions, probed at (up to 20000) low face centroids within 10% of the low's
-        bounding-box diagonal, and at least 0.5% of that diagonal.
+        the ray directions, probed at the corners, edge midpoints and centroids of (up to 20000) low faces
+        within 10% of the low's bounding-box diagonal, and at least 0.5% of that diagonal.
     cage : Mesh, optional
         A mesh with the low mesh's topology (same vertex count and faces): rays start at the cage point
         and run through the low point, for at most their distance plus ``rear``; ``front`` is then
@@ -474,6 +551,12 @@ def bake_normal_map(
 
     mark = time.perf_counter()
     raster = rasterize_uv(low.uvs, low.faces, height, width, samples=samples)
+    raster_barycentrics, replaced, extra_texels, extra_triangles, extra_barycentrics = _extend(raster, low.uvs, low.faces, _EXTEND_RINGS if padding else 0)
+    texels = np.concatenate([np.asarray(raster.texels, dtype=np.int64), extra_texels])
+    triangles_all = np.ascontiguousarray(np.concatenate([raster.triangles, extra_triangles]), dtype=np.int64)
+    barycentrics_all = np.ascontiguousarray(np.concatenate([raster_barycentrics, extra_barycentrics]))
+    k = int(triangles_all.shape[0])
+    k_raster = k - extra_texels.size
     timings["raster"] = time.perf_counter() - mark
     mark = time.perf_counter()
     if caster is None:
@@ -487,31 +570,25 @@ def bake_normal_map(
         rear = default_rear if rear is None else rear
     timings["extents"] = time.perf_counter() - mark
 
-    k = int(raster.triangles.shape[0])
-    triangles_all = np.ascontiguousarray(raster.triangles, dtype=np.int64)
-    barycentrics_all = np.ascontiguousarray(raster.barycentrics, dtype=np.float64)
     coefficients = np.empty((k, 3))
     hit = np.zeros(k, dtype=bool)
     offsets = np.full(k, np.nan)
     cast_seconds = np.zeros(1 + k // _CHUNK)
     encode_seconds = np.zeros(1 + k // _CHUNK)
     singular_counts = np.zeros(1 + k // _CHUNK, dtype=np.int64)
-    y_sign = 1.0 if y == "+" else -1.0
     low_positions = low.positions
     low_faces = low.faces
     corner_faces = np.arange(3 * low.n_faces, dtype=np.int64).reshape(-1, 3)
     cage_positions = cage.positions if cage is not None else None
 
-    def work(index: int) -> int:
+    def shade(triangles: np.ndarray, weights: np.ndarray):
+        """Cast and encode the samples at (triangles, weights); returns coefficients, hit, offset, counts, seconds."""
         t0 = time.perf_counter()
-        begin, end = index * _CHUNK, min((index + 1) * _CHUNK, k)
-        triangles = triangles_all[begin:end]
-        weights = barycentrics_all[begin:end]
         points = _lerp(low_positions, low_faces, triangles, weights)
         direction, good = _unit(_lerp(directions, low_faces, triangles, weights))
         if not good.all():
             direction[~good] = _lerp(unit_low_normals, low_faces, triangles[~good], weights[~good])
-        lead = np.full(end - begin, front)
+        lead = np.full(len(triangles), front)
         origins = points + front * direction
         if cage_positions is not None:
             toward = points - _lerp(cage_positions, low_faces, triangles, weights)
@@ -536,12 +613,18 @@ def bake_normal_map(
         else:
             encoded = normals
             encoded[~found] = _unit(_lerp(unit_low_normals, low_faces, triangles[~found], weights[~found]))[0]
+        offset = np.where(found, lead - hits.distances, np.nan)
+        t3 = time.perf_counter()
+        return encoded, found, offset, singular, t2 - t1, (t1 - t0) + (t3 - t2)
+
+    def work(index: int) -> int:
+        begin, end = index * _CHUNK, min((index + 1) * _CHUNK, k)
+        encoded, found, offset, singular, cast, encode = shade(triangles_all[begin:end], barycentrics_all[begin:end])
         coefficients[begin:end] = encoded
         hit[begin:end] = found
-        offsets[begin:end] = np.where(found, lead - hits.distances, np.nan)
-        t3 = time.perf_counter()
-        cast_seconds[index] = t2 - t1
-        encode_seconds[index] = (t1 - t0) + (t3 - t2)
+        offsets[begin:end] = offset
+        cast_seconds[index] = cast
+        encode_seconds[index] = encode
         singular_counts[index] = singular
         return end - begin
 
@@ -554,17 +637,24 @@ def bake_normal_map(
             with ThreadPoolExecutor(threads) as pool:
                 for done in pool.map(work, chunks):
                     bar.update(done)
+    # border texels whose extrapolated ray missed: try again from the closest point of their triangle
+    retry = replaced[~hit[replaced]]
+    if retry.size:
+        encoded, found, offset, singular, cast, encode = shade(triangles_all[retry], np.ascontiguousarray(raster.barycentrics[retry]))
+        coefficients[retry], hit[retry], offsets[retry] = encoded, found, offset
+        cast_seconds[0] += cast
+        encode_seconds[0] += encode
+        singular_counts[0] += singular
     timings["cast"] = float(cast_seconds.sum())
     timings["encode"] = float(encode_seconds.sum())
     timings["rays_wall"] = time.perf_counter() - mark - timings["extents"]
-    del y_sign
 
     mark = time.perf_counter()
-    texels = np.asarray(raster.texels, dtype=np.int64)
     n_texels = height * width
-    entries = np.bincount(texels, minlength=n_texels)
     hits_per_texel = np.bincount(texels, weights=hit, minlength=n_texels)
-    covered = entries > 0
+    covered = np.asarray(raster.counts) > 0
+    extended = np.zeros(n_texels, dtype=bool)
+    extended[extra_texels[hit[k_raster:]]] = True
     value = np.zeros((n_texels, 3))
     fallback = np.zeros((n_texels, 3))
     weight = hit.astype(np.float64)
@@ -573,19 +663,26 @@ def bake_normal_map(
         fallback[:, c] = np.bincount(texels, weights=coefficients[:, c], minlength=n_texels)
     missed = covered & (hits_per_texel == 0)
     value[missed] = fallback[missed]
-    value[~covered] = _FLAT
+    value[~(covered | extended)] = _FLAT
     value, _ = _unit(value)
     offset_sum = np.bincount(texels, weights=np.nan_to_num(offsets), minlength=n_texels)
     distances = np.full(n_texels, np.nan, dtype=np.float32)
     reached = hits_per_texel > 0
     distances[reached] = offset_sum[reached] / hits_per_texel[reached]
 
-    conservative = np.asarray(raster.conservative, dtype=bool)
-    full = np.bincount(texels[~conservative], minlength=n_texels)
-    overlapping = int((full > samples * samples).sum())
     image = ((value + 1.0) / 2.0).astype(np.float32).reshape(height, width, 3)
     mask = covered.reshape(height, width)
-    image, padded = dilate(image, mask, padding=padding)
+    distances[~covered] = np.nan
+    baked = (covered | extended).reshape(height, width)
+    image, padded = dilate(image, baked, padding=padding)
+    grown = padded & ~baked
+    if grown.any():  # means of unit vectors are shorter than 1: make the padding unit again
+        image[grown] = (_unit(2.0 * image[grown].astype(np.float64) - 1.0)[0] + 1.0) / 2.0
+    if padding:
+        # exactly the texels within `padding` rings (Chebyshev distance) of a covered one
+        _, near = dilate(np.zeros((height, width, 1), np.float32), mask, padding=padding)
+        padded &= near
+        image[~padded] = (0.5, 0.5, 1.0)
     timings["dilate"] = time.perf_counter() - mark
     timings["total"] = time.perf_counter() - start
 
@@ -604,9 +701,10 @@ def bake_normal_map(
         rays=k,
         timings=timings,
     )
-    covered_count = int(covered.sum())
-    if overlapping > max(1, 0.001 * covered_count):
-        warnings.warn(f"the low mesh's UVs overlap at {overlapping} of {covered_count} texels; their samples were averaged", BakeWarning, stacklevel=2)
+    if raster.overlaps:
+        warnings.warn(
+            f"the low mesh's UVs overlap: {raster.overlaps} samples lie in more than one triangle (the first face wins)", BakeWarning, stacklevel=2
+        )
     if result.miss_ratio > 0.5:
         warnings.warn(f"{100 * result.miss_ratio:.1f}% of the texels missed the high mesh: do the meshes overlap in space?", BakeWarning, stacklevel=2)
     warn_degenerate(result.singular, "samples had a singular tangent frame or a zero high-poly normal", "encoded around the normal alone")

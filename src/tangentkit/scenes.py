@@ -230,10 +230,14 @@ class DecodeErrors:
         Degrees.
     border : (k,) bool
         Points within ``border_texels`` texels (in UV distance) of their chart's border.
+    decoded, truth : (k, 3) float64
+        The decoded unit normals and the true ones.
     """
 
     angles: np.ndarray
     border: np.ndarray
+    decoded: np.ndarray
+    truth: np.ndarray
 
     @property
     def mean(self) -> float:
@@ -324,4 +328,4 @@ def decode_errors(
     rect = scene.charts[scene.face_charts[triangles]]
     h, w = np.asarray(image).shape[:2]
     distance = np.minimum.reduce([(uv[:, 0] - rect[:, 0]) * w, (rect[:, 2] - uv[:, 0]) * w, (uv[:, 1] - rect[:, 1]) * h, (rect[:, 3] - uv[:, 1]) * h])
-    return DecodeErrors(angles, distance < border_texels)
+    return DecodeErrors(angles, distance < border_texels, decoded, truth)

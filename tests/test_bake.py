@@ -1,0 +1,331 @@
+import warnings
+
+import numpy as np
+import pytest
+
+import tangentkit as tk
+from tangentkit.bake import BakeWarning, corner_mesh, dilate
+from tangentkit.scenes import bumped_torus, decode_errors
+from tangentkit.tangents import corner_tangents
+
+
+def lengyel(mesh):
+    # TODO(bake): switch to the default (MikkTSpace) once tangents.corner_tangents implements it
+    return corner_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.faces, method="lengyel")
+
+
+def plane(cells=8, z=0.0, normal=None, uv_scale=1.0, drop=None):
+    """A unit square grid at height z, uvs = xy; ``normal(xy)`` gives vertex normals (default +z)."""
+    x, y = np.meshgrid(np.linspace(0, 1, cells + 1), np.linspace(0, 1, cells + 1))
+    xy = np.column_stack([x.ravel(), y.ravel()])
+    positions = np.column_stack([xy, np.full(len(xy), z)])
+    i, j = np.meshgrid(np.arange(cells), np.arange(cells), indexing="ij")
+    a = (i * (cells + 1) + j).ravel()
+    faces = np.concatenate([np.column_stack([a, a + 1, a + cells + 2]), np.column_stack([a, a + cells + 2, a + cells + 1])])
+    if drop is not None:
+        centres = positions[faces].mean(axis=1)
+        faces = faces[~drop(centres[:, 0], centres[:, 1])]
+    normals = np.tile([0.0, 0.0, 1.0], (len(xy), 1)) if normal is None else normal(xy)
+    return tk.Mesh(positions, faces, normals=normals, uvs=xy * uv_scale)
+
+
+def tilted(xy):
+    """Vertex normals (x - 0.5, 0, 1): linear in x, so interpolation is exact before normalizing."""
+    return np.column_stack([xy[:, 0] - 0.5, np.zeros(len(xy)), np.ones(len(xy))])
+
+
+def expected_tilted(x, cells=16):
+    """Unit vertex normals of ``tilted`` interpolated linearly between grid lines of a ``cells`` grid."""
+    grid = np.clip(np.floor(x * cells), 0, cells - 1)
+    t = (x * cells - grid)[..., None]
+    unit = lambda a: a / np.linalg.norm(a, axis=-1, keepdims=True)  # noqa: E731
+    at = lambda g: unit(np.stack([g / cells - 0.5, np.zeros_like(g), np.ones_like(g)], axis=-1))  # noqa: E731
+    return unit((1 - t) * at(grid) + t * at(grid + 1))
+
+
+def texel_centres(size):
+    rows, cols = np.mgrid[0:size, 0:size]
+    return (cols + 0.5) / size, 1 - (rows + 0.5) / size
+
+
+# ----------------------------------------------------------------------------------------------------
+# closed-form ray model on planes
+
+
+def test_plane_bake_reads_the_high_normal_straight_below():
+    low = plane(4)
+    high = plane(16, z=-0.05, normal=tilted)
+    result = tk.bake_normal_map(high, low, size=32, tangents=lengyel(low), padding=0)
+    u, _ = texel_centres(32)
+    expected = expected_tilted(u)
+    assert result.mask.all() and not result.miss_mask.any()
+    # the low plane's frame is (x, y, z), so the coefficients are the normal itself
+    assert np.abs(2 * result.image - 1 - expected).max() < 1e-5
+    assert np.allclose(result.distances, -0.05, atol=1e-6)
+
+
+def test_cage_sets_the_ray_direction():
+    low = plane(4)
+    cage = low.replace(positions=low.positions + [0.2, 0.0, 1.0])
+    high = plane(16, z=-0.1, normal=tilted)
+    result = tk.bake_normal_map(high, low, size=32, cage=cage, rear=0.5, tangents=lengyel(low), padding=0)
+    # the ray from (x + 0.2, y, 1) through (x, y, 0) meets z = -0.1 at x - 0.02
+    u, _ = texel_centres(32)
+    inside = u - 0.02 > 0.0
+    expected = expected_tilted(u - 0.02)
+    assert np.abs(2 * result.image - 1 - expected)[inside].max() < 1e-5
+    assert result.miss_mask[~inside].all()  # those rays pass the high plane's edge at x = 0
+
+
+def test_front_and_rear_bound_the_rays():
+    low = plane(2)
+    above, below = plane(2, z=0.05), plane(2, z=-0.05)
+    for high, keyword in ((above, "front"), (below, "rear")):
+        with pytest.warns(BakeWarning, match="missed"):
+            short = tk.bake_normal_map(high, low, size=8, tangents=lengyel(low), front=0.01, rear=0.01, padding=0)
+        assert short.miss_mask.all()
+        long = tk.bake_normal_map(high, low, size=8, tangents=lengyel(low), **{"front": 0.01, "rear": 0.01, keyword: 0.1}, padding=0)
+        assert not long.miss_mask.any()
+        # defaults reach the high surface on either side
+        default = tk.bake_normal_map(high, low, size=8, tangents=lengyel(low), padding=0)
+        assert not default.miss_mask.any()
+        assert getattr(default, keyword) >= 0.05
+
+
+def test_first_hit_is_the_one_nearest_the_cage():
+    low = plane(2)
+    up = plane(2, z=0.02, normal=lambda xy: np.tile([1.0, 0.0, 1.0], (len(xy), 1)))
+    down = plane(2, z=-0.02, normal=lambda xy: np.tile([-1.0, 0.0, 1.0], (len(xy), 1)))
+    both = tk.Mesh(np.vstack([up.positions, down.positions]), np.vstack([up.faces, down.faces + up.n_vertices]), normals=np.vstack([up.normals, down.normals]))
+    result = tk.bake_normal_map(both, low, size=8, tangents=lengyel(low), front=0.1, rear=0.1, padding=0)
+    assert np.allclose(2 * result.image - 1, [np.sqrt(0.5), 0.0, np.sqrt(0.5)], atol=1e-6)
+
+
+def test_misses_are_flagged_not_hidden():
+    low = plane(8)
+    hole = lambda x, y: (np.abs(x - 0.5) < 0.25) & (np.abs(y - 0.5) < 0.25)  # noqa: E731
+    high = plane(8, z=-0.01, normal=tilted, drop=hole)
+    result = tk.bake_normal_map(high, low, size=32, tangents=lengyel(low), front=0.05, rear=0.05, padding=0)
+    u, v = texel_centres(32)
+    inside = hole(u, v)
+    assert result.miss_mask[inside].all() and not result.miss_mask[~inside].any()
+    # missed texels hold the low's own normal (flat), and the mask says so
+    assert np.allclose(result.image[inside], [0.5, 0.5, 1.0])
+    assert np.isnan(result.distances[inside]).all()
+    assert result.misses == inside.sum()
+
+
+def test_meshes_apart_in_space_warn_with_the_ratio():
+    low = plane(4)
+    far = plane(4, z=10.0)
+    with pytest.warns(BakeWarning, match=r"100\.0% of the texels missed.*overlap in space"):
+        result = tk.bake_normal_map(far, low, size=16, tangents=lengyel(low))
+    assert result.miss_ratio == 1.0
+    assert "meshes do not overlap in space?" in result.summary()
+
+
+def test_green_channel_convention():
+    low = plane(4)
+    high = plane(8, z=-0.01, normal=lambda xy: np.column_stack([xy[:, 0] - 0.5, xy[:, 1] - 0.5, np.ones(len(xy))]))
+    plus = tk.bake_normal_map(high, low, size=16, tangents=lengyel(low), padding=0)
+    minus = tk.bake_normal_map(high, low, size=16, tangents=lengyel(low), padding=0, y="-")
+    assert np.allclose(minus.image[..., 1], 1 - plus.image[..., 1], atol=1e-6)
+    assert np.allclose(minus.image[..., [0, 2]], plus.image[..., [0, 2]])
+    # +Y: green grows with v (up the image), i.e. falls with the row index
+    assert plus.image[0, 8, 1] > 0.5 > plus.image[-1, 8, 1]
+
+
+# ----------------------------------------------------------------------------------------------------
+# padding
+
+
+def test_dilate_grows_one_texel_into_a_square():
+    image = np.zeros((9, 9, 3), np.float32)
+    mask = np.zeros((9, 9), bool)
+    image[4, 4], mask[4, 4] = (0.2, 0.4, 0.6), True
+    grown, filled = dilate(image, mask, padding=2)
+    assert filled[2:7, 2:7].all() and filled.sum() == 25
+    assert np.allclose(grown[filled], (0.2, 0.4, 0.6))
+    assert not grown[~filled].any()
+
+
+def test_dilate_takes_the_nearer_chart():
+    image = np.zeros((1, 10, 1), np.float32)
+    mask = np.zeros((1, 10), bool)
+    image[0, 0], image[0, 9] = 1.0, 3.0
+    mask[0, [0, 9]] = True
+    grown, filled = dilate(image, mask, padding=8)
+    assert filled.all()
+    assert grown[0, :5, 0].tolist() == [1.0] * 5 and grown[0, 5:, 0].tolist() == [3.0] * 5
+
+
+def test_bake_pads_every_chart():
+    scene = bumped_torus(high_resolution=(96, 48), low_resolution=(16, 8))
+    result = tk.bake_normal_map(scene.high, scene.low, size=128, tangents=lengyel(scene.low), padding=3)
+    # every texel within 3 rings (Chebyshev distance) of a covered texel holds data
+    near = np.zeros_like(result.mask)
+    padded = np.pad(result.mask, 3)
+    for di in range(7):
+        for dj in range(7):
+            near |= padded[di : di + 128, dj : dj + 128]
+    assert result.padded[near].all() and not result.padded[~near].any()
+    assert np.allclose(result.image[~result.padded], [0.5, 0.5, 1.0])
+
+
+# ----------------------------------------------------------------------------------------------------
+# accuracy against the analytic bumped torus
+
+
+@pytest.fixture(scope="module")
+def torus():
+    scene = bumped_torus()
+    return scene, tk.RayCaster(scene.high), lengyel(scene.low)
+
+
+def test_accuracy_against_the_analytic_normals(torus):
+    scene, caster, tangents = torus
+    result = tk.bake_normal_map(scene.high, scene.low, size=512, tangents=tangents, caster=caster)
+    assert result.misses == 0 and result.singular == 0
+    errors = decode_errors(scene, result.image, tangents=tangents)
+    # Cycles reaches mean 0.05, p99 0.1, border p99 0.4 degrees at 2048; the bilinear part of the error
+    # shrinks with the texel size squared, and this high mesh alone is 0.03 degrees off the truth, so at
+    # 512 texels these bounds are tighter than that target scaled down
+    assert errors.mean < 0.09, str(errors)
+    assert errors.p99 < 0.2, str(errors)
+    assert errors.border_p99 < 0.2, str(errors)
+    # and the error shrinks with the map's resolution
+    coarse = decode_errors(scene, tk.bake_normal_map(scene.high, scene.low, size=128, tangents=tangents, caster=caster).image, tangents=tangents)
+    assert coarse.mean > 4 * errors.mean
+
+
+def test_mirrored_uvs_decode_correctly(torus):
+    _, caster, _ = torus
+    scene = bumped_torus(mirror=True)
+    tangents = lengyel(scene.low)
+    mirrored = np.repeat(scene.face_charts % 2 == 1, 3)
+    assert (tangents[mirrored, 3] == -1).all() and (tangents[~mirrored, 3] == 1).all()
+    result = tk.bake_normal_map(scene.high, scene.low, size=512, tangents=tangents, caster=caster)
+    errors = decode_errors(scene, result.image, tangents=tangents)
+    assert errors.mean < 0.09 and errors.p99 < 0.2 and errors.border_p99 < 0.2, str(errors)
+
+
+def test_object_and_tangent_space_maps_decode_to_the_same_normals(torus):
+    scene, caster, tangents = torus
+    common = dict(size=256, tangents=tangents, caster=caster)
+    tangent = decode_errors(scene, tk.bake_normal_map(scene.high, scene.low, **common).image, tangents=tangents, count=50_000)
+    world = decode_errors(scene, tk.bake_normal_map(scene.high, scene.low, space="object", **common).image, space="object", count=50_000)
+    between = np.degrees(np.arccos(np.clip(np.einsum("kj,kj->k", tangent.decoded, world.decoded), -1, 1)))
+    assert np.percentile(between, 99) < 0.25 and between.mean() < 0.05
+
+
+def test_flat_high_equal_to_low_is_flat_blue(torus):
+    scene = torus[0]
+    low = scene.low
+    result = tk.bake_normal_map(low, low, size=128, tangents=lengyel(low))
+    assert result.misses == 0
+    raster = tk.rasterize_uv(low.uvs, low.faces, 128, 128)
+    border = np.zeros(128 * 128, bool)
+    border[raster.texels[raster.conservative]] = True
+    border = border.reshape(128, 128)
+    deviation = np.abs(result.image - [0.5, 0.5, 1.0]).max(axis=2)
+    assert deviation[result.mask & ~border].max() < 2e-5
+    # texels whose centre lies just outside the chart extend its plane a little: still flat to 8 bits
+    assert deviation[border].max() < 1e-3
+
+
+def test_supersampling_averages_in_the_frames(torus):
+    scene, caster, tangents = torus
+    one = tk.bake_normal_map(scene.high, scene.low, size=256, tangents=tangents, caster=caster)
+    four = tk.bake_normal_map(scene.high, scene.low, size=256, samples=2, tangents=tangents, caster=caster)
+    assert four.rays > 3.5 * one.rays
+    assert np.allclose(np.linalg.norm(2 * four.image - 1, axis=2), 1.0, atol=1e-5)
+    e1 = decode_errors(scene, one.image, tangents=tangents, count=50_000)
+    e4 = decode_errors(scene, four.image, tangents=tangents, count=50_000)
+    # on a smooth field, a box filter one texel wide adds h^2/24 f'' to the h^2/8 f'' of bilinear
+    # reconstruction: the supersampled map's error is about 4/3 of the point-sampled one
+    assert 1.15 < e4.mean / e1.mean < 1.5, (str(e1), str(e4))
+
+
+@pytest.mark.parametrize("scale", [1e-6, 1e6])
+def test_tiny_and_huge_scenes_give_the_same_map(scale):
+    options = dict(high_resolution=(96, 48), low_resolution=(16, 8))
+    base = bumped_torus(**options)
+    scaled = bumped_torus(**options, scale=scale, offset=(3 * scale, 0.0, -scale))
+    a = tk.bake_normal_map(base.high, base.low, size=64, tangents=lengyel(base.low))
+    b = tk.bake_normal_map(scaled.high, scaled.low, size=64, tangents=lengyel(scaled.low))
+    assert np.array_equal(a.mask, b.mask) and np.array_equal(a.padded, b.padded)
+    assert np.abs(a.image - b.image).max() < 1e-5
+    assert b.front == pytest.approx(a.front * scale, rel=1e-6)
+    assert np.allclose(b.distances[a.mask], a.distances[a.mask] * scale, rtol=1e-4, atol=1e-5 * scale, equal_nan=True)
+
+
+def test_glb_mesh_carries_the_baking_tangents(tmp_path, torus):
+    scene, _, tangents = torus
+    mesh = corner_mesh(scene.low, tangents)
+    assert mesh.n_vertices == 3 * scene.low.n_faces
+    tk.save(mesh, tmp_path / "low.glb", normal_map=np.full((4, 4, 3), 0.5, np.float32))
+    back = tk.load(tmp_path / "low.glb")
+    assert np.allclose(back.tangents, tangents, atol=1e-6)
+    assert np.allclose(back.uvs, mesh.uvs, atol=1e-6)
+
+
+# ----------------------------------------------------------------------------------------------------
+# bad input
+
+
+def test_low_without_uvs_points_at_unwrap():
+    low = plane(2)
+    with pytest.raises(tk.MeshError, match=r"has no UVs.*tangentkit unwrap"):
+        tk.bake_normal_map(low, low.replace(uvs=None), size=8)
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"size": -3}, "size must be a positive integer, got -3"),
+        ({"size": 2.5}, "size must be a positive integer, got 2.5"),
+        ({"size": 8, "samples": 0}, "samples must be a positive integer, got 0"),
+        ({"size": 8, "padding": -1}, "padding must be an integer >= 0, got -1"),
+        ({"size": 8, "front": -1.0}, r"front must be a finite distance >= 0, got -1\.0"),
+        ({"size": 8, "rear": "far"}, "rear must be a distance >= 0, got 'far'"),
+        ({"size": 8, "space": "world"}, "space must be 'tangent' or 'object', got 'world'"),
+        ({"size": 8, "y": "up"}, r"y must be '\+'"),
+        ({"size": 8, "caster": "embree"}, "caster must be a tangentkit.RayCaster, got str"),
+    ],
+)
+def test_options_are_validated(options, message):
+    low = plane(2)
+    with pytest.raises(tk.OptionError, match=message):
+        tk.bake_normal_map(low, low, **options)
+
+
+def test_cage_must_match_the_low_topology():
+    low = plane(2)
+    with pytest.raises(tk.MeshError, match=r"cage must have the low mesh's topology.*got 16 vertices"):
+        tk.bake_normal_map(low, low, size=8, cage=plane(3))
+
+
+def test_tangents_must_be_per_corner():
+    low = plane(2)
+    with pytest.raises(tk.MeshError, match=r"tangents must have 24 rows"):
+        tk.bake_normal_map(low, low, size=8, tangents=np.tile([1.0, 0, 0, 1], (9, 1)))
+
+
+def test_overlapping_uvs_warn_and_bake_anyway():
+    low = plane(2)
+    doubled = tk.Mesh(
+        np.vstack([low.positions, low.positions + [0, 0, 0.0]]),
+        np.vstack([low.faces, low.faces + low.n_vertices]),
+        normals=np.vstack([low.normals] * 2),
+        uvs=np.vstack([low.uvs] * 2),
+    )
+    with pytest.warns(BakeWarning, match="UVs overlap"):
+        result = tk.bake_normal_map(low, doubled, size=8, tangents=lengyel(doubled))
+    assert result.mask.all() and result.misses == 0
+
+
+def test_no_warning_for_a_clean_bake():
+    low = plane(4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tk.bake_normal_map(plane(8, z=-0.01), low, size=16, tangents=lengyel(low))
