@@ -162,14 +162,19 @@ def test_dilate_takes_the_nearer_chart():
 def test_bake_pads_every_chart():
     scene = bumped_torus(high_resolution=(96, 48), low_resolution=(16, 8))
     result = tk.bake_normal_map(scene.high, scene.low, size=128, tangents=lengyel(scene.low), padding=3)
-    # every texel within 3 rings (Chebyshev distance) of a covered texel holds data
-    near = np.zeros_like(result.mask)
-    padded = np.pad(result.mask, 3)
-    for di in range(7):
-        for dj in range(7):
-            near |= padded[di : di + 128, dj : dj + 128]
-    assert result.padded[near].all() and not result.padded[~near].any()
+
+    def near(rings):  # texels within `rings` (Chebyshev distance) of a covered texel
+        out = np.zeros_like(result.mask)
+        padded = np.pad(result.mask, rings)
+        for di in range(2 * rings + 1):
+            for dj in range(2 * rings + 1):
+                out |= padded[di : di + 128, dj : dj + 128]
+        return out
+
+    # every texel within 3 rings holds data; the 2 rings baked past the border may add 2 more
+    assert result.padded[near(3)].all() and not result.padded[~near(5)].any()
     assert np.allclose(result.image[~result.padded], [0.5, 0.5, 1.0])
+    assert np.allclose(np.linalg.norm(2 * result.image[result.padded] - 1, axis=1), 1.0, atol=1e-5)
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -329,3 +334,23 @@ def test_no_warning_for_a_clean_bake():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         tk.bake_normal_map(plane(8, z=-0.01), low, size=16, tangents=lengyel(low))
+
+
+def test_fused_encoding_equals_the_two_step_reference(rng):
+    from tangentkit.tangentspace import encode_at, encode_normals, interpolate_frames
+
+    m, k = 50, 5000
+    tangents = np.column_stack([rng.normal(size=(3 * m, 3)), np.where(rng.random(3 * m) < 0.5, -1.0, 1.0)])
+    corner_normals = rng.normal(size=(3 * m, 3)) * rng.uniform(0.5, 2.0, size=(3 * m, 1))
+    corner_normals[:6] = [0.0, 0.0, 3.0]
+    tangents[:6, :3] = [0.0, 0.0, 2.0]  # two faces with tangent parallel to the normal: singular frames
+    corner_normals[6:9] = 0.0  # a face with zero normals
+    triangles = rng.integers(0, m, size=k)
+    triangles[:10] = [0, 1, 2] * 3 + [0]
+    barycentrics = rng.dirichlet([1.0, 1.0, 1.0], size=k)
+    targets = rng.normal(size=(k, 3))
+    for y in ("+", "-"):
+        expected, expected_singular = encode_normals(targets, interpolate_frames(tangents, corner_normals, triangles, barycentrics), y=y)
+        got, singular = encode_at(targets, tangents, corner_normals, triangles, barycentrics, y=y)
+        assert expected_singular[:9].all() and np.array_equal(singular, expected_singular)
+        assert np.abs(got - expected).max() < 1e-9

@@ -60,7 +60,8 @@ class BakeResult:
         Signed distance from the low surface to the high-poly hit along the ray direction (positive
         outward, towards ``front``), averaged over the texel's hits; NaN where there is no hit.
     padded : (h, w) bool
-        Texels that hold data after dilation (covered or filled by padding).
+        Texels that hold data after padding: all within ``padding`` rings of a covered texel (and
+        at most 2 rings more, where the charts were baked past their borders).
     tangents : (3m, 4) float64
         The low mesh's per-corner tangents the map was encoded with.
     front, rear : float
@@ -225,7 +226,42 @@ def _kernels():
                 break
         return out
 
-    return lerp, dilate_rings, grow_labels
+    @numba.njit(nogil=True, cache=True)
+    def accumulate(texels, coefficients, hit, offsets, n_texels):
+        """Per texel: unit mean of the hit samples' coefficients (of all samples where none hit), hits, mean offset."""
+        value = np.zeros((n_texels, 3))
+        fallback = np.zeros((n_texels, 3))
+        hits = np.zeros(n_texels, np.int64)
+        entries = np.zeros(n_texels, np.int64)
+        offset = np.zeros(n_texels)
+        for i in range(texels.shape[0]):
+            t = texels[i]
+            entries[t] += 1
+            for c in range(3):
+                fallback[t, c] += coefficients[i, c]
+            if hit[i]:
+                hits[t] += 1
+                offset[t] += offsets[i]
+                for c in range(3):
+                    value[t, c] += coefficients[i, c]
+        distances = np.full(n_texels, np.nan, np.float32)
+        for t in range(n_texels):
+            if entries[t] == 0:
+                value[t, 0], value[t, 1], value[t, 2] = 0.0, 0.0, 1.0
+                continue
+            if hits[t] == 0:
+                value[t, :] = fallback[t, :]
+            else:
+                distances[t] = offset[t] / hits[t]
+            length = np.sqrt(value[t, 0] ** 2 + value[t, 1] ** 2 + value[t, 2] ** 2)
+            if length > 0:
+                for c in range(3):
+                    value[t, c] /= length
+            else:
+                value[t, 0], value[t, 1], value[t, 2] = 0.0, 0.0, 1.0
+        return value, hits, distances
+
+    return lerp, dilate_rings, grow_labels, accumulate
 
 
 _KERNELS = None
@@ -234,8 +270,8 @@ _KERNELS = None
 def _kernel(name: str):
     global _KERNELS
     if _KERNELS is None:
-        lerp, dilate_rings, grow_labels = _kernels()
-        _KERNELS = {"lerp": lerp, "dilate": dilate_rings, "grow": grow_labels}
+        lerp, dilate_rings, grow_labels, accumulate = _kernels()
+        _KERNELS = {"lerp": lerp, "dilate": dilate_rings, "grow": grow_labels, "accumulate": accumulate}
     return _KERNELS[name]
 
 
@@ -508,7 +544,7 @@ def bake_normal_map(
     from ._progress import progress as progress_bar
     from .raster import rasterize_uv
     from .raycast import RayCaster
-    from .tangentspace import _sign_y, encode_normals, interpolate_frames
+    from .tangentspace import _sign_y, encode_at
 
     start = time.perf_counter()
     timings: dict[str, float] = {}
@@ -606,8 +642,7 @@ def bake_normal_map(
         found &= good
         singular = int((hits.hit & ~good).sum())
         if space == "tangent":
-            frames = interpolate_frames(tangents, corner_normals, triangles, weights)
-            encoded, bad = encode_normals(normals, frames, y=y)
+            encoded, bad = encode_at(normals, tangents, corner_normals, triangles, weights, y=y)
             singular += int((bad & found).sum())
             encoded[~found] = _FLAT
         else:
@@ -651,38 +686,23 @@ def bake_normal_map(
 
     mark = time.perf_counter()
     n_texels = height * width
-    hits_per_texel = np.bincount(texels, weights=hit, minlength=n_texels)
+    value, hits_per_texel, distances = _kernel("accumulate")(texels, coefficients, hit, offsets, n_texels)
     covered = np.asarray(raster.counts) > 0
     extended = np.zeros(n_texels, dtype=bool)
     extended[extra_texels[hit[k_raster:]]] = True
-    value = np.zeros((n_texels, 3))
-    fallback = np.zeros((n_texels, 3))
-    weight = hit.astype(np.float64)
-    for c in range(3):
-        value[:, c] = np.bincount(texels, weights=coefficients[:, c] * weight, minlength=n_texels)
-        fallback[:, c] = np.bincount(texels, weights=coefficients[:, c], minlength=n_texels)
     missed = covered & (hits_per_texel == 0)
-    value[missed] = fallback[missed]
     value[~(covered | extended)] = _FLAT
-    value, _ = _unit(value)
-    offset_sum = np.bincount(texels, weights=np.nan_to_num(offsets), minlength=n_texels)
-    distances = np.full(n_texels, np.nan, dtype=np.float32)
-    reached = hits_per_texel > 0
-    distances[reached] = offset_sum[reached] / hits_per_texel[reached]
-
+    distances[~covered] = np.nan
     image = ((value + 1.0) / 2.0).astype(np.float32).reshape(height, width, 3)
     mask = covered.reshape(height, width)
-    distances[~covered] = np.nan
+    timings["accumulate"] = time.perf_counter() - mark
+    mark = time.perf_counter()
     baked = (covered | extended).reshape(height, width)
+    # every texel within `padding` rings of a covered one gets data (up to _EXTEND_RINGS more may)
     image, padded = dilate(image, baked, padding=padding)
     grown = padded & ~baked
     if grown.any():  # means of unit vectors are shorter than 1: make the padding unit again
         image[grown] = (_unit(2.0 * image[grown].astype(np.float64) - 1.0)[0] + 1.0) / 2.0
-    if padding:
-        # exactly the texels within `padding` rings (Chebyshev distance) of a covered one
-        _, near = dilate(np.zeros((height, width, 1), np.float32), mask, padding=padding)
-        padded &= near
-        image[~padded] = (0.5, 0.5, 1.0)
     timings["dilate"] = time.perf_counter() - mark
     timings["total"] = time.perf_counter() - start
 
