@@ -1,0 +1,193 @@
+"""Benchmark: end-to-end normal-map baking against Blender 4.5 (Cycles, selected to active), same meshes, same run.
+
+Scene: the bumped torus of ``tangentkit.scenes`` with a ~1.3M-triangle high mesh (PLY) and a 2304-triangle
+low mesh with 8 UV charts (OBJ), written to a temporary folder and loaded from there by both bakers.
+
+For each map size it prints:
+
+* tangentkit end to end: load both meshes, build the Embree scene, bake, write a float EXR (and the bake
+  call alone); rays/s of the whole bake call and of its ray stage, beside embreex's raw rate on the same
+  rays (cast straight through the embreex scene, no tangentkit code around it) measured in the same run;
+* Blender: ``bpy.ops.object.bake(type="NORMAL")`` alone and end to end (import both files, bake, save EXR,
+  measured inside the Blender process) and the process wall time including Python/bpy start-up;
+* accuracy of both maps decoded the same way (bilinear lookup, MikkTSpace frames of the low mesh from
+  ``tangentkit.corner_tangents``, angle to the analytic normal): mean, p99 and p99 within one texel of a
+  chart border, in degrees.
+
+Blender runs as a subprocess of ``$TANGENTKIT_BLENDER_PYTHON`` (default ``/tmp/bpyvenv/bin/python`` when it
+exists); without it the Blender columns are skipped with a note.
+
+Usage::
+
+    PYTHONPATH=src python benchmarks/bake.py [--sizes 1024 2048 4096] [--high 1140 570] [--samples 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+import tangentkit as tk
+from tangentkit.bake import DEFAULT_PADDING
+from tangentkit.scenes import bumped_torus, decode_errors
+
+BLENDER_SCRIPT = r"""
+import json, sys, time
+started = time.perf_counter()
+import bpy
+config = json.loads(sys.argv[-1])
+bpy.ops.wm.read_factory_settings(use_empty=True)
+t0 = time.perf_counter()
+bpy.ops.wm.ply_import(filepath=config["high"])
+high = bpy.context.selected_objects[0]
+bpy.ops.wm.obj_import(filepath=config["low"])
+low = bpy.context.selected_objects[0]
+for obj in (high, low):
+    obj.data.shade_smooth()
+imported = time.perf_counter() - t0
+scene = bpy.context.scene
+scene.render.engine = "CYCLES"
+scene.cycles.device = "CPU"
+scene.cycles.samples = config["samples"]
+image = bpy.data.images.new("bake", width=config["size"], height=config["size"], float_buffer=True, alpha=False)
+image.colorspace_settings.name = "Non-Color"
+material = bpy.data.materials.new("bake")
+material.use_nodes = True
+node = material.node_tree.nodes.new("ShaderNodeTexImage")
+node.image = image
+material.node_tree.nodes.active = node
+low.data.materials.clear()
+low.data.materials.append(material)
+bpy.ops.object.select_all(action="DESELECT")
+high.select_set(True)
+low.select_set(True)
+bpy.context.view_layer.objects.active = low
+t1 = time.perf_counter()
+bpy.ops.object.bake(
+    type="NORMAL", use_selected_to_active=True, cage_extrusion=config["front"],
+    max_ray_distance=config["front"] + config["rear"], margin=config["margin"], margin_type="EXTEND",
+    normal_space="TANGENT", normal_r="POS_X", normal_g="POS_Y", normal_b="POS_Z",
+)
+baked = time.perf_counter() - t1
+image.filepath_raw = config["output"]
+image.file_format = "OPEN_EXR"
+image.save()
+print("RESULT " + json.dumps({"import": imported, "bake": baked, "end_to_end": time.perf_counter() - t0, "in_process": time.perf_counter() - started}))
+"""
+
+
+def blender_python() -> str | None:
+    path = os.environ.get("TANGENTKIT_BLENDER_PYTHON", "/tmp/bpyvenv/bin/python")
+    return path if path and Path(path).exists() else None
+
+
+def raw_embree_rate(caster, low, front, rear, size, samples, threads):
+    """Rays/s of embreex alone on the bake's rays (sample points of the raster, smooth directions)."""
+    from tangentkit.bake import _lerp, _smooth_directions, _unit
+
+    raster = tk.rasterize_uv(low.uvs, low.faces, size, size, samples=samples)
+    points = _lerp(low.positions, low.faces, raster.triangles, raster.barycentrics)
+    directions, _ = _unit(_lerp(_smooth_directions(low, low.normals), low.faces, raster.triangles, raster.barycentrics))
+    origins32 = caster._to_embree(points + front * directions)
+    directions32 = np.ascontiguousarray(-directions, dtype=np.float32)
+    limit32 = np.full(len(points), (front + rear) * caster._scale, dtype=np.float32)
+    batch = 1 << 16
+
+    def run(start):
+        caster._scene.run(origins32[start : start + batch], directions32[start : start + batch], dists=limit32[start : start + batch].copy(), output=1)
+
+    run(0)  # warm
+    begin = time.perf_counter()
+    with ThreadPoolExecutor(threads) as pool:
+        list(pool.map(run, range(0, len(points), batch)))
+    return len(points) / (time.perf_counter() - begin)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1024, 2048, 4096])
+    parser.add_argument("--high", type=int, nargs=2, default=[1140, 570], help="high grid (2*a*b triangles)")
+    parser.add_argument("--samples", type=int, default=1)
+    parser.add_argument("--points", type=int, default=200_000, help="evaluation points for the accuracy columns")
+    args = parser.parse_args()
+    threads = os.cpu_count() or 1
+    blender = blender_python()
+
+    scene = bumped_torus(high_resolution=tuple(args.high))
+    tangents = tk.corner_tangents(scene.low.positions, scene.low.normals, scene.low.uvs, scene.low.faces)
+    folder = Path(tempfile.mkdtemp(prefix="tangentkit-bench-"))
+    high_path, low_path = folder / "high.ply", folder / "low.obj"
+    tk.save(scene.high, high_path)
+    tk.save(scene.low, low_path)
+    print(f"# bake benchmark {time.strftime('%Y-%m-%d %H:%M')}, {threads} threads, high {scene.high.n_faces} triangles (PLY), "
+          f"low {scene.low.n_faces} triangles (OBJ), samples {args.samples}, padding {DEFAULT_PADDING}")
+    print(f"# Blender: {blender or 'not available (set TANGENTKIT_BLENDER_PYTHON)'}")
+
+    rows = []
+    for size in args.sizes:
+        row = {"size": size}
+        t0 = time.perf_counter()
+        high = tk.load(high_path)
+        low = tk.load(low_path)
+        t1 = time.perf_counter()
+        caster = tk.RayCaster(high)
+        t2 = time.perf_counter()
+        result = tk.bake_normal_map(high, low, size=size, samples=args.samples, caster=caster)
+        t3 = time.perf_counter()
+        tk.write_image(folder / f"ours_{size}.exr", result.image)
+        t4 = time.perf_counter()
+        row.update(load=t1 - t0, build=t2 - t1, bake=t3 - t2, write=t4 - t3, ours=t4 - t0, rays=result.rays)
+        row["rate"] = result.rays / (t3 - t2)
+        row["ray_stage_rate"] = result.rays / result.timings["rays_wall"]
+        row["timings"] = result.timings
+        row["raw"] = raw_embree_rate(caster, low, result.front, result.rear, size, args.samples, threads)
+        errors = decode_errors(scene, result.image, tangents=result.tangents, count=args.points)
+        row["ours_err"] = (errors.mean, errors.p99, errors.border_p99)
+        if blender:
+            config = {
+                "high": str(high_path), "low": str(low_path), "size": size, "samples": args.samples,
+                "front": result.front, "rear": result.rear, "margin": DEFAULT_PADDING, "output": str(folder / f"blender_{size}.exr"),
+            }
+            begin = time.perf_counter()
+            done = subprocess.run([blender, "-c", BLENDER_SCRIPT, json.dumps(config)], capture_output=True, text=True)
+            wall = time.perf_counter() - begin
+            lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
+            if done.returncode or not lines:
+                print(f"# Blender failed at {size}: {done.stderr.strip()[-500:]}")
+            else:
+                measured = json.loads(lines[-1][7:])
+                row.update(blender_bake=measured["bake"], blender_end=measured["end_to_end"], blender_wall=wall)
+                image = tk.read_image(config["output"])[..., :3]
+                errors = decode_errors(scene, image, tangents=tangents, count=args.points)
+                row["blender_err"] = (errors.mean, errors.p99, errors.border_p99)
+        rows.append(row)
+        print(f"# {size}: ours stages " + ", ".join(f"{k} {v:.2f}" for k, v in result.timings.items()), flush=True)
+
+    print()
+    print("| size | ours end-to-end s | ours bake s | load s | build s | write s | Blender bake s | Blender end-to-end s | Blender process s | ours/Blender (end-to-end) | Mrays/s bake call | Mrays/s ray stage | Mrays/s embreex raw |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        b = lambda key: f"{r[key]:.2f}" if key in r else "-"  # noqa: E731
+        ratio = f"{r['ours'] / r['blender_end']:.3f} (1/{r['blender_end'] / r['ours']:.1f})" if "blender_end" in r else "-"
+        print(f"| {r['size']} | {r['ours']:.2f} | {r['bake']:.2f} | {r['load']:.2f} | {r['build']:.2f} | {r['write']:.2f} | {b('blender_bake')} | {b('blender_end')} | {b('blender_wall')} | {ratio} | "
+              f"{r['rate'] / 1e6:.2f} | {r['ray_stage_rate'] / 1e6:.2f} | {r['raw'] / 1e6:.2f} |")
+    print()
+    print("| size | ours mean deg | ours p99 deg | ours border p99 deg | Blender mean deg | Blender p99 deg | Blender border p99 deg |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        ours = " | ".join(f"{v:.4f}" for v in r["ours_err"])
+        theirs = " | ".join(f"{v:.4f}" for v in r["blender_err"]) if "blender_err" in r else "- | - | -"
+        print(f"| {r['size']} | {ours} | {theirs} |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,139 @@
+"""``tangentkit bake HIGH LOW -o OUT``: bake a high mesh's normals into the low mesh's normal map."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import sys
+import warnings
+from pathlib import Path
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
+
+
+def non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}")
+    return value
+
+
+def distance(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a distance >= 0, got {text!r}") from None
+    if not value >= 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a finite distance >= 0, got {text!r}")
+    return value
+
+
+def register(subparsers) -> None:
+    from ..bake import DEFAULT_PADDING
+
+    parser = subparsers.add_parser(
+        "bake",
+        help="bake a high-poly mesh's normals into a normal map of a low-poly mesh with UVs",
+        description=(
+            "Bake HIGH's normals into a normal map of LOW's UV layout, encoded in LOW's MikkTSpace "
+            "tangent frames (or in object space). Rays start FRONT outside the low surface and run back "
+            "through it for at most FRONT + REAR; the first high-poly hit is taken."
+        ),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("high", type=Path, help="high-poly mesh (OBJ, PLY, glTF, GLB)")
+    parser.add_argument("low", type=Path, help="low-poly mesh with UVs (OBJ, PLY, glTF, GLB)")
+    parser.add_argument("-o", "--output", type=Path, required=True, help="normal map to write: .png, .tif (8/16 bit) or .exr (float)")
+    parser.add_argument("--size", type=positive_int, required=True, help="map size in texels (N x N)")
+    parser.add_argument("--samples", type=positive_int, default=1, help="samples per texel and axis (S x S rays per texel)")
+    parser.add_argument("--front", type=distance, default=None, help="ray start outside the low surface, in mesh units (default: measured from the meshes)")
+    parser.add_argument("--rear", type=distance, default=None, help="ray reach inside the low surface, in mesh units (default: measured from the meshes)")
+    parser.add_argument("--cage", type=Path, default=None, help="cage mesh with LOW's topology: rays run from the cage through the low surface")
+    parser.add_argument("--space", choices=("tangent", "object"), default="tangent", help="tangent-space (MikkTSpace) or object-space map")
+    parser.add_argument("--y", choices=("+", "-"), default="+", help="green channel: + is OpenGL/glTF/Blender, - is DirectX")
+    parser.add_argument("--padding", type=non_negative_int, default=DEFAULT_PADDING, help="texels to grow each chart by (enough for mip level 3)")
+    parser.add_argument("--bits", type=int, choices=(8, 16), default=16, help="bit depth of PNG and TIFF maps")
+    parser.add_argument("--glb", type=Path, default=None, help="also write LOW with its tangents and the map as normal texture (.glb)")
+    parser.add_argument("--miss-map", type=Path, default=None, help="also write a mask image: 1 where a texel's rays all missed")
+    parser.add_argument("--threads", type=positive_int, default=None, help="threads to cast with (default: all cores)")
+    parser.set_defaults(run=run)
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from .._errors import FileFormatError, OptionError
+    from ..bake import BakeWarning, bake_normal_map, corner_mesh
+    from ..io import IMAGE_FORMATS, _suffix, atomic_path, load, save, write_image
+
+    # check every output before the (long) bake
+    _suffix(args.output, IMAGE_FORMATS, "image")
+    if args.miss_map is not None:
+        _suffix(args.miss_map, IMAGE_FORMATS, "image")
+    if args.glb is not None:
+        _suffix(args.glb, (".glb", ".gltf"), "glTF")
+        if args.space != "tangent":
+            raise OptionError("--glb needs a tangent-space map (glTF normal textures are tangent space), got --space object")
+    for path in (args.output, args.miss_map, args.glb):
+        if path is not None and not (path.parent if str(path.parent) else Path(".")).is_dir():
+            raise FileFormatError(f"cannot write {path}: folder {path.parent} does not exist")
+
+    low = load(args.low)
+    if low.uvs is None:
+        raise FileFormatError(f"{args.low}: the low mesh has no UVs; unwrap it first (tangentkit unwrap {args.low} -o LOW_UV.glb)")
+    high = load(args.high)
+    cage = load(args.cage) if args.cage is not None else None
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = bake_normal_map(
+            high,
+            low,
+            size=args.size,
+            samples=args.samples,
+            front=args.front,
+            rear=args.rear,
+            cage=cage,
+            space=args.space,
+            y=args.y,
+            padding=args.padding,
+            threads=args.threads,
+            progress=True,
+        )
+    for warning in caught:
+        if issubclass(warning.category, BakeWarning) and "missed" in str(warning.message):
+            continue  # reported as the error below
+        sys.stderr.write(f"tangentkit bake: warning: {warning.message}\n")
+    if result.miss_ratio > 0.5:
+        raise OptionError(
+            f"{100 * result.miss_ratio:.1f}% of the {result.texels} texels missed {args.high.name}: do the meshes overlap in space? "
+            f"(front {result.front:.4g}, rear {result.rear:.4g}; try larger --front/--rear); nothing written"
+        )
+
+    bits = None if args.output.suffix.lower() == ".exr" else args.bits
+    with contextlib.ExitStack() as stack:  # every output appears together, or none
+        temporary = stack.enter_context(atomic_path(args.output))
+        write_image(temporary, result.image, bits=bits)
+        if args.miss_map is not None:
+            temporary = stack.enter_context(atomic_path(args.miss_map))
+            write_image(temporary, result.miss_mask.astype(np.float32), bits=None if args.miss_map.suffix.lower() == ".exr" else 8)
+        if args.glb is not None:
+            texture = result.image.copy()
+            if args.y == "-":  # glTF normal textures are +Y
+                texture[..., 1] = 1.0 - texture[..., 1]
+            temporary = stack.enter_context(atomic_path(args.glb))
+            save(corner_mesh(low, result.tangents), temporary, normal_map=texture)
+    written = ", ".join(str(p) for p in (args.output, args.miss_map, args.glb) if p is not None)
+    print(f"{result.summary()} -> {written}")
+    return 0
