@@ -354,3 +354,91 @@ def test_fused_encoding_equals_the_two_step_reference(rng):
         got, singular = encode_at(targets, tangents, corner_normals, triangles, barycentrics, y=y)
         assert expected_singular[:9].all() and np.array_equal(singular, expected_singular)
         assert np.abs(got - expected).max() < 1e-9
+
+
+# ----------------------------------------------------------------------------------------------------
+# command line
+
+
+@pytest.fixture(scope="module")
+def scene_files(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("bake_cli")
+    scene = bumped_torus(high_resolution=(96, 48), low_resolution=(16, 8))
+    tk.save(scene.high, folder / "high.ply")
+    tk.save(scene.low, folder / "low.obj")
+    tk.save(scene.low.replace(uvs=None), folder / "bare.obj")
+    tk.save(scene.high.replace(positions=scene.high.positions + [0.0, 0.0, 50.0]), folder / "far.ply")
+    return folder
+
+
+def cli(*argv):
+    from tangentkit.cli.main import main
+
+    return main([str(a) for a in argv])
+
+
+def png_bit_depth(path):
+    return path.read_bytes()[24]  # IHDR: 8-byte signature, length, type, width, height, then bit depth
+
+
+def test_cli_bake_writes_map_glb_and_miss_map(scene_files, tmp_path, capsys):
+    out, glb, miss = tmp_path / "map.png", tmp_path / "low.glb", tmp_path / "miss.png"
+    code = cli("bake", scene_files / "high.ply", scene_files / "low.obj", "-o", out, "--size", 64, "--glb", glb, "--miss-map", miss)
+    assert code == 0
+    line = capsys.readouterr().out.strip()
+    assert "64x64" in line and "texels" in line and "missed" in line and line.count("\n") == 0
+    assert png_bit_depth(out) == 16 and png_bit_depth(miss) == 8
+    image = tk.read_image(out)
+    assert image.shape == (64, 64, 3)
+    back = tk.load(glb)
+    assert back.tangents is not None and back.n_faces == 2 * 16 * 8
+
+
+def test_cli_bake_exr_and_8_bit(scene_files, tmp_path):
+    assert cli("bake", scene_files / "high.ply", scene_files / "low.obj", "-o", tmp_path / "map.exr", "--size", 32) == 0
+    assert cli("bake", scene_files / "high.ply", scene_files / "low.obj", "-o", tmp_path / "map.png", "--size", 32, "--bits", 8) == 0
+    assert png_bit_depth(tmp_path / "map.png") == 8
+    exr, png = tk.read_image(tmp_path / "map.exr"), tk.read_image(tmp_path / "map.png")
+    assert np.abs(exr - png).max() <= 0.5 / 255 + 1e-6
+
+
+@pytest.mark.parametrize(
+    "arguments, message",
+    [
+        (("bare.obj",), r"has no UVs; unwrap it first \(tangentkit unwrap"),
+        (("far.ply", "low.obj"), r"100\.0% of the .* texels missed far\.ply: do the meshes overlap in space\?"),
+        (("missing.ply", "low.obj"), r"missing\.ply: no such file"),
+        (("low.obj", "low.obj", "--size", "0"), r"argument --size: must be a positive integer, got '0'"),
+        (("low.obj", "low.obj", "--size", "abc"), r"argument --size: must be a positive integer, got 'abc'"),
+        (("low.obj", "low.obj", "--space", "object", "--glb", "x.glb"), r"--glb needs a tangent-space map"),
+    ],
+)
+def test_cli_bake_bad_input_exits_2_without_output(scene_files, tmp_path, capsys, arguments, message):
+    import re
+
+    if arguments == ("bare.obj",):
+        arguments = ("high.ply", "bare.obj")
+    files = [scene_files / a if a.endswith((".obj", ".ply")) else a for a in arguments]
+    if "--size" not in arguments:
+        files += ["--size", "16"]
+    with pytest.raises(SystemExit) if "argument --size" in message else _no_raise() as caught:
+        code = cli("bake", *files, "-o", tmp_path / "map.png")
+    code = caught.value.code if caught is not None and hasattr(caught, "value") else code
+    assert code == 2
+    error = capsys.readouterr().err.strip()
+    assert error.count("\n") == 0 and re.search(message, error), error
+    assert list(tmp_path.iterdir()) == []
+
+
+class _no_raise:
+    def __enter__(self):
+        return None
+
+    def __exit__(self, *exc):
+        return False
+
+
+def test_cli_demo_writes_map_glb_and_picture(tmp_path, capsys):
+    assert cli("demo", "-o", tmp_path / "demo", "--size", 64) == 0
+    assert sorted(p.name for p in (tmp_path / "demo").iterdir()) == ["normal_map.png", "preview.png", "torus.glb"]
+    assert "decoded error" in capsys.readouterr().out

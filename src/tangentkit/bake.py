@@ -527,10 +527,13 @@ def bake_normal_map(
     position, so rays do not leave gaps along hard edges; it differs from the shading normal only there.
 
     Supersampling averages the unit tangent-space coefficients of a texel's samples (each encoded in its
-    own sample's frame) rather than the object-space normals: the renderer interpolates the stored
-    coefficients bilinearly and decodes them with the frame of the shaded point, so the coefficient field
-    is what the map must approximate; averaging object-space normals and re-encoding them in one frame
-    adds the frame's variation across the texel as an error. Object-space maps average normals.
+    own sample's frame) and renormalizes. The alternative, averaging the object-space normals and
+    encoding the mean in the frame at the texel centre, decodes the same on the bumped torus of
+    :mod:`tangentkit.scenes` (mean and p99 within 0.001 degree of each other at 256 and 512 texels, 2x2
+    samples), but needs a frame at the texel centre, which a border texel's centre or a texel straddling
+    a mirrored seam does not have; coefficient averaging is defined for every texel. On a smooth field
+    a box filter one texel wide adds about a third to the bilinear reconstruction error, so supersampling
+    pays off only for detail finer than a texel. Object-space maps average normals.
 
     Misses are never hidden: a texel with no hit holds the low's own normal and is set in ``miss_mask``;
     when more than half the texels miss, a BakeWarning says so with the ratio.
