@@ -44,6 +44,7 @@ _LAZY = {
     "bake_normal_map": "bake",
     "BakeResult": "bake",
     "dilate": "bake",
+    "BakeWarning": "bake",
     "render": "shading",
     "Camera": "shading",
     "Light": "shading",
