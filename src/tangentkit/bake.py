@@ -227,41 +227,41 @@ def _kernels():
         return out
 
     @numba.njit(nogil=True, cache=True)
-    def accumulate(texels, coefficients, hit, offsets, n_texels):
-        """Per texel: unit mean of the hit samples' coefficients (of all samples where none hit), hits, mean offset."""
-        value = np.zeros((n_texels, 3))
-        fallback = np.zeros((n_texels, 3))
-        hits = np.zeros(n_texels, np.int64)
-        entries = np.zeros(n_texels, np.int64)
-        offset = np.zeros(n_texels)
-        for i in range(texels.shape[0]):
+    def scatter(texels, coefficients, hit, offsets, extension, image, hits, distances):
+        """Write each texel of one chunk (its entries contiguous) into the image: rgb of the unit mean of the
+        hit samples' coefficients, or of all samples where none hit (flat stays for extension texels)."""
+        k = texels.shape[0]
+        i = 0
+        while i < k:
             t = texels[i]
-            entries[t] += 1
-            for c in range(3):
-                fallback[t, c] += coefficients[i, c]
-            if hit[i]:
-                hits[t] += 1
-                offset[t] += offsets[i]
-                for c in range(3):
-                    value[t, c] += coefficients[i, c]
-        distances = np.full(n_texels, np.nan, np.float32)
-        for t in range(n_texels):
-            if entries[t] == 0:
-                value[t, 0], value[t, 1], value[t, 2] = 0.0, 0.0, 1.0
-                continue
-            if hits[t] == 0:
-                value[t, :] = fallback[t, :]
-            else:
-                distances[t] = offset[t] / hits[t]
-            length = np.sqrt(value[t, 0] ** 2 + value[t, 1] ** 2 + value[t, 2] ** 2)
-            if length > 0:
-                for c in range(3):
-                    value[t, c] /= length
-            else:
-                value[t, 0], value[t, 1], value[t, 2] = 0.0, 0.0, 1.0
-        return value, hits, distances
+            j = i
+            while j < k and texels[j] == t:
+                j += 1
+            x = y = z = offset = 0.0
+            n = 0
+            for e in range(i, j):
+                if hit[e]:
+                    x += coefficients[e, 0]
+                    y += coefficients[e, 1]
+                    z += coefficients[e, 2]
+                    offset += offsets[e]
+                    n += 1
+            if n == 0 and not extension:
+                for e in range(i, j):
+                    x += coefficients[e, 0]
+                    y += coefficients[e, 1]
+                    z += coefficients[e, 2]
+            length = np.sqrt(x * x + y * y + z * z)
+            if (n > 0 or not extension) and length > 0:
+                image[t, 0] = 0.5 * (x / length + 1.0)
+                image[t, 1] = 0.5 * (y / length + 1.0)
+                image[t, 2] = 0.5 * (z / length + 1.0)
+            hits[t] = n
+            if n > 0 and not extension:
+                distances[t] = offset / n
+            i = j
 
-    return lerp, dilate_rings, grow_labels, accumulate
+    return lerp, dilate_rings, grow_labels, scatter
 
 
 _KERNELS = None
@@ -270,8 +270,8 @@ _KERNELS = None
 def _kernel(name: str):
     global _KERNELS
     if _KERNELS is None:
-        lerp, dilate_rings, grow_labels, accumulate = _kernels()
-        _KERNELS = {"lerp": lerp, "dilate": dilate_rings, "grow": grow_labels, "accumulate": accumulate}
+        lerp, dilate_rings, grow_labels, scatter = _kernels()
+        _KERNELS = {"lerp": lerp, "dilate": dilate_rings, "grow": grow_labels, "scatter": scatter}
     return _KERNELS[name]
 
 
@@ -328,10 +328,13 @@ def dilate(image, mask, *, padding: int = DEFAULT_PADDING) -> tuple[np.ndarray, 
     if image.ndim != 3 or mask.shape != image.shape[:2]:
         raise OptionError(f"image (h, w, c) and mask (h, w) must match, got {image.shape} and {mask.shape}")
     padding = _count("padding", padding, minimum=0)
+    return image, _dilate_in_place(image, mask, padding)
+
+
+def _dilate_in_place(image: np.ndarray, mask: np.ndarray, padding: int) -> np.ndarray:
     if padding == 0 or not mask.any():
-        return image, mask.copy()
-    filled = _kernel("dilate")(image, np.ascontiguousarray(mask), padding)
-    return image, filled
+        return mask.copy()
+    return _kernel("dilate")(image, np.ascontiguousarray(mask), padding)
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -399,27 +402,37 @@ def _unclamped_barycentrics(uvs, faces, triangles, texels, height, width):
 def _extend(raster, uvs, faces, rings):
     """Entries that continue each chart linearly past its border (see bake_normal_map, Notes).
 
-    Returns the raster's barycentrics with conservative entries replaced by unclamped ones where that is
-    a moderate extrapolation, the indices of the replaced entries, and extra (texels, triangles, barycentrics) for ``rings`` rings of texels
-    outside the coverage, each in the plane of the triangle of a nearest covered texel.
+    Returns ``replaced`` (sorted indices of conservative raster entries) with ``replacement`` weights:
+    their barycentrics unclamped at the texel centre where that is a moderate extrapolation; and extra
+    ``(texels, triangles, barycentrics)`` for ``rings`` rings of texels outside the coverage, each in the
+    plane of the triangle of a nearest covered texel.
     """
     height, width = raster.height, raster.width
     texels = np.asarray(raster.texels, dtype=np.int64)
     triangles = np.asarray(raster.triangles, dtype=np.int64)
-    barycentrics = np.array(raster.barycentrics, dtype=np.float64)
     border = np.flatnonzero(raster.conservative)
-    replaced = border[:0]
-    if border.size:
-        weights, good = _unclamped_barycentrics(uvs, faces, triangles[border], texels[border], height, width)
-        replaced = border[good]
-        barycentrics[replaced] = weights[good]
+    weights, good = _unclamped_barycentrics(uvs, faces, triangles[border], texels[border], height, width)
+    replaced, replacement = border[good], weights[good]
+    if rings == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return replaced, replacement, empty, empty, np.zeros((0, 3))
     labels = np.full(height * width, -1, dtype=np.int64)
     labels[texels[::-1]] = np.arange(texels.size - 1, -1, -1)  # first entry of each texel
     grown = _kernel("grow")(labels.reshape(height, width), rings).reshape(-1)
     extra = np.flatnonzero((labels < 0) & (grown >= 0))
     extra_triangles = triangles[grown[extra]]
     weights, good = _unclamped_barycentrics(uvs, faces, extra_triangles, extra, height, width)
-    return barycentrics, replaced, extra[good], extra_triangles[good], weights[good]
+    return replaced, replacement, extra[good], extra_triangles[good], weights[good]
+
+
+def _chunks(texels: np.ndarray, size: int) -> list[tuple[int, int]]:
+    """(begin, end) ranges of about ``size`` entries that never split one texel's entries (texels sorted)."""
+    k = texels.shape[0]
+    if k == 0:
+        return []
+    starts = np.searchsorted(texels, texels[np.arange(0, k, size)], side="left")
+    bounds = np.unique(np.append(starts, k))
+    return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
 def _default_extents(caster, low: Mesh, directions: np.ndarray) -> tuple[float, float]:
@@ -590,12 +603,13 @@ def bake_normal_map(
 
     mark = time.perf_counter()
     raster = rasterize_uv(low.uvs, low.faces, height, width, samples=samples)
-    raster_barycentrics, replaced, extra_texels, extra_triangles, extra_barycentrics = _extend(raster, low.uvs, low.faces, _EXTEND_RINGS if padding else 0)
-    texels = np.concatenate([np.asarray(raster.texels, dtype=np.int64), extra_texels])
-    triangles_all = np.ascontiguousarray(np.concatenate([raster.triangles, extra_triangles]), dtype=np.int64)
-    barycentrics_all = np.ascontiguousarray(np.concatenate([raster_barycentrics, extra_barycentrics]))
-    k = int(triangles_all.shape[0])
-    k_raster = k - extra_texels.size
+    replaced, replacement, extra_texels, extra_triangles, extra_barycentrics = _extend(raster, low.uvs, low.faces, _EXTEND_RINGS if padding else 0)
+    raster_texels = np.asarray(raster.texels, dtype=np.int64)
+    raster_triangles = np.asarray(raster.triangles, dtype=np.int64)
+    raster_barycentrics = np.asarray(raster.barycentrics, dtype=np.float64)
+    items = [(False, a, b) for a, b in _chunks(raster_texels, _CHUNK)]
+    items += [(True, a, min(a + _CHUNK, extra_texels.size)) for a in range(0, extra_texels.size, _CHUNK)]
+    k = raster_texels.size + extra_texels.size
     timings["raster"] = time.perf_counter() - mark
     mark = time.perf_counter()
     if caster is None:
@@ -609,16 +623,16 @@ def bake_normal_map(
         rear = default_rear if rear is None else rear
     timings["extents"] = time.perf_counter() - mark
 
-    coefficients = np.empty((k, 3))
-    hit = np.zeros(k, dtype=bool)
-    offsets = np.full(k, np.nan)
-    cast_seconds = np.zeros(1 + k // _CHUNK)
-    encode_seconds = np.zeros(1 + k // _CHUNK)
-    singular_counts = np.zeros(1 + k // _CHUNK, dtype=np.int64)
+    mark = time.perf_counter()
+    n_texels = height * width
+    image = np.empty((n_texels, 3), dtype=np.float32)
+    image[:] = (0.5, 0.5, 1.0)
+    hits_per_texel = np.zeros(n_texels, dtype=np.int32)
+    distances = np.full(n_texels, np.nan, dtype=np.float32)
     low_positions = low.positions
     low_faces = low.faces
-    corner_faces = np.arange(3 * low.n_faces, dtype=np.int64).reshape(-1, 3)
     cage_positions = cage.positions if cage is not None else None
+    stats = []  # (cast seconds, other seconds, singular) per item; list.append is atomic
 
     def shade(triangles: np.ndarray, weights: np.ndarray):
         """Cast and encode the samples at (triangles, weights); returns coefficients, hit, offset, counts, seconds."""
@@ -655,54 +669,51 @@ def bake_normal_map(
         t3 = time.perf_counter()
         return encoded, found, offset, singular, t2 - t1, (t1 - t0) + (t3 - t2)
 
-    def work(index: int) -> int:
-        begin, end = index * _CHUNK, min((index + 1) * _CHUNK, k)
-        encoded, found, offset, singular, cast, encode = shade(triangles_all[begin:end], barycentrics_all[begin:end])
-        coefficients[begin:end] = encoded
-        hit[begin:end] = found
-        offsets[begin:end] = offset
-        cast_seconds[index] = cast
-        encode_seconds[index] = encode
-        singular_counts[index] = singular
+    def work(item) -> int:
+        extension, begin, end = item
+        if extension:
+            texels = extra_texels[begin:end]
+            result = shade(extra_triangles[begin:end], extra_barycentrics[begin:end])
+        else:
+            texels, triangles, weights = raster_texels[begin:end], raster_triangles[begin:end], raster_barycentrics[begin:end]
+            first, last = np.searchsorted(replaced, [begin, end])
+            local = replaced[first:last] - begin
+            if local.size:
+                weights = weights.copy()
+                weights[local] = replacement[first:last]
+            result = shade(triangles, weights)
+            retry = local[~result[1][local]] if local.size else local
+            if retry.size:  # border texels whose extrapolated ray missed: again from the closest point
+                again = shade(triangles[retry], raster_barycentrics[begin:end][retry])
+                for array, values in zip(result[:3], again[:3]):
+                    array[retry] = values
+                result = result[:3] + (result[3] + again[3], result[4] + again[4], result[5] + again[5])
+        encoded, found, offset, singular, cast, other = result
+        t0 = time.perf_counter()
+        _kernel("scatter")(texels, encoded, found, offset, extension, image, hits_per_texel, distances)
+        stats.append((cast, other + time.perf_counter() - t0, singular))
         return end - begin
 
-    chunks = range((k + _CHUNK - 1) // _CHUNK)
     with progress_bar(k, "baking", enabled=progress, unit="ray") as bar:
-        if threads == 1 or len(chunks) <= 1:
-            for index in chunks:
-                bar.update(work(index))
+        if threads == 1 or len(items) <= 1:
+            for item in items:
+                bar.update(work(item))
         else:
             with ThreadPoolExecutor(threads) as pool:
-                for done in pool.map(work, chunks):
+                for done in pool.map(work, items):
                     bar.update(done)
-    # border texels whose extrapolated ray missed: try again from the closest point of their triangle
-    retry = replaced[~hit[replaced]]
-    if retry.size:
-        encoded, found, offset, singular, cast, encode = shade(triangles_all[retry], np.ascontiguousarray(raster.barycentrics[retry]))
-        coefficients[retry], hit[retry], offsets[retry] = encoded, found, offset
-        cast_seconds[0] += cast
-        encode_seconds[0] += encode
-        singular_counts[0] += singular
-    timings["cast"] = float(cast_seconds.sum())
-    timings["encode"] = float(encode_seconds.sum())
-    timings["rays_wall"] = time.perf_counter() - mark - timings["extents"]
+    timings["cast"] = float(sum(item[0] for item in stats))
+    timings["encode"] = float(sum(item[1] for item in stats))
+    timings["rays_wall"] = time.perf_counter() - mark
 
     mark = time.perf_counter()
-    n_texels = height * width
-    value, hits_per_texel, distances = _kernel("accumulate")(texels, coefficients, hit, offsets, n_texels)
     covered = np.asarray(raster.counts) > 0
-    extended = np.zeros(n_texels, dtype=bool)
-    extended[extra_texels[hit[k_raster:]]] = True
     missed = covered & (hits_per_texel == 0)
-    value[~(covered | extended)] = _FLAT
-    distances[~covered] = np.nan
-    image = ((value + 1.0) / 2.0).astype(np.float32).reshape(height, width, 3)
+    baked = (covered | (hits_per_texel > 0)).reshape(height, width)
+    image = image.reshape(height, width, 3)
     mask = covered.reshape(height, width)
-    timings["accumulate"] = time.perf_counter() - mark
-    mark = time.perf_counter()
-    baked = (covered | extended).reshape(height, width)
     # every texel within `padding` rings of a covered one gets data (up to _EXTEND_RINGS more may)
-    image, padded = dilate(image, baked, padding=padding)
+    padded = _dilate_in_place(image, baked, padding)
     grown = padded & ~baked
     if grown.any():  # means of unit vectors are shorter than 1: make the padding unit again
         image[grown] = (_unit(2.0 * image[grown].astype(np.float64) - 1.0)[0] + 1.0) / 2.0
@@ -720,7 +731,7 @@ def bake_normal_map(
         rear=float(rear),
         space=space,
         y=y,
-        singular=int(singular_counts.sum()),
+        singular=int(sum(item[2] for item in stats)),
         rays=k,
         timings=timings,
     )
