@@ -199,32 +199,44 @@ def _kernels():
 
     @numba.njit(nogil=True, cache=True)
     def grow_labels(labels, rings):
-        """Give empty texels (label -1) up to ``rings`` rings out the label of a nearest labelled neighbour."""
+        """Label empty texels (-1) up to ``rings`` rings out with a nearest labelled neighbour's label, in place
+        (orthogonal neighbours first); return the newly labelled texels (flat indices, ring by ring)."""
         h, w = labels.shape
-        out = labels.copy()
+        frontier = np.empty(h * w, np.int32)
+        count = 0
+        for i in range(h):
+            for j in range(w):
+                if labels[i, j] >= 0:
+                    edge = False
+                    for di in range(-1, 2):
+                        for dj in range(-1, 2):
+                            a, b = i + di, j + dj
+                            if 0 <= a < h and 0 <= b < w and labels[a, b] < 0:
+                                edge = True
+                    if edge:
+                        frontier[count] = i * w + j
+                        count += 1
+        added = np.empty(h * w, np.int32)
+        total = 0
         for _ in range(rings):
-            previous = out.copy()
-            changed = False
-            for i in range(h):
-                for j in range(w):
-                    if previous[i, j] >= 0:
-                        continue
-                    best = -1
-                    # orthogonal neighbours first, then diagonal ones
-                    for pass_ in range(2):
-                        for di in range(-1, 2):
-                            for dj in range(-1, 2):
-                                if (di == 0 and dj == 0) or ((di == 0 or dj == 0) != (pass_ == 0)):
-                                    continue
-                                a, b = i + di, j + dj
-                                if best < 0 and 0 <= a < h and 0 <= b < w and previous[a, b] >= 0:
-                                    best = previous[a, b]
-                    if best >= 0:
-                        out[i, j] = best
-                        changed = True
-            if not changed:
+            start = total
+            for diagonal in range(2):
+                for f in range(count):
+                    i, j = frontier[f] // w, frontier[f] % w
+                    for di in range(-1, 2):
+                        for dj in range(-1, 2):
+                            if (di == 0 and dj == 0) or ((di != 0 and dj != 0) != (diagonal == 1)):
+                                continue
+                            a, b = i + di, j + dj
+                            if 0 <= a < h and 0 <= b < w and labels[a, b] < 0:
+                                labels[a, b] = labels[i, j]
+                                added[total] = a * w + b
+                                total += 1
+            if total == start:
                 break
-        return out
+            frontier[: total - start] = added[start:total]
+            count = total - start
+        return added[:total].copy()
 
     @numba.njit(nogil=True, cache=True)
     def scatter(texels, coefficients, hit, offsets, extension, image, hits, distances):
@@ -416,11 +428,10 @@ def _extend(raster, uvs, faces, rings):
     if rings == 0:
         empty = np.zeros(0, dtype=np.int64)
         return replaced, replacement, empty, empty, np.zeros((0, 3))
-    labels = np.full(height * width, -1, dtype=np.int64)
-    labels[texels[::-1]] = np.arange(texels.size - 1, -1, -1)  # first entry of each texel
-    grown = _kernel("grow")(labels.reshape(height, width), rings).reshape(-1)
-    extra = np.flatnonzero((labels < 0) & (grown >= 0))
-    extra_triangles = triangles[grown[extra]]
+    labels = np.full(height * width, -1, dtype=np.int32)
+    labels[texels] = triangles  # any entry's triangle will do
+    extra = np.sort(_kernel("grow")(labels.reshape(height, width), rings)).astype(np.int64)
+    extra_triangles = labels[extra].astype(np.int64)
     weights, good = _unclamped_barycentrics(uvs, faces, extra_triangles, extra, height, width)
     return replaced, replacement, extra[good], extra_triangles[good], weights[good]
 
