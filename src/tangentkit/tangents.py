@@ -1,46 +1,329 @@
-"""Per-corner tangent frames: MikkTSpace (exactly), Lengyel, analytic.
+"""Per-corner tangent frames: MikkTSpace (the reference algorithm, exactly), Lengyel, analytic.
 
-PLACEHOLDER from the skeleton commit: only ``lengyel`` is implemented so that other stages can be
-built against the signature. The tangents work replaces this module.
+Every method returns one frame per triangle corner, ``(3m, 4)``: unit xyz and the bitangent sign
+``w = +-1`` (bitangent = ``w * cross(normal, tangent)``); corner ``k`` is face ``k // 3``, vertex ``k % 3``.
+Nothing is ever written back through the caller's index: a vertex shared by two corners can get two
+different frames (a mirrored UV seam, say). :func:`vertex_tangents` re-welds afterwards, sharing a vertex
+only where position, normal, UV, tangent and w all agree.
+
+The numba kernels live in ``_tangent_kernels`` (compiled on first use, cached on disk).
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from ._errors import OptionError
-from ._validate import float_array, index_array
+from ._errors import MeshError, OptionError
+from ._validate import float_array, index_array, warn_degenerate
+from .mesh import Mesh
 
-__all__ = ["corner_tangents"]
+__all__ = ["corner_tangents", "vertex_tangents", "weld", "METHODS"]
+
+METHODS = ("mikktspace", "lengyel", "analytic")
+
+# Relative tolerances (positions are first moved into the unit box around their centre, so these do
+# not depend on the mesh's size or position); the numba kernels in _tangent_kernels use the same.
+_PARALLEL = 1e-10  # |a x b| <= this * |a| |b|: the two vectors count as parallel (zero UV area)
+_TINY = 1e-12  # a projected unit vector shorter than this counts as zero (it was parallel to the normal)
 
 
-def corner_tangents(positions, normals, uvs, faces=None, *, method="mikktspace") -> np.ndarray:
-    """Per-corner tangents ``(3m, 4)``: unit xyz, w = +-1; corner k is face k // 3, vertex k % 3."""
+def _kernels():
+    from . import _tangent_kernels  # imports numba: only when a kernel is needed
+
+    return _tangent_kernels
+
+
+# ----------------------------------------------------------------------------------------------------
+# helpers
+
+
+def _unit_box(positions: np.ndarray) -> np.ndarray:
+    """Positions moved and scaled into the unit box around their bounding-box centre."""
+    if positions.shape[0] == 0:
+        return positions.copy()
+    low, high = positions.min(axis=0), positions.max(axis=0)
+    centre = 0.5 * (low + high)
+    extent = float((high - low).max())
+    if not extent > 0.0:
+        extent = 1.0
+    return (positions - centre) / extent
+
+
+def _unit(vectors: np.ndarray) -> np.ndarray:
+    length = np.linalg.norm(vectors, axis=1, keepdims=True)
+    return np.divide(vectors, length, out=np.zeros_like(vectors), where=length > 0)
+
+
+def _weld_first(*columns: np.ndarray) -> np.ndarray:
+    """For each row, the index of the first row whose columns are all bit-identical (-0.0 == 0.0)."""
+    rows = np.ascontiguousarray(np.concatenate([np.asarray(c, dtype=np.float64).reshape(len(c), -1) for c in columns], axis=1))
+    rows += 0.0  # -0.0 becomes +0.0, as the reference's float comparison treats them
+    return _kernels().weld_rows(rows.view(np.uint64))
+
+
+def _inputs(positions, normals, uvs, faces):
     positions = float_array("positions", positions, 3)
-    normals = float_array("normals", normals, 3, rows=positions.shape[0])
-    uvs = float_array("uvs", uvs, 2, rows=positions.shape[0])
+    n = positions.shape[0]
+    if normals is None:
+        raise MeshError("normals are missing: corner_tangents needs one normal per vertex (Mesh.vertex_normals() makes smooth ones)")
+    if uvs is None:
+        raise MeshError("uvs are missing: corner_tangents needs one UV per vertex (tangentkit.unwrap makes them)")
+    normals = float_array("normals", normals, 3, rows=n)
+    uvs = float_array("uvs", uvs, 2, rows=n)
     if faces is None:
-        faces = np.arange(positions.shape[0]).reshape(-1, 3)
-    faces = index_array("faces", faces, 3, positions.shape[0])
-    if method != "lengyel":
-        raise OptionError(f"method {method!r} is not implemented yet in the skeleton")
-    p, t = positions[faces], uvs[faces]
-    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+        if n % 3:
+            raise MeshError(f"without faces, positions must hold 3 rows per triangle, got {n} rows")
+        faces = np.arange(n, dtype=np.int64).reshape(-1, 3)
+    else:
+        faces = index_array("faces", faces, 3, n)
+    zero = ~(normals.any(axis=1))
+    used = np.zeros(n, bool)
+    used[faces.reshape(-1)] = True
+    if (zero & used).any():
+        rows = np.flatnonzero(zero & used)
+        shown = ", ".join(str(r) for r in rows[:8]) + (f", ... ({rows.size} rows)" if rows.size > 8 else "")
+        raise MeshError(f"normals have zero length at rows [{shown}]")
+    return positions, normals, uvs, faces
+
+
+# ----------------------------------------------------------------------------------------------------
+# methods
+
+
+def _mikktspace(positions, normals, uvs, faces):
+    weld_id = _weld_first(positions, normals, uvs)
+    out = np.empty((faces.size, 4))
+    box = _unit_box(positions)
+    p32, uv32 = box.astype(np.float32), uvs.astype(np.float32)
+    degenerate, fallback = _kernels().mikktspace(positions, box, p32, _unit(normals), uv32, faces, weld_id, out)
+    return out, int(degenerate), int(fallback)
+
+
+def _lengyel(positions, normals, uvs, faces):
+    """Per-vertex sums of UV-area-weighted dP/du, split by UV orientation, Gram-Schmidt against n."""
+    weld_id = _weld_first(positions, normals, uvs)
+    p = _unit_box(positions)
+    n = _unit(normals)
+    corners = weld_id[faces]  # (m, 3)
+    e1 = p[corners[:, 1]] - p[corners[:, 0]]
+    e2 = p[corners[:, 2]] - p[corners[:, 0]]
+    t = uvs[corners]
     d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
     det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
-    sdir = e1 * d2[:, 1:2] - e2 * d1[:, 1:2]
-    tdir = e2 * d1[:, 0:1] - e1 * d2[:, 0:1]
-    sign = np.where(det < 0, -1.0, 1.0)[:, None]
-    acc_t = np.zeros_like(positions)
-    acc_b = np.zeros_like(positions)
-    for c in range(3):
-        np.add.at(acc_t, faces[:, c], sdir * sign)
-        np.add.at(acc_b, faces[:, c], tdir * sign)
-    n = normals / np.linalg.norm(normals, axis=1, keepdims=True)
-    tt = acc_t - n * np.sum(acc_t * n, axis=1, keepdims=True)
-    tt /= np.linalg.norm(tt, axis=1, keepdims=True)
-    w = np.where(np.sum(np.cross(n, tt) * acc_b, axis=1) < 0, -1.0, 1.0)
+    scale = np.hypot(d1[:, 0], d1[:, 1]) * np.hypot(d2[:, 0], d2[:, 1])
+    flat = np.abs(det) <= _PARALLEL * scale
+    negative = det < 0
+    sign = np.where(negative, -1.0, 1.0)
+    sign[flat] = 0.0
+    # |det| * dP/du: the direction of dP/du, weighted by the triangle's UV area
+    weighted = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * sign[:, None]
+    slot = 2 * corners + negative[:, None]  # (m, 3): one accumulator per vertex and UV orientation
+    sums = np.zeros((2 * positions.shape[0], 3))
+    for axis in range(3):
+        sums[:, axis] = np.bincount(slot.reshape(-1), weights=np.repeat(weighted[:, axis], 3), minlength=sums.shape[0])
+    nc = n[corners.reshape(-1)]
+    tangent = sums[slot.reshape(-1)]
+    other = sums[(slot ^ 1).reshape(-1)]
+    # a zero-UV-area triangle reads whichever orientation its vertex has (its w follows corner 0)
+    flat_c = np.repeat(flat, 3)
+    tangent = _project(tangent, nc)
+    fix = flat_c & ~(np.linalg.norm(tangent, axis=1) > _TINY)
+    tangent[fix] = _project(other[fix], nc[fix])
+    missing = ~(np.linalg.norm(tangent, axis=1) > _TINY)
+    tangent[missing] = _fallback_axes(nc[missing])
     out = np.empty((faces.size, 4))
-    out[:, :3] = tt[faces.reshape(-1)]
-    out[:, 3] = w[faces.reshape(-1)]
+    out[:, :3] = _unit(tangent)
+    out[:, 3] = np.repeat(np.where(negative, -1.0, 1.0), 3)
+    return out, int(flat.sum()), int(missing.sum())
+
+
+def _project(vectors, normals):
+    return vectors - normals * np.einsum("ij,ij->i", vectors, normals)[:, None]
+
+
+def _fallback_axes(normals):
+    """Unit vectors perpendicular to unit ``normals``: the least aligned axis, Gram-Schmidt."""
+    axes = np.eye(3)[np.argmin(np.abs(normals), axis=1)]
+    return _unit(_project(axes, normals))
+
+
+def _analytic(positions, normals, uvs, faces, surface):
+    from .surfaces import Surface
+
+    if not isinstance(surface, Surface):
+        raise OptionError(f"method 'analytic' needs surface=<a tangentkit.surfaces.Surface>, got {type(surface).__name__}")
+    corner_uvs = uvs[faces.reshape(-1)]
+    frames = surface.tangents(corner_uvs)
+    n = _unit(normals[faces.reshape(-1)])
+    tangent = _project(frames[:, :3], n)
+    missing = ~(np.linalg.norm(tangent, axis=1) > _TINY)
+    tangent[missing] = _fallback_axes(n[missing])
+    out = np.empty((faces.size, 4))
+    out[:, :3] = _unit(tangent)
+    # w from the surface's own orientation: constant over a triangle (the first corner decides)
+    out[:, 3] = np.repeat(frames[0::3, 3], 3)
+    return out, 0, int(missing.sum())
+
+
+# ----------------------------------------------------------------------------------------------------
+# public API
+
+
+def corner_tangents(positions, normals, uvs, faces=None, *, method="mikktspace", surface=None) -> np.ndarray:
+    """Tangent frames per triangle corner.
+
+    Parameters
+    ----------
+    positions : (n, 3) float array
+        Vertex positions (any real dtype; computed in float64).
+    normals : (n, 3) float array
+        Vertex normals, need not be unit (they are normalized; zero-length normals are an error).
+    uvs : (n, 2) float array
+        Texture coordinates, origin bottom-left, v up.
+    faces : (m, 3) int array, optional
+        Triangles, counter-clockwise = front. Without it the rows are unindexed corners: rows
+        ``3k .. 3k+2`` are triangle ``k`` (and ``n`` must be a multiple of 3).
+    method : {"mikktspace", "lengyel", "analytic"}
+        ``"mikktspace"``: the reference algorithm (Mikkelsen 2008, ``mikktspace.c``), what Blender, Unity,
+        Unreal and glTF viewers compute. ``"lengyel"``: per-vertex sums of each triangle's dP/du
+        (weighted by its UV area, kept apart per UV orientation), Gram-Schmidt against the normal.
+        ``"analytic"``: the exact dP/du of ``surface`` at each corner's UV.
+    surface : tangentkit.surfaces.Surface, optional
+        The parametric surface for ``method="analytic"`` (``Plane``, ``UVSphere``, ``Cylinder``, ``Torus``).
+
+    Returns
+    -------
+    (3m, 4) float64
+        Corner ``k`` is face ``k // 3``, vertex ``k % 3``: unit tangent xyz and ``w = +-1``, the
+        bitangent being ``w * cross(normal, tangent)``.
+
+    Raises
+    ------
+    MeshError
+        Wrong shapes, indices out of range, NaN or Inf, missing or zero-length normals, missing UVs.
+    OptionError
+        Unknown method, or ``analytic`` without a surface.
+
+    Warns
+    -----
+    DegenerateGeometryWarning
+        Once per call, with the count of triangles that contribute nothing (zero area, zero UV area,
+        repeated corners) and of corners given a fallback frame.
+
+    Notes
+    -----
+    ``mikktspace`` follows the reference step by step: corners with bit-identical position, normal and
+    UV are welded; a triangle with two identical corner positions is set aside and copies, per corner,
+    the frame of the first good corner at the same welded vertex; a triangle with zero UV area (or
+    whose dP/du or dP/dv vanishes) contributes nothing and takes the orientation of the first fan it
+    joins; around every welded vertex, corners are grouped by edge connectivity and UV orientation (so
+    mirrored UVs split a vertex); each group's frame is the sum of its triangles' tangents projected
+    into the normal's plane, weighted by the corner angle, normalized. Corners that join no group get
+    the reference's default ``(1, 0, 0, -1)`` (and, as in the reference, ``w`` of a degenerate or
+    zero-UV-area triangle may differ between its corners; it is constant over every other triangle).
+    Where the reference would return a zero vector (every tangent of a group parallel to the normal or
+    cancelling out), this returns the coordinate axis least aligned with the normal, Gram-Schmidt'ed.
+    Only triangles are accepted (split quads before). The computation is float64 in the unit box
+    around the mesh's bounding-box centre, with relative tolerances, so the frames do not depend on
+    the mesh's size or distance from the origin; the reference computes in float32.
+
+    ``lengyel`` and ``analytic`` give ``w = +1`` where the UVs (or the surface) are right-handed about
+    the normal, ``-1`` where mirrored, constant per triangle.
+
+    References
+    ----------
+    .. [1] M. S. Mikkelsen, "Simulation of wrinkled surfaces revisited", MSc thesis, University of
+       Copenhagen, 2008.
+    .. [2] E. Lengyel, "Computing tangent space basis vectors for an arbitrary mesh", Terathon, 2001.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> positions = [[0, 0, 0], [2, 0, 0], [0, 1, 0]]
+    >>> corner_tangents(positions, [[0, 0, 1]] * 3, [[0, 0], [1, 0], [0, 1]])[0]
+    array([1., 0., 0., 1.])
+    """
+    if method not in METHODS:
+        raise OptionError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if surface is not None and method != "analytic":
+        raise OptionError(f"surface is only used by method 'analytic', got method {method!r}")
+    positions, normals, uvs, faces = _inputs(positions, normals, uvs, faces)
+    if faces.shape[0] == 0:
+        return np.empty((0, 4))
+    if method == "mikktspace":
+        out, degenerate, fallback = _mikktspace(positions, normals, uvs, faces)
+    elif method == "lengyel":
+        out, degenerate, fallback = _lengyel(positions, normals, uvs, faces)
+    else:
+        out, degenerate, fallback = _analytic(positions, normals, uvs, faces, surface)
+    if degenerate or fallback:
+        warn_degenerate(
+            degenerate + fallback,
+            f"degenerate cases ({degenerate} triangles with zero area or zero UV area, {fallback} corners without a tangent of their own)",
+            "the triangles take their neighbours' frames and lone corners a fallback frame (see corner_tangents Notes)",
+        )
     return out
+
+
+def weld(mesh: Mesh) -> Mesh:
+    """Merge the vertices of ``mesh`` whose position, normal, UV and tangent (those present) are bit-identical.
+
+    Parameters
+    ----------
+    mesh : Mesh
+
+    Returns
+    -------
+    Mesh
+        The same triangles on the first vertex of each bit-identical class, in order of first
+        appearance; vertices that no face uses are dropped. ``-0.0`` and ``0.0`` count as equal.
+    """
+    if not isinstance(mesh, Mesh):
+        raise MeshError(f"weld needs a tangentkit.Mesh, got {type(mesh).__name__}")
+    columns = [c for c in (mesh.positions, mesh.normals, mesh.uvs, mesh.tangents) if c is not None]
+    first = _weld_first(*columns)
+    representative = first[mesh.faces.reshape(-1)]
+    keep = np.zeros(mesh.n_vertices, bool)
+    keep[representative] = True
+    new_index = np.cumsum(keep) - 1
+    kept = np.flatnonzero(keep)
+    faces = new_index[representative].reshape(-1, 3)
+    pick = {name: (None if getattr(mesh, name) is None else getattr(mesh, name)[kept]) for name in ("normals", "uvs", "tangents")}
+    return Mesh(mesh.positions[kept], faces, name=mesh.name, **pick)
+
+
+def vertex_tangents(mesh: Mesh, *, method="mikktspace", surface=None) -> Mesh:
+    """A copy of ``mesh`` with per-vertex tangents, split and re-welded as the corner frames require.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Must have normals and UVs.
+    method, surface
+        As in :func:`corner_tangents`.
+
+    Returns
+    -------
+    Mesh
+        ``tangents`` ``(n', 4)`` set; a vertex is shared only where position, normal, UV, tangent and
+        w all agree (bit for bit), so corners of one input vertex with different frames become
+        different vertices and nothing else is merged or split.
+    """
+    if not isinstance(mesh, Mesh):
+        raise MeshError(f"vertex_tangents needs a tangentkit.Mesh, got {type(mesh).__name__}")
+    for attribute in ("normals", "uvs"):
+        if getattr(mesh, attribute) is None:
+            raise MeshError(f"mesh {mesh.name!r} has no {attribute}" if mesh.name else f"mesh has no {attribute}")
+    tangents = corner_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.faces, method=method, surface=surface)
+    corners = mesh.faces.reshape(-1)
+    unwelded = Mesh(
+        mesh.positions[corners],
+        np.arange(corners.size).reshape(-1, 3),
+        normals=mesh.normals[corners],
+        uvs=mesh.uvs[corners],
+        tangents=tangents,
+        name=mesh.name,
+    )
+    return weld(unwelded)
