@@ -1,0 +1,67 @@
+"""``tangentkit tangents IN -o OUT.glb``: per-vertex tangent frames written as glTF TANGENT."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "tangents",
+        help="compute tangent frames and write a glTF/GLB with TANGENT",
+        description=(
+            "Compute per-corner tangent frames, re-weld them into vertices (a vertex is shared only where "
+            "position, normal, UV, tangent and w agree) and write glTF with TANGENT. A mesh without normals "
+            "gets smooth area-weighted normals over vertices that share a position; a mesh without UVs is "
+            "an error (make UVs with `tangentkit unwrap`)."
+        ),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument("input", help="mesh file: OBJ, PLY, glTF or GLB (UVs required)")
+    parser.add_argument("-o", "--output", required=True, help="output mesh file, .glb or .gltf")
+    parser.add_argument(
+        "--method",
+        choices=("mikktspace", "lengyel"),
+        default="mikktspace",
+        help="tangent method: the MikkTSpace reference algorithm, or Lengyel's per-vertex sums (unitless option)",
+    )
+    parser.set_defaults(run=run)
+
+
+def smooth_normals(mesh):
+    """Area-weighted unit normals, averaged over vertices with bit-identical positions (UV seams stay smooth)."""
+    from ..mesh import Mesh
+    from ..tangents import _weld_first
+
+    first = _weld_first(mesh.positions)
+    welded = Mesh(mesh.positions, first[mesh.faces])
+    return welded.vertex_normals()[first]
+
+
+def run(args) -> int:
+    from .._errors import FileFormatError, MeshError
+    from .._validate import DegenerateGeometryWarning
+    from ..io import load, save
+    from ..tangents import vertex_tangents
+
+    output = Path(args.output)
+    if output.suffix.lower() not in (".glb", ".gltf"):
+        raise FileFormatError(f"{output}: only glTF stores tangents; use a .glb or .gltf output")
+    mesh = load(args.input)
+    if mesh.uvs is None:
+        raise MeshError(f"{args.input} has no UVs: tangents need them; make them with `tangentkit unwrap {args.input} -o WITH_UVS.glb`")
+    note = ""
+    if mesh.normals is None:
+        mesh = mesh.replace(normals=smooth_normals(mesh))
+        note = ", smooth normals computed"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", DegenerateGeometryWarning)
+        result = vertex_tangents(mesh, method=args.method)
+    for warning in caught:
+        sys.stderr.write(f"tangentkit tangents: warning: {warning.message}\n")
+    save(result, output)
+    print(f"wrote {output}: {result.n_vertices} vertices (input {mesh.n_vertices}), {result.n_faces} triangles, {args.method} tangents{note}")
+    return 0
