@@ -258,12 +258,11 @@ def corner_tangents(positions, normals, uvs, faces=None, *, method="mikktspace",
         out, degenerate, fallback = _lengyel(positions, normals, uvs, faces)
     else:
         out, degenerate, fallback = _analytic(positions, normals, uvs, faces, surface)
-    if degenerate or fallback:
-        warn_degenerate(
-            degenerate + fallback,
-            f"degenerate cases ({degenerate} triangles with zero area or zero UV area, {fallback} corners without a tangent of their own)",
-            "the triangles take their neighbours' frames and lone corners a fallback frame (see corner_tangents Notes)",
-        )
+    if degenerate:
+        extra = f" and {fallback} corners with no tangent of their own" if fallback else ""
+        warn_degenerate(degenerate, f"triangles with zero area, zero UV area or repeated corners{extra}", "they take their neighbours' frames (see corner_tangents Notes)")
+    elif fallback:
+        warn_degenerate(fallback, "corners with no tangent of their own (tangents parallel to the normal)", "they get the axis least aligned with the normal, made perpendicular to it")
     return out
 
 
