@@ -4,7 +4,8 @@ Each surface maps ``(u, v)`` in ``[0, 1]^2`` (origin bottom-left, v up, the libr
 point, and knows its exact outward normal and tangent frame there. The generators (:func:`plane`,
 :func:`uv_sphere`, :func:`cylinder`, :func:`torus`) sample the same parametrization on a regular grid and
 return a :class:`tangentkit.Mesh` with those normals and UVs: the UV seam is split (the vertices at
-``u = 0`` and ``u = 1`` are distinct), so the mesh's UVs are the parameters themselves.
+``u = 0`` and ``u = 1`` are distinct), so the mesh's UVs are the parameters themselves. Seam vertices are bit-identical in position and normal
+to their partners (periodic parameters are evaluated modulo 1).
 
 Axes are z-up for the sphere, cylinder and torus (the axis of revolution is z, ``u`` runs
 counter-clockwise about +z starting on +x); the plane lies in z = 0 facing +z. Every surface is
@@ -75,7 +76,7 @@ class Surface:
         """
         _, normal, du, dv = self._evaluate(*self._uv(uvs))
         out = np.empty((du.shape[0], 4))
-        out[:, :3] = du / np.linalg.norm(du, axis=1, keepdims=True)
+        out[:, :3] = du / np.linalg.norm(du, axis=1, keepdims=True) + 0.0  # no -0.0
         out[:, 3] = np.where(np.einsum("ij,ij->i", np.cross(normal, out[:, :3]), dv) < 0, -1.0, 1.0)
         return out
 
@@ -126,7 +127,7 @@ class UVSphere(Surface):
         _positive("radius", self.radius)
 
     def _evaluate(self, u, v):
-        phi, theta = TAU * u, math.pi * v
+        phi, theta = TAU * np.mod(u, 1.0), math.pi * v  # u = 1 is bit-identical to u = 0
         s, c = np.sin(theta), -np.cos(theta)
         # exact poles: sin(pi) is 1.2e-16 in floating point, which would make slivers of the pole fans
         s = np.where((v == 0.0) | (v == 1.0), 0.0, s)
@@ -174,7 +175,7 @@ class Cylinder(Surface):
     _least = (3, 1)
 
     def _evaluate(self, u, v):
-        phi = TAU * u
+        phi = TAU * np.mod(u, 1.0)  # u = 1 is bit-identical to u = 0
         zero = np.zeros_like(u)
         normal = np.column_stack([np.cos(phi), np.sin(phi), zero])
         positions = np.column_stack([self.radius * normal[:, 0], self.radius * normal[:, 1], self.height * (v - 0.5)])
@@ -202,7 +203,7 @@ class Torus(Surface):
     _least = (3, 3)
 
     def _evaluate(self, u, v):
-        phi, theta = TAU * u, TAU * v
+        phi, theta = TAU * np.mod(u, 1.0), TAU * np.mod(v, 1.0)  # both seams bit-identical
         cp, sp, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
         normal = np.column_stack([ct * cp, ct * sp, st])
         ring = self.major_radius + self.minor_radius * ct
