@@ -47,9 +47,9 @@ import bpy
 config = json.loads(sys.argv[-1])
 bpy.ops.wm.read_factory_settings(use_empty=True)
 t0 = time.perf_counter()
-bpy.ops.wm.ply_import(filepath=config["high"])
+bpy.ops.wm.ply_import(filepath=config["high"], forward_axis="Y", up_axis="Z")
 high = bpy.context.selected_objects[0]
-bpy.ops.wm.obj_import(filepath=config["low"])
+bpy.ops.wm.obj_import(filepath=config["low"], forward_axis="Y", up_axis="Z")
 low = bpy.context.selected_objects[0]
 for obj in (high, low):
     obj.data.shade_smooth()
@@ -131,6 +131,9 @@ def main() -> None:
     print(f"# bake benchmark {time.strftime('%Y-%m-%d %H:%M')}, {threads} threads, high {scene.high.n_faces} triangles (PLY), "
           f"low {scene.low.n_faces} triangles (OBJ), samples {args.samples}, padding {DEFAULT_PADDING}")
     print(f"# Blender: {blender or 'not available (set TANGENTKIT_BLENDER_PYTHON)'}")
+
+    small = bumped_torus(high_resolution=(64, 32), low_resolution=(16, 8))
+    tk.bake_normal_map(small.high, small.low, size=64)  # compile (or load cached) numba kernels before timing
 
     rows = []
     for size in args.sizes:

@@ -9,9 +9,9 @@ from tangentkit.scenes import bumped_torus, decode_errors
 from tangentkit.tangents import corner_tangents
 
 
-def lengyel(mesh):
-    # TODO(bake): switch to the default (MikkTSpace) once tangents.corner_tangents implements it
-    return corner_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.faces, method="lengyel")
+def mikktspace(mesh):
+    """The low mesh's MikkTSpace corner tangents (what bake_normal_map computes by default)."""
+    return corner_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.faces)
 
 
 def plane(cells=8, z=0.0, normal=None, uv_scale=1.0, drop=None):
@@ -55,7 +55,7 @@ def texel_centres(size):
 def test_plane_bake_reads_the_high_normal_straight_below():
     low = plane(4)
     high = plane(16, z=-0.05, normal=tilted)
-    result = tk.bake_normal_map(high, low, size=32, tangents=lengyel(low), padding=0)
+    result = tk.bake_normal_map(high, low, size=32, tangents=mikktspace(low), padding=0)
     u, _ = texel_centres(32)
     expected = expected_tilted(u)
     assert result.mask.all() and not result.miss_mask.any()
@@ -68,7 +68,7 @@ def test_cage_sets_the_ray_direction():
     low = plane(4)
     cage = low.replace(positions=low.positions + [0.2, 0.0, 1.0])
     high = plane(16, z=-0.1, normal=tilted)
-    result = tk.bake_normal_map(high, low, size=32, cage=cage, rear=0.5, tangents=lengyel(low), padding=0)
+    result = tk.bake_normal_map(high, low, size=32, cage=cage, rear=0.5, tangents=mikktspace(low), padding=0)
     # the ray from (x + 0.2, y, 1) through (x, y, 0) meets z = -0.1 at x - 0.02
     u, _ = texel_centres(32)
     inside = u - 0.02 > 0.0
@@ -82,12 +82,12 @@ def test_front_and_rear_bound_the_rays():
     above, below = plane(2, z=0.05), plane(2, z=-0.05)
     for high, keyword in ((above, "front"), (below, "rear")):
         with pytest.warns(BakeWarning, match="missed"):
-            short = tk.bake_normal_map(high, low, size=8, tangents=lengyel(low), front=0.01, rear=0.01, padding=0)
+            short = tk.bake_normal_map(high, low, size=8, tangents=mikktspace(low), front=0.01, rear=0.01, padding=0)
         assert short.miss_mask.all()
-        long = tk.bake_normal_map(high, low, size=8, tangents=lengyel(low), **{"front": 0.01, "rear": 0.01, keyword: 0.1}, padding=0)
+        long = tk.bake_normal_map(high, low, size=8, tangents=mikktspace(low), **{"front": 0.01, "rear": 0.01, keyword: 0.1}, padding=0)
         assert not long.miss_mask.any()
         # defaults reach the high surface on either side
-        default = tk.bake_normal_map(high, low, size=8, tangents=lengyel(low), padding=0)
+        default = tk.bake_normal_map(high, low, size=8, tangents=mikktspace(low), padding=0)
         assert not default.miss_mask.any()
         assert getattr(default, keyword) >= 0.05
 
@@ -97,7 +97,7 @@ def test_first_hit_is_the_one_nearest_the_cage():
     up = plane(2, z=0.02, normal=lambda xy: np.tile([1.0, 0.0, 1.0], (len(xy), 1)))
     down = plane(2, z=-0.02, normal=lambda xy: np.tile([-1.0, 0.0, 1.0], (len(xy), 1)))
     both = tk.Mesh(np.vstack([up.positions, down.positions]), np.vstack([up.faces, down.faces + up.n_vertices]), normals=np.vstack([up.normals, down.normals]))
-    result = tk.bake_normal_map(both, low, size=8, tangents=lengyel(low), front=0.1, rear=0.1, padding=0)
+    result = tk.bake_normal_map(both, low, size=8, tangents=mikktspace(low), front=0.1, rear=0.1, padding=0)
     assert np.allclose(2 * result.image - 1, [np.sqrt(0.5), 0.0, np.sqrt(0.5)], atol=1e-6)
 
 
@@ -105,7 +105,7 @@ def test_misses_are_flagged_not_hidden():
     low = plane(8)
     hole = lambda x, y: (np.abs(x - 0.5) < 0.25) & (np.abs(y - 0.5) < 0.25)  # noqa: E731
     high = plane(8, z=-0.01, normal=tilted, drop=hole)
-    result = tk.bake_normal_map(high, low, size=32, tangents=lengyel(low), front=0.05, rear=0.05, padding=0)
+    result = tk.bake_normal_map(high, low, size=32, tangents=mikktspace(low), front=0.05, rear=0.05, padding=0)
     u, v = texel_centres(32)
     inside = hole(u, v)
     assert result.miss_mask[inside].all() and not result.miss_mask[~inside].any()
@@ -119,7 +119,7 @@ def test_meshes_apart_in_space_warn_with_the_ratio():
     low = plane(4)
     far = plane(4, z=10.0)
     with pytest.warns(BakeWarning, match=r"100\.0% of the texels missed.*overlap in space"):
-        result = tk.bake_normal_map(far, low, size=16, tangents=lengyel(low))
+        result = tk.bake_normal_map(far, low, size=16, tangents=mikktspace(low))
     assert result.miss_ratio == 1.0
     assert "meshes do not overlap in space?" in result.summary()
 
@@ -127,8 +127,8 @@ def test_meshes_apart_in_space_warn_with_the_ratio():
 def test_green_channel_convention():
     low = plane(4)
     high = plane(8, z=-0.01, normal=lambda xy: np.column_stack([xy[:, 0] - 0.5, xy[:, 1] - 0.5, np.ones(len(xy))]))
-    plus = tk.bake_normal_map(high, low, size=16, tangents=lengyel(low), padding=0)
-    minus = tk.bake_normal_map(high, low, size=16, tangents=lengyel(low), padding=0, y="-")
+    plus = tk.bake_normal_map(high, low, size=16, tangents=mikktspace(low), padding=0)
+    minus = tk.bake_normal_map(high, low, size=16, tangents=mikktspace(low), padding=0, y="-")
     assert np.allclose(minus.image[..., 1], 1 - plus.image[..., 1], atol=1e-6)
     assert np.allclose(minus.image[..., [0, 2]], plus.image[..., [0, 2]])
     # +Y: green grows with v (up the image), i.e. falls with the row index
@@ -161,7 +161,7 @@ def test_dilate_takes_the_nearer_chart():
 
 def test_bake_pads_every_chart():
     scene = bumped_torus(high_resolution=(96, 48), low_resolution=(16, 8))
-    result = tk.bake_normal_map(scene.high, scene.low, size=128, tangents=lengyel(scene.low), padding=3)
+    result = tk.bake_normal_map(scene.high, scene.low, size=128, tangents=mikktspace(scene.low), padding=3)
 
     def near(rings):  # texels within `rings` (Chebyshev distance) of a covered texel
         out = np.zeros_like(result.mask)
@@ -184,12 +184,13 @@ def test_bake_pads_every_chart():
 @pytest.fixture(scope="module")
 def torus():
     scene = bumped_torus()
-    return scene, tk.RayCaster(scene.high), lengyel(scene.low)
+    return scene, tk.RayCaster(scene.high), mikktspace(scene.low)
 
 
 def test_accuracy_against_the_analytic_normals(torus):
     scene, caster, tangents = torus
-    result = tk.bake_normal_map(scene.high, scene.low, size=512, tangents=tangents, caster=caster)
+    result = tk.bake_normal_map(scene.high, scene.low, size=512, caster=caster)  # default: MikkTSpace tangents
+    assert np.array_equal(result.tangents, tangents)
     assert result.misses == 0 and result.singular == 0
     errors = decode_errors(scene, result.image, tangents=tangents)
     # Cycles reaches mean 0.05, p99 0.1, border p99 0.4 degrees at 2048; the bilinear part of the error
@@ -206,7 +207,7 @@ def test_accuracy_against_the_analytic_normals(torus):
 def test_mirrored_uvs_decode_correctly(torus):
     _, caster, _ = torus
     scene = bumped_torus(mirror=True)
-    tangents = lengyel(scene.low)
+    tangents = mikktspace(scene.low)
     mirrored = np.repeat(scene.face_charts % 2 == 1, 3)
     assert (tangents[mirrored, 3] == -1).all() and (tangents[~mirrored, 3] == 1).all()
     result = tk.bake_normal_map(scene.high, scene.low, size=512, tangents=tangents, caster=caster)
@@ -226,7 +227,7 @@ def test_object_and_tangent_space_maps_decode_to_the_same_normals(torus):
 def test_flat_high_equal_to_low_is_flat_blue(torus):
     scene = torus[0]
     low = scene.low
-    result = tk.bake_normal_map(low, low, size=128, tangents=lengyel(low))
+    result = tk.bake_normal_map(low, low, size=128, tangents=mikktspace(low))
     assert result.misses == 0
     raster = tk.rasterize_uv(low.uvs, low.faces, 128, 128)
     border = np.zeros(128 * 128, bool)
@@ -256,8 +257,8 @@ def test_tiny_and_huge_scenes_give_the_same_map(scale):
     options = dict(high_resolution=(96, 48), low_resolution=(16, 8))
     base = bumped_torus(**options)
     scaled = bumped_torus(**options, scale=scale, offset=(3 * scale, 0.0, -scale))
-    a = tk.bake_normal_map(base.high, base.low, size=64, tangents=lengyel(base.low))
-    b = tk.bake_normal_map(scaled.high, scaled.low, size=64, tangents=lengyel(scaled.low))
+    a = tk.bake_normal_map(base.high, base.low, size=64, tangents=mikktspace(base.low))
+    b = tk.bake_normal_map(scaled.high, scaled.low, size=64, tangents=mikktspace(scaled.low))
     assert np.array_equal(a.mask, b.mask) and np.array_equal(a.padded, b.padded)
     assert np.abs(a.image - b.image).max() < 1e-5
     assert b.front == pytest.approx(a.front * scale, rel=1e-6)
@@ -325,7 +326,7 @@ def test_overlapping_uvs_warn_and_bake_anyway():
         uvs=np.vstack([low.uvs] * 2),
     )
     with pytest.warns(BakeWarning, match="UVs overlap"):
-        result = tk.bake_normal_map(low, doubled, size=8, tangents=lengyel(doubled))
+        result = tk.bake_normal_map(low, doubled, size=8, tangents=mikktspace(doubled))
     assert result.mask.all() and result.misses == 0
 
 
@@ -333,7 +334,7 @@ def test_no_warning_for_a_clean_bake():
     low = plane(4)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        tk.bake_normal_map(plane(8, z=-0.01), low, size=16, tangents=lengyel(low))
+        tk.bake_normal_map(plane(8, z=-0.01), low, size=16, tangents=mikktspace(low))
 
 
 def test_fused_encoding_equals_the_two_step_reference(rng):
