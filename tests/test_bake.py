@@ -268,11 +268,12 @@ def test_tiny_and_huge_scenes_give_the_same_map(scale):
 def test_glb_mesh_carries_the_baking_tangents(tmp_path, torus):
     scene, _, tangents = torus
     mesh = corner_mesh(scene.low, tangents)
-    assert mesh.n_vertices == 3 * scene.low.n_faces
+    # welded again where everything agrees: the torus's charts keep their seams, nothing more
+    assert mesh.n_vertices == scene.low.n_vertices and mesh.n_faces == scene.low.n_faces
     tk.save(mesh, tmp_path / "low.glb", normal_map=np.full((4, 4, 3), 0.5, np.float32))
     back = tk.load(tmp_path / "low.glb")
-    assert np.allclose(back.tangents, tangents, atol=1e-6)
-    assert np.allclose(back.uvs, mesh.uvs, atol=1e-6)
+    assert np.allclose(back.corners("tangents"), tangents, atol=1e-6)
+    assert np.allclose(back.corners("uvs"), scene.low.corners("uvs"), atol=1e-6)
 
 
 # ----------------------------------------------------------------------------------------------------

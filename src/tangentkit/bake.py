@@ -757,18 +757,29 @@ def bake_normal_map(
 
 
 def corner_mesh(low: Mesh, tangents: np.ndarray) -> Mesh:
-    """The low mesh unwelded per corner, with its normals, UVs and the given per-corner tangents.
+    """The low mesh carrying the per-corner tangents a map was baked with, ready for glTF export.
 
-    A mesh for glTF export whose TANGENT attribute is exactly what the map was baked with (one vertex per
-    corner, so no tangent is averaged away).
+    Corners are unwelded and then welded again only where position, normal, UV and tangent are all
+    bit-identical (:func:`tangentkit.weld`), so no tangent is averaged away: a renderer reading the
+    file's TANGENT attribute reproduces the bake's frames exactly.
+
+    Parameters
+    ----------
+    low : Mesh
+        The low mesh, with UVs (and normals; smooth ones are computed when absent).
+    tangents : (3m, 4) float
+        Per-corner tangents, e.g. :attr:`BakeResult.tangents`.
     """
+    from .tangents import weld
+
     normals = low.normals if low.normals is not None else low.vertex_normals()
     corners = low.faces.reshape(-1)
-    return Mesh(
+    unwelded = Mesh(
         low.positions[corners],
         np.arange(corners.size).reshape(-1, 3),
         normals=normals[corners],
-        uvs=low.uvs[corners],
+        uvs=None if low.uvs is None else low.uvs[corners],
         tangents=np.asarray(tangents, dtype=np.float64),
         name=low.name,
     )
+    return weld(unwelded)
