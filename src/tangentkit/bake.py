@@ -5,9 +5,10 @@ For every texel sample of the low mesh's UV layout (:func:`tangentkit.rasterize_
 along ``-d`` for at most ``front + rear``; the first high-poly hit (the one nearest the cage) gives the
 high mesh's interpolated vertex normal, which is encoded in the low mesh's own MikkTSpace frame at the
 same barycentric point with the exact inverse of the renderer's decode
-(:func:`tangentkit.tangentspace.encode_normals`). The Embree scene of the high mesh is built once and
-rays are cast in coherent batches (raster order) on several threads; the per-sample work around the
-rays (interpolation, encoding) runs in the same threads on the same batches.
+(:func:`tangentkit.tangentspace.encode_normals`, in its fused form ``encode_at``). The Embree scene
+of the high mesh is built once and rays are cast in coherent batches (raster order) on several
+threads; the per-sample work around the rays (interpolation, encoding, writing texels) runs in the
+same threads on the same batches.
 """
 
 from __future__ import annotations
@@ -558,6 +559,13 @@ def bake_normal_map(
     a mirrored seam does not have; coefficient averaging is defined for every texel. On a smooth field
     a box filter one texel wide adds about a third to the bilinear reconstruction error, so supersampling
     pays off only for detail finer than a texel. Object-space maps average normals.
+
+    Chart borders: texels that a triangle touches but whose centre lies outside every triangle (the
+    rasterizer's conservative entries), and two more rings of texels around each chart, are baked at
+    their texel centre extended into the plane of the nearest triangle (barycentrics down to -1; the
+    closest point of the triangle where that ray misses), so the stored coefficient field continues
+    linearly past the border and bilinear lookups inside the chart read consistent data. Plain
+    dilation (:func:`dilate`) fills the rest of the padding.
 
     Misses are never hidden: a texel with no hit holds the low's own normal and is set in ``miss_mask``;
     when more than half the texels miss, a BakeWarning says so with the ratio.
