@@ -57,8 +57,8 @@ def register(subparsers) -> None:
     parser.add_argument("-o", "--output", type=Path, required=True, help="normal map to write: .png, .tif (8/16 bit) or .exr (float)")
     parser.add_argument("--size", type=positive_int, required=True, help="map size in texels (N x N)")
     parser.add_argument("--samples", type=positive_int, default=1, help="samples per texel and axis (S x S rays per texel)")
-    parser.add_argument("--front", type=distance, default=None, help="ray start outside the low surface, in mesh units (default: measured from the meshes)")
-    parser.add_argument("--rear", type=distance, default=None, help="ray reach inside the low surface, in mesh units (default: measured from the meshes)")
+    parser.add_argument("--front", type=distance, default=None, help="ray start outside the low surface, in mesh units; None: 1.5x the measured high-low gap")
+    parser.add_argument("--rear", type=distance, default=None, help="ray reach inside the low surface, in mesh units; None: 1.5x the measured high-low gap")
     parser.add_argument("--cage", type=Path, default=None, help="cage mesh with LOW's topology: rays run from the cage through the low surface")
     parser.add_argument("--space", choices=("tangent", "object"), default="tangent", help="tangent-space (MikkTSpace) or object-space map")
     parser.add_argument("--y", choices=("+", "-"), default="+", help="green channel: + is OpenGL/glTF/Blender, - is DirectX")
@@ -66,7 +66,7 @@ def register(subparsers) -> None:
     parser.add_argument("--bits", type=int, choices=(8, 16), default=16, help="bit depth of PNG and TIFF maps")
     parser.add_argument("--glb", type=Path, default=None, help="also write LOW with its tangents and the map as normal texture (.glb)")
     parser.add_argument("--miss-map", type=Path, default=None, help="also write a mask image: 1 where a texel's rays all missed")
-    parser.add_argument("--threads", type=positive_int, default=None, help="threads to cast with (default: all cores)")
+    parser.add_argument("--threads", type=positive_int, default=None, help="threads to cast with; None: all cores")
     parser.set_defaults(run=run)
 
 
