@@ -444,3 +444,27 @@ def test_cli_demo_writes_map_glb_and_picture(tmp_path, capsys):
     assert cli("demo", "-o", tmp_path / "demo", "--size", 64) == 0
     assert sorted(p.name for p in (tmp_path / "demo").iterdir()) == ["normal_map.png", "preview.png", "torus.glb"]
     assert "decoded error" in capsys.readouterr().out
+
+
+def test_smooth_ray_directions_average_hard_edges():
+    from tangentkit.bake import _smooth_directions
+
+    # a cube with hard edges: 24 vertices (4 per face), each with its face's normal
+    positions, normals, faces = [], [], []
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            normal = np.zeros(3)
+            normal[axis] = sign
+            u, v = np.eye(3)[(axis + 1) % 3], np.eye(3)[(axis + 2) % 3]
+            base = len(positions)
+            for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+                positions.append(normal + a * u + b * v)
+                normals.append(normal)
+            faces += [[base, base + 1, base + 2], [base, base + 2, base + 3]]
+    cube = tk.Mesh(positions, faces, normals=normals)
+    directions = _smooth_directions(cube, cube.normals)
+    # every corner's rays point along the corner's diagonal, whichever face the vertex belongs to
+    assert np.allclose(directions, cube.positions / np.sqrt(3.0))
+    # a vertex duplicated with the same normal (a UV seam) does not pull the average towards its face
+    seam = tk.Mesh(np.vstack([cube.positions, cube.positions[:1]]), np.vstack([cube.faces, [[24, 1, 2]]]), normals=np.vstack([cube.normals, cube.normals[:1]]))
+    assert np.allclose(_smooth_directions(seam, seam.normals)[[0, 24]], cube.positions[0] / np.sqrt(3.0))
