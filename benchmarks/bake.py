@@ -117,6 +117,7 @@ def main() -> None:
     parser.add_argument("--high", type=int, nargs=2, default=[1140, 570], help="high grid (2*a*b triangles)")
     parser.add_argument("--samples", type=int, default=1)
     parser.add_argument("--points", type=int, default=200_000, help="evaluation points for the accuracy columns")
+    parser.add_argument("--warm-memory", type=float, default=4.0, help="GB of memory to touch before timing")
     args = parser.parse_args()
     threads = os.cpu_count() or 1
     blender = blender_python()
@@ -131,6 +132,10 @@ def main() -> None:
           f"low {scene.low.n_faces} triangles (OBJ), samples {args.samples}, padding {DEFAULT_PADDING}")
     print(f"# Blender: {blender or 'not available (set TANGENTKIT_BLENDER_PYTHON)'}")
 
+    # a fresh VM backs guest memory on first touch, which costs ~2 ms/MB here: touch it once, for both
+    # bakers, before anything is timed (otherwise whichever runs first at a new size pays for it)
+    warm = [np.ones(1 << 26) for _ in range(int(args.warm_memory * 2))]  # 512 MB each
+    del warm
     small = bumped_torus(high_resolution=(64, 32), low_resolution=(16, 8))
     tk.bake_normal_map(small.high, small.low, size=64)  # compile (or load cached) numba kernels before timing
 
