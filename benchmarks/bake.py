@@ -10,6 +10,7 @@ For each map size it prints:
   rays (cast straight through the embreex scene, no tangentkit code around it) measured in the same run;
 * Blender: ``bpy.ops.object.bake(type="NORMAL")`` alone and end to end (import both files, bake, save EXR,
   measured inside the Blender process) and the process wall time including Python/bpy start-up;
+* each baker runs ``--repeat`` times per size, alternating which goes first, and its fastest run is kept;
 * accuracy of both maps decoded the same way (bilinear lookup, MikkTSpace frames of the low mesh from
   ``tangentkit.corner_tangents``, angle to the analytic normal): mean, p99 and p99 within one texel of a
   chart border, in degrees.
@@ -117,6 +118,7 @@ def main() -> None:
     parser.add_argument("--high", type=int, nargs=2, default=[1140, 570], help="high grid (2*a*b triangles)")
     parser.add_argument("--samples", type=int, default=1)
     parser.add_argument("--points", type=int, default=200_000, help="evaluation points for the accuracy columns")
+    parser.add_argument("--repeat", type=int, default=2, help="runs of each baker per size (alternating order); fastest kept")
     parser.add_argument("--warm-memory", type=float, default=4.0, help="GB of memory to touch before timing")
     args = parser.parse_args()
     threads = os.cpu_count() or 1
@@ -139,9 +141,7 @@ def main() -> None:
     small = bumped_torus(high_resolution=(64, 32), low_resolution=(16, 8))
     tk.bake_normal_map(small.high, small.low, size=64)  # compile (or load cached) numba kernels before timing
 
-    rows = []
-    for size in args.sizes:
-        row = {"size": size}
+    def ours(size):
         t0 = time.perf_counter()
         high = tk.load(high_path)
         low = tk.load(low_path)
@@ -152,32 +152,58 @@ def main() -> None:
         t3 = time.perf_counter()
         tk.write_image(folder / f"ours_{size}.exr", result.image)
         t4 = time.perf_counter()
-        row.update(load=t1 - t0, build=t2 - t1, bake=t3 - t2, write=t4 - t3, ours=t4 - t0, rays=result.rays)
-        row["rate"] = result.rays / (t3 - t2)
-        row["ray_stage_rate"] = result.rays / result.timings["rays_wall"]
-        row["timings"] = result.timings
-        row["raw"] = raw_embree_rate(caster, low, result.front, result.rear, size, args.samples, threads)
+        run = dict(load=t1 - t0, build=t2 - t1, bake=t3 - t2, write=t4 - t3, ours=t4 - t0, rays=result.rays)
+        run["rate"] = result.rays / (t3 - t2)
+        run["ray_stage_rate"] = result.rays / result.timings["rays_wall"]
+        run["raw"] = raw_embree_rate(caster, low, result.front, result.rear, size, args.samples, threads)
+        return run, result
+
+    def theirs(size, front, rear):
+        config = {
+            "high": str(high_path), "low": str(low_path), "size": size, "samples": args.samples,
+            "front": front, "rear": rear, "margin": DEFAULT_PADDING, "output": str(folder / f"blender_{size}.exr"),
+        }
+        begin = time.perf_counter()
+        done = subprocess.run([blender, "-c", BLENDER_SCRIPT, json.dumps(config)], capture_output=True, text=True)
+        wall = time.perf_counter() - begin
+        lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
+        if done.returncode or not lines:
+            print(f"# Blender failed at {size}: {done.stderr.strip()[-500:]}")
+            return None
+        measured = json.loads(lines[-1][7:])
+        return dict(blender_bake=measured["bake"], blender_end=measured["end_to_end"], blender_wall=wall, output=config["output"])
+
+    rows = []
+    for size in args.sizes:
+        # alternate which baker goes first and keep each one's fastest run (the machine is shared and noisy)
+        mine, other, result = [], [], None
+        for repeat in range(args.repeat):
+            order = ("ours", "theirs") if repeat % 2 == 0 else ("theirs", "ours")
+            for who in order:
+                if who == "ours":
+                    run, result = ours(size)
+                    mine.append(run)
+                elif blender and result is not None:
+                    got = theirs(size, result.front, result.rear)
+                    if got:
+                        other.append(got)
+                elif blender:
+                    run, result = ours(size)  # Blender needs our front/rear: bake once first
+                    mine.append(run)
+                    got = theirs(size, result.front, result.rear)
+                    if got:
+                        other.append(got)
+        row = {"size": size, **min(mine, key=lambda r: r["ours"]), "runs": len(mine)}
         errors = decode_errors(scene, result.image, tangents=result.tangents, count=args.points)
         row["ours_err"] = (errors.mean, errors.p99, errors.border_p99)
-        if blender:
-            config = {
-                "high": str(high_path), "low": str(low_path), "size": size, "samples": args.samples,
-                "front": result.front, "rear": result.rear, "margin": DEFAULT_PADDING, "output": str(folder / f"blender_{size}.exr"),
-            }
-            begin = time.perf_counter()
-            done = subprocess.run([blender, "-c", BLENDER_SCRIPT, json.dumps(config)], capture_output=True, text=True)
-            wall = time.perf_counter() - begin
-            lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
-            if done.returncode or not lines:
-                print(f"# Blender failed at {size}: {done.stderr.strip()[-500:]}")
-            else:
-                measured = json.loads(lines[-1][7:])
-                row.update(blender_bake=measured["bake"], blender_end=measured["end_to_end"], blender_wall=wall)
-                image = tk.read_image(config["output"])[..., :3]
-                errors = decode_errors(scene, image, tangents=tangents, count=args.points)
-                row["blender_err"] = (errors.mean, errors.p99, errors.border_p99)
+        if other:
+            best = min(other, key=lambda r: r["blender_end"])
+            row.update(best, blender_runs=len(other))
+            errors = decode_errors(scene, tk.read_image(best["output"])[..., :3], tangents=tangents, count=args.points)
+            row["blender_err"] = (errors.mean, errors.p99, errors.border_p99)
         rows.append(row)
-        print(f"# {size}: ours stages " + ", ".join(f"{k} {v:.2f}" for k, v in result.timings.items()), flush=True)
+        spread = ", ".join(f"{r['ours']:.2f}" for r in mine) + " | Blender " + ", ".join(f"{r['blender_end']:.2f}" for r in other)
+        print(f"# {size}: ours stages (last run) " + ", ".join(f"{k} {v:.2f}" for k, v in result.timings.items()) + f"; end-to-end runs: ours {spread}", flush=True)
 
     print()
     print("| size | ours end-to-end s | ours bake s | load s | build s | write s | Blender bake s | Blender end-to-end s | Blender process s | ours/Blender (end-to-end) | Mrays/s bake call | Mrays/s ray stage | Mrays/s embreex raw |")
