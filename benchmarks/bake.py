@@ -5,9 +5,11 @@ low mesh with 8 UV charts (OBJ), written to a temporary folder and loaded from t
 
 For each map size it prints:
 
-* tangentkit end to end: load both meshes, build the Embree scene, bake, write a float EXR (and the bake
-  call alone); rays/s of the whole bake call and of its ray stage, beside embreex's raw rate on the same
-  rays (cast straight through the embreex scene, no tangentkit code around it) measured in the same run;
+* tangentkit end to end: load both meshes, bake (which builds the Embree scene on a thread of its own
+  while it rasterizes the UVs), write a float EXR; the bake call alone (build included) and the build
+  on its own; rays/s of the bake call without the wait for the build and of its ray stage, beside
+  embreex's raw rate on the same rays (cast straight through the embreex scene, no tangentkit code around
+  it) measured in the same run;
 * Blender: ``bpy.ops.object.bake(type="NORMAL")`` alone and end to end (import both files, bake, save EXR,
   measured inside the Blender process) and the process wall time including Python/bpy start-up;
 * each baker runs ``--repeat`` times per size, alternating which goes first, and its fastest run is kept;
@@ -146,16 +148,14 @@ def main() -> None:
         high = tk.load(high_path)
         low = tk.load(low_path)
         t1 = time.perf_counter()
-        caster = tk.RayCaster(high)
+        result = tk.bake_normal_map(high, low, size=size, samples=args.samples)  # builds the scene, overlapped with the raster
         t2 = time.perf_counter()
-        result = tk.bake_normal_map(high, low, size=size, samples=args.samples, caster=caster)
-        t3 = time.perf_counter()
         tk.write_image(folder / f"ours_{size}.exr", result.image)
-        t4 = time.perf_counter()
-        run = dict(load=t1 - t0, build=t2 - t1, bake=t3 - t2, write=t4 - t3, ours=t4 - t0, rays=result.rays)
-        run["rate"] = result.rays / (t3 - t2)
+        t3 = time.perf_counter()
+        run = dict(load=t1 - t0, build=result.timings["build"], bake=t2 - t1, write=t3 - t2, ours=t3 - t0, rays=result.rays)
+        run["rate"] = result.rays / (t2 - t1 - result.timings["build_wait"])
         run["ray_stage_rate"] = result.rays / result.timings["rays_wall"]
-        run["raw"] = raw_embree_rate(caster, low, result.front, result.rear, size, args.samples, threads)
+        run["raw"] = raw_embree_rate(tk.RayCaster(high), low, result.front, result.rear, size, args.samples, threads)
         return run, result
 
     def theirs(size, front, rear):
@@ -206,7 +206,7 @@ def main() -> None:
         print(f"# {size}: ours stages (last run) " + ", ".join(f"{k} {v:.2f}" for k, v in result.timings.items()) + f"; end-to-end runs: ours {spread}", flush=True)
 
     print()
-    print("| size | ours end-to-end s | ours bake s | load s | build s | write s | Blender bake s | Blender end-to-end s | Blender process s | ours/Blender (end-to-end) | Mrays/s bake call | Mrays/s ray stage | Mrays/s embreex raw |")
+    print("| size | ours end-to-end s | ours bake s (incl. build) | load s | build s (overlapped) | write s | Blender bake s | Blender end-to-end s | Blender process s | ours/Blender (end-to-end) | Mrays/s bake call | Mrays/s ray stage | Mrays/s embreex raw |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         b = lambda key: f"{r[key]:.2f}" if key in r else "-"  # noqa: E731

@@ -74,8 +74,10 @@ class BakeResult:
     rays : int
         Rays cast.
     timings : dict of str to float
-        Wall-clock seconds of each stage (prepare, raster, build, cast, encode, dilate, total); ``cast``
-        and ``encode`` are summed over threads.
+        Wall-clock seconds of each stage (prepare, raster, build, build_wait, extents, cast, encode,
+        rays_wall, dilate, total). The Embree scene is built on a thread of its own while the UV layout
+        is rasterized (``build``: its duration, ``build_wait``: how long the bake waited for it; both
+        absent when a caster was given); ``cast`` and ``encode`` are summed over threads.
     """
 
     image: np.ndarray
@@ -575,6 +577,15 @@ def bake_normal_map(
     Mikkelsen, M. S. (2008). Simulation of wrinkled surfaces revisited. MSc thesis, University of Copenhagen.
 
     Wald, I. et al. (2014). Embree: a kernel framework for efficient CPU ray tracing. ACM TOG 33(4).
+
+    Examples
+    --------
+    >>> import tangentkit as tk
+    >>> square = tk.Mesh([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], [[0, 1, 2], [0, 2, 3]],
+    ...                  normals=[[0, 0, 1]] * 4, uvs=[[0, 0], [1, 0], [1, 1], [0, 1]])
+    >>> result = tk.bake_normal_map(square, square, size=8)  # flat high == low: flat blue
+    >>> result.texels, result.misses, result.image[4, 4].round(4).tolist()
+    (64, 0, [0.5, 0.5, 1.0])
     """
     from ._progress import progress as progress_bar
     from .raster import rasterize_uv
@@ -620,6 +631,15 @@ def bake_normal_map(
     unit_low_normals, _ = _unit(low_normals)
     timings["prepare"] = time.perf_counter() - start
 
+    builder = None
+    if caster is None:  # build the Embree scene on another thread while the UV layout is rasterized
+        def build():
+            begin = time.perf_counter()
+            built = RayCaster(high, threads=threads)
+            return built, time.perf_counter() - begin
+
+        builder = ThreadPoolExecutor(1)
+        building = builder.submit(build)
     mark = time.perf_counter()
     raster = rasterize_uv(low.uvs, low.faces, height, width, samples=samples)
     replaced, replacement, extra_texels, extra_triangles, extra_barycentrics = _extend(raster, low.uvs, low.faces, _EXTEND_RINGS if padding else 0)
@@ -631,9 +651,14 @@ def bake_normal_map(
     k = raster_texels.size + extra_texels.size
     timings["raster"] = time.perf_counter() - mark
     mark = time.perf_counter()
-    if caster is None:
-        caster = RayCaster(high, threads=threads)
-    timings["build"] = time.perf_counter() - mark
+    if builder is not None:
+        try:
+            caster, timings["build"] = building.result()
+        finally:
+            builder.shutdown()
+        timings["build_wait"] = time.perf_counter() - mark
+    else:
+        timings["build"] = 0.0
 
     mark = time.perf_counter()
     if front is None or rear is None:
