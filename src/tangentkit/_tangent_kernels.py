@@ -20,40 +20,91 @@ _TINY = 1e-12  # a projected unit vector shorter than this counts as zero (it wa
 _ANTIPARALLEL = -1.0 + 2.0**-25
 
 
-@njit(cache=True)
-def weld_rows(bits):
-    """Index of the first row bit-identical to each row of ``bits`` (k, c) uint64 (a hash table)."""
-    k, c = bits.shape
-    size = 16
-    while size < 2 * k:
-        size *= 2
-    mask = np.uint64(size - 1)
-    table = np.full(size, -1, np.int64)
-    first = np.empty(k, np.int64)
+@njit(inline="always")
+def _word(value):
+    """A float64's bits with -0.0 read as +0.0 (the reference compares floats, and -0.0 == 0.0)."""
+    return np.uint64(0) if value == np.uint64(0x8000000000000000) else value
+
+
+@njit(inline="always")
+def _mix(h, columns, row, prime):
+    for j in range(columns.shape[1]):
+        h = (h ^ _word(columns[row, j])) * prime
+        h = h ^ (h >> np.uint64(29))
+    return h
+
+
+@njit(inline="always")
+def _same(columns, row, other):
+    for j in range(columns.shape[1]):
+        if _word(columns[row, j]) != _word(columns[other, j]):
+            return False
+    return True
+
+
+@njit(cache=True, parallel=True)
+def weld_rows(a, b, c, d):
+    """Index of the first row bit-identical to each row of the columns ``a | b | c | d``.
+
+    Each is a (k, ci) uint64 view of float64 columns (ci may be 0).
+
+    Rows are hashed (in parallel), bucketed by the hash's top bits into partitions small enough for
+    their hash table to stay in cache, and each partition is welded by its own open-addressing table
+    (partitions in parallel, rows of a partition in order, so "first" is the lowest row index).
+    """
+    k = a.shape[0]
+    hashes = np.empty(k, np.uint64)
     prime = np.uint64(0x100000001B3)
-    for row in range(k):
+    for row in prange(k):
         h = np.uint64(0xCBF29CE484222325)
-        for j in range(c):
-            h = (h ^ bits[row, j]) * prime
-            h = h ^ (h >> np.uint64(29))
-        h = h ^ (h >> np.uint64(32))
-        slot = np.int64(h & mask)
-        while True:
-            other = table[slot]
-            if other < 0:
-                table[slot] = row
-                first[row] = row
-                break
-            same = True
-            for j in range(c):
-                if bits[other, j] != bits[row, j]:
-                    same = False
+        h = _mix(h, a, row, prime)
+        h = _mix(h, b, row, prime)
+        h = _mix(h, c, row, prime)
+        h = _mix(h, d, row, prime)
+        h = (h ^ (h >> np.uint64(32))) * np.uint64(0x9E3779B97F4A7C15)
+        hashes[row] = h ^ (h >> np.uint64(31))
+    bits_of_partition = 0
+    while (1 << bits_of_partition) * 4096 < k and bits_of_partition < 12:
+        bits_of_partition += 1
+    partitions = 1 << bits_of_partition
+    start = np.zeros(partitions + 1, np.int64)
+    part = np.empty(k, np.int64)
+    for row in range(k):
+        p = np.int64(hashes[row] >> np.uint64(64 - bits_of_partition)) if bits_of_partition else 0
+        part[row] = p
+        start[p + 1] += 1
+    for p in range(partitions):
+        start[p + 1] += start[p]
+    fill = start[:-1].copy()
+    order = np.empty(k, np.int64)
+    for row in range(k):
+        order[fill[part[row]]] = row
+        fill[part[row]] += 1
+    first = np.empty(k, np.int64)
+    for p in prange(partitions):
+        lo, hi = start[p], start[p + 1]
+        size = 16
+        while size < 2 * (hi - lo):
+            size *= 2
+        mask = np.uint64(size - 1)
+        table = np.full(size, -1, np.int64)
+        for q in range(lo, hi):
+            row = order[q]
+            h = hashes[row]
+            slot = np.int64(h & mask)
+            while True:
+                other = table[slot]
+                if other < 0:
+                    table[slot] = row
+                    first[row] = row
                     break
-            if same:
-                first[row] = other
-                break
-            slot = (slot + 1) & (size - 1)
+                if hashes[other] == h:
+                    if _same(a, row, other) and _same(b, row, other) and _same(c, row, other) and _same(d, row, other):
+                        first[row] = other
+                        break
+                slot = (slot + 1) & (size - 1)
     return first
+
 
 @njit(inline="always")
 def normalize_or_zero(x, y, z, tiny):
@@ -77,14 +128,77 @@ def fallback_axis(nx, ny, nz):
     length = math.sqrt(x * x + y * y + z * z)
     return x / length, y / length, z / length
 
+@njit(inline="always")
+def flood(seed, lab, slot_corner, slot_of, out_nb, in_nb, slot_label, orient, with_any, stack, base):
+    """Grow group ``lab`` from fan slot ``seed`` through edge neighbours (the reference's AssignRecur).
+
+    A neighbour joins when its slot is free and its UV orientation agrees; a "group with any"
+    triangle none of whose corners is in a group yet first takes the group's orientation.
+    ``stack[base:]`` is scratch room for 2 entries per slot of the fan, plus 2.
+    """
+    group_orient = orient[slot_corner[seed] // 3]
+    slot_label[seed] = lab
+    top = base
+    if out_nb[seed] >= 0:
+        stack[top] = out_nb[seed]
+        top += 1
+    if in_nb[seed] >= 0:
+        stack[top] = in_nb[seed]
+        top += 1
+    while top > base:
+        top -= 1
+        k = stack[top]
+        if slot_label[k] >= 0:
+            continue
+        t = slot_corner[k] // 3
+        if with_any[t] and slot_label[slot_of[3 * t]] < 0 and slot_label[slot_of[3 * t + 1]] < 0 and slot_label[slot_of[3 * t + 2]] < 0:
+            orient[t] = group_orient
+        if orient[t] != group_orient:
+            continue
+        slot_label[k] = lab
+        if out_nb[k] >= 0:
+            stack[top] = out_nb[k]
+            top += 1
+        if in_nb[k] >= 0:
+            stack[top] = in_nb[k]
+            top += 1
+
+
+@njit(parallel=True)
+def _prepare(raw, raw_normals, uvs, centre, extent):
+    """Unit-box positions (float64 and float32), unit normals, float32 UVs."""
+    n = raw.shape[0]
+    positions = np.empty((n, 3))
+    p32 = np.empty((n, 3), np.float32)
+    normals = np.empty((n, 3))
+    uv32 = np.empty((n, 2), np.float32)
+    for v in prange(n):
+        for c in range(3):
+            positions[v, c] = (raw[v, c] - centre[c]) / extent
+            p32[v, c] = np.float32(positions[v, c])
+        x, y, z = raw_normals[v, 0], raw_normals[v, 1], raw_normals[v, 2]
+        length = math.sqrt(x * x + y * y + z * z)
+        if length > 0.0:
+            x, y, z = x / length, y / length, z / length
+        normals[v, 0], normals[v, 1], normals[v, 2] = x, y, z
+        uv32[v, 0], uv32[v, 1] = np.float32(uvs[v, 0]), np.float32(uvs[v, 1])
+    return positions, p32, normals, uv32
+
+
 @njit(cache=True, parallel=True)
-def mikktspace(raw, positions, p32, normals, uv32, faces, weld_id, out):
-    """MikkTSpace on welded vertices. Fills ``out`` (3m, 4); returns (degenerate, fallback) counts."""
+def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
+    """MikkTSpace on welded vertices. Fills ``out`` (3m, 4); returns (degenerate, fallback) counts.
+
+    ``raw``: the caller's positions (the bit-exact "repeated corner" test uses them); ``centre`` and
+    ``extent`` map them into the unit box; normals are normalized (never zero: checked before);
+    ``weld_id``: per vertex, the first vertex bit-identical in position, normal and UV.
+    """
     m = faces.shape[0]
-    n = positions.shape[0]
+    n = raw.shape[0]
+    positions, p32, normals, uv32 = _prepare(raw, raw_normals, uvs, centre, extent)
     zero32, one32, tiny32 = np.float32(0.0), np.float32(1.0), np.float32(1.1754944e-38)  # FLT_MIN
     # 1. triangles with two bit-identical corner positions are degenerate: set aside, fixed at the end
-    good = np.ones(m, np.bool_)
+    good = np.empty(m, np.bool_)
     for f in prange(m):
         a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
         ab = raw[a, 0] == raw[b, 0] and raw[a, 1] == raw[b, 1] and raw[a, 2] == raw[b, 2]
@@ -93,18 +207,18 @@ def mikktspace(raw, positions, p32, normals, uv32, faces, weld_id, out):
         good[f] = not (ab or ac or bc)
     order = np.flatnonzero(good)  # good triangles keep their order
     g = order.size
-    verts = np.empty((g, 3), np.int64)
-    # 2. per triangle: first-order derivatives (normalized), UV orientation, "group with any" flag
-    tan_s = np.zeros((g, 3))
-    tan_t = np.zeros((g, 3))
+    verts = np.empty((g, 3), np.int32)
+    # 2. per triangle: first-order derivatives (normalized), UV orientation, "group with any" flag.
+    #    float32 arithmetic on unit-box coordinates, as the reference: a sliver whose corners differ
+    #    below float32 resolution is classified (good or "group with any") exactly as there
+    tan_s = np.zeros((g, 3), np.float32)
+    tan_t = np.zeros((g, 3), np.float32)
     orient = np.zeros(g, np.bool_)
     with_any = np.ones(g, np.bool_)
     for t in prange(g):
         f = order[t]
         i0, i1, i2 = weld_id[faces[f, 0]], weld_id[faces[f, 1]], weld_id[faces[f, 2]]
         verts[t, 0], verts[t, 1], verts[t, 2] = i0, i1, i2
-        # float32 arithmetic on unit-box coordinates, as the reference: a sliver whose corners differ
-        # below float32 resolution is classified (good or "group with any") exactly as there
         t21x, t21y = uv32[i1, 0] - uv32[i0, 0], uv32[i1, 1] - uv32[i0, 1]
         t31x, t31y = uv32[i2, 0] - uv32[i0, 0], uv32[i2, 1] - uv32[i0, 1]
         d1x, d1y, d1z = p32[i1, 0] - p32[i0, 0], p32[i1, 1] - p32[i0, 1], p32[i1, 2] - p32[i0, 2]
@@ -123,10 +237,9 @@ def mikktspace(raw, positions, p32, normals, uv32, faces, weld_id, out):
             if lt > tiny32:
                 scale = sign / lt
                 tan_t[t, 0], tan_t[t, 1], tan_t[t, 2] = scale * ux, scale * uy, scale * uz
-            mag_s = ls / abs(area)
-            mag_t = lt / abs(area)
-            with_any[t] = not (mag_s > tiny32 and mag_t > tiny32)
-    # 3. corners of good triangles per welded vertex, in triangle order (counting sort)
+            with_any[t] = not (ls / abs(area) > tiny32 and lt / abs(area) > tiny32)
+    # 3. the fan of every welded vertex: its corners ("slots"), in triangle order (a counting sort),
+    #    each with the triangle's next and previous vertex
     start = np.zeros(n + 1, np.int64)
     for t in range(g):
         for i in range(3):
@@ -134,160 +247,175 @@ def mikktspace(raw, positions, p32, normals, uv32, faces, weld_id, out):
     for v in range(n):
         start[v + 1] += start[v]
     fill = start[:-1].copy()
-    corner_of = np.empty(3 * g, np.int64)
+    slot_corner = np.empty(3 * g, np.int32)  # 3 t + i
+    slot_next = np.empty(3 * g, np.int32)
+    slot_prev = np.empty(3 * g, np.int32)
+    slot_of = np.empty(3 * g, np.int32)
     for t in range(g):
         for i in range(3):
             v = verts[t, i]
-            corner_of[fill[v]] = 3 * t + i
+            k = fill[v]
             fill[v] += 1
-    # 4. neighbours across edges (edge i runs from corner i to i + 1); an edge pairs with the first
-    #    later triangle that has it reversed and still free (the reference's rule for shared edges)
-    neighbour = np.full((g, 3), -1, np.int64)
+            slot_corner[k] = 3 * t + i
+            slot_next[k] = verts[t, (i + 1) % 3]
+            slot_prev[k] = verts[t, (i + 2) % 3]
+            slot_of[3 * t + i] = k
+    # 4. neighbours across the two edges of each slot, as fan slots: ``out_nb`` across the edge leaving
+    #    the vertex (v -> next), ``in_nb`` across the edge arriving (prev -> v). An edge shared by
+    #    exactly two triangles in opposite directions pairs them (per fan, in parallel); any other
+    #    shared edge pairs with the first later triangle that has it reversed and still free (the
+    #    reference's rule), in triangle order
+    out_nb = np.full(3 * g, -1, np.int32)
+    in_nb = np.full(3 * g, -1, np.int32)
+    tangled = np.zeros(g, np.bool_)
+    for v in prange(n):
+        lo, hi = start[v], start[v + 1]
+        for k in range(lo, hi):
+            b = slot_next[k]
+            sharing, partner = 0, -1
+            for k2 in range(lo, hi):
+                if k2 == k:
+                    continue
+                if slot_prev[k2] == b:
+                    sharing += 1
+                    partner = k2
+                elif slot_next[k2] == b:
+                    sharing += 2  # the same direction: never a neighbour, and the edge is not simple
+            if sharing == 1:
+                out_nb[k] = partner
+                in_nb[partner] = k
+            elif sharing > 1:
+                tangled[slot_corner[k] // 3] = True
     for t in range(g):
+        if not tangled[t]:
+            continue
         for e in range(3):
-            if neighbour[t, e] >= 0:
+            ka = slot_of[3 * t + e]
+            if out_nb[ka] >= 0:
                 continue
-            a, b = verts[t, e], verts[t, (e + 1) % 3]
-            for k in range(start[a], start[a + 1]):
-                corner = corner_of[k]
-                t2 = corner // 3
-                if t2 <= t:
+            a, b = verts[t, e], slot_next[ka]
+            for k2 in range(start[a], start[a + 1]):
+                t2 = slot_corner[k2] // 3
+                if t2 <= t or slot_prev[k2] != b or in_nb[k2] >= 0:
                     continue
-                e2 = (corner % 3 + 2) % 3  # edge of t2 that ends at a
-                if verts[t2, e2] == b and neighbour[t2, e2] < 0:
-                    neighbour[t, e] = t2
-                    neighbour[t2, e2] = t
-                    break
+                out_nb[ka] = k2
+                in_nb[k2] = ka
+                kb = slot_of[3 * t + (e + 1) % 3]  # the same pair seen from the fan of b
+                kb2 = slot_of[3 * t2 + (slot_corner[k2] % 3 + 2) % 3]
+                in_nb[kb] = kb2
+                out_nb[kb2] = kb
+                break
     # 5. the 4-rule groups: around each vertex, flood the fan through edge neighbours whose UV
-    #    orientation agrees; a "group with any" triangle takes the orientation of the first group
-    group = np.full(3 * g, -1, np.int64)
-    group_vertex = np.empty(3 * g, np.int64)
-    group_orient = np.empty(3 * g, np.bool_)
-    groups = 0
-    stack = np.empty(3 * g + 2, np.int64)
-    for f in range(g):
+    #    orientation agrees. Fans without "group with any" triangles are independent of each other
+    #    (in parallel); in the others, where the first group to reach such a triangle fixes its
+    #    orientation, groups grow in the reference's order (triangle, then corner)
+    slot_label = np.full(3 * g, -1, np.int32)
+    labels = np.zeros(n, np.int32)
+    mixed = np.zeros(n, np.bool_)
+    for t in range(g):
+        if with_any[t]:
+            mixed[verts[t, 0]] = True
+            mixed[verts[t, 1]] = True
+            mixed[verts[t, 2]] = True
+    stack = np.empty(6 * g + 2 * n, np.int32)
+    for v in prange(n):
+        if mixed[v]:
+            continue
+        base = 2 * start[v] + 2 * v
+        for k in range(start[v], start[v + 1]):
+            if slot_label[k] < 0:
+                flood(k, labels[v], slot_corner, slot_of, out_nb, in_nb, slot_label, orient, with_any, stack, base)
+                labels[v] += 1
+    for t in range(g):
+        if with_any[t]:
+            continue
         for i in range(3):
-            if with_any[f] or group[3 * f + i] >= 0:
-                continue
-            gid = groups
-            groups += 1
-            rep = verts[f, i]
-            group_vertex[gid] = rep
-            group_orient[gid] = orient[f]
-            group[3 * f + i] = gid
-            top = 0
-            for nb in (neighbour[f, i], neighbour[f, (i + 2) % 3]):
-                if nb >= 0:
-                    stack[top] = nb
-                    top += 1
-            while top > 0:
-                top -= 1
-                t = stack[top]
-                j = 0 if verts[t, 0] == rep else (1 if verts[t, 1] == rep else 2)
-                if group[3 * t + j] >= 0:
-                    continue
-                if with_any[t] and group[3 * t] < 0 and group[3 * t + 1] < 0 and group[3 * t + 2] < 0:
-                    orient[t] = group_orient[gid]
-                if orient[t] != group_orient[gid]:
-                    continue
-                group[3 * t + j] = gid
-                for nb in (neighbour[t, j], neighbour[t, (j + 2) % 3]):
-                    if nb >= 0:
-                        stack[top] = nb
-                        top += 1
-    # members of each group, in triangle order
-    member_start = np.zeros(groups + 1, np.int64)
-    for k in range(3 * g):
-        if group[k] >= 0:
-            member_start[group[k] + 1] += 1
-    for k in range(groups):
-        member_start[k + 1] += member_start[k]
-    fill = member_start[:-1].copy()
-    members = np.empty(member_start[groups], np.int64)
-    for k in range(3 * g):
-        gid = group[k]
-        if gid >= 0:
-            members[fill[gid]] = k
-            fill[gid] += 1
+            v = verts[t, i]
+            k = slot_of[3 * t + i]
+            if mixed[v] and slot_label[k] < 0:
+                flood(k, labels[v], slot_corner, slot_of, out_nb, in_nb, slot_label, orient, with_any, stack, 2 * start[v] + 2 * v)
+                labels[v] += 1
     # 6. one tangent per group (or per member when some tangents in the fan are antiparallel):
-    #    projected tangents weighted by the corner angle
-    frame = np.zeros((3 * g, 3))
-    fallback = np.zeros(groups, np.int64)
-    proj_s = np.empty((members.size, 3))
-    proj_t = np.empty((members.size, 3))
-    angle = np.zeros(members.size)
-    for gid in prange(groups):
-        lo, hi = member_start[gid], member_start[gid + 1]
-        count = hi - lo
-        rep = group_vertex[gid]
-        nx, ny, nz = normals[rep, 0], normals[rep, 1], normals[rep, 2]
-        ps = proj_s[lo:hi]
-        pt = proj_t[lo:hi]
-        weight = angle[lo:hi]
-        for k in range(count):
-            corner = members[lo + k]
-            t, j = corner // 3, corner % 3
-            d = nx * tan_s[t, 0] + ny * tan_s[t, 1] + nz * tan_s[t, 2]
-            ps[k, 0], ps[k, 1], ps[k, 2], _ = normalize_or_zero(tan_s[t, 0] - d * nx, tan_s[t, 1] - d * ny, tan_s[t, 2] - d * nz, _TINY)
-            d = nx * tan_t[t, 0] + ny * tan_t[t, 1] + nz * tan_t[t, 2]
-            pt[k, 0], pt[k, 1], pt[k, 2], _ = normalize_or_zero(tan_t[t, 0] - d * nx, tan_t[t, 1] - d * ny, tan_t[t, 2] - d * nz, _TINY)
+    #    projected tangents weighted by the corner angle; corners of no group get the reference's
+    #    default (1, 0, 0, -1)
+    proj_s = np.empty((3 * g, 3))
+    proj_t = np.empty((3 * g, 3))
+    angle = np.zeros(3 * g)
+    fallback = np.zeros(n, np.int64)
+    for v in prange(n):
+        lo, hi = start[v], start[v + 1]
+        if lo == hi:
+            continue
+        nx, ny, nz = normals[v, 0], normals[v, 1], normals[v, 2]
+        px, py, pz = positions[v, 0], positions[v, 1], positions[v, 2]
+        for k in range(lo, hi):
+            t = slot_corner[k] // 3
+            if slot_label[k] < 0:
+                row = 3 * order[t] + slot_corner[k] % 3
+                out[row, 0], out[row, 1], out[row, 2], out[row, 3] = 1.0, 0.0, 0.0, -1.0
+                continue
+            sx, sy, sz = np.float64(tan_s[t, 0]), np.float64(tan_s[t, 1]), np.float64(tan_s[t, 2])
+            d = nx * sx + ny * sy + nz * sz
+            proj_s[k, 0], proj_s[k, 1], proj_s[k, 2], _ = normalize_or_zero(sx - d * nx, sy - d * ny, sz - d * nz, _TINY)
+            sx, sy, sz = np.float64(tan_t[t, 0]), np.float64(tan_t[t, 1]), np.float64(tan_t[t, 2])
+            d = nx * sx + ny * sy + nz * sz
+            proj_t[k, 0], proj_t[k, 1], proj_t[k, 2], _ = normalize_or_zero(sx - d * nx, sy - d * ny, sz - d * nz, _TINY)
             if not with_any[t]:
-                prev, nxt = verts[t, (j + 2) % 3], verts[t, (j + 1) % 3]
-                ax, ay, az = positions[prev, 0] - positions[rep, 0], positions[prev, 1] - positions[rep, 1], positions[prev, 2] - positions[rep, 2]
-                bx, by, bz = positions[nxt, 0] - positions[rep, 0], positions[nxt, 1] - positions[rep, 1], positions[nxt, 2] - positions[rep, 2]
+                prev, nxt = slot_prev[k], slot_next[k]
+                ax, ay, az = positions[prev, 0] - px, positions[prev, 1] - py, positions[prev, 2] - pz
+                bx, by, bz = positions[nxt, 0] - px, positions[nxt, 1] - py, positions[nxt, 2] - pz
                 la = math.sqrt(ax * ax + ay * ay + az * az)
                 lb = math.sqrt(bx * bx + by * by + bz * bz)
                 d = nx * ax + ny * ay + nz * az
                 ax, ay, az, _ = normalize_or_zero(ax - d * nx, ay - d * ny, az - d * nz, _TINY * la)
                 d = nx * bx + ny * by + nz * bz
                 bx, by, bz, _ = normalize_or_zero(bx - d * nx, by - d * ny, bz - d * nz, _TINY * lb)
-                cosine = min(1.0, max(-1.0, ax * bx + ay * by + az * bz))
-                weight[k] = math.acos(cosine)
-        split = False
-        for k in range(count):
-            if with_any[members[lo + k] // 3]:
-                continue
-            for k2 in range(k + 1, count):
-                if with_any[members[lo + k2] // 3]:
+                angle[k] = math.acos(min(1.0, max(-1.0, ax * bx + ay * by + az * bz)))
+        for lab in range(labels[v]):
+            split = False
+            for k in range(lo, hi):
+                if slot_label[k] != lab or with_any[slot_corner[k] // 3]:
                     continue
-                cs = ps[k, 0] * ps[k2, 0] + ps[k, 1] * ps[k2, 1] + ps[k, 2] * ps[k2, 2]
-                ct = pt[k, 0] * pt[k2, 0] + pt[k, 1] * pt[k2, 1] + pt[k, 2] * pt[k2, 2]
-                if not (cs > _ANTIPARALLEL and ct > _ANTIPARALLEL):
-                    split = True
-        for k in range(count if split else 1):
-            sx, sy, sz = 0.0, 0.0, 0.0
-            any_k = with_any[members[lo + k] // 3]
-            for k2 in range(count):
-                if not split or any_k or k2 == k or with_any[members[lo + k2] // 3]:
+                for k2 in range(k + 1, hi):
+                    if slot_label[k2] != lab or with_any[slot_corner[k2] // 3]:
+                        continue
+                    cs = proj_s[k, 0] * proj_s[k2, 0] + proj_s[k, 1] * proj_s[k2, 1] + proj_s[k, 2] * proj_s[k2, 2]
+                    ct = proj_t[k, 0] * proj_t[k2, 0] + proj_t[k, 1] * proj_t[k2, 1] + proj_t[k, 2] * proj_t[k2, 2]
+                    if not (cs > _ANTIPARALLEL and ct > _ANTIPARALLEL):
+                        split = True
+            for k in range(lo, hi):
+                if slot_label[k] != lab:
+                    continue
+                own = with_any[slot_corner[k] // 3]
+                sx, sy, sz = 0.0, 0.0, 0.0
+                for k2 in range(lo, hi):
+                    if slot_label[k2] != lab:
+                        continue
                     take = True
-                else:
-                    cs = ps[k, 0] * ps[k2, 0] + ps[k, 1] * ps[k2, 1] + ps[k, 2] * ps[k2, 2]
-                    ct = pt[k, 0] * pt[k2, 0] + pt[k, 1] * pt[k2, 1] + pt[k, 2] * pt[k2, 2]
-                    take = cs > _ANTIPARALLEL and ct > _ANTIPARALLEL
-                if take:
-                    sx += weight[k2] * ps[k2, 0]
-                    sy += weight[k2] * ps[k2, 1]
-                    sz += weight[k2] * ps[k2, 2]
-            sx, sy, sz, ok = normalize_or_zero(sx, sy, sz, 0.0)
-            if not ok:
-                fallback[gid] += count if not split else 1
-                sx, sy, sz = fallback_axis(nx, ny, nz)
-            first, last = (0, count) if not split else (k, k + 1)
-            for k2 in range(first, last):
-                corner = members[lo + k2]
-                frame[corner, 0], frame[corner, 1], frame[corner, 2] = sx, sy, sz
-    # 7. results: good corners from their group, corners of no group get the reference's default
-    #    frame (1, 0, 0, -1); degenerate triangles copy the first good corner at the same welded vertex
-    for t in prange(g):
-        f = order[t]
-        for i in range(3):
-            row = 3 * f + i
-            gid = group[3 * t + i]
-            if gid >= 0:
-                out[row, 0], out[row, 1], out[row, 2] = frame[3 * t + i, 0], frame[3 * t + i, 1], frame[3 * t + i, 2]
-                out[row, 3] = 1.0 if group_orient[gid] else -1.0
-            else:
-                out[row, 0], out[row, 1], out[row, 2], out[row, 3] = 1.0, 0.0, 0.0, -1.0
+                    if split and not own and k2 != k and not with_any[slot_corner[k2] // 3]:
+                        cs = proj_s[k, 0] * proj_s[k2, 0] + proj_s[k, 1] * proj_s[k2, 1] + proj_s[k, 2] * proj_s[k2, 2]
+                        ct = proj_t[k, 0] * proj_t[k2, 0] + proj_t[k, 1] * proj_t[k2, 1] + proj_t[k, 2] * proj_t[k2, 2]
+                        take = cs > _ANTIPARALLEL and ct > _ANTIPARALLEL
+                    if take:
+                        sx += angle[k2] * proj_s[k2, 0]
+                        sy += angle[k2] * proj_s[k2, 1]
+                        sz += angle[k2] * proj_s[k2, 2]
+                sx, sy, sz, ok = normalize_or_zero(sx, sy, sz, 0.0)
+                if not ok:
+                    sx, sy, sz = fallback_axis(nx, ny, nz)
+                w = 1.0 if orient[slot_corner[k] // 3] else -1.0
+                # without a split every member of the group has this frame: write them all, once
+                for k2 in range(k, hi if not split else k + 1):
+                    if slot_label[k2] != lab:
+                        continue
+                    corner = slot_corner[k2]
+                    row = 3 * order[corner // 3] + corner % 3
+                    out[row, 0], out[row, 1], out[row, 2], out[row, 3] = sx, sy, sz, w
+                    if not ok:
+                        fallback[v] += 1
+                if not split:
+                    break
+    # 7. degenerate triangles copy, per corner, the first good corner at the same welded vertex
     for f in prange(m):
         if good[f]:
             continue
@@ -295,7 +423,7 @@ def mikktspace(raw, positions, p32, normals, uv32, faces, weld_id, out):
             row = 3 * f + i
             v = weld_id[faces[f, i]]
             if start[v] < start[v + 1]:
-                corner = corner_of[start[v]]
+                corner = slot_corner[start[v]]
                 source = 3 * order[corner // 3] + corner % 3
                 for c in range(4):
                     out[row, c] = out[source, c]
@@ -303,3 +431,65 @@ def mikktspace(raw, positions, p32, normals, uv32, faces, weld_id, out):
                 out[row, 0], out[row, 1], out[row, 2], out[row, 3] = 1.0, 0.0, 0.0, -1.0
     return m - g + with_any.sum(), fallback.sum()
 
+
+@njit(cache=True, parallel=True)
+def lengyel(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
+    """Lengyel's per-vertex sums. Fills ``out`` (3m, 4); returns (zero UV area, fallback) counts.
+
+    ``centre`` and ``extent`` map positions into the unit box; normals are normalized. Each triangle adds ``|det| dP/du`` (its dP/du
+    weighted by its UV area) to an accumulator per welded vertex and UV orientation; a corner's
+    tangent is its accumulator made perpendicular to the normal; ``w`` is the triangle's UV orientation.
+    A zero-UV-area triangle adds nothing, counts as ``w = +1`` and reads the other orientation's
+    accumulator when its own is empty.
+    """
+    m = faces.shape[0]
+    n = raw.shape[0]
+    positions, _, normals, _ = _prepare(raw, raw_normals, uvs, centre, extent)
+    weighted = np.empty((m, 3))
+    negative = np.zeros(m, np.bool_)
+    flat = np.zeros(m, np.bool_)
+    for f in prange(m):
+        i0, i1, i2 = weld_id[faces[f, 0]], weld_id[faces[f, 1]], weld_id[faces[f, 2]]
+        d1u, d1v = uvs[i1, 0] - uvs[i0, 0], uvs[i1, 1] - uvs[i0, 1]
+        d2u, d2v = uvs[i2, 0] - uvs[i0, 0], uvs[i2, 1] - uvs[i0, 1]
+        det = d1u * d2v - d2u * d1v
+        if abs(det) <= _PARALLEL * math.hypot(d1u, d1v) * math.hypot(d2u, d2v):
+            flat[f] = True
+            weighted[f, 0], weighted[f, 1], weighted[f, 2] = 0.0, 0.0, 0.0
+            continue
+        sign = 1.0 if det > 0.0 else -1.0
+        negative[f] = det < 0.0
+        for c in range(3):
+            e1 = positions[i1, c] - positions[i0, c]
+            e2 = positions[i2, c] - positions[i0, c]
+            weighted[f, c] = sign * (e1 * d2v - e2 * d1v)
+    sums = np.zeros((2 * n, 3))
+    for f in range(m):
+        side = 1 if negative[f] else 0
+        for i in range(3):
+            slot = 2 * weld_id[faces[f, i]] + side
+            sums[slot, 0] += weighted[f, 0]
+            sums[slot, 1] += weighted[f, 1]
+            sums[slot, 2] += weighted[f, 2]
+    missing = np.zeros(m, np.int64)
+    for f in prange(m):
+        side = 1 if negative[f] else 0
+        w = -1.0 if negative[f] else 1.0
+        for i in range(3):
+            v = weld_id[faces[f, i]]
+            nx, ny, nz = normals[v, 0], normals[v, 1], normals[v, 2]
+            ok = False
+            for attempt in range(2 if flat[f] else 1):
+                slot = 2 * v + (side if attempt == 0 else 1 - side)
+                x, y, z = sums[slot, 0], sums[slot, 1], sums[slot, 2]
+                length = math.sqrt(x * x + y * y + z * z)
+                d = nx * x + ny * y + nz * z
+                x, y, z, ok = normalize_or_zero(x - d * nx, y - d * ny, z - d * nz, _TINY * length)
+                if ok:
+                    break
+            if not ok:
+                missing[f] += 1
+                x, y, z = fallback_axis(nx, ny, nz)
+            row = 3 * f + i
+            out[row, 0], out[row, 1], out[row, 2], out[row, 3] = x, y, z, w
+    return flat.sum(), missing.sum()

@@ -11,7 +11,7 @@ The numba kernels live in ``_tangent_kernels`` (compiled on first use, cached on
 
 from __future__ import annotations
 
-import math
+import contextlib
 
 import numpy as np
 
@@ -27,6 +27,7 @@ METHODS = ("mikktspace", "lengyel", "analytic")
 # not depend on the mesh's size or position); the numba kernels in _tangent_kernels use the same.
 _PARALLEL = 1e-10  # |a x b| <= this * |a| |b|: the two vectors count as parallel (zero UV area)
 _TINY = 1e-12  # a projected unit vector shorter than this counts as zero (it was parallel to the normal)
+_PARALLEL_FROM = 50_000  # triangles: below this the kernels run on one thread
 
 
 def _kernels():
@@ -39,16 +40,28 @@ def _kernels():
 # helpers
 
 
-def _unit_box(positions: np.ndarray) -> np.ndarray:
-    """Positions moved and scaled into the unit box around their bounding-box centre."""
-    if positions.shape[0] == 0:
-        return positions.copy()
+def _box(positions: np.ndarray):
+    """Centre and size of the bounding box: ``(positions - centre) / extent`` is in the unit box."""
     low, high = positions.min(axis=0), positions.max(axis=0)
     centre = 0.5 * (low + high)
     extent = float((high - low).max())
-    if not extent > 0.0:
-        extent = 1.0
-    return (positions - centre) / extent
+    return centre, (extent if extent > 0.0 else 1.0)
+
+
+@contextlib.contextmanager
+def _threads(work: int):
+    """Run the kernels on one thread for small inputs, where starting threads costs more than it saves."""
+    if work >= _PARALLEL_FROM:
+        yield
+        return
+    import numba
+
+    previous = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(previous)
 
 
 def _unit(vectors: np.ndarray) -> np.ndarray:
@@ -57,10 +70,15 @@ def _unit(vectors: np.ndarray) -> np.ndarray:
 
 
 def _weld_first(*columns: np.ndarray) -> np.ndarray:
-    """For each row, the index of the first row whose columns are all bit-identical (-0.0 == 0.0)."""
-    rows = np.ascontiguousarray(np.concatenate([np.asarray(c, dtype=np.float64).reshape(len(c), -1) for c in columns], axis=1))
-    rows += 0.0  # -0.0 becomes +0.0, as the reference's float comparison treats them
-    return _kernels().weld_rows(rows.view(np.uint64))
+    """For each row, the index of the first row whose columns are all bit-identical (-0.0 == 0.0).
+
+    ``columns``: up to four float arrays with the same number of rows.
+    """
+    views = [np.ascontiguousarray(c, dtype=np.float64).reshape(len(c), -1).view(np.uint64) for c in columns]
+    rows = views[0].shape[0]
+    views += [np.empty((rows, 0), np.uint64)] * (4 - len(views))
+    with _threads(rows):
+        return _kernels().weld_rows(*views)
 
 
 def _inputs(positions, normals, uvs, faces):
@@ -95,48 +113,16 @@ def _inputs(positions, normals, uvs, faces):
 def _mikktspace(positions, normals, uvs, faces):
     weld_id = _weld_first(positions, normals, uvs)
     out = np.empty((faces.size, 4))
-    box = _unit_box(positions)
-    p32, uv32 = box.astype(np.float32), uvs.astype(np.float32)
-    degenerate, fallback = _kernels().mikktspace(positions, box, p32, _unit(normals), uv32, faces, weld_id, out)
+    degenerate, fallback = _kernels().mikktspace(positions, normals, uvs, faces, weld_id, *_box(positions), out)
     return out, int(degenerate), int(fallback)
 
 
 def _lengyel(positions, normals, uvs, faces):
     """Per-vertex sums of UV-area-weighted dP/du, split by UV orientation, Gram-Schmidt against n."""
     weld_id = _weld_first(positions, normals, uvs)
-    p = _unit_box(positions)
-    n = _unit(normals)
-    corners = weld_id[faces]  # (m, 3)
-    e1 = p[corners[:, 1]] - p[corners[:, 0]]
-    e2 = p[corners[:, 2]] - p[corners[:, 0]]
-    t = uvs[corners]
-    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
-    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
-    scale = np.hypot(d1[:, 0], d1[:, 1]) * np.hypot(d2[:, 0], d2[:, 1])
-    flat = np.abs(det) <= _PARALLEL * scale
-    negative = det < 0
-    sign = np.where(negative, -1.0, 1.0)
-    sign[flat] = 0.0
-    # |det| * dP/du: the direction of dP/du, weighted by the triangle's UV area
-    weighted = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * sign[:, None]
-    slot = 2 * corners + negative[:, None]  # (m, 3): one accumulator per vertex and UV orientation
-    sums = np.zeros((2 * positions.shape[0], 3))
-    for axis in range(3):
-        sums[:, axis] = np.bincount(slot.reshape(-1), weights=np.repeat(weighted[:, axis], 3), minlength=sums.shape[0])
-    nc = n[corners.reshape(-1)]
-    tangent = sums[slot.reshape(-1)]
-    other = sums[(slot ^ 1).reshape(-1)]
-    # a zero-UV-area triangle reads whichever orientation its vertex has (its w follows corner 0)
-    flat_c = np.repeat(flat, 3)
-    tangent = _project(tangent, nc)
-    fix = flat_c & ~(np.linalg.norm(tangent, axis=1) > _TINY)
-    tangent[fix] = _project(other[fix], nc[fix])
-    missing = ~(np.linalg.norm(tangent, axis=1) > _TINY)
-    tangent[missing] = _fallback_axes(nc[missing])
     out = np.empty((faces.size, 4))
-    out[:, :3] = _unit(tangent)
-    out[:, 3] = np.repeat(np.where(negative, -1.0, 1.0), 3)
-    return out, int(flat.sum()), int(missing.sum())
+    flat, missing = _kernels().lengyel(positions, normals, uvs, faces, weld_id, *_box(positions), out)
+    return out, int(flat), int(missing)
 
 
 def _project(vectors, normals):
@@ -253,9 +239,11 @@ def corner_tangents(positions, normals, uvs, faces=None, *, method="mikktspace",
     if faces.shape[0] == 0:
         return np.empty((0, 4))
     if method == "mikktspace":
-        out, degenerate, fallback = _mikktspace(positions, normals, uvs, faces)
+        with _threads(faces.shape[0]):
+            out, degenerate, fallback = _mikktspace(positions, normals, uvs, faces)
     elif method == "lengyel":
-        out, degenerate, fallback = _lengyel(positions, normals, uvs, faces)
+        with _threads(faces.shape[0]):
+            out, degenerate, fallback = _lengyel(positions, normals, uvs, faces)
     else:
         out, degenerate, fallback = _analytic(positions, normals, uvs, faces, surface)
     if degenerate:
