@@ -117,7 +117,12 @@ def test_mirrored_uvs_split_the_shared_vertex():
 # extremes of scale and position
 
 
-EXTREMES = [pytest.param(lambda p: p * 2.0**-30, id="scale 2^-30"), pytest.param(lambda p: p * 2.0**30, id="scale 2^30"), pytest.param(lambda p: p + 1e6, id="translate 1e6")]
+EXTREMES = [
+    pytest.param(lambda p: p * 2.0**-30, id="scale 2^-30"),
+    pytest.param(lambda p: p * 2.0**30, id="scale 2^30"),
+    pytest.param(lambda p: p + 1e6, id="translate 1e6"),
+    pytest.param(lambda p: p + [1234.5678, -98765.4321, 3.3], id="translate odd"),  # not a multiple of the anchor grid
+]
 
 
 # uv_sphere's poles are slivers 1e-16 wide, below what float64 can keep at 1e6 from the origin, so the

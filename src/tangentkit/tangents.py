@@ -12,6 +12,7 @@ The numba kernels live in ``_tangent_kernels`` (compiled on first use, cached on
 from __future__ import annotations
 
 import contextlib
+import math
 
 import numpy as np
 
@@ -23,8 +24,9 @@ __all__ = ["corner_tangents", "vertex_tangents", "weld", "METHODS"]
 
 METHODS = ("mikktspace", "lengyel", "analytic")
 
-# Relative tolerances (positions are first moved into the unit box around their centre, so these do
-# not depend on the mesh's size or position); the numba kernels in _tangent_kernels use the same.
+# Relative tolerances (positions are first brought near the unit box, see _box, and the tests are
+# relative to edge lengths, so these do not depend on the mesh's size or position); the numba kernels
+# in _tangent_kernels use the same.
 _PARALLEL = 1e-10  # |a x b| <= this * |a| |b|: the two vectors count as parallel (zero UV area)
 _TINY = 1e-12  # a projected unit vector shorter than this counts as zero (it was parallel to the normal)
 _PARALLEL_FROM = 50_000  # triangles: below this the kernels run on one thread
@@ -41,11 +43,20 @@ def _kernels():
 
 
 def _box(positions: np.ndarray):
-    """Centre and size of the bounding box: ``(positions - centre) / extent`` is in the unit box."""
+    """An anchor and a power-of-two scale that bring ``positions`` near the unit box: ``(positions - anchor) / scale``.
+
+    The scale is the bounding box's size rounded up to a power of two and the anchor is its centre
+    rounded to a multiple of 4 scales, so a mesh near the origin keeps its own coordinates (only scaled
+    by a power of two, which float arithmetic does exactly). The float32 steps that copy the reference
+    then round exactly as the reference does on the caller's coordinates, for any power-of-two scaling,
+    and a mesh far from the origin is brought back near it.
+    """
     low, high = positions.min(axis=0), positions.max(axis=0)
-    centre = 0.5 * (low + high)
     extent = float((high - low).max())
-    return centre, (extent if extent > 0.0 else 1.0)
+    scale = 2.0 ** math.ceil(math.log2(extent)) if extent > 0.0 else 1.0
+    grid = 4.0 * scale
+    anchor = np.round(0.5 * (low + high) / grid) * grid
+    return anchor, scale
 
 
 @contextlib.contextmanager
