@@ -254,12 +254,14 @@ def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
     for t in range(g):
         for i in range(3):
             v = verts[t, i]
-            k = fill[v]
+            slot_corner[fill[v]] = 3 * t + i
             fill[v] += 1
-            slot_corner[k] = 3 * t + i
-            slot_next[k] = verts[t, (i + 1) % 3]
-            slot_prev[k] = verts[t, (i + 2) % 3]
-            slot_of[3 * t + i] = k
+    for k in prange(3 * g):
+        corner = slot_corner[k]
+        t, i = corner // 3, corner % 3
+        slot_next[k] = verts[t, (i + 1) % 3]
+        slot_prev[k] = verts[t, (i + 2) % 3]
+        slot_of[corner] = k
     # 4. neighbours across the two edges of each slot, as fan slots: ``out_nb`` across the edge leaving
     #    the vertex (v -> next), ``in_nb`` across the edge arriving (prev -> v). An edge shared by
     #    exactly two triangles in opposite directions pairs them (per fan, in parallel); any other

@@ -108,10 +108,12 @@ def _inputs(positions, normals, uvs, faces):
     else:
         faces = index_array("faces", faces, 3, n)
     zero = ~(normals.any(axis=1))
-    used = np.zeros(n, bool)
-    used[faces.reshape(-1)] = True
-    if (zero & used).any():
-        rows = np.flatnonzero(zero & used)
+    if zero.any():
+        used = np.zeros(n, bool)
+        used[faces.reshape(-1)] = True
+        zero &= used
+    if zero.any():
+        rows = np.flatnonzero(zero)
         shown = ", ".join(str(r) for r in rows[:8]) + (f", ... ({rows.size} rows)" if rows.size > 8 else "")
         raise MeshError(f"normals have zero length at rows [{shown}]")
     return positions, normals, uvs, faces
@@ -222,9 +224,16 @@ def corner_tangents(positions, normals, uvs, faces=None, *, method="mikktspace",
     zero-UV-area triangle may differ between its corners; it is constant over every other triangle).
     Where the reference would return a zero vector (every tangent of a group parallel to the normal or
     cancelling out), this returns the coordinate axis least aligned with the normal, Gram-Schmidt'ed.
-    Only triangles are accepted (split quads before). The computation is float64 in the unit box
-    around the mesh's bounding-box centre, with relative tolerances, so the frames do not depend on
-    the mesh's size or distance from the origin; the reference computes in float32.
+    Only triangles are accepted (split quads before).
+
+    Precision: positions are first scaled by a power of two near the mesh's size and moved by a
+    coarse anchor near its centre (a mesh near the origin is not moved), and all tolerances are
+    relative, so the frames do not depend on the mesh's size or its distance from the origin. The
+    per-triangle derivatives are computed in float32 exactly as the reference computes them (which
+    decides, for slivers thinner than float32 resolution, whether they count and where they point,
+    as in every MikkTSpace implementation); everything else is float64. Power-of-two scalings give
+    bit-identical frames; other scalings and translations change only the float32 rounding of such
+    slivers.
 
     ``lengyel`` and ``analytic`` give ``w = +1`` where the UVs (or the surface) are right-handed about
     the normal, ``-1`` where mirrored, constant per triangle.

@@ -26,7 +26,7 @@ def register(subparsers) -> None:
         "--method",
         choices=("mikktspace", "lengyel"),
         default="mikktspace",
-        help="tangent method: the MikkTSpace reference algorithm, or Lengyel's per-vertex sums (unitless option)",
+        help="tangent method: mikktspace (the reference algorithm, what engines compute) or lengyel (per-vertex sums of dP/du)",
     )
     parser.set_defaults(run=run)
 
