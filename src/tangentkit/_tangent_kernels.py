@@ -215,6 +215,9 @@ def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
     tan_t = np.zeros((g, 3), np.float32)
     orient = np.zeros(g, np.bool_)
     with_any = np.ones(g, np.bool_)
+    proj_s = np.empty((3 * g, 3))
+    proj_t = np.empty((3 * g, 3))
+    angle = np.empty(3 * g)
     for t in prange(g):
         f = order[t]
         i0, i1, i2 = weld_id[faces[f, 0]], weld_id[faces[f, 1]], weld_id[faces[f, 2]]
@@ -238,6 +241,33 @@ def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
                 scale = sign / lt
                 tan_t[t, 0], tan_t[t, 1], tan_t[t, 2] = scale * ux, scale * uy, scale * uz
             with_any[t] = not (ls / abs(area) > tiny32 and lt / abs(area) > tiny32)
+        # per corner: both derivatives projected into the plane of the corner's normal, and the
+        # corner angle measured in that plane (its weight); -1 marks a triangle that contributes nothing
+        for i in range(3):
+            c = 3 * t + i
+            if with_any[t]:
+                angle[c] = -1.0
+                proj_s[c, 0], proj_s[c, 1], proj_s[c, 2] = 0.0, 0.0, 0.0
+                proj_t[c, 0], proj_t[c, 1], proj_t[c, 2] = 0.0, 0.0, 0.0
+                continue
+            v, nxt, prev = verts[t, i], verts[t, (i + 1) % 3], verts[t, (i + 2) % 3]
+            nx, ny, nz = normals[v, 0], normals[v, 1], normals[v, 2]
+            sx, sy, sz = np.float64(tan_s[t, 0]), np.float64(tan_s[t, 1]), np.float64(tan_s[t, 2])
+            d = nx * sx + ny * sy + nz * sz
+            proj_s[c, 0], proj_s[c, 1], proj_s[c, 2], _ = normalize_or_zero(sx - d * nx, sy - d * ny, sz - d * nz, _TINY)
+            sx, sy, sz = np.float64(tan_t[t, 0]), np.float64(tan_t[t, 1]), np.float64(tan_t[t, 2])
+            d = nx * sx + ny * sy + nz * sz
+            proj_t[c, 0], proj_t[c, 1], proj_t[c, 2], _ = normalize_or_zero(sx - d * nx, sy - d * ny, sz - d * nz, _TINY)
+            px, py, pz = positions[v, 0], positions[v, 1], positions[v, 2]
+            ax, ay, az = positions[prev, 0] - px, positions[prev, 1] - py, positions[prev, 2] - pz
+            bx, by, bz = positions[nxt, 0] - px, positions[nxt, 1] - py, positions[nxt, 2] - pz
+            la = math.sqrt(ax * ax + ay * ay + az * az)
+            lb = math.sqrt(bx * bx + by * by + bz * bz)
+            d = nx * ax + ny * ay + nz * az
+            ax, ay, az, _ = normalize_or_zero(ax - d * nx, ay - d * ny, az - d * nz, _TINY * la)
+            d = nx * bx + ny * by + nz * bz
+            bx, by, bz, _ = normalize_or_zero(bx - d * nx, by - d * ny, bz - d * nz, _TINY * lb)
+            angle[c] = math.acos(min(1.0, max(-1.0, ax * bx + ay * by + az * bz)))
     # 3. the fan of every welded vertex: its corners ("slots"), in triangle order (a counting sort),
     #    each with the triangle's next and previous vertex
     start = np.zeros(n + 1, np.int64)
@@ -337,75 +367,56 @@ def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
             if mixed[v] and slot_label[k] < 0:
                 flood(k, labels[v], slot_corner, slot_of, out_nb, in_nb, slot_label, orient, with_any, stack, 2 * start[v] + 2 * v)
                 labels[v] += 1
-    # 6. one tangent per group (or per member when some tangents in the fan are antiparallel):
-    #    projected tangents weighted by the corner angle; corners of no group get the reference's
-    #    default (1, 0, 0, -1)
-    proj_s = np.empty((3 * g, 3))
-    proj_t = np.empty((3 * g, 3))
-    angle = np.zeros(3 * g)
+    # 6. one tangent per group (or per member when some tangents in the fan are antiparallel): the
+    #    members' projected tangents weighted by their corner angles; corners of no group get the
+    #    reference's default (1, 0, 0, -1)
     fallback = np.zeros(n, np.int64)
     for v in prange(n):
         lo, hi = start[v], start[v + 1]
         if lo == hi:
             continue
-        nx, ny, nz = normals[v, 0], normals[v, 1], normals[v, 2]
-        px, py, pz = positions[v, 0], positions[v, 1], positions[v, 2]
         for k in range(lo, hi):
-            t = slot_corner[k] // 3
             if slot_label[k] < 0:
-                row = 3 * order[t] + slot_corner[k] % 3
+                corner = slot_corner[k]
+                row = 3 * order[corner // 3] + corner % 3
                 out[row, 0], out[row, 1], out[row, 2], out[row, 3] = 1.0, 0.0, 0.0, -1.0
-                continue
-            sx, sy, sz = np.float64(tan_s[t, 0]), np.float64(tan_s[t, 1]), np.float64(tan_s[t, 2])
-            d = nx * sx + ny * sy + nz * sz
-            proj_s[k, 0], proj_s[k, 1], proj_s[k, 2], _ = normalize_or_zero(sx - d * nx, sy - d * ny, sz - d * nz, _TINY)
-            sx, sy, sz = np.float64(tan_t[t, 0]), np.float64(tan_t[t, 1]), np.float64(tan_t[t, 2])
-            d = nx * sx + ny * sy + nz * sz
-            proj_t[k, 0], proj_t[k, 1], proj_t[k, 2], _ = normalize_or_zero(sx - d * nx, sy - d * ny, sz - d * nz, _TINY)
-            if not with_any[t]:
-                prev, nxt = slot_prev[k], slot_next[k]
-                ax, ay, az = positions[prev, 0] - px, positions[prev, 1] - py, positions[prev, 2] - pz
-                bx, by, bz = positions[nxt, 0] - px, positions[nxt, 1] - py, positions[nxt, 2] - pz
-                la = math.sqrt(ax * ax + ay * ay + az * az)
-                lb = math.sqrt(bx * bx + by * by + bz * bz)
-                d = nx * ax + ny * ay + nz * az
-                ax, ay, az, _ = normalize_or_zero(ax - d * nx, ay - d * ny, az - d * nz, _TINY * la)
-                d = nx * bx + ny * by + nz * bz
-                bx, by, bz, _ = normalize_or_zero(bx - d * nx, by - d * ny, bz - d * nz, _TINY * lb)
-                angle[k] = math.acos(min(1.0, max(-1.0, ax * bx + ay * by + az * bz)))
         for lab in range(labels[v]):
             split = False
             for k in range(lo, hi):
-                if slot_label[k] != lab or with_any[slot_corner[k] // 3]:
+                c = slot_corner[k]
+                if slot_label[k] != lab or angle[c] < 0.0:
                     continue
                 for k2 in range(k + 1, hi):
-                    if slot_label[k2] != lab or with_any[slot_corner[k2] // 3]:
+                    c2 = slot_corner[k2]
+                    if slot_label[k2] != lab or angle[c2] < 0.0:
                         continue
-                    cs = proj_s[k, 0] * proj_s[k2, 0] + proj_s[k, 1] * proj_s[k2, 1] + proj_s[k, 2] * proj_s[k2, 2]
-                    ct = proj_t[k, 0] * proj_t[k2, 0] + proj_t[k, 1] * proj_t[k2, 1] + proj_t[k, 2] * proj_t[k2, 2]
+                    cs = proj_s[c, 0] * proj_s[c2, 0] + proj_s[c, 1] * proj_s[c2, 1] + proj_s[c, 2] * proj_s[c2, 2]
+                    ct = proj_t[c, 0] * proj_t[c2, 0] + proj_t[c, 1] * proj_t[c2, 1] + proj_t[c, 2] * proj_t[c2, 2]
                     if not (cs > _ANTIPARALLEL and ct > _ANTIPARALLEL):
                         split = True
             for k in range(lo, hi):
                 if slot_label[k] != lab:
                     continue
-                own = with_any[slot_corner[k] // 3]
+                c = slot_corner[k]
+                own = angle[c] < 0.0
                 sx, sy, sz = 0.0, 0.0, 0.0
                 for k2 in range(lo, hi):
-                    if slot_label[k2] != lab:
+                    c2 = slot_corner[k2]
+                    if slot_label[k2] != lab or angle[c2] < 0.0:
                         continue
                     take = True
-                    if split and not own and k2 != k and not with_any[slot_corner[k2] // 3]:
-                        cs = proj_s[k, 0] * proj_s[k2, 0] + proj_s[k, 1] * proj_s[k2, 1] + proj_s[k, 2] * proj_s[k2, 2]
-                        ct = proj_t[k, 0] * proj_t[k2, 0] + proj_t[k, 1] * proj_t[k2, 1] + proj_t[k, 2] * proj_t[k2, 2]
+                    if split and not own and k2 != k:
+                        cs = proj_s[c, 0] * proj_s[c2, 0] + proj_s[c, 1] * proj_s[c2, 1] + proj_s[c, 2] * proj_s[c2, 2]
+                        ct = proj_t[c, 0] * proj_t[c2, 0] + proj_t[c, 1] * proj_t[c2, 1] + proj_t[c, 2] * proj_t[c2, 2]
                         take = cs > _ANTIPARALLEL and ct > _ANTIPARALLEL
                     if take:
-                        sx += angle[k2] * proj_s[k2, 0]
-                        sy += angle[k2] * proj_s[k2, 1]
-                        sz += angle[k2] * proj_s[k2, 2]
+                        sx += angle[c2] * proj_s[c2, 0]
+                        sy += angle[c2] * proj_s[c2, 1]
+                        sz += angle[c2] * proj_s[c2, 2]
                 sx, sy, sz, ok = normalize_or_zero(sx, sy, sz, 0.0)
                 if not ok:
-                    sx, sy, sz = fallback_axis(nx, ny, nz)
-                w = 1.0 if orient[slot_corner[k] // 3] else -1.0
+                    sx, sy, sz = fallback_axis(normals[v, 0], normals[v, 1], normals[v, 2])
+                w = 1.0 if orient[c // 3] else -1.0
                 # without a split every member of the group has this frame: write them all, once
                 for k2 in range(k, hi if not split else k + 1):
                     if slot_label[k2] != lab:

@@ -29,7 +29,7 @@ METHODS = ("mikktspace", "lengyel", "analytic")
 # in _tangent_kernels use the same.
 _PARALLEL = 1e-10  # |a x b| <= this * |a| |b|: the two vectors count as parallel (zero UV area)
 _TINY = 1e-12  # a projected unit vector shorter than this counts as zero (it was parallel to the normal)
-_PARALLEL_FROM = 50_000  # triangles: below this the kernels run on one thread
+_PARALLEL_FROM = 100_000  # triangles (or weld rows): below this the kernels run on one thread
 
 
 def _kernels():
