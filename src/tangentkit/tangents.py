@@ -59,6 +59,16 @@ def _box(positions: np.ndarray):
     return anchor, scale
 
 
+def _frozen(array: np.ndarray) -> np.ndarray:
+    """A read-only view: the kernels always see read-only inputs, so each compiles for one signature.
+
+    (numba types read-only and writable arrays differently, and a Mesh's arrays are read-only.)
+    """
+    view = array.view()
+    view.setflags(write=False)
+    return view
+
+
 @contextlib.contextmanager
 def _threads(work: int):
     """Run the kernels on one thread for small inputs, where starting threads costs more than it saves."""
@@ -88,6 +98,7 @@ def _weld_first(*columns: np.ndarray) -> np.ndarray:
     views = [np.ascontiguousarray(c, dtype=np.float64).reshape(len(c), -1).view(np.uint64) for c in columns]
     rows = views[0].shape[0]
     views += [np.empty((rows, 0), np.uint64)] * (4 - len(views))
+    views = [_frozen(view) for view in views]
     with _threads(rows):
         return _kernels().weld_rows(*views)
 
@@ -126,7 +137,8 @@ def _inputs(positions, normals, uvs, faces):
 def _mikktspace(positions, normals, uvs, faces):
     weld_id = _weld_first(positions, normals, uvs)
     out = np.empty((faces.size, 4))
-    degenerate, fallback = _kernels().mikktspace(positions, normals, uvs, faces, weld_id, *_box(positions), out)
+    frozen = [_frozen(a) for a in (positions, normals, uvs, faces)]
+    degenerate, fallback = _kernels().mikktspace(*frozen, weld_id, *_box(positions), out)
     return out, int(degenerate), int(fallback)
 
 
@@ -134,7 +146,8 @@ def _lengyel(positions, normals, uvs, faces):
     """Per-vertex sums of UV-area-weighted dP/du, split by UV orientation, Gram-Schmidt against n."""
     weld_id = _weld_first(positions, normals, uvs)
     out = np.empty((faces.size, 4))
-    flat, missing = _kernels().lengyel(positions, normals, uvs, faces, weld_id, *_box(positions), out)
+    frozen = [_frozen(a) for a in (positions, normals, uvs, faces)]
+    flat, missing = _kernels().lengyel(*frozen, weld_id, *_box(positions), out)
     return out, int(flat), int(missing)
 
 
