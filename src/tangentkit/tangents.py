@@ -11,6 +11,7 @@ The numba kernels live in ``_tangent_kernels`` (compiled on first use, cached on
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import numpy as np
@@ -23,10 +24,12 @@ __all__ = ["corner_tangents", "vertex_tangents", "weld", "METHODS"]
 
 METHODS = ("mikktspace", "lengyel", "analytic")
 
-# Relative tolerances (positions are first moved into the unit box around their centre, so these do
-# not depend on the mesh's size or position); the numba kernels in _tangent_kernels use the same.
+# Relative tolerances (positions are first brought near the unit box, see _box, and the tests are
+# relative to edge lengths, so these do not depend on the mesh's size or position); the numba kernels
+# in _tangent_kernels use the same.
 _PARALLEL = 1e-10  # |a x b| <= this * |a| |b|: the two vectors count as parallel (zero UV area)
 _TINY = 1e-12  # a projected unit vector shorter than this counts as zero (it was parallel to the normal)
+_PARALLEL_FROM = 100_000  # triangles (or weld rows): below this the kernels run on one thread
 
 
 def _kernels():
@@ -39,16 +42,47 @@ def _kernels():
 # helpers
 
 
-def _unit_box(positions: np.ndarray) -> np.ndarray:
-    """Positions moved and scaled into the unit box around their bounding-box centre."""
-    if positions.shape[0] == 0:
-        return positions.copy()
+def _box(positions: np.ndarray):
+    """An anchor and a power-of-two scale that bring ``positions`` near the unit box: ``(positions - anchor) / scale``.
+
+    The scale is the bounding box's size rounded up to a power of two and the anchor is its centre
+    rounded to a multiple of 4 scales, so a mesh near the origin keeps its own coordinates (only scaled
+    by a power of two, which float arithmetic does exactly). The float32 steps that copy the reference
+    then round exactly as the reference does on the caller's coordinates, for any power-of-two scaling,
+    and a mesh far from the origin is brought back near it.
+    """
     low, high = positions.min(axis=0), positions.max(axis=0)
-    centre = 0.5 * (low + high)
     extent = float((high - low).max())
-    if not extent > 0.0:
-        extent = 1.0
-    return (positions - centre) / extent
+    scale = 2.0 ** math.ceil(math.log2(extent)) if extent > 0.0 else 1.0
+    grid = 4.0 * scale
+    anchor = np.round(0.5 * (low + high) / grid) * grid
+    return anchor, scale
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    """A read-only view: the kernels always see read-only inputs, so each compiles for one signature.
+
+    (numba types read-only and writable arrays differently, and a Mesh's arrays are read-only.)
+    """
+    view = array.view()
+    view.setflags(write=False)
+    return view
+
+
+@contextlib.contextmanager
+def _threads(work: int):
+    """Run the kernels on one thread for small inputs, where starting threads costs more than it saves."""
+    if work >= _PARALLEL_FROM:
+        yield
+        return
+    import numba
+
+    previous = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(previous)
 
 
 def _unit(vectors: np.ndarray) -> np.ndarray:
@@ -57,10 +91,16 @@ def _unit(vectors: np.ndarray) -> np.ndarray:
 
 
 def _weld_first(*columns: np.ndarray) -> np.ndarray:
-    """For each row, the index of the first row whose columns are all bit-identical (-0.0 == 0.0)."""
-    rows = np.ascontiguousarray(np.concatenate([np.asarray(c, dtype=np.float64).reshape(len(c), -1) for c in columns], axis=1))
-    rows += 0.0  # -0.0 becomes +0.0, as the reference's float comparison treats them
-    return _kernels().weld_rows(rows.view(np.uint64))
+    """For each row, the index of the first row whose columns are all bit-identical (-0.0 == 0.0).
+
+    ``columns``: up to four float arrays with the same number of rows.
+    """
+    views = [np.ascontiguousarray(c, dtype=np.float64).reshape(len(c), -1).view(np.uint64) for c in columns]
+    rows = views[0].shape[0]
+    views += [np.empty((rows, 0), np.uint64)] * (4 - len(views))
+    views = [_frozen(view) for view in views]
+    with _threads(rows):
+        return _kernels().weld_rows(*views)
 
 
 def _inputs(positions, normals, uvs, faces):
@@ -79,10 +119,12 @@ def _inputs(positions, normals, uvs, faces):
     else:
         faces = index_array("faces", faces, 3, n)
     zero = ~(normals.any(axis=1))
-    used = np.zeros(n, bool)
-    used[faces.reshape(-1)] = True
-    if (zero & used).any():
-        rows = np.flatnonzero(zero & used)
+    if zero.any():
+        used = np.zeros(n, bool)
+        used[faces.reshape(-1)] = True
+        zero &= used
+    if zero.any():
+        rows = np.flatnonzero(zero)
         shown = ", ".join(str(r) for r in rows[:8]) + (f", ... ({rows.size} rows)" if rows.size > 8 else "")
         raise MeshError(f"normals have zero length at rows [{shown}]")
     return positions, normals, uvs, faces
@@ -95,48 +137,18 @@ def _inputs(positions, normals, uvs, faces):
 def _mikktspace(positions, normals, uvs, faces):
     weld_id = _weld_first(positions, normals, uvs)
     out = np.empty((faces.size, 4))
-    box = _unit_box(positions)
-    p32, uv32 = box.astype(np.float32), uvs.astype(np.float32)
-    degenerate, fallback = _kernels().mikktspace(positions, box, p32, _unit(normals), uv32, faces, weld_id, out)
+    frozen = [_frozen(a) for a in (positions, normals, uvs, faces)]
+    degenerate, fallback = _kernels().mikktspace(*frozen, weld_id, *_box(positions), out)
     return out, int(degenerate), int(fallback)
 
 
 def _lengyel(positions, normals, uvs, faces):
     """Per-vertex sums of UV-area-weighted dP/du, split by UV orientation, Gram-Schmidt against n."""
     weld_id = _weld_first(positions, normals, uvs)
-    p = _unit_box(positions)
-    n = _unit(normals)
-    corners = weld_id[faces]  # (m, 3)
-    e1 = p[corners[:, 1]] - p[corners[:, 0]]
-    e2 = p[corners[:, 2]] - p[corners[:, 0]]
-    t = uvs[corners]
-    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
-    det = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]
-    scale = np.hypot(d1[:, 0], d1[:, 1]) * np.hypot(d2[:, 0], d2[:, 1])
-    flat = np.abs(det) <= _PARALLEL * scale
-    negative = det < 0
-    sign = np.where(negative, -1.0, 1.0)
-    sign[flat] = 0.0
-    # |det| * dP/du: the direction of dP/du, weighted by the triangle's UV area
-    weighted = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * sign[:, None]
-    slot = 2 * corners + negative[:, None]  # (m, 3): one accumulator per vertex and UV orientation
-    sums = np.zeros((2 * positions.shape[0], 3))
-    for axis in range(3):
-        sums[:, axis] = np.bincount(slot.reshape(-1), weights=np.repeat(weighted[:, axis], 3), minlength=sums.shape[0])
-    nc = n[corners.reshape(-1)]
-    tangent = sums[slot.reshape(-1)]
-    other = sums[(slot ^ 1).reshape(-1)]
-    # a zero-UV-area triangle reads whichever orientation its vertex has (its w follows corner 0)
-    flat_c = np.repeat(flat, 3)
-    tangent = _project(tangent, nc)
-    fix = flat_c & ~(np.linalg.norm(tangent, axis=1) > _TINY)
-    tangent[fix] = _project(other[fix], nc[fix])
-    missing = ~(np.linalg.norm(tangent, axis=1) > _TINY)
-    tangent[missing] = _fallback_axes(nc[missing])
     out = np.empty((faces.size, 4))
-    out[:, :3] = _unit(tangent)
-    out[:, 3] = np.repeat(np.where(negative, -1.0, 1.0), 3)
-    return out, int(flat.sum()), int(missing.sum())
+    frozen = [_frozen(a) for a in (positions, normals, uvs, faces)]
+    flat, missing = _kernels().lengyel(*frozen, weld_id, *_box(positions), out)
+    return out, int(flat), int(missing)
 
 
 def _project(vectors, normals):
@@ -225,9 +237,16 @@ def corner_tangents(positions, normals, uvs, faces=None, *, method="mikktspace",
     zero-UV-area triangle may differ between its corners; it is constant over every other triangle).
     Where the reference would return a zero vector (every tangent of a group parallel to the normal or
     cancelling out), this returns the coordinate axis least aligned with the normal, Gram-Schmidt'ed.
-    Only triangles are accepted (split quads before). The computation is float64 in the unit box
-    around the mesh's bounding-box centre, with relative tolerances, so the frames do not depend on
-    the mesh's size or distance from the origin; the reference computes in float32.
+    Only triangles are accepted (split quads before).
+
+    Precision: positions are first scaled by a power of two near the mesh's size and moved by a
+    coarse anchor near its centre (a mesh near the origin is not moved), and all tolerances are
+    relative, so the frames do not depend on the mesh's size or its distance from the origin. The
+    per-triangle derivatives are computed in float32 exactly as the reference computes them (which
+    decides, for slivers thinner than float32 resolution, whether they count and where they point,
+    as in every MikkTSpace implementation); everything else is float64. Power-of-two scalings give
+    bit-identical frames; other scalings and translations change only the float32 rounding of such
+    slivers.
 
     ``lengyel`` and ``analytic`` give ``w = +1`` where the UVs (or the surface) are right-handed about
     the normal, ``-1`` where mirrored, constant per triangle.
@@ -253,9 +272,11 @@ def corner_tangents(positions, normals, uvs, faces=None, *, method="mikktspace",
     if faces.shape[0] == 0:
         return np.empty((0, 4))
     if method == "mikktspace":
-        out, degenerate, fallback = _mikktspace(positions, normals, uvs, faces)
+        with _threads(faces.shape[0]):
+            out, degenerate, fallback = _mikktspace(positions, normals, uvs, faces)
     elif method == "lengyel":
-        out, degenerate, fallback = _lengyel(positions, normals, uvs, faces)
+        with _threads(faces.shape[0]):
+            out, degenerate, fallback = _lengyel(positions, normals, uvs, faces)
     else:
         out, degenerate, fallback = _analytic(positions, normals, uvs, faces, surface)
     if degenerate:
