@@ -1,0 +1,474 @@
+"""UV unwrapping with xatlas: one atlas of the requested size, every texel owned by at most one chart.
+
+This is the only module that imports xatlas. xatlas computes the charts (segmentation and a conformal
+parametrization of each chart) and packs them; this module decides the chart and pack options (presets),
+fits the packed charts into exactly one ``resolution`` x ``resolution`` atlas, converts xatlas's texel
+coordinates (y down) to the library's UVs (v up, in [0, 1]) and carries positions and normals through the
+vertex map.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._errors import MeshError, OptionError
+from ._progress import progress as _progress_bar
+from ._validate import warn_degenerate
+from .mesh import Mesh
+
+__all__ = ["unwrap", "UnwrapResult", "PRESETS"]
+
+# Chart options per preset (xatlas ChartOptions fields), the first guess of the atlas scale as a fraction
+# of the scale at which the charts would fill the whole atlas, and how many extra packs search for a
+# larger scale. Chosen by measurement: see benchmarks/unwrap.py. "quality" is xatlas's own chart options.
+PRESETS = {
+    "quality": {"chart": {}, "fill": 0.70, "search": 4},
+    "balanced": {"chart": {"max_cost": 0.5}, "fill": 0.70, "search": 1},
+    "fast": {"chart": {"max_cost": 0.5, "max_iterations": 0}, "fill": 0.68, "search": 0},
+}
+
+_UNASSIGNED = 0xFFFFFFFF  # xatlas's "no atlas / no chart" marker in get_mesh_vertex_assignment
+_MAX_SHRINKS = 60  # packs at a 7% smaller scale before giving up on fitting the charts
+
+
+@dataclass(frozen=True, eq=False)
+class UnwrapResult:
+    """The unwrapped mesh, its vertex map back to the input, and figures of the atlas's quality.
+
+    Attributes
+    ----------
+    mesh : Mesh
+        The new mesh: same faces in the same order, positions and normals copied from the input
+        through ``vertex_map``, UVs in [0, 1] (origin bottom-left, v up), no tangents.
+    vertex_map : (n_new,) int64
+        Input vertex of every output vertex: ``mesh.positions == input.positions[vertex_map]``.
+    charts : int
+        Number of charts in the atlas.
+    utilization : float
+        Fraction of the atlas covered by chart triangles (total UV area; padding not counted).
+    texels_per_unit : float
+        Average texel density: ``resolution * sqrt(total UV area / total surface area)``, texels per
+        mesh unit of length.
+    area_stretch : float
+        Surface-area-weighted mean of ``max(r, 1 / r)``, where ``r`` is a face's UV area over its surface
+        area divided by the same ratio of the whole mesh. 1 means every face gets the same texel density.
+    angle_stretch : float
+        Surface-area-weighted mean of ``s1 / s2``, the ratio of the singular values of each face's
+        map from the surface to UV space. 1 means conformal (no shear, no anisotropic scale).
+    degenerate_faces : int
+        Faces not parametrized (zero area or a repeated vertex); see Notes of :func:`unwrap`.
+    resolution, padding : int
+        The atlas size and chart padding, in texels, that the atlas was packed for.
+    seconds : float
+        Wall time of the call.
+    """
+
+    mesh: Mesh
+    vertex_map: np.ndarray
+    charts: int
+    utilization: float
+    texels_per_unit: float
+    area_stretch: float
+    angle_stretch: float
+    degenerate_faces: int
+    resolution: int
+    padding: int
+    seconds: float
+
+    def summary(self) -> str:
+        """The quality figures on one line."""
+        return (
+            f"{self.mesh.n_faces} faces, {self.mesh.n_vertices} vertices, {self.charts} charts, "
+            f"utilization {100 * self.utilization:.1f}% of {self.resolution}x{self.resolution} (padding {self.padding}), "
+            f"{self.texels_per_unit:.4g} texels/unit, area stretch {self.area_stretch:.3f}, "
+            f"angle stretch {self.angle_stretch:.3f}, {self.seconds:.2f} s"
+        )
+
+
+def unwrap(
+    mesh: Mesh,
+    *,
+    resolution: int = 1024,
+    padding: int = 4,
+    texels_per_unit: float | None = None,
+    max_chart_area: float | None = None,
+    max_boundary_length: float | None = None,
+    rotate: bool = True,
+    keep_uvs: bool = False,
+    preset: str = "balanced",
+    progress: bool = False,
+) -> UnwrapResult:
+    """Unwrap ``mesh`` into one square atlas in which every texel belongs to at most one chart.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Any triangle mesh: several components, holes, non-manifold edges and degenerate faces are fine.
+    resolution : int
+        Width and height of the atlas, in texels.
+    padding : int
+        Empty texels kept around every chart, in texels. Each chart's texels (every texel its triangles
+        touch), grown by ``padding`` texels in the 8 directions, touch no other chart's grown texels.
+    texels_per_unit : float, optional
+        Texel density in texels per mesh unit of length. Default: the largest density (within a few
+        percent) at which all charts fit into the atlas. A density that does not fit is an error.
+    max_chart_area : float, optional
+        Largest chart, as a fraction of the mesh's surface area (0, 1]. Default: the preset's (no limit).
+    max_boundary_length : float, optional
+        Longest chart boundary, in units of the square root of the mesh's surface area. Default: the
+        preset's (no limit).
+    rotate : bool
+        Let xatlas rotate charts, to their convex hull's axis and for a tighter pack.
+    keep_uvs : bool
+        Use the mesh's UVs as the charts (each UV-connected piece is one chart, kept in shape) and only
+        pack them anew: overlapping or mirrored UVs become unique.
+    preset : {"balanced", "quality", "fast"}
+        Chart options and how hard the packing searches for a larger density. ``"quality"`` is xatlas's
+        default chart options; ``"balanced"`` is about twice as fast at the same utilization;
+        ``"fast"`` trades a little utilization and more charts for speed (see benchmarks/unwrap.py).
+    progress : bool
+        Show a phase bar on stderr.
+
+    Returns
+    -------
+    UnwrapResult
+
+    Raises
+    ------
+    MeshError
+        ``mesh`` is not a :class:`Mesh`, has no faces, or ``keep_uvs`` is set and it has no UVs.
+    OptionError
+        An option is out of range, or the charts cannot fit into the atlas at this padding.
+
+    Notes
+    -----
+    UVs follow the README's conventions: origin bottom-left, v up, so that row 0 of an image (v = 1) is
+    xatlas's atlas row 0. Texel ``(i, j)`` (column, row from the top) covers ``u`` in
+    ``[i, i + 1] / resolution`` and ``v`` in ``[1 - (j + 1) / resolution, 1 - j / resolution]``.
+
+    Vertices are split only where a new seam runs: output vertices are (input vertex, chart) pairs.
+    Tangents are dropped (they depend on the UVs); vertices not used by any face are dropped.
+    Charts keep their orientation from xatlas, so some charts are mirrored (MikkTSpace w = -1 there).
+
+    Degenerate faces (a repeated vertex, or zero area relative to the mesh's size) are not parametrized:
+    each of their corners becomes its own vertex and all three sit on one UV point, the UV of a chart
+    vertex of the same input vertex when there is one (so the face lies in a neighbouring chart), else
+    (0, 0). They cover no texel. They are counted in ``degenerate_faces`` and reported by one
+    :class:`~tangentkit.DegenerateGeometryWarning`.
+
+    The stretch figures follow the singular-value view of a parametrization's Jacobian of Sander et al.
+    (2001) and skip degenerate faces.
+
+    References
+    ----------
+    .. [1] J. Young, "xatlas", https://github.com/jpcy/xatlas (chart segmentation after Sander et al.
+       2002, LSCM parametrization after Lévy et al. 2002, and packing).
+    .. [2] P. V. Sander, J. Snyder, S. J. Gortler, H. Hoppe, "Texture mapping progressive meshes",
+       SIGGRAPH 2001.
+
+    Examples
+    --------
+    >>> import numpy as np, tangentkit
+    >>> square = tangentkit.Mesh([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], [[0, 1, 2], [0, 2, 3]])
+    >>> result = tangentkit.unwrap(square, resolution=64, padding=2)
+    >>> result.charts, bool((result.mesh.uvs >= 0).all() and (result.mesh.uvs <= 1).all())
+    (1, True)
+    """
+    started = time.perf_counter()
+    options = _check_options(mesh, resolution, padding, texels_per_unit, max_chart_area, max_boundary_length, preset, keep_uvs)
+    import xatlas
+
+    with _progress_bar(3, "unwrap", enabled=progress, unit="phase") as bar:
+        center, scale, positions32 = _xatlas_positions(mesh.positions)
+        degenerate = _degenerate_faces(mesh.positions, mesh.faces, center, scale)
+        good = np.flatnonzero(~degenerate)
+        surface = _face_areas(positions32.astype(np.float64)[mesh.faces[good]]).sum() if good.size else 0.0
+        if good.size == 0 or surface <= 0.0:
+            bar.update(3)
+            return _finish(mesh, np.empty(0, np.int64), np.zeros((0, 2)), np.zeros((0, 3), np.int64), good, degenerate, 0, options, started)
+
+        chart_options = xatlas.ChartOptions()
+        for name, value in PRESETS[preset]["chart"].items():
+            setattr(chart_options, name, value)
+        if max_chart_area is not None:
+            chart_options.max_chart_area = float(max_chart_area * surface)
+        if max_boundary_length is not None:
+            chart_options.max_boundary_length = float(max_boundary_length * math.sqrt(surface))
+        chart_options.use_input_mesh_uvs = bool(keep_uvs)
+
+        bar.set_postfix_str("charts")
+        atlas = xatlas.Atlas()
+        faces32 = mesh.faces[good].astype(np.uint32)
+        extra = {}
+        if mesh.normals is not None:
+            extra["normals"] = np.ascontiguousarray(mesh.normals, dtype=np.float32)
+        if keep_uvs:
+            extra["uvs"] = np.ascontiguousarray(mesh.uvs, dtype=np.float32)
+        atlas.add_mesh(positions32, faces32, **extra)
+
+        user_density = None if texels_per_unit is None else float(texels_per_unit) * scale
+        density = user_density if user_density is not None else PRESETS[preset]["fill"] * resolution / math.sqrt(surface)
+        atlas.generate(chart_options, _pack_options(xatlas, resolution, padding, density, rotate))
+        bar.update(1)
+
+        bar.set_postfix_str("pack")
+        atlas, corner_vertex = _fit(xatlas, atlas, positions32, resolution, padding, density, rotate, user_density, PRESETS[preset]["search"], texels_per_unit)
+        bar.update(1)
+
+        bar.set_postfix_str("attributes")
+        _, indices, uvs = atlas.get_mesh(0)
+        texels = uvs.astype(np.float64) * (atlas.width, atlas.height)
+        uv = np.empty_like(texels)
+        uv[:, 0] = texels[:, 0] / resolution
+        uv[:, 1] = 1.0 - texels[:, 1] / resolution
+        charted = atlas.get_mesh_vertex_assignment(0)[1] != _UNASSIGNED
+        result = _finish(mesh, corner_vertex, uv, indices.astype(np.int64), good, degenerate, int(atlas.chart_count), options, started, charted)
+        bar.update(1)
+    return result
+
+
+# ----------------------------------------------------------------------------------------------------
+# validation
+
+
+def _check_options(mesh, resolution, padding, texels_per_unit, max_chart_area, max_boundary_length, preset, keep_uvs) -> dict:
+    if not isinstance(mesh, Mesh):
+        raise MeshError(f"mesh must be a tangentkit.Mesh, got {type(mesh).__name__}")
+    if mesh.n_faces == 0:
+        raise MeshError("cannot unwrap a mesh with no faces")
+    if keep_uvs and mesh.uvs is None:
+        raise MeshError("keep_uvs=True needs a mesh with uvs, and this mesh has none")
+    for name, value, low in (("resolution", resolution, 1), ("padding", padding, 0)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+            kind = "a positive integer" if low else "a non-negative integer"
+            raise OptionError(f"{name} must be {kind}, got {value!r}")
+    if 2 * padding + 1 > resolution:
+        raise OptionError(f"padding {padding} leaves no texel for charts in a {resolution}-texel atlas: need 2 * padding + 1 <= resolution")
+    if texels_per_unit is not None and not (_real(texels_per_unit) and 0 < texels_per_unit < math.inf):
+        raise OptionError(f"texels_per_unit must be a positive number, got {texels_per_unit!r}")
+    if max_chart_area is not None and not (_real(max_chart_area) and 0 < max_chart_area <= 1):
+        raise OptionError(f"max_chart_area must be a fraction of the surface area in (0, 1], got {max_chart_area!r}")
+    if max_boundary_length is not None and not (_real(max_boundary_length) and 0 < max_boundary_length < math.inf):
+        raise OptionError(f"max_boundary_length must be a positive number, got {max_boundary_length!r}")
+    if preset not in PRESETS:
+        raise OptionError(f"preset must be one of {', '.join(map(repr, PRESETS))}, got {preset!r}")
+    return {"resolution": int(resolution), "padding": int(padding)}
+
+
+def _real(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+# ----------------------------------------------------------------------------------------------------
+# xatlas
+
+
+def _xatlas_positions(positions: np.ndarray):
+    """Positions as xatlas takes them: float32, centred and scaled to the unit box (exact at any size)."""
+    low, high = positions.min(axis=0), positions.max(axis=0)
+    center = (low + high) / 2
+    scale = float((high - low).max())
+    if scale <= 0:
+        scale = 1.0
+    return center, scale, np.ascontiguousarray((positions - center) / scale, dtype=np.float32)
+
+
+def _pack_options(xatlas, resolution, padding, density, rotate):
+    options = xatlas.PackOptions()
+    options.resolution = int(resolution)
+    options.padding = int(padding)
+    options.texels_per_unit = float(density)
+    options.bilinear = True  # a texel partly covered by a chart counts as the chart's
+    options.blockAlign = False
+    options.bruteForce = False
+    options.rotate_charts = bool(rotate)
+    options.rotate_charts_to_axis = bool(rotate)
+    return options
+
+
+def _fit(xatlas, atlas, positions32, resolution, padding, density, rotate, user_density, search, user_value):
+    """Return the atlas (one page of exactly resolution^2) and, per its output vertex, the input vertex.
+
+    The charts of ``atlas`` are packed again (kept as they are) at smaller densities until they fit one
+    page, then, without a user density, up to ``search`` more times to find a larger density that fits.
+    """
+    first_map, first_indices, first_uvs = atlas.get_mesh(0)
+    if user_density is not None and atlas.atlas_count > 1:
+        raise OptionError(
+            f"texels_per_unit={user_value!r} does not fit: the charts need {atlas.atlas_count} atlases of "
+            f"{resolution}x{resolution}; lower texels_per_unit or raise resolution"
+        )
+    if atlas.atlas_count == 1 and search == 0:
+        return atlas, first_map.astype(np.int64)
+
+    chart_positions = positions32[first_map]
+    chart_faces = np.ascontiguousarray(first_indices, dtype=np.uint32)
+    chart_uvs = np.ascontiguousarray(first_uvs, dtype=np.float32)
+    chart_options = xatlas.ChartOptions()
+    chart_options.use_input_mesh_uvs = True
+
+    def pack(value):
+        packed = xatlas.Atlas()
+        packed.add_mesh(chart_positions, chart_faces, uvs=chart_uvs)
+        packed.generate(chart_options, _pack_options(xatlas, resolution, padding, value, rotate))
+        return packed
+
+    best = (atlas, density, None) if atlas.atlas_count == 1 else None
+    too_large = None if best else density
+    value = density
+    shrinks = 0
+    while best is None:
+        shrinks += 1
+        if shrinks > _MAX_SHRINKS:
+            raise OptionError(
+                f"the {atlas.chart_count} charts do not fit into a {resolution}x{resolution} atlas with padding {padding}; "
+                f"raise resolution or lower padding"
+            )
+        value *= 0.93
+        packed = pack(value)
+        if packed.atlas_count == 1:
+            best = (packed, value, packed)
+        else:
+            too_large = value
+    for _ in range(search):
+        value = best[1] * 1.04 if too_large is None else (best[1] + too_large) / 2
+        if too_large is not None and too_large / best[1] < 1.01:
+            break
+        packed = pack(value)
+        if packed.atlas_count == 1:
+            best = (packed, value, packed)
+        else:
+            too_large = value
+    final, _, repacked = best
+    if repacked is None:
+        return final, first_map.astype(np.int64)
+    second_map = final.get_mesh(0)[0]
+    return final, first_map.astype(np.int64)[second_map]
+
+
+# ----------------------------------------------------------------------------------------------------
+# geometry
+
+
+def _face_areas(corners: np.ndarray) -> np.ndarray:
+    """Areas of triangles ``(m, 3, 3)`` or ``(m, 3, 2)``."""
+    e1, e2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+    if corners.shape[2] == 2:
+        return 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    return 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
+
+
+def _degenerate_faces(positions, faces, center, scale) -> np.ndarray:
+    """Faces with a repeated vertex or an area below 1e-12 of the bounding box's largest side squared."""
+    repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
+    area = _face_areas((positions[faces] - center) / scale)
+    return repeated | ~(area > 1e-12)
+
+
+def _stretch(positions, faces, uvs) -> tuple[float, float]:
+    """Area and angle stretch (see UnwrapResult) of the faces with positive surface and UV area."""
+    p = positions[faces]
+    t = uvs[faces]
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    length = np.linalg.norm(e1, axis=1)
+    normal = np.cross(e1, e2)
+    area3 = 0.5 * np.linalg.norm(normal, axis=1)
+    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    det = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    ok = (area3 > 0) & (det != 0) & (length > 0)
+    if not ok.any():
+        return 1.0, 1.0
+    e1, e2, length, normal, area3, d1, d2, det = (x[ok] for x in (e1, e2, length, normal, area3, d1, d2, det))
+    # the surface triangle in its own plane: q1 = (|e1|, 0), q2 = (e2.x, e2.y)
+    x_axis = e1 / length[:, None]
+    y_axis = np.cross(normal, x_axis)
+    y_axis /= np.linalg.norm(y_axis, axis=1, keepdims=True)
+    q2x, q2y = np.einsum("ij,ij->i", e2, x_axis), np.einsum("ij,ij->i", e2, y_axis)
+    # J maps the surface to UV: J [q1 q2] = [d1 d2]  =>  J = D Q^-1, Q = [[|e1|, q2x], [0, q2y]]
+    a = d1[:, 0] / length
+    c = d1[:, 1] / length
+    b = (d2[:, 0] - a * q2x) / q2y
+    d = (d2[:, 1] - c * q2x) / q2y
+    frobenius = a * a + b * b + c * c + d * d
+    jdet = np.abs(a * d - b * c)
+    root = np.sqrt(np.maximum(frobenius * frobenius - 4 * jdet * jdet, 0.0))
+    s1 = np.sqrt((frobenius + root) / 2)
+    s2 = np.sqrt(np.maximum((frobenius - root) / 2, 0.0))
+    weight = area3 / area3.sum()
+    uv_area = 0.5 * np.abs(det)
+    ratio = (uv_area / area3) / (uv_area.sum() / area3.sum())
+    area_stretch = float(np.sum(weight * np.maximum(ratio, 1.0 / ratio)))
+    angle = np.where(s2 > 0, s1 / np.where(s2 > 0, s2, 1.0), np.inf)
+    finite = np.isfinite(angle)
+    angle_stretch = float(np.sum(weight[finite] * angle[finite]) / weight[finite].sum()) if finite.any() else 1.0
+    return area_stretch, angle_stretch
+
+
+def _finish(mesh, corner_vertex, uv, indices, good, degenerate, charts, options, started, charted=None) -> UnwrapResult:
+    """Assemble the output mesh: charted faces from xatlas, degenerate ones collapsed onto one UV point."""
+    m = mesh.n_faces
+    faces = np.empty((m, 3), dtype=np.int64)
+    faces[good] = indices
+    if charted is None:
+        charted = np.zeros(len(corner_vertex), dtype=bool)
+    # faces xatlas left out (it has its own, float32, idea of degenerate) join ours
+    dropped = good[~charted[indices].all(axis=1)] if good.size else good
+    collapsed = degenerate.copy()
+    collapsed[dropped] = True
+    vertex_map = [corner_vertex]
+    uvs = [uv]
+    lost = np.flatnonzero(collapsed)
+    if lost.size:
+        # anchor: a charted output vertex of the face's first corner that has one
+        anchor_of_input = np.full(mesh.n_vertices, -1, dtype=np.int64)
+        charted_vertices = np.flatnonzero(charted)
+        used = np.zeros(len(corner_vertex), dtype=bool)
+        keep = ~collapsed
+        used[faces[keep].reshape(-1)] = True
+        charted_vertices = charted_vertices[used[charted_vertices]]
+        anchor_of_input[corner_vertex[charted_vertices[::-1]]] = charted_vertices[::-1]
+        corners = mesh.faces[lost]
+        anchors = anchor_of_input[corners]
+        point = np.zeros((lost.size, 2))
+        has = anchors >= 0
+        first = np.argmax(has, axis=1)
+        found = has.any(axis=1)
+        point[found] = uv[anchors[found, first[found]]]
+        start = len(corner_vertex)
+        faces[lost] = start + np.arange(3 * lost.size).reshape(-1, 3)
+        vertex_map.append(corners.reshape(-1))
+        uvs.append(np.repeat(point, 3, axis=0))
+    vertex_map = np.concatenate(vertex_map)
+    uvs = np.concatenate(uvs)
+    # drop vertices no face uses (xatlas's vertices of faces it left out)
+    used, faces_compact = np.unique(faces.reshape(-1), return_inverse=True)
+    faces = faces_compact.reshape(m, 3).astype(np.int64)
+    vertex_map = vertex_map[used].astype(np.int64)
+    uvs = np.clip(uvs[used], 0.0, 1.0)
+    normals = None if mesh.normals is None else mesh.normals[vertex_map]
+    out = Mesh(mesh.positions[vertex_map], faces, normals=normals, uvs=uvs, name=mesh.name)
+    resolution = options["resolution"]
+    kept = ~collapsed
+    surface = _face_areas(mesh.positions[mesh.faces[kept]]).sum() if kept.any() else 0.0
+    uv_area = _face_areas(uvs[faces[kept]]).sum() if kept.any() else 0.0
+    area_stretch, angle_stretch = _stretch(out.positions, faces[kept], uvs) if kept.any() else (1.0, 1.0)
+    count = int(collapsed.sum())
+    warn_degenerate(count, "degenerate faces (zero area or a repeated vertex)", "not parametrized, collapsed onto one UV point", stacklevel=4)
+    vertex_map.setflags(write=False)
+    return UnwrapResult(
+        mesh=out,
+        vertex_map=vertex_map,
+        charts=charts,
+        utilization=float(uv_area),
+        texels_per_unit=float(resolution * math.sqrt(uv_area / surface)) if surface > 0 else 0.0,
+        area_stretch=area_stretch,
+        angle_stretch=angle_stretch,
+        degenerate_faces=count,
+        resolution=resolution,
+        padding=options["padding"],
+        seconds=time.perf_counter() - started,
+    )
