@@ -59,6 +59,8 @@ class UnwrapResult:
     angle_stretch : float
         Surface-area-weighted mean of ``s1 / s2``, the ratio of the singular values of each face's
         map from the surface to UV space. 1 means conformal (no shear, no anisotropic scale).
+    face_charts : (m,) int64
+        Chart of every face, 0 .. charts - 1; -1 for the degenerate faces.
     degenerate_faces : int
         Faces not parametrized (zero area or a repeated vertex); see Notes of :func:`unwrap`.
     resolution, padding : int
@@ -74,6 +76,7 @@ class UnwrapResult:
     texels_per_unit: float
     area_stretch: float
     angle_stretch: float
+    face_charts: np.ndarray
     degenerate_faces: int
     resolution: int
     padding: int
@@ -116,6 +119,7 @@ def unwrap(
     texels_per_unit : float, optional
         Texel density in texels per mesh unit of length. Default: the largest density (within a few
         percent) at which all charts fit into the atlas. A density that does not fit is an error.
+        xatlas rounds each chart up to whole texels, so the result's density is a little higher.
     max_chart_area : float, optional
         Largest chart, as a fraction of the mesh's surface area (0, 1]. Default: the preset's (no limit).
     max_boundary_length : float, optional
@@ -225,8 +229,12 @@ def unwrap(
         uv = np.empty_like(texels)
         uv[:, 0] = texels[:, 0] / resolution
         uv[:, 1] = 1.0 - texels[:, 1] / resolution
-        charted = atlas.get_mesh_vertex_assignment(0)[1] != _UNASSIGNED
-        result = _finish(mesh, corner_vertex, uv, indices.astype(np.int64), good, degenerate, int(atlas.chart_count), options, started, charted)
+        vertex_chart = atlas.get_mesh_vertex_assignment(0)[1].astype(np.int64)
+        charted = vertex_chart != _UNASSIGNED
+        vertex_chart[~charted] = -1
+        if texels_per_unit is not None:
+            _check_density(mesh, corner_vertex, uv, indices, good, vertex_chart, resolution, texels_per_unit)
+        result = _finish(mesh, corner_vertex, uv, indices.astype(np.int64), good, degenerate, int(atlas.chart_count), options, started, vertex_chart)
         bar.update(1)
     return result
 
@@ -350,6 +358,20 @@ def _fit(xatlas, atlas, positions32, resolution, padding, density, rotate, user_
     return final, first_map.astype(np.int64)[second_map]
 
 
+def _check_density(mesh, corner_vertex, uv, indices, good, vertex_chart, resolution, texels_per_unit) -> None:
+    """Raise if xatlas scaled a chart down to fit the atlas (it does so silently for a given density)."""
+    chart = vertex_chart[indices[:, 0]]
+    keep = chart >= 0
+    surface = np.bincount(chart[keep], _face_areas(mesh.positions[mesh.faces[good[keep]]]))
+    uv_area = np.bincount(chart[keep], _face_areas(uv[indices[keep]]), minlength=len(surface))
+    measured = resolution * np.sqrt(uv_area[surface > 0] / surface[surface > 0])
+    if measured.size and measured.min() < 0.95 * texels_per_unit:
+        raise OptionError(
+            f"texels_per_unit={texels_per_unit!r} does not fit: a chart would be larger than the "
+            f"{resolution}x{resolution} atlas (it fits at {measured.min():.4g}); lower texels_per_unit or raise resolution"
+        )
+
+
 # ----------------------------------------------------------------------------------------------------
 # geometry
 
@@ -408,17 +430,21 @@ def _stretch(positions, faces, uvs) -> tuple[float, float]:
     return area_stretch, angle_stretch
 
 
-def _finish(mesh, corner_vertex, uv, indices, good, degenerate, charts, options, started, charted=None) -> UnwrapResult:
+def _finish(mesh, corner_vertex, uv, indices, good, degenerate, charts, options, started, vertex_chart=None) -> UnwrapResult:
     """Assemble the output mesh: charted faces from xatlas, degenerate ones collapsed onto one UV point."""
     m = mesh.n_faces
     faces = np.empty((m, 3), dtype=np.int64)
     faces[good] = indices
-    if charted is None:
-        charted = np.zeros(len(corner_vertex), dtype=bool)
+    if vertex_chart is None:
+        vertex_chart = np.full(len(corner_vertex), -1, dtype=np.int64)
+    charted = vertex_chart >= 0
+    face_charts = np.full(m, -1, dtype=np.int64)
+    face_charts[good] = vertex_chart[indices[:, 0]] if good.size else -1
     # faces xatlas left out (it has its own, float32, idea of degenerate) join ours
     dropped = good[~charted[indices].all(axis=1)] if good.size else good
     collapsed = degenerate.copy()
     collapsed[dropped] = True
+    face_charts[collapsed] = -1
     vertex_map = [corner_vertex]
     uvs = [uv]
     lost = np.flatnonzero(collapsed)
@@ -459,6 +485,7 @@ def _finish(mesh, corner_vertex, uv, indices, good, degenerate, charts, options,
     count = int(collapsed.sum())
     warn_degenerate(count, "degenerate faces (zero area or a repeated vertex)", "not parametrized, collapsed onto one UV point", stacklevel=4)
     vertex_map.setflags(write=False)
+    face_charts.setflags(write=False)
     return UnwrapResult(
         mesh=out,
         vertex_map=vertex_map,
@@ -467,6 +494,7 @@ def _finish(mesh, corner_vertex, uv, indices, good, degenerate, charts, options,
         texels_per_unit=float(resolution * math.sqrt(uv_area / surface)) if surface > 0 else 0.0,
         area_stretch=area_stretch,
         angle_stretch=angle_stretch,
+        face_charts=face_charts,
         degenerate_faces=count,
         resolution=resolution,
         padding=options["padding"],

@@ -1,0 +1,485 @@
+"""tangentkit.unwrap: a valid atlas (rasterized check), attributes kept, vertex map, bad input, the CLI."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import tangentkit
+from tangentkit import DegenerateGeometryWarning, Mesh, MeshError, OptionError, unwrap
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+
+# ----------------------------------------------------------------------------------------------------
+# meshes
+
+
+def icosphere(subdivisions: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unit icosphere, counter-clockwise seen from outside, 20 * 4**subdivisions faces."""
+    t = (1 + 5**0.5) / 2
+    positions = np.array(
+        [[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t], [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]],
+        dtype=float,
+    )
+    faces = np.array(
+        [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
+         [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]]
+    )
+    positions /= np.linalg.norm(positions, axis=1, keepdims=True)
+    for _ in range(subdivisions):
+        edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+        unique, inverse = np.unique(edges, axis=0, return_inverse=True)
+        middle = positions[unique[:, 0]] + positions[unique[:, 1]]
+        middle /= np.linalg.norm(middle, axis=1, keepdims=True)
+        m = len(faces)
+        a, b, c = (inverse.reshape(-1)[k * m:(k + 1) * m] + len(positions) for k in range(3))
+        faces = np.concatenate([np.stack([faces[:, 0], a, c], 1), np.stack([faces[:, 1], b, a], 1), np.stack([faces[:, 2], c, b], 1), np.stack([a, b, c], 1)])
+        positions = np.concatenate([positions, middle])
+    return positions, faces
+
+
+def blob(subdivisions: int = 3) -> Mesh:
+    """A smooth organic blob: an icosphere with low-frequency bumps (fixed), with smooth normals."""
+    positions, faces = icosphere(subdivisions)
+    x, y, z = positions.T
+    radius = 1 + 0.2 * np.sin(3 * x + 1) * np.cos(2 * y) + 0.1 * np.sin(5 * z + 2 * x)
+    mesh = Mesh(positions * radius[:, None] * [1.3, 1.0, 0.8], faces)
+    return mesh.replace(normals=mesh.vertex_normals())
+
+
+def grid(n: int, *, hole: bool = False, offset=(0.0, 0.0, 0.0)) -> tuple[np.ndarray, np.ndarray]:
+    """An n x n quad grid on the unit square (z = 0), optionally without its middle quads (a hole)."""
+    u, v = np.meshgrid(np.linspace(0, 1, n + 1), np.linspace(0, 1, n + 1), indexing="ij")
+    positions = np.stack([u.ravel(), v.ravel(), np.zeros(u.size)], 1) + offset
+    index = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    quads = []
+    for i in range(n):
+        for j in range(n):
+            if hole and n // 3 <= i < n - n // 3 and n // 3 <= j < n - n // 3:
+                continue
+            a, b, c, d = index[i, j], index[i + 1, j], index[i + 1, j + 1], index[i, j + 1]
+            quads += [[a, b, c], [a, c, d]]
+    return positions, np.array(quads)
+
+
+def messy() -> Mesh:
+    """Several components: a closed blob, a grid with a hole, and a non-manifold fin (3 faces on one edge)."""
+    parts = []
+    sphere = blob(3)
+    parts.append((sphere.positions, sphere.faces))
+    parts.append(grid(9, hole=True, offset=(3.0, 0.0, 0.0)))
+    fin = np.array([[0, 0, 3], [0, 0, 4], [1, 0, 3.5], [0.5, 1, 3.5], [0.5, -1, 3.5]], dtype=float)
+    parts.append((fin, np.array([[0, 1, 2], [0, 1, 3], [1, 0, 4]])))
+    positions, faces, offset = [], [], 0
+    for p, f in parts:
+        positions.append(p)
+        faces.append(f + offset)
+        offset += len(p)
+    mesh = Mesh(np.concatenate(positions), np.concatenate(faces))
+    return mesh.replace(normals=mesh.vertex_normals())
+
+
+@pytest.fixture(scope="module")
+def blob_mesh() -> Mesh:
+    return blob(3)
+
+
+@pytest.fixture(scope="module")
+def messy_mesh() -> Mesh:
+    return messy()
+
+
+# ----------------------------------------------------------------------------------------------------
+# an exact rasterizer for the atlas check
+
+
+def touched_texels(triangle: np.ndarray, resolution: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns of the texels whose open square meets the open UV triangle (3, 2).
+
+    Texel (row j, column i) is the square u in [i, i + 1] / r, v in [1 - (j + 1) / r, 1 - j / r].
+    Exact separating-axis test: the box axes and the three edge normals.
+    """
+    x = triangle[:, 0] * resolution
+    y = (1.0 - triangle[:, 1]) * resolution
+    area2 = (x[1] - x[0]) * (y[2] - y[0]) - (y[1] - y[0]) * (x[2] - x[0])
+    if area2 == 0:
+        return np.empty(0, int), np.empty(0, int)
+    columns = np.arange(max(int(np.floor(x.min())), 0), min(int(np.ceil(x.max())), resolution))
+    rows = np.arange(max(int(np.floor(y.min())), 0), min(int(np.ceil(y.max())), resolution))
+    columns, rows = (a.ravel() for a in np.meshgrid(columns, rows))
+    keep = (columns < x.max()) & (columns + 1 > x.min()) & (rows < y.max()) & (rows + 1 > y.min())
+    for k in range(3):
+        a = np.array([x[k], y[k]])
+        b = np.array([x[(k + 1) % 3], y[(k + 1) % 3]])
+        c = np.array([x[(k + 2) % 3], y[(k + 2) % 3]])
+        normal = np.array([b[1] - a[1], a[0] - b[0]])
+        if normal @ (c - a) > 0:
+            normal = -normal  # outward: the triangle is normal . p <= normal . a
+        lowest = np.minimum(normal[0] * columns, normal[0] * (columns + 1)) + np.minimum(normal[1] * rows, normal[1] * (rows + 1))
+        keep &= lowest < normal @ a
+    return rows[keep], columns[keep]
+
+
+def chart_coverage(mesh: Mesh, face_charts: np.ndarray, resolution: int) -> dict[int, np.ndarray]:
+    """Per chart, the (resolution, resolution) mask of the texels its triangles touch."""
+    masks: dict[int, np.ndarray] = {}
+    for face, chart in zip(mesh.faces, face_charts):
+        if chart < 0:
+            continue
+        rows, columns = touched_texels(mesh.uvs[face], resolution)
+        mask = masks.setdefault(int(chart), np.zeros((resolution, resolution), dtype=bool))
+        mask[rows, columns] = True
+    return masks
+
+
+def dilate(mask: np.ndarray, radius: int) -> np.ndarray:
+    """Grow a mask by ``radius`` texels in the 8 directions (a (2r+1)^2 square)."""
+    out = mask
+    for axis in (0, 1):
+        grown = out.copy()
+        for shift in range(1, radius + 1):
+            grown |= np.roll(out, shift, axis) & (np.arange(out.shape[axis]) >= shift).reshape((-1, 1) if axis == 0 else (1, -1))
+            grown |= np.roll(out, -shift, axis) & (np.arange(out.shape[axis]) < out.shape[axis] - shift).reshape((-1, 1) if axis == 0 else (1, -1))
+        out = grown
+    return out
+
+
+def shared_texels(masks: dict[int, np.ndarray], padding: int) -> int:
+    """Number of texels that two charts' coverages, each grown by ``padding``, both contain."""
+    count = sum(dilate(mask, padding).astype(np.int32) for mask in masks.values())
+    return int((count > 1).sum())
+
+
+def test_rasterizer_helpers_on_hand_worked_cases():
+    # a triangle covering the lower-left half of texel (row 3, column 0) of a 4-texel atlas, exactly
+    rows, columns = touched_texels(np.array([[0.0, 0.0], [0.25, 0.0], [0.0, 0.25]]), 4)
+    assert sorted(zip(rows.tolist(), columns.tolist())) == [(3, 0)]
+    # its hypotenuse only touches the corner of texel (2, 1): a shared point is not an overlap
+    rows, columns = touched_texels(np.array([[0.0, 0.0], [0.5, 0.0], [0.0, 0.5]]), 4)
+    assert sorted(zip(rows.tolist(), columns.tolist())) == [(2, 0), (3, 0), (3, 1)]
+    mask = np.zeros((7, 7), dtype=bool)
+    mask[3, 3] = True
+    assert dilate(mask, 2).sum() == 25 and dilate(mask, 2)[1:6, 1:6].all()
+    left, right = np.zeros((1, 9), dtype=bool), np.zeros((1, 9), dtype=bool)
+    left[0, 0], right[0, 5] = True, True  # 4 empty texels between them
+    assert shared_texels({0: left, 1: right}, 2) == 0
+    assert shared_texels({0: left, 1: right}, 3) == 2
+
+
+# ----------------------------------------------------------------------------------------------------
+# the atlas
+
+
+@pytest.mark.parametrize("preset", ["balanced", "quality", "fast"])
+@pytest.mark.parametrize(("resolution", "padding"), [(256, 2), (128, 4)])
+def test_no_texel_is_touched_by_two_charts(messy_mesh, preset, resolution, padding):
+    result = unwrap(messy_mesh, resolution=resolution, padding=padding, preset=preset)
+    masks = chart_coverage(result.mesh, result.face_charts, resolution)
+    assert len(masks) == result.charts
+    assert shared_texels(masks, padding) == 0
+    # and the fit did not shrink the charts to nothing to get there
+    assert result.utilization > 0.1
+
+
+def test_uvs_are_finite_and_inside_the_unit_square(messy_mesh):
+    uvs = unwrap(messy_mesh, resolution=256, padding=2).mesh.uvs
+    assert np.isfinite(uvs).all()
+    assert uvs.min() >= 0.0 and uvs.max() <= 1.0
+
+
+def test_faces_keep_order_positions_and_normals(messy_mesh):
+    result = unwrap(messy_mesh, resolution=256, padding=2)
+    out = result.mesh
+    assert out.n_faces == messy_mesh.n_faces
+    np.testing.assert_array_equal(out.positions[out.faces], messy_mesh.positions[messy_mesh.faces])
+    np.testing.assert_array_equal(out.normals[out.faces], messy_mesh.normals[messy_mesh.faces])
+
+
+def test_vertex_map_points_at_each_corners_input_vertex(messy_mesh):
+    result = unwrap(messy_mesh, resolution=256, padding=2)
+    assert result.vertex_map.dtype == np.int64 and result.vertex_map.shape == (result.mesh.n_vertices,)
+    np.testing.assert_array_equal(result.vertex_map[result.mesh.faces], messy_mesh.faces)
+    np.testing.assert_array_equal(result.mesh.positions, messy_mesh.positions[result.vertex_map])
+
+
+def test_vertices_split_only_at_chart_seams(blob_mesh):
+    result = unwrap(blob_mesh, resolution=256, padding=2)
+    faces, charts = result.mesh.faces, result.face_charts
+    # each output vertex lies in one chart, and one input vertex has one output vertex per chart
+    vertex_chart = np.full(result.mesh.n_vertices, -1)
+    vertex_chart[faces.reshape(-1)] = np.repeat(charts, 3)
+    assert (vertex_chart[faces] == charts[:, None]).all()
+    pairs = np.unique(np.stack([result.vertex_map, vertex_chart], 1), axis=0)
+    assert len(pairs) == result.mesh.n_vertices
+    # a closed mesh in several charts needs seams, so some input vertices are split
+    assert result.charts > 1 and result.mesh.n_vertices > blob_mesh.n_vertices
+
+
+def test_charts_are_connected_pieces_of_the_uv_mesh(blob_mesh):
+    result = unwrap(blob_mesh, resolution=256, padding=2)
+    faces = result.mesh.faces
+    # union-find over faces sharing an output vertex
+    parent = np.arange(result.mesh.n_vertices)
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for a, b, c in faces:
+        ra, rb, rc = find(a), find(b), find(c)
+        parent[rb] = ra
+        parent[find(rc)] = ra
+    component = np.array([find(f[0]) for f in faces])
+    labels = {(int(c), int(k)) for c, k in zip(component, result.face_charts)}
+    assert len({c for c, _ in labels}) == len(labels) == result.charts
+
+
+def test_figures_agree_with_the_uvs(blob_mesh):
+    result = unwrap(blob_mesh, resolution=512, padding=2)
+    p, t = blob_mesh.positions[blob_mesh.faces], result.mesh.uvs[result.mesh.faces]
+    surface = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
+    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    uv_area = 0.5 * np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]).sum()
+    assert result.utilization == pytest.approx(uv_area, rel=1e-9)
+    assert result.texels_per_unit == pytest.approx(512 * np.sqrt(uv_area / surface), rel=1e-9)
+    # xatlas's charts are close to isometric on this smooth blob
+    assert 1.0 <= result.area_stretch < 1.3
+    assert 1.0 <= result.angle_stretch < 1.2
+    assert result.resolution == 512 and result.padding == 2 and result.seconds > 0
+    assert f"{result.charts} charts" in result.summary()
+
+
+def test_stretch_of_a_plane_is_one():
+    positions, faces = grid(4)
+    result = unwrap(Mesh(positions, faces), resolution=64, padding=1)
+    assert result.charts == 1
+    assert result.area_stretch == pytest.approx(1.0, abs=1e-5)
+    assert result.angle_stretch == pytest.approx(1.0, abs=1e-5)
+
+
+def test_texels_per_unit_requested_is_met(blob_mesh):
+    result = unwrap(blob_mesh, resolution=512, padding=2, texels_per_unit=60.0)
+    # xatlas scales each chart to its surface area, then rounds it up to whole texels
+    assert 60.0 <= result.texels_per_unit <= 60.0 * 1.08
+
+
+def test_uniform_scale_changes_only_the_density(blob_mesh):
+    small = unwrap(blob_mesh, resolution=256, padding=2)
+    large = unwrap(blob_mesh.replace(positions=blob_mesh.positions * 1024.0), resolution=256, padding=2)
+    np.testing.assert_array_equal(small.mesh.uvs, large.mesh.uvs)
+    assert large.texels_per_unit == pytest.approx(small.texels_per_unit / 1024.0, rel=1e-9)
+
+
+def test_keep_uvs_makes_overlapping_uvs_unique():
+    # two separate unit squares whose UVs both fill [0, 1]^2: they overlap completely
+    first, faces = grid(3)
+    second = first + (2.0, 0.0, 0.0)
+    uvs = np.concatenate([first[:, :2], first[:, :2]])
+    mesh = Mesh(np.concatenate([first, second]), np.concatenate([faces, faces + len(first)]), uvs=uvs)
+    result = unwrap(mesh, resolution=128, padding=2, keep_uvs=True)
+    assert result.charts == 2
+    assert shared_texels(chart_coverage(result.mesh, result.face_charts, 128), 2) == 0
+    # each chart keeps its shape: the new UVs are a similarity of the old ones, at the same scale
+    scales = []
+    for chart in range(2):
+        vertices = np.unique(result.mesh.faces[result.face_charts == chart])
+        old, new = mesh.uvs[result.vertex_map[vertices]], result.mesh.uvs[vertices]
+        old_c, new_c = old - old.mean(0), new - new.mean(0)
+        # fit new = s R old (R a rotation or reflection) and check the residual
+        u, s, vt = np.linalg.svd(old_c.T @ new_c)
+        rotation = u @ vt
+        scale = s.sum() / (old_c**2).sum()
+        np.testing.assert_allclose(scale * old_c @ rotation, new_c, atol=1e-5)
+        scales.append(scale)
+    assert scales[0] == pytest.approx(scales[1], rel=1e-3)
+
+
+def test_frames_after_unwrap_are_finite(messy_mesh):
+    out = unwrap(messy_mesh, resolution=256, padding=2).mesh
+    tangents = tangentkit.corner_tangents(out.positions, out.normals, out.uvs, out.faces, method="lengyel")
+    assert tangents.shape == (3 * out.n_faces, 4)
+    assert np.isfinite(tangents).all()
+    np.testing.assert_allclose(np.linalg.norm(tangents[:, :3], axis=1), 1.0, atol=1e-9)
+    assert set(np.unique(tangents[:, 3])) <= {-1.0, 1.0}
+
+
+# ----------------------------------------------------------------------------------------------------
+# degenerate faces
+
+
+def test_degenerate_faces_are_collapsed_counted_and_warned_once(blob_mesh):
+    positions = np.concatenate([blob_mesh.positions, [[5.0, 5.0, 5.0], [6.0, 5.0, 5.0], [7.0, 5.0, 5.0]]])
+    n = blob_mesh.n_vertices
+    extra = np.array([[0, 0, 1], [n, n + 1, n + 2], [5, 6, 5]])  # repeated vertex, collinear, repeated
+    faces = np.concatenate([blob_mesh.faces, extra])
+    mesh = Mesh(positions, faces)
+    with pytest.warns(DegenerateGeometryWarning, match="^3 degenerate faces") as caught:
+        result = unwrap(mesh, resolution=256, padding=2)
+    assert len(caught) == 1
+    assert result.degenerate_faces == 3
+    np.testing.assert_array_equal(result.face_charts[-3:], -1)
+    assert (result.face_charts[:-3] >= 0).all()
+    np.testing.assert_array_equal(result.vertex_map[result.mesh.faces], faces)
+    corners = result.mesh.uvs[result.mesh.faces[-3:]]
+    assert np.ptp(corners, axis=1).max() == 0.0  # one UV point per degenerate face
+    # the first one sits on its vertex 0's UV in a chart; the far collinear one at the origin
+    chart_corner = np.flatnonzero(blob_mesh.faces.reshape(-1) == 0)
+    assert any((result.mesh.uvs[result.mesh.faces.reshape(-1)[chart_corner]] == corners[0, 0]).all(axis=1))
+    np.testing.assert_array_equal(corners[1], 0.0)
+    masks = chart_coverage(result.mesh, result.face_charts, 256)
+    assert shared_texels(masks, 2) == 0
+
+
+def test_a_mesh_of_only_degenerate_faces_gives_no_charts():
+    mesh = Mesh([[0, 0, 0], [1, 0, 0], [2, 0, 0]], [[0, 1, 2], [0, 0, 1]])
+    with pytest.warns(DegenerateGeometryWarning, match="^2 degenerate faces"):
+        result = unwrap(mesh, resolution=64, padding=1)
+    assert result.charts == 0 and result.utilization == 0.0
+    np.testing.assert_array_equal(result.mesh.uvs, 0.0)
+    np.testing.assert_array_equal(result.vertex_map[result.mesh.faces], mesh.faces)
+
+
+# ----------------------------------------------------------------------------------------------------
+# bad input
+
+
+def square() -> Mesh:
+    return Mesh([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], [[0, 1, 2], [0, 2, 3]])
+
+
+def test_raw_arrays_are_not_a_mesh():
+    with pytest.raises(MeshError, match="mesh must be a tangentkit.Mesh, got ndarray"):
+        unwrap(np.zeros((3, 3)))
+
+
+def test_empty_mesh_is_refused():
+    with pytest.raises(MeshError, match="cannot unwrap a mesh with no faces"):
+        unwrap(Mesh(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64)))
+
+
+def test_nan_positions_and_faces_out_of_range_never_reach_unwrap():
+    with pytest.raises(MeshError, match="positions contain NaN at rows \\[1\\]"):
+        Mesh([[0, 0, 0], [np.nan, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+    with pytest.raises(MeshError, match="faces refer to vertex 3 but there are 3 positions"):
+        Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 3]])
+
+
+def test_keep_uvs_needs_uvs():
+    with pytest.raises(MeshError, match="keep_uvs=True needs a mesh with uvs"):
+        unwrap(square(), keep_uvs=True)
+
+
+@pytest.mark.parametrize("value", [0, -3, 1.5, True, "64"])
+def test_resolution_must_be_a_positive_integer(value):
+    with pytest.raises(OptionError, match=f"resolution must be a positive integer, got {value!r}"):
+        unwrap(square(), resolution=value)
+
+
+def test_padding_must_be_a_non_negative_integer():
+    with pytest.raises(OptionError, match="padding must be a non-negative integer, got -1"):
+        unwrap(square(), padding=-1)
+
+
+@pytest.mark.parametrize(("resolution", "padding"), [(8, 4), (1, 1)])
+def test_padding_that_leaves_no_room_is_refused(resolution, padding):
+    with pytest.raises(OptionError, match=f"padding {padding} leaves no texel for charts in a {resolution}-texel atlas"):
+        unwrap(square(), resolution=resolution, padding=padding)
+
+
+def test_charts_that_cannot_fit_are_refused(blob_mesh):
+    with pytest.raises(OptionError, match=r"the \d+ charts do not fit into a 16x16 atlas with padding 7"):
+        unwrap(blob_mesh, resolution=16, padding=7)
+
+
+@pytest.mark.parametrize("value", [0.0, -1.0, float("nan"), float("inf")])
+def test_texels_per_unit_must_be_positive(value):
+    with pytest.raises(OptionError, match="texels_per_unit must be a positive number"):
+        unwrap(square(), texels_per_unit=value)
+
+
+def test_texels_per_unit_of_a_chart_larger_than_the_atlas_is_refused():
+    with pytest.raises(OptionError, match=r"texels_per_unit=1000.0 does not fit: a chart would be larger than the 64x64 atlas"):
+        unwrap(square(), resolution=64, padding=1, texels_per_unit=1000.0)
+
+
+def test_texels_per_unit_of_charts_that_need_two_atlases_is_refused(blob_mesh):
+    with pytest.raises(OptionError, match=r"texels_per_unit=100.0 does not fit: the charts need \d+ atlases of 128x128"):
+        unwrap(blob_mesh, resolution=128, padding=1, texels_per_unit=100.0)
+
+
+@pytest.mark.parametrize("value", [0.0, 1.5])
+def test_max_chart_area_is_a_fraction(value):
+    with pytest.raises(OptionError, match=f"max_chart_area must be a fraction of the surface area in \\(0, 1\\], got {value}"):
+        unwrap(square(), max_chart_area=value)
+
+
+def test_max_boundary_length_must_be_positive():
+    with pytest.raises(OptionError, match="max_boundary_length must be a positive number, got -1"):
+        unwrap(square(), max_boundary_length=-1)
+
+
+def test_unknown_preset_is_refused():
+    with pytest.raises(OptionError, match="preset must be one of 'quality', 'balanced', 'fast', got 'best'"):
+        unwrap(square(), preset="best")
+
+
+def test_chart_limits_make_more_charts(blob_mesh):
+    free = unwrap(blob_mesh, resolution=256, padding=2)
+    limited = unwrap(blob_mesh, resolution=256, padding=2, max_chart_area=0.02)
+    assert limited.charts > free.charts
+    assert limited.charts >= 50  # no chart holds more than 2% of the surface
+    bounded = unwrap(blob_mesh, resolution=256, padding=2, max_boundary_length=0.3)
+    assert bounded.charts > free.charts
+
+
+# ----------------------------------------------------------------------------------------------------
+# the command line
+
+
+def run_cli(*args, cwd):
+    return subprocess.run(
+        [sys.executable, "-m", "tangentkit", "unwrap", *map(str, args)],
+        cwd=cwd, capture_output=True, text=True, env={"PYTHONPATH": str(SRC), "PATH": "/usr/bin:/bin"},
+    )
+
+
+def test_cli_writes_an_unwrapped_mesh_and_a_summary(tmp_path, messy_mesh):
+    source = tmp_path / "in.ply"
+    tangentkit.save(messy_mesh, source)
+    done = run_cli(source, "-o", tmp_path / "out.glb", "--resolution", 128, "--padding", 2, "--preset", "fast", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.count("\n") == 1 and "charts" in done.stdout and "utilization" in done.stdout
+    out = tangentkit.load(tmp_path / "out.glb")
+    assert out.n_faces == messy_mesh.n_faces and out.uvs is not None
+    assert out.uvs.min() >= 0 and out.uvs.max() <= 1
+    np.testing.assert_allclose(out.positions[out.faces], messy_mesh.positions[messy_mesh.faces], atol=1e-6)
+
+
+def test_cli_nan_file_is_a_clear_error_and_writes_nothing(tmp_path):
+    (tmp_path / "bad.obj").write_text("v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n")
+    done = run_cli(tmp_path / "bad.obj", "-o", tmp_path / "out.obj", cwd=tmp_path)
+    assert done.returncode == 2
+    assert "NaN" in done.stderr and done.stderr.count("\n") == 1
+    assert list(tmp_path.iterdir()) == [tmp_path / "bad.obj"]
+
+
+def test_cli_padding_that_cannot_fit_writes_nothing(tmp_path):
+    tangentkit.save(square(), tmp_path / "in.obj")
+    done = run_cli(tmp_path / "in.obj", "-o", tmp_path / "out.obj", "--resolution", 8, "--padding", 4, cwd=tmp_path)
+    assert done.returncode == 2
+    assert "padding 4 leaves no texel for charts in a 8-texel atlas" in done.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.obj"]
+
+
+def test_cli_refuses_an_unknown_output_format_before_working(tmp_path):
+    tangentkit.save(square(), tmp_path / "in.obj")
+    done = run_cli(tmp_path / "in.obj", "-o", tmp_path / "out.fbx", cwd=tmp_path)
+    assert done.returncode == 2 and "unsupported mesh format '.fbx'" in done.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.obj"]
