@@ -155,6 +155,15 @@ def shared_texels(masks: dict[int, np.ndarray], padding: int) -> int:
     return int((count > 1).sum())
 
 
+def test_unwrap_stays_the_function_after_its_module_and_command_load():
+    import tangentkit.cli.main
+    import tangentkit.unwrapping
+
+    tangentkit.cli.main.build_parser()
+    assert tangentkit.unwrap is tangentkit.unwrapping.unwrap
+    assert tangentkit.UnwrapResult is tangentkit.unwrapping.UnwrapResult
+
+
 def test_rasterizer_helpers_on_hand_worked_cases():
     # a triangle covering the lower-left half of texel (row 3, column 0) of a 4-texel atlas, exactly
     rows, columns = touched_texels(np.array([[0.0, 0.0], [0.25, 0.0], [0.0, 0.25]]), 4)

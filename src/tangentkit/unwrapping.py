@@ -1,6 +1,7 @@
-"""UV unwrapping with xatlas: one atlas of the requested size, every texel owned by at most one chart.
+"""UV unwrapping with xatlas (``tangentkit.unwrap``): one atlas of the requested size, every texel owned by at most one chart.
 
-This is the only module that imports xatlas. xatlas computes the charts (segmentation and a conformal
+This is the only module that imports xatlas. It is not called ``unwrap.py``: a submodule of that name would
+replace the function ``tangentkit.unwrap`` as the package's attribute once imported. xatlas computes the charts (segmentation and a conformal
 parametrization of each chart) and packs them; this module decides the chart and pack options (presets),
 fits the packed charts into exactly one ``resolution`` x ``resolution`` atlas, converts xatlas's texel
 coordinates (y down) to the library's UVs (v up, in [0, 1]) and carries positions and normals through the

@@ -8,7 +8,7 @@ from pathlib import Path
 
 
 def register(subparsers) -> None:
-    from ..unwrap import PRESETS
+    from ..unwrapping import PRESETS
 
     parser = subparsers.add_parser(
         "unwrap",
@@ -33,7 +33,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     from .. import io
     from .._errors import FileFormatError
-    from ..unwrap import unwrap
+    from ..unwrapping import unwrap
 
     output = Path(args.output)
     if output.suffix.lower() not in io.MESH_FORMATS:
