@@ -275,8 +275,11 @@ def test_stretch_of_a_plane_is_one():
 
 def test_texels_per_unit_requested_is_met(blob_mesh):
     result = unwrap(blob_mesh, resolution=512, padding=2, texels_per_unit=60.0)
-    # xatlas scales each chart to its surface area, then rounds it up to whole texels
-    assert 60.0 <= result.texels_per_unit <= 60.0 * 1.08
+    # xatlas scales each chart to its surface area, then makes it a little larger (whole texels)
+    assert 60.0 <= result.texels_per_unit <= 60.0 * 1.15
+    # the density is per mesh unit: the same mesh 1024 times larger at 1/1024 the density is the same atlas
+    large = unwrap(blob_mesh.replace(positions=blob_mesh.positions * 1024.0), resolution=512, padding=2, texels_per_unit=60.0 / 1024)
+    np.testing.assert_array_equal(large.mesh.uvs, result.mesh.uvs)
 
 
 def test_uniform_scale_changes_only_the_density(blob_mesh):

@@ -120,7 +120,8 @@ def unwrap(
     texels_per_unit : float, optional
         Texel density in texels per mesh unit of length. Default: the largest density (within a few
         percent) at which all charts fit into the atlas. A density that does not fit is an error.
-        xatlas rounds each chart up to whole texels, so the result's density is a little higher.
+        xatlas makes charts a little larger than asked (whole texels), so the result's average
+        density is higher by a few percent (up to about 10% with many small charts).
     max_chart_area : float, optional
         Largest chart, as a fraction of the mesh's surface area (0, 1]. Default: the preset's (no limit).
     max_boundary_length : float, optional
