@@ -275,8 +275,12 @@ def test_stretch_of_a_plane_is_one():
 
 def test_texels_per_unit_requested_is_met(blob_mesh):
     result = unwrap(blob_mesh, resolution=512, padding=2, texels_per_unit=60.0)
-    # xatlas scales each chart to its surface area, then makes it a little larger (whole texels)
-    assert 60.0 <= result.texels_per_unit <= 60.0 * 1.15
+    # xatlas scales each chart to its surface area: the average density is the requested one
+    assert result.texels_per_unit == pytest.approx(60.0, rel=0.02)
+    # a unit square at 30 texels per unit is a 30 x 30 texel chart
+    flat = unwrap(square(), resolution=64, padding=1, texels_per_unit=30.0)
+    assert flat.texels_per_unit == pytest.approx(30.0, rel=1e-6)
+    assert flat.utilization == pytest.approx(30.0**2 / 64**2, rel=1e-6)
     # the density is per mesh unit: the same mesh 1024 times larger at 1/1024 the density is the same atlas
     large = unwrap(blob_mesh.replace(positions=blob_mesh.positions * 1024.0), resolution=512, padding=2, texels_per_unit=60.0 / 1024)
     np.testing.assert_array_equal(large.mesh.uvs, result.mesh.uvs)

@@ -27,13 +27,13 @@ __all__ = ["unwrap", "UnwrapResult", "PRESETS"]
 # of the scale at which the charts would fill the whole atlas, and how many extra packs search for a
 # larger scale. Chosen by measurement: see benchmarks/unwrap.py. "quality" is xatlas's own chart options.
 PRESETS = {
-    "quality": {"chart": {}, "fill": 0.72, "search": 4},
-    "balanced": {"chart": {"max_cost": 0.5}, "fill": 0.72, "search": 2},
-    "fast": {"chart": {"max_cost": 0.5, "max_iterations": 0}, "fill": 0.70, "search": 0},
+    "quality": {"chart": {}, "fill": 0.62, "search": 4},
+    "balanced": {"chart": {"max_cost": 0.5}, "fill": 0.62, "search": 1},
+    "fast": {"chart": {"max_cost": 0.5, "max_iterations": 0}, "fill": 0.68, "search": 0},
 }
 
 _UNASSIGNED = 0xFFFFFFFF  # xatlas's "no atlas / no chart" marker in get_mesh_vertex_assignment
-_MAX_SHRINKS = 60  # packs at a 7% smaller scale before giving up on fitting the charts
+_MAX_SHRINKS = 40  # packs at a 10% smaller density before giving up on fitting the charts
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,8 +120,7 @@ def unwrap(
     texels_per_unit : float, optional
         Texel density in texels per mesh unit of length. Default: the largest density (within a few
         percent) at which all charts fit into the atlas. A density that does not fit is an error.
-        xatlas makes charts a little larger than asked (whole texels), so the result's average
-        density is higher by a few percent (up to about 10% with many small charts).
+        The result's average density can differ by a few percent (xatlas rounds charts to texels).
     max_chart_area : float, optional
         Largest chart, as a fraction of the mesh's surface area (0, 1]. Default: the preset's (no limit).
     max_boundary_length : float, optional
@@ -304,7 +303,8 @@ def _fit(xatlas, atlas, positions32, resolution, padding, density, rotate, user_
     """Return the atlas (one page of exactly resolution^2) and, per its output vertex, the input vertex.
 
     The charts of ``atlas`` are packed again (kept as they are) at smaller densities until they fit one
-    page, then, without a user density, up to ``search`` more times to find a larger density that fits.
+    page, then, without a user density, up to ``search`` more times to find a larger density that fits:
+    first scaled by the room left free, then by bisection.
     """
     first_map, first_indices, first_uvs = atlas.get_mesh(0)
     if user_density is not None and atlas.atlas_count > 1:
@@ -312,7 +312,7 @@ def _fit(xatlas, atlas, positions32, resolution, padding, density, rotate, user_
             f"texels_per_unit={user_value!r} does not fit: the charts need {atlas.atlas_count} atlases of "
             f"{resolution}x{resolution}; lower texels_per_unit or raise resolution"
         )
-    if atlas.atlas_count == 1 and search == 0:
+    if user_density is not None or (atlas.atlas_count == 1 and search == 0):
         return atlas, first_map.astype(np.int64)
 
     chart_positions = positions32[first_map]
@@ -338,16 +338,25 @@ def _fit(xatlas, atlas, positions32, resolution, padding, density, rotate, user_
                 f"the {atlas.chart_count} charts do not fit into a {resolution}x{resolution} atlas with padding {padding}; "
                 f"raise resolution or lower padding"
             )
-        value *= 0.93
+        value *= 0.9
         packed = pack(value)
         if packed.atlas_count == 1:
             best = (packed, value, packed)
         else:
             too_large = value
     for _ in range(search):
-        value = best[1] * 1.04 if too_large is None else (best[1] + too_large) / 2
-        if too_large is not None and too_large / best[1] < 1.01:
-            break
+        if too_large is None:
+            # grow by the room the packed charts left free: xatlas fills the atlas from one corner
+            uvs = best[0].get_mesh(0)[2]
+            used = max(float(uvs[:, 0].max()) * best[0].width, float(uvs[:, 1].max()) * best[0].height) + padding
+            growth = 0.98 * resolution / used
+            if growth < 1.005:
+                break
+            value = best[1] * growth
+        else:
+            if too_large / best[1] < 1.01:
+                break
+            value = (best[1] + too_large) / 2
         packed = pack(value)
         if packed.atlas_count == 1:
             best = (packed, value, packed)
