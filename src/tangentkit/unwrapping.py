@@ -27,8 +27,8 @@ __all__ = ["unwrap", "UnwrapResult", "PRESETS"]
 # of the scale at which the charts would fill the whole atlas, and how many extra packs search for a
 # larger scale. Chosen by measurement: see benchmarks/unwrap.py. "quality" is xatlas's own chart options.
 PRESETS = {
-    "quality": {"chart": {}, "fill": 0.62, "search": 4},
-    "balanced": {"chart": {"max_cost": 0.5}, "fill": 0.62, "search": 1},
+    "quality": {"chart": {}, "fill": 0.62, "search": 6},
+    "balanced": {"chart": {"max_cost": 0.5}, "fill": 0.62, "search": 2},
     "fast": {"chart": {"max_cost": 0.5, "max_iterations": 0}, "fill": 0.68, "search": 0},
 }
 
