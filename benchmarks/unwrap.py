@@ -1,6 +1,7 @@
 """Benchmark tangentkit.unwrap's presets against xatlas's default options, on organic meshes of 1k-100k triangles.
 
     PYTHONPATH=src python benchmarks/unwrap.py [--sizes 1000 10000 100000] [--resolution 1024] [--padding 4]
+                                               [--repeat 1]
 
 For every mesh it prints, from the same run: xatlas with ``ChartOptions()`` and ``PackOptions()`` where only
 ``resolution`` and ``padding`` are set (the baseline), then each preset of ``tangentkit.unwrap``. Columns:
@@ -27,6 +28,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -140,6 +142,8 @@ def best_of(repeat: int, run) -> dict:
 
 
 def main() -> None:
+    # Suzanne subdivided three times has a few zero-area faces; unwrap handles them, the table need not say so
+    warnings.simplefilter("ignore", tangentkit.DegenerateGeometryWarning)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--sizes", type=int, nargs="+", default=[1000, 10000, 100000], help="triangle counts")
     parser.add_argument("--resolution", type=int, default=1024, help="atlas size, texels")
