@@ -116,7 +116,8 @@ def unwrap(
         Width and height of the atlas, in texels.
     padding : int
         Empty texels kept around every chart, in texels. Each chart's texels (every texel its triangles
-        touch), grown by ``padding`` texels in the 8 directions, touch no other chart's grown texels.
+        touch), grown by ``padding`` texels in the 8 directions, share no texel with any other chart's
+        grown texels: a baker may dilate every chart by ``padding`` without one chart bleeding into another.
     texels_per_unit : float, optional
         Texel density in texels per mesh unit of length. Default: the largest density (within a few
         percent) at which all charts fit into the atlas. A density that does not fit is an error.
@@ -155,9 +156,16 @@ def unwrap(
     xatlas's atlas row 0. Texel ``(i, j)`` (column, row from the top) covers ``u`` in
     ``[i, i + 1] / resolution`` and ``v`` in ``[1 - (j + 1) / resolution, 1 - j / resolution]``.
 
+    Given a resolution but no density, xatlas estimates a density and lets its atlas grow past the
+    resolution (padding then shrinks when it is scaled down). ``unwrap`` always packs into exactly
+    ``resolution`` x ``resolution``: it packs the charts once at a density estimated from the surface area
+    (``PRESETS[preset]["fill"] * resolution / sqrt(area)``), packs them again (charts kept, which is cheap next to computing them) smaller until they fit and,
+    per the preset, larger while they still fit. Utilization is therefore about the square of the final
+    fill and is limited by the longest chart, which must fit across the atlas.
+
     Vertices are split only where a new seam runs: output vertices are (input vertex, chart) pairs.
     Tangents are dropped (they depend on the UVs); vertices not used by any face are dropped.
-    Charts keep their orientation from xatlas, so some charts are mirrored (MikkTSpace w = -1 there).
+    xatlas does not orient charts consistently: some charts are mirrored (MikkTSpace gives w = -1 there).
 
     Degenerate faces (a repeated vertex, or zero area relative to the mesh's size) are not parametrized:
     each of their corners becomes its own vertex and all three sit on one UV point, the UV of a chart
