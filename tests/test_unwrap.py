@@ -207,6 +207,7 @@ def test_faces_keep_order_positions_and_normals(messy_mesh):
     assert out.n_faces == messy_mesh.n_faces
     np.testing.assert_array_equal(out.positions[out.faces], messy_mesh.positions[messy_mesh.faces])
     np.testing.assert_array_equal(out.normals[out.faces], messy_mesh.normals[messy_mesh.faces])
+    assert out.tangents is None  # they belonged to the old UVs
 
 
 def test_vertex_map_points_at_each_corners_input_vertex(messy_mesh):
@@ -291,6 +292,16 @@ def test_uniform_scale_changes_only_the_density(blob_mesh):
     large = unwrap(blob_mesh.replace(positions=blob_mesh.positions * 1024.0), resolution=256, padding=2)
     np.testing.assert_array_equal(small.mesh.uvs, large.mesh.uvs)
     assert large.texels_per_unit == pytest.approx(small.texels_per_unit / 1024.0, rel=1e-9)
+
+
+def test_a_mesh_far_from_the_origin_unwraps_like_the_original(blob_mesh):
+    # float32 positions 1e7 away from the origin could not tell these vertices apart; centring first can
+    near = unwrap(blob_mesh, resolution=256, padding=2)
+    far = unwrap(blob_mesh.replace(positions=blob_mesh.positions + 1e7), resolution=256, padding=2)
+    assert far.degenerate_faces == 0
+    assert far.charts == near.charts
+    assert far.texels_per_unit == pytest.approx(near.texels_per_unit, rel=0.02)
+    assert shared_texels(chart_coverage(far.mesh, far.face_charts, 256), 2) == 0
 
 
 def test_keep_uvs_makes_overlapping_uvs_unique():
