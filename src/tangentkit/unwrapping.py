@@ -196,8 +196,8 @@ def unwrap(
     import xatlas
 
     with _progress_bar(3, "unwrap", enabled=progress, unit="phase") as bar:
-        center, scale, positions32 = _xatlas_positions(mesh.positions)
-        degenerate = _degenerate_faces(mesh.positions, mesh.faces, center, scale)
+        degenerate = _degenerate_faces(mesh.positions, mesh.faces)
+        center, scale, positions32 = _xatlas_positions(mesh.positions, mesh.faces[~degenerate])
         good = np.flatnonzero(~degenerate)
         surface = _face_areas(positions32.astype(np.float64)[mesh.faces[good]]).sum() if good.size else 0.0
         if good.size == 0 or surface <= 0.0:
@@ -284,12 +284,20 @@ def _real(value) -> bool:
 # xatlas
 
 
-def _xatlas_positions(positions: np.ndarray):
-    """Positions as xatlas takes them: float32, centred and scaled to the unit box (exact at any size)."""
+def _xatlas_positions(positions: np.ndarray, faces: np.ndarray):
+    """Positions as xatlas takes them: float32, centred, in units of the median edge length.
+
+    Centring keeps float32 exact far from the origin. xatlas's tolerances are absolute, so the unit
+    matters: measured on subdivided Suzanne, a unit bounding box gives twice the charts in more time than
+    the native size; the median edge as unit makes the result the same at any size and triangle count.
+    """
     low, high = positions.min(axis=0), positions.max(axis=0)
     center = (low + high) / 2
-    scale = float((high - low).max())
-    if scale <= 0:
+    corners = positions[faces]
+    lengths = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).reshape(-1)
+    lengths = lengths[lengths > 0]
+    scale = float(np.median(lengths)) if lengths.size else float((high - low).max())
+    if not scale > 0:
         scale = 1.0
     return center, scale, np.ascontiguousarray((positions - center) / scale, dtype=np.float32)
 
@@ -403,10 +411,12 @@ def _face_areas(corners: np.ndarray) -> np.ndarray:
     return 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
 
 
-def _degenerate_faces(positions, faces, center, scale) -> np.ndarray:
+def _degenerate_faces(positions, faces) -> np.ndarray:
     """Faces with a repeated vertex or an area below 1e-12 of the bounding box's largest side squared."""
     repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
-    area = _face_areas((positions[faces] - center) / scale)
+    low, high = positions.min(axis=0), positions.max(axis=0)
+    extent = float((high - low).max()) or 1.0
+    area = _face_areas((positions[faces] - (low + high) / 2) / extent)
     return repeated | ~(area > 1e-12)
 
 
