@@ -23,9 +23,10 @@ from .mesh import Mesh
 
 __all__ = ["unwrap", "UnwrapResult", "PRESETS"]
 
-# Chart options per preset (xatlas ChartOptions fields), the first guess of the atlas scale as a fraction
-# of the scale at which the charts would fill the whole atlas, and how many extra packs search for a
-# larger scale. Chosen by measurement: see benchmarks/unwrap.py. "quality" is xatlas's own chart options.
+# Chart options per preset (xatlas ChartOptions fields), the first density as a fraction of the density at
+# which the surface would fill the whole atlas, and how many extra packs search for a larger density.
+# Chosen by measurement (benchmarks/unwrap.py): chart computation is nearly all of the time, a pack of
+# already computed charts costs 1-10% of it, and the utilization is about fill squared.
 PRESETS = {
     "quality": {"chart": {}, "fill": 0.62, "search": 6},
     "balanced": {"chart": {"max_cost": 0.5}, "fill": 0.62, "search": 2},
@@ -133,9 +134,11 @@ def unwrap(
         Use the mesh's UVs as the charts (each UV-connected piece is one chart, kept in shape) and only
         pack them anew: overlapping or mirrored UVs become unique.
     preset : {"balanced", "quality", "fast"}
-        Chart options and how hard the packing searches for a larger density. ``"quality"`` is xatlas's
-        default chart options; ``"balanced"`` is about twice as fast at the same utilization;
-        ``"fast"`` trades a little utilization and more charts for speed (see benchmarks/unwrap.py).
+        Chart options and how hard the packing searches for a larger density. ``"quality"``: xatlas's
+        default chart options and up to 6 extra packs. ``"balanced"``: charts grown with a lower cost
+        limit (``max_cost=0.5``), computed in about half the time of xatlas's defaults on 10k-100k
+        triangles, and up to 2 extra packs. ``"fast"``: also no seed relocation (``max_iterations=0``)
+        and a single pack; more, smaller charts and a lower utilization. Measured in benchmarks/unwrap.py.
     progress : bool
         Show a phase bar on stderr.
 
