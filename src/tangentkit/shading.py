@@ -327,16 +327,14 @@ def _texture_lod(duv_x: np.ndarray, duv_y: np.ndarray, shape: tuple[int, int]) -
 
 
 def _size(size) -> tuple[int, int]:
-    if isinstance(size, (int, np.integer)) and not isinstance(size, bool):
-        size = (size, size)
+    pair = (size, size) if isinstance(size, (int, np.integer)) else size
     try:
-        height, width = (int(v) for v in size)
-        ok = all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in size) and height > 0 and width > 0
-    except (TypeError, ValueError):
+        ok = len(pair) == 2 and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v > 0 for v in pair)
+    except TypeError:
         ok = False
     if not ok:
         raise OptionError(f"size must be a positive integer or (height, width), got {size!r}")
-    return height, width
+    return int(pair[0]), int(pair[1])
 
 
 def _samples(samples) -> int:
