@@ -27,7 +27,7 @@ from ._errors import MeshError, OptionError
 from ._validate import warn_degenerate
 from .mesh import Mesh
 
-__all__ = ["procedural_bump", "height_to_normal", "normal_mipmaps", "MipChain", "toksvig_shininess"]
+__all__ = ["procedural_bump", "bumped_normals", "height_to_normal", "normal_mipmaps", "MipChain", "toksvig_shininess"]
 
 # Rec. 709 luminance weights: a photo becomes a height map through its brightness
 _LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
@@ -287,3 +287,162 @@ def height_to_normal(
     normals /= np.linalg.norm(normals, axis=2, keepdims=True)
     normals[:, :, 1] *= sign
     return ((normals + 1.0) / 2.0).astype(np.float32)
+
+
+# ----------------------------------------------------------------------------------------------------
+# procedural bumps
+
+
+def _map_size(size) -> tuple[int, int]:
+    pair = (size, size) if isinstance(size, (int, np.integer)) else size
+    try:
+        ok = len(pair) == 2 and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v > 0 for v in pair)
+    except TypeError:
+        ok = False
+    if not ok:
+        raise OptionError(f"size must be a positive integer or (height, width), got {size!r}")
+    return int(pair[0]), int(pair[1])
+
+
+def _pad_charts(image: np.ndarray, covered: np.ndarray, passes: int) -> np.ndarray:
+    """Grow covered texels outward ``passes`` times: an empty texel takes the mean of its covered 4-neighbours."""
+    image = image.copy()
+    covered = covered.copy()
+    for _ in range(passes):
+        if covered.all():
+            break
+        values = np.pad(image * covered[:, :, None], ((1, 1), (1, 1), (0, 0)))
+        weights = np.pad(covered.astype(np.float64), 1)
+        total = values[:-2, 1:-1] + values[2:, 1:-1] + values[1:-1, :-2] + values[1:-1, 2:]
+        count = weights[:-2, 1:-1] + weights[2:, 1:-1] + weights[1:-1, :-2] + weights[1:-1, 2:]
+        grow = ~covered & (count > 0)
+        image[grow] = total[grow] / count[grow][:, None]
+        covered = covered | grow
+    return image
+
+
+def procedural_bump(
+    mesh: Mesh,
+    *,
+    size=512,
+    depth: float = 0.2,
+    width: float = 10.0,
+    tangents=None,
+    y: Literal["+", "-"] = "+",
+    samples: int = 2,
+    padding: int = 4,
+    progress: bool = False,
+) -> np.ndarray:
+    """Bake the procedural bump ``N + depth * sin(width * p)`` into a tangent-space normal map.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Needs UVs; its normals (or the smooth vertex normals when it has none) are the unbumped N.
+    size : int or (height, width)
+        Map size in texels.
+    depth : float
+        Amplitude ``a`` of the perturbation added to the unit normal (0.2 tilts normals by up to ~11 deg
+        per component).
+    width : float
+        Angular frequency ``b`` in radians per mesh unit: each component of the perturbation repeats
+        every ``2 pi / b`` along its axis.
+    tangents : (3m, 4) float, optional
+        Per-corner tangents of the renderer that will decode the map. Default: the mesh's own
+        ``tangents``, else MikkTSpace tangents.
+    y : {'+', '-'}
+        Green convention of the map.
+    samples : int
+        Samples per texel and axis (``samples ** 2`` per texel), averaged.
+    padding : int
+        Texels to grow each chart by (so bilinear and mip filtering at borders read real data);
+        texels farther out stay flat ``(0.5, 0.5, 1)``.
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    (h, w, 3) float32
+        ``rgb = (c + 1) / 2``, encoded with :func:`tangentkit.encode_normals` in the interpolated frame of
+        each sample, so a MikkTSpace renderer decodes exactly the perturbed normal there.
+
+    Notes
+    -----
+    The perturbed normal at an object-space point ``p`` with unit normal ``N`` is
+    ``normalize(N + a * (sin(b p_x), sin(b p_y), sin(b p_z)))`` (Blinn's perturbation, with a procedural
+    displacement derivative). Samples with a singular frame (zero tangent) are encoded in an orthonormal
+    frame around N and counted in one DegenerateGeometryWarning.
+
+    Examples
+    --------
+    >>> import numpy as np, tangentkit as tk
+    >>> quad = tk.Mesh([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], [[0, 1, 2], [0, 2, 3]],
+    ...                normals=[[0, 0, 1]] * 4, uvs=[[0, 0], [1, 0], [1, 1], [0, 1]])
+    >>> image = tk.procedural_bump(quad, size=8, depth=0.0, tangents=np.tile([1.0, 0, 0, 1], (6, 1)))
+    >>> np.allclose(image, [0.5, 0.5, 1.0])
+    True
+    """
+    from ._progress import progress as _progress
+    from .raster import rasterize_uv
+    from .shading import _corner_tangents, _vertex_normals
+    from .tangentspace import encode_normals
+
+    if not isinstance(mesh, Mesh):
+        raise MeshError(f"procedural_bump needs a tangentkit.Mesh, got {type(mesh).__name__}")
+    if mesh.uvs is None:
+        raise MeshError(f"mesh {mesh.name + ' ' if mesh.name else ''}has no UVs; a normal map needs them")
+    height, width_texels = _map_size(size)
+    depth = _finite_float("depth", depth)
+    frequency = _finite_float("width", width)
+    samples = _positive_int("samples", samples)
+    if isinstance(padding, bool) or not isinstance(padding, (int, np.integer)) or padding < 0:
+        raise OptionError(f"padding must be a non-negative integer, got {padding!r}")
+    _sign_y(y)
+    corner_tangents = _corner_tangents(mesh, tangents)
+    normals = _vertex_normals(mesh)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    unit = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
+    corner_normals = unit[mesh.faces].reshape(-1, 3)
+    corner_positions = mesh.positions[mesh.faces]
+    raster = rasterize_uv(mesh.uvs, mesh.faces, height, width_texels, samples=samples)
+    sums = np.zeros((height * width_texels, 3))
+    singular_count = 0
+    chunk = 1 << 20
+    with _progress(raster.texels.size, "bump", enabled=progress, unit="sample") as bar:
+        for start in range(0, raster.texels.size, chunk):
+            part = slice(start, start + chunk)
+            c, singular = _bumped_coefficients(
+                raster.triangles[part], raster.barycentrics[part], corner_positions, corner_normals, corner_tangents, depth, frequency, y, encode_normals
+            )
+            singular_count += int(singular.sum())
+            for axis in range(3):
+                sums[:, axis] += np.bincount(raster.texels[part], weights=c[:, axis], minlength=sums.shape[0])
+            bar.update(min(chunk, raster.texels.size - start))
+    warn_degenerate(singular_count, "samples had a singular tangent frame", "encoded in an orthonormal frame around the normal")
+    covered = raster.counts > 0
+    length = np.linalg.norm(sums, axis=1, keepdims=True)
+    flat = np.tile([0.0, 0.0, 1.0], (sums.shape[0], 1))
+    coefficients = np.where(covered[:, None] & (length > 0), sums / np.where(length > 0, length, 1.0), flat)
+    image = ((coefficients + 1.0) / 2.0).reshape(height, width_texels, 3)
+    image = _pad_charts(image, covered.reshape(height, width_texels), int(padding))
+    return image.astype(np.float32)
+
+
+def _bumped_coefficients(triangles, barycentrics, corner_positions, corner_normals, corner_tangents, depth, frequency, y, encode_normals):
+    from .tangentspace import interpolate_frames
+
+    points = np.einsum("kc,kcj->kj", barycentrics, corner_positions[triangles])
+    corners = 3 * triangles[:, None] + np.arange(3)
+    normals = np.einsum("kc,kcj->kj", barycentrics, corner_normals[corners])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True).clip(1e-300)
+    target = normals + depth * np.sin(frequency * points)
+    frames = interpolate_frames(corner_tangents, corner_normals, triangles, barycentrics)
+    return encode_normals(target, frames, y=y)
+
+
+def bumped_normals(points, normals, *, depth: float, width: float) -> np.ndarray:
+    """The procedural bump's perturbed unit normals ``normalize(N + depth * sin(width * p))`` at points."""
+    normals = np.asarray(normals, dtype=np.float64)
+    normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    target = normals + float(depth) * np.sin(float(width) * np.asarray(points, dtype=np.float64))
+    return target / np.linalg.norm(target, axis=1, keepdims=True)

@@ -1,0 +1,451 @@
+"""Checking a tangent-space normal map: does the low mesh + map shade like the high mesh?
+
+Two independent measurements, both through the renderer's decode (:mod:`tangentkit.tangentspace`):
+
+* **views**: render the high mesh (its own normals) and the low mesh with the map from several views
+  around the bounding sphere; per pixel where both are fully visible at the same depth, the angle between
+  the two shading normals, and the difference of the shaded pictures. The low mesh without the map is
+  rendered too: a right map must remove most of the normal error the bare low mesh has.
+* **texels**: for every texel whose centre a low triangle covers, decode the texel with the low frame
+  there and compare it with the high normal found the way a baker finds it (a ray from ``p + front * n``
+  back along the smooth normal ``n`` for at most ``front + rear``, first high hit).
+
+A map with a flipped green channel, made for another UV set (or rotated, mirrored), or encoded with a
+different tangent basis decodes to normals that disagree with the high mesh: the verdict fails.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from ._errors import MeshError, OptionError
+from .mesh import Mesh
+
+__all__ = ["check_normal_map", "CheckResult"]
+
+_CHUNK = 1 << 20
+
+
+@dataclass(frozen=True, eq=False)
+class CheckResult:
+    """What :func:`check_normal_map` measured, and the verdict.
+
+    Attributes
+    ----------
+    passed : bool
+    reasons : tuple of str
+        One line per failed criterion (empty when passed).
+    view_mean_angle, view_p95_angle : float
+        Degrees between the high and the low + map shading normals over the compared pixels of all views.
+    plain_mean_angle : float
+        The same mean for the low mesh without the map (what the map has to correct).
+    error_ratio : float
+        ``view_mean_angle / plain_mean_angle``: below 1 when the map improves on the bare low mesh.
+    image_difference : float
+        Mean absolute difference of the shaded pictures (high vs low + map), in [0, 1] colour units.
+    texel_mean_angle, texel_p95_angle : float
+        Degrees between the decoded map and the high normal over the texels whose ray hit the high mesh.
+    texel_coverage : float
+        Fraction of the map's texels whose centre a low triangle covers.
+    texel_hits : float
+        Fraction of those texels whose ray found the high mesh.
+    compared_pixels : int
+        Pixels compared over all views.
+    cameras : tuple of Camera
+    high, mapped, plain : (v, h, w, 3) float32
+        Renders of each view: high mesh, low mesh with the map, low mesh without it.
+    angles : (v, h, w) float64
+        Per-pixel angle (degrees) high vs low + map, NaN where not compared.
+    texel_angles : (H, W) float64
+        Per-texel angle (degrees), NaN where not covered or the ray missed.
+    thresholds : dict
+        The thresholds the verdict used.
+    """
+
+    passed: bool
+    reasons: tuple
+    view_mean_angle: float
+    view_p95_angle: float
+    plain_mean_angle: float
+    error_ratio: float
+    image_difference: float
+    texel_mean_angle: float
+    texel_p95_angle: float
+    texel_coverage: float
+    texel_hits: float
+    compared_pixels: int
+    cameras: tuple = field(repr=False)
+    high: np.ndarray = field(repr=False)
+    mapped: np.ndarray = field(repr=False)
+    plain: np.ndarray = field(repr=False)
+    angles: np.ndarray = field(repr=False)
+    texel_angles: np.ndarray = field(repr=False)
+    thresholds: dict = field(repr=False)
+
+    def summary(self) -> str:
+        """One line with the verdict and the figures."""
+        verdict = "PASS" if self.passed else "FAIL"
+        text = (
+            f"{verdict}: view angle mean {self.view_mean_angle:.2f} deg, p95 {self.view_p95_angle:.2f} deg "
+            f"(no map: mean {self.plain_mean_angle:.2f} deg, ratio {self.error_ratio:.2f}); "
+            f"texel angle mean {self.texel_mean_angle:.2f} deg, p95 {self.texel_p95_angle:.2f} deg "
+            f"({100 * self.texel_coverage:.0f}% of texels covered, {100 * self.texel_hits:.0f}% hit); "
+            f"image difference {self.image_difference:.4f}; {len(self.cameras)} views"
+        )
+        if self.reasons:
+            text += " -- " + "; ".join(self.reasons)
+        return text
+
+    def panels(self, *, max_angle: float | None = None) -> list[np.ndarray]:
+        """Per view, one picture: high | low + map | low without map | error heat map with a scale bar.
+
+        Parameters
+        ----------
+        max_angle : float, optional
+            Angle (degrees) at the top of the colour scale; default twice the p95 threshold.
+
+        Returns
+        -------
+        list of (h, 4 w + bar, 3) float32
+            The scale bar runs from 0 (bottom) to ``max_angle`` (top), with a tick every 5 degrees (10
+            above 40) and a long tick at the p95 threshold. Grey pixels were not compared.
+        """
+        top = float(max_angle) if max_angle is not None else 2.0 * float(self.thresholds["max_p95_angle"])
+        out = []
+        for view in range(len(self.cameras)):
+            heat = heat_map(self.angles[view], top)
+            bar = scale_bar(self.angles.shape[1], top, marker=float(self.thresholds["max_p95_angle"]))
+            gap = np.full((self.angles.shape[1], 2, 3), 1.0, dtype=np.float32)
+            out.append(np.concatenate([self.high[view], gap, self.mapped[view], gap, self.plain[view], gap, heat, bar], axis=1))
+        return out
+
+
+# colour scale of the heat maps: dark blue (0) - cyan - green - yellow - red (max)
+_STOPS = np.array([[0.05, 0.05, 0.45], [0.0, 0.6, 1.0], [0.3, 0.9, 0.3], [1.0, 0.9, 0.0], [0.85, 0.0, 0.0]])
+_UNCOMPARED = 0.15
+
+
+def _colour_scale(fraction: np.ndarray) -> np.ndarray:
+    position = np.clip(fraction, 0.0, 1.0) * (len(_STOPS) - 1)
+    low = np.minimum(np.floor(position).astype(np.int64), len(_STOPS) - 2)
+    t = (position - low)[..., None]
+    return _STOPS[low] * (1.0 - t) + _STOPS[low + 1] * t
+
+
+def heat_map(angles: np.ndarray, max_angle: float) -> np.ndarray:
+    """(h, w, 3) float32 colours of ``angles`` (degrees) on the 0..``max_angle`` scale; grey where NaN."""
+    angles = np.asarray(angles, dtype=np.float64)
+    colours = _colour_scale(np.nan_to_num(angles, nan=0.0) / max_angle)
+    colours[np.isnan(angles)] = _UNCOMPARED
+    return colours.astype(np.float32)
+
+
+def scale_bar(height: int, max_angle: float, *, marker: float | None = None, width: int | None = None) -> np.ndarray:
+    """A vertical colour scale (0 at the bottom, ``max_angle`` at the top) with tick marks, (h, width, 3)."""
+    width = width or max(12, height // 8)
+    image = np.ones((height, width, 3))
+    strip = slice(width // 3, width)
+    fraction = 1.0 - (np.arange(height) + 0.5) / height
+    image[:, strip] = _colour_scale(fraction)[:, None, :]
+    step = 5.0 if max_angle <= 40 else 10.0
+    ticks = np.arange(0.0, max_angle + 1e-9, step)
+    for value in ticks:
+        row = int(np.clip(round((1.0 - value / max_angle) * (height - 1)), 0, height - 1))
+        image[row, : width // 3] = 0.0
+    if marker is not None and 0 <= marker <= max_angle:
+        row = int(np.clip(round((1.0 - marker / max_angle) * (height - 1)), 0, height - 1))
+        image[max(0, row - 1) : row + 1, : width // 3 + width // 4] = 0.0
+    return image.astype(np.float32)
+
+
+# ----------------------------------------------------------------------------------------------------
+
+
+def view_directions(count: int) -> np.ndarray:
+    """``count`` unit directions spread evenly over the sphere (a Fibonacci lattice), (count, 3)."""
+    i = np.arange(count) + 0.5
+    z = 1.0 - 2.0 * i / count
+    phi = np.pi * (3.0 - np.sqrt(5.0)) * i
+    r = np.sqrt(np.clip(1.0 - z * z, 0.0, None))
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+def smooth_normals(mesh: Mesh) -> np.ndarray:
+    """Per-vertex ray directions: the mesh's unit normals averaged over vertices at the same position."""
+    from .shading import _vertex_normals
+
+    normals = _vertex_normals(mesh)
+    normals = normals / np.linalg.norm(normals, axis=1, keepdims=True).clip(1e-300)
+    _, inverse = np.unique(mesh.positions, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    sums = np.zeros((inverse.max() + 1, 3))
+    np.add.at(sums, inverse, normals)
+    averaged = sums[inverse]
+    length = np.linalg.norm(averaged, axis=1, keepdims=True)
+    return np.where(length > 1e-12, averaged / np.where(length > 0, length, 1.0), normals)
+
+
+def _angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Degrees between unit vectors (robust near 0 and 180: atan2 of |cross| and dot)."""
+    cross = np.linalg.norm(np.cross(a, b), axis=-1)
+    dot = np.sum(a * b, axis=-1)
+    return np.degrees(np.arctan2(cross, dot))
+
+
+def _erode(mask: np.ndarray) -> np.ndarray:
+    padded = np.pad(mask, 1)
+    return mask & padded[:-2, 1:-1] & padded[2:, 1:-1] & padded[1:-1, :-2] & padded[1:-1, 2:]
+
+
+def _threshold(name: str, value, *, optional: bool = False):
+    if value is None and optional:
+        return None
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise OptionError(f"{name} must be a non-negative number, got {value!r}") from None
+    if not (np.isfinite(number) and number >= 0):
+        raise OptionError(f"{name} must be a non-negative number, got {value!r}")
+    return number
+
+
+def check_normal_map(
+    high: Mesh,
+    low: Mesh,
+    image,
+    *,
+    views=4,
+    size=256,
+    samples: int = 1,
+    y: Literal["+", "-"] = "+",
+    tangents=None,
+    max_mean_angle: float = 5.0,
+    max_p95_angle: float = 15.0,
+    max_error_ratio: float = 0.5,
+    max_image_difference: float | None = None,
+    front: float | None = None,
+    rear: float | None = None,
+    light=None,
+    material=None,
+    progress: bool = False,
+) -> CheckResult:
+    """Compare the shading of ``high`` with that of ``low`` + the tangent-space normal map ``image``.
+
+    Parameters
+    ----------
+    high : Mesh
+        The detailed mesh; its vertex normals (smooth normals when it has none) are the truth.
+    low : Mesh
+        The mesh the map belongs to; needs UVs.
+    image : (H, W, 3 or 4) float array
+        The map, ``rgb = (c + 1) / 2`` in [0, 1].
+    views : int or sequence of Camera
+        Number of views spread evenly around the bounding sphere of ``high``, or the cameras themselves.
+    size : int or (height, width)
+        Size of each view's render, pixels.
+    samples : int
+        Samples per pixel of the renders (a square number).
+    y : {'+', '-'}
+        Green convention the map claims (the renderer decodes with it).
+    tangents : (3m, 4) float, optional
+        The low mesh's per-corner tangents as the target renderer computes them. Default: the low
+        mesh's own ``tangents``, else MikkTSpace tangents.
+    max_mean_angle, max_p95_angle : float
+        Degrees; both the view and the texel statistics must stay at or below them.
+    max_error_ratio : float
+        The map must bring the view mean angle down to at most this fraction of the bare low mesh's
+        (only applied when the bare low mesh is off by at least 1 degree on average).
+    max_image_difference : float, optional
+        Mean absolute colour difference allowed (not part of the verdict unless given).
+    front, rear : float, optional
+        Texel rays start ``front`` above the low surface and reach ``rear`` below it (mesh units).
+        Default: 2% of the low mesh's bounding-box diagonal each.
+    light, material : Light, Material, optional
+        Default: the renderer's light from over each camera's shoulder, ``Material()``.
+    progress : bool
+        Show progress bars.
+
+    Returns
+    -------
+    CheckResult
+
+    Notes
+    -----
+    Pixels are compared where both renders are fully covered (also in the 4 neighbours, which drops
+    silhouettes) and the two hits lie within ``front + rear`` of each other along the ray (so a part of
+    the high mesh that the low mesh does not have does not count as a map error).
+    """
+    from .raster import rasterize_uv
+    from .raycast import RayCaster
+    from .shading import Camera, Light, Material, _colour, _render_surface, _samples, _size, _Surface, _texture, default_light
+    from .bump import MipChain, normal_mipmaps
+    from ._progress import progress as _progress
+
+    for name, mesh in (("high", high), ("low", low)):
+        if not isinstance(mesh, Mesh):
+            raise MeshError(f"{name} must be a tangentkit.Mesh, got {type(mesh).__name__}")
+    if low.uvs is None:
+        raise MeshError(f"the low mesh {low.name + ' ' if low.name else ''}has no UVs; a normal map needs them")
+    map_image = _texture("image", image, (3, 4))[:, :, :3]
+    height, width = _size(size)
+    samples = _samples(samples)
+    if y not in ("+", "-"):
+        raise OptionError(f"y must be '+' (OpenGL, glTF, Blender) or '-' (DirectX), got {y!r}")
+    thresholds = {
+        "max_mean_angle": _threshold("max_mean_angle", max_mean_angle),
+        "max_p95_angle": _threshold("max_p95_angle", max_p95_angle),
+        "max_error_ratio": _threshold("max_error_ratio", max_error_ratio),
+        "max_image_difference": _threshold("max_image_difference", max_image_difference, optional=True),
+    }
+    if isinstance(views, (int, np.integer)) and not isinstance(views, bool):
+        if views < 1:
+            raise OptionError(f"views must be a positive integer or a sequence of Cameras, got {views!r}")
+        cameras = tuple(Camera.framing(high, direction=d) for d in view_directions(int(views)))
+    else:
+        try:
+            cameras = tuple(views)
+        except TypeError:
+            raise OptionError(f"views must be a positive integer or a sequence of Cameras, got {views!r}") from None
+        if not cameras or not all(isinstance(c, Camera) for c in cameras):
+            raise OptionError(f"views must be a positive integer or a sequence of Cameras, got {views!r}")
+    material = Material() if material is None else material
+    if not isinstance(material, Material):
+        raise OptionError(f"material must be a tangentkit.Material, got {type(material).__name__}")
+    if light is not None and not isinstance(light, Light):
+        raise OptionError(f"light must be a tangentkit.Light, got {type(light).__name__}")
+    used = low.positions[np.unique(low.faces)]
+    diagonal = float(np.linalg.norm(used.max(axis=0) - used.min(axis=0))) or 1.0
+    front = 0.02 * diagonal if front is None else _threshold("front", front)
+    rear = 0.02 * diagonal if rear is None else _threshold("rear", rear)
+    if front + rear == 0:
+        raise OptionError("front + rear must be positive (the texel rays need a length)")
+
+    high_surface = _Surface(high, need_uvs=False, need_tangents=False, caster=RayCaster(high))
+    low_surface = _Surface(low, tangents=tangents, need_uvs=True, need_tangents=True, caster=RayCaster(low))
+    chain = normal_mipmaps(map_image)
+    ambient = _colour("global_ambient", 0.2)
+    background = _colour("background", 0.0)
+
+    renders = {"high": [], "mapped": [], "plain": []}
+    angles = np.full((len(cameras), height, width), np.nan)
+    plain_angles = []
+    differences = []
+    with _progress(len(cameras), "check views", enabled=progress, unit="view") as bar:
+        for index, camera in enumerate(cameras):
+            view_light = light if light is not None else default_light(camera)
+            args = (camera, view_light, material, ambient, background, (height, width), samples)
+            a = _render_surface(high_surface, *args, None, None, y, False, False)
+            b = _render_surface(low_surface, *args, chain, None, y, False, False)
+            c = _render_surface(low_surface, *args, None, None, y, False, False)
+            compared = _erode(a.coverage == 1) & _erode(b.coverage == 1)
+            gap = np.zeros((height, width))
+            gap[compared] = np.abs(a.depth[compared] - b.depth[compared])
+            compared &= gap <= front + rear
+            angles[index][compared] = _angles(a.normals[compared], b.normals[compared])
+            plain_angles.append(_angles(a.normals[compared], c.normals[compared]))
+            differences.append(np.abs(a.image[compared] - b.image[compared]).mean(axis=1))
+            for key, value in (("high", a), ("mapped", b), ("plain", c)):
+                renders[key].append(value.image)
+            bar.update(1)
+    view_values = angles[~np.isnan(angles)]
+    plain_values = np.concatenate(plain_angles)
+    difference_values = np.concatenate(differences)
+
+    texel_angles, covered = _texel_angles(high_surface, low, low_surface, map_image, y, front, rear, rasterize_uv, progress, _progress)
+    texel_values = texel_angles[~np.isnan(texel_angles)]
+    texel_coverage = float(covered.mean())
+    texel_hits = float(texel_values.size / covered.sum()) if covered.any() else 0.0
+
+    def stat(values, how):
+        return float(how(values)) if values.size else float("nan")
+
+    view_mean = stat(view_values, np.mean)
+    view_p95 = stat(view_values, lambda v: np.percentile(v, 95))
+    plain_mean = stat(plain_values, np.mean)
+    texel_mean = stat(texel_values, np.mean)
+    texel_p95 = stat(texel_values, lambda v: np.percentile(v, 95))
+    image_difference = stat(difference_values, np.mean)
+    ratio = view_mean / plain_mean if plain_mean > 0 else float("nan")
+
+    reasons = []
+    if not view_values.size:
+        reasons.append("no pixel shows both meshes in any view")
+    else:
+        if view_mean > thresholds["max_mean_angle"]:
+            reasons.append(f"view mean angle {view_mean:.2f} > {thresholds['max_mean_angle']:g} deg")
+        if view_p95 > thresholds["max_p95_angle"]:
+            reasons.append(f"view p95 angle {view_p95:.2f} > {thresholds['max_p95_angle']:g} deg")
+        if plain_mean >= 1.0 and ratio > thresholds["max_error_ratio"]:
+            reasons.append(f"the map leaves {ratio:.2f} of the bare low mesh's error (> {thresholds['max_error_ratio']:g})")
+    if not texel_values.size:
+        reasons.append("no covered texel found the high mesh")
+    else:
+        if texel_mean > thresholds["max_mean_angle"]:
+            reasons.append(f"texel mean angle {texel_mean:.2f} > {thresholds['max_mean_angle']:g} deg")
+        if texel_p95 > thresholds["max_p95_angle"]:
+            reasons.append(f"texel p95 angle {texel_p95:.2f} > {thresholds['max_p95_angle']:g} deg")
+    limit = thresholds["max_image_difference"]
+    if limit is not None and image_difference > limit:
+        reasons.append(f"image difference {image_difference:.4f} > {limit:g}")
+
+    return CheckResult(
+        passed=not reasons,
+        reasons=tuple(reasons),
+        view_mean_angle=view_mean,
+        view_p95_angle=view_p95,
+        plain_mean_angle=plain_mean,
+        error_ratio=ratio,
+        image_difference=image_difference,
+        texel_mean_angle=texel_mean,
+        texel_p95_angle=texel_p95,
+        texel_coverage=texel_coverage,
+        texel_hits=texel_hits,
+        compared_pixels=int(view_values.size),
+        cameras=cameras,
+        high=np.stack(renders["high"]),
+        mapped=np.stack(renders["mapped"]),
+        plain=np.stack(renders["plain"]),
+        angles=angles,
+        texel_angles=texel_angles,
+        thresholds=thresholds,
+    )
+
+
+def _texel_angles(high_surface, low, low_surface, map_image, y, front, rear, rasterize_uv, progress, progress_bar):
+    """Per texel: angle between the decoded map and the high normal a baker's ray finds there (NaN where
+    not covered or missed), and the (h, w) mask of texels whose centre a low triangle covers."""
+    from .tangentspace import decode_normals, interpolate_frames
+
+    h, w = map_image.shape[:2]
+    raster = rasterize_uv(low.uvs, low.faces, h, w, samples=1)
+    keep = ~raster.conservative  # the texel centre lies in the triangle: that is where the map is exact
+    texels = raster.texels[keep]
+    triangles = raster.triangles[keep]
+    weights = raster.barycentrics[keep]
+    directions = smooth_normals(low)[low.faces]  # (m, 3, 3) per corner
+    flat_map = 2.0 * map_image.reshape(-1, 3).astype(np.float64) - 1.0
+    out = np.full(h * w, np.nan)
+    with progress_bar(texels.size, "check texels", enabled=progress, unit="texel") as bar:
+        for start in range(0, texels.size, _CHUNK):
+            part = slice(start, start + _CHUNK)
+            tri, bary = triangles[part], weights[part]
+            points = np.einsum("kc,kcj->kj", bary, low_surface.corner_positions[tri])
+            ray = np.einsum("kc,kcj->kj", bary, directions[tri])
+            ray /= np.linalg.norm(ray, axis=1, keepdims=True).clip(1e-300)
+            valid = np.linalg.norm(ray, axis=1) > 0.5
+            hits = high_surface.caster.first_hit(points + front * ray, np.where(valid[:, None], -ray, [0.0, 0.0, 1.0]), max_distance=front + rear)
+            hit = hits.hit & valid
+            rows = np.flatnonzero(hit)
+            corners = 3 * hits.triangles[rows][:, None] + np.arange(3)
+            truth = np.einsum("kc,kcj->kj", hits.barycentrics[rows], high_surface.corner_normals[corners])
+            truth /= np.linalg.norm(truth, axis=1, keepdims=True).clip(1e-300)
+            frames = interpolate_frames(low_surface.corner_tangents, low_surface.corner_normals, tri[rows], bary[rows])
+            decoded = decode_normals(flat_map[texels[part][rows]], frames, y=y)
+            out[texels[part][rows]] = _angles(decoded, truth)
+            bar.update(min(_CHUNK, texels.size - start))
+    covered = np.zeros(h * w, dtype=bool)
+    covered[texels] = True
+    return out.reshape(h, w), covered.reshape(h, w)
