@@ -14,6 +14,8 @@ import tangentkit as tk
 def uv_sphere(segments: int, rings: int, *, radius: float = 1.0, u_offset: float = 0.0) -> tuple[tk.Mesh, np.ndarray]:
     """A z-up UV sphere with a seam at u = 0 and its analytic per-corner tangents ``(3m, 4)``.
 
+    The mesh also carries them per vertex (``mesh.tangents``), as a glTF file with TANGENT would.
+
     u = azimuth / (2 pi) (+ ``u_offset``), v = 1 - polar angle / pi; normals radial; tangent dP/du
     (east), w = +1 (cross(N, east) = north = dP/dv).
     """
@@ -31,8 +33,9 @@ def uv_sphere(segments: int, rings: int, *, radius: float = 1.0, u_offset: float
     # v grows with the row index, u with the column: (a, b, c) is counter-clockwise seen from outside
     faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
     east = np.stack([-np.sin(phi), np.cos(phi), np.zeros_like(phi)], axis=-1).reshape(-1, 3)
-    tangents = np.column_stack([east, np.ones(len(east))])[faces.reshape(-1)]
-    return tk.Mesh(positions, faces, normals=normals, uvs=uvs), tangents
+    vertex_tangents = np.column_stack([east, np.ones(len(east))])
+    mesh = tk.Mesh(positions, faces, normals=normals, uvs=uvs, tangents=vertex_tangents)
+    return mesh, vertex_tangents[faces.reshape(-1)]
 
 
 def flat_quad(size: float = 1.0) -> tk.Mesh:

@@ -43,11 +43,12 @@ def _image(name: str, image, *, channels: tuple[int, ...]) -> np.ndarray:
         array = np.asarray(image)
     except Exception as exc:
         raise OptionError(f"{name} must be an image array of shape (h, w, c): {exc}") from None
-    if array.ndim == 2:
+    given = array.shape
+    if array.ndim == 2 and 1 in channels:
         array = array[:, :, None]
     if array.dtype.kind not in "fiu" or array.ndim != 3 or array.shape[2] not in channels or 0 in array.shape:
         wanted = " or ".join(str(c) for c in channels)
-        raise OptionError(f"{name} must be a numeric image of shape (h, w, {wanted}), got {array.dtype} {array.shape}")
+        raise OptionError(f"{name} must be a numeric image of shape (h, w, {wanted}), got {array.dtype} {given}")
     array = array.astype(np.float32, copy=False)
     if not np.isfinite(array).all():
         raise OptionError(f"{name} contains NaN or Inf")

@@ -1,0 +1,167 @@
+import json
+
+import numpy as np
+import pytest
+from shading_meshes import orthonormal_tangents, uv_sphere
+
+import tangentkit as tk
+from tangentkit.bump import bumped_normals
+from tangentkit.cli.main import main
+
+DEPTH, WIDTH, MAP = 0.3, 8.0, 128
+
+
+@pytest.fixture(scope="module")
+def scene():
+    """A coarse sphere (the low mesh), and the bumped surface: a fine sphere whose normals are the
+    procedural bump's N + a sin(b p), i.e. the analytic truth the map should reproduce."""
+    low, tangents = uv_sphere(48, 24)
+    high, _ = uv_sphere(192, 96)
+    high = high.replace(normals=bumped_normals(high.positions, high.normals, depth=DEPTH, width=WIDTH), tangents=None)
+    good = tk.procedural_bump(low, size=MAP, depth=DEPTH, width=WIDTH, tangents=tangents)
+    return high, low, tangents, good
+
+
+def check(scene, image, **options):
+    high, low, tangents, _ = scene
+    options.setdefault("size", 80)
+    return tk.check_normal_map(high, low, image, tangents=tangents, **options)
+
+
+def test_procedural_bump_of_a_sphere_passes_against_the_bumped_surface(scene):
+    result = check(scene, scene[3])
+    assert result.passed, result.summary()
+    assert result.view_mean_angle < 1.0 and result.view_p95_angle < 3.0
+    assert result.texel_mean_angle < 0.5 and result.texel_p95_angle < 1.5
+    assert result.texel_coverage > 0.99 and result.texel_hits > 0.99
+    # the bare low mesh is far off: the map is what makes it right
+    assert result.plain_mean_angle > 8.0 and result.error_ratio < 0.1
+    assert result.compared_pixels > 4 * 0.4 * 80 * 80
+    assert result.image_difference < 0.01
+
+
+def broken_maps(scene):
+    high, low, tangents, good = scene
+    shifted, shifted_tangents = uv_sphere(48, 24, u_offset=0.13)
+    return {
+        "flipped green": good * [1, -1, 1] + [0, 1, 0],
+        "rotated 90 degrees": np.rot90(good).copy(),
+        "mirrored in u": good[:, ::-1].copy(),
+        "another UV set": tk.procedural_bump(shifted, size=MAP, depth=DEPTH, width=WIDTH, tangents=shifted_tangents),
+        "another tangent basis": tk.procedural_bump(low, size=MAP, depth=DEPTH, width=WIDTH, tangents=orthonormal_tangents(low)),
+    }
+
+
+@pytest.mark.parametrize("case", ["flipped green", "rotated 90 degrees", "mirrored in u", "another UV set", "another tangent basis"])
+def test_broken_maps_fail(scene, case):
+    result = check(scene, broken_maps(scene)[case])
+    assert not result.passed
+    # every measurement sees it, not just one
+    assert result.view_mean_angle > 10 and result.texel_mean_angle > 10
+    assert result.error_ratio > 1.0  # worse than no map at all
+    assert any("view mean angle" in reason for reason in result.reasons)
+    assert any("texel p95 angle" in reason for reason in result.reasons)
+    assert result.summary().startswith("FAIL: view angle mean")
+
+
+def test_the_green_convention_is_the_one_the_map_claims(scene):
+    good = scene[3]
+    directx = good * [1, -1, 1] + [0, 1, 0]
+    assert check(scene, directx, y="-").passed
+    assert not check(scene, good, y="-").passed
+
+
+def test_thresholds_are_the_users(scene):
+    strict = check(scene, scene[3], max_mean_angle=0.05, max_p95_angle=100, max_image_difference=1e-5)
+    assert not strict.passed
+    assert any(reason.startswith("view mean angle") and "> 0.05 deg" in reason for reason in strict.reasons)
+    assert any(reason.startswith("image difference") for reason in strict.reasons)
+    lenient = check(scene, broken_maps(scene)["flipped green"], max_mean_angle=90, max_p95_angle=90, max_error_ratio=10)
+    assert lenient.passed
+    assert lenient.thresholds == {"max_mean_angle": 90.0, "max_p95_angle": 90.0, "max_error_ratio": 10.0, "max_image_difference": None}
+
+
+def test_views_as_cameras_and_panels(scene):
+    high = scene[0]
+    cameras = [tk.Camera.framing(high, direction=(1, 0, 0.2)), tk.Camera.framing(high, direction=(-1, 0.3, -0.2))]
+    result = check(scene, scene[3], views=cameras, size=(40, 56))
+    assert result.cameras == tuple(cameras)
+    assert result.high.shape == result.mapped.shape == result.plain.shape == (2, 40, 56, 3)
+    assert result.angles.shape == (2, 40, 56) and np.isnan(result.angles[:, 0, 0]).all()
+    panels = result.panels()
+    assert len(panels) == 2 and panels[0].shape[0] == 40 and panels[0].shape[1] > 4 * 56
+    assert np.array_equal(panels[0][:, :56], result.high[0])
+
+
+def write_scene(tmp_path, scene, image):
+    high, low, _, _ = scene
+    tk.save(high, tmp_path / "high.ply")
+    tk.save(low, tmp_path / "low.glb")  # keeps the tangents (TANGENT), which the check then decodes with
+    tk.write_image(tmp_path / "map.png", image, bits=16)
+    return [str(tmp_path / name) for name in ("high.ply", "low.glb", "map.png")]
+
+
+def test_cli_passes_writes_the_report_and_summarizes_last(tmp_path, scene, capsys):
+    files = write_scene(tmp_path, scene, scene[3])
+    report = tmp_path / "report"
+    code = main(["check", *files, "--report", str(report), "--size", "64", "--views", "3"])
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert code == 0, lines[-1]
+    assert lines[-1].startswith("check PASS: view angle mean") and "texel angle mean" in lines[-1]
+    for index in range(3):
+        panel = tk.read_image(report / f"view_{index}.png")
+        assert panel.shape[0] == 64 and panel.shape[1] > 4 * 64 and panel.shape[2] == 3
+        # the first quarter is the high render: the sphere is lit in the middle, black in the corners
+        assert panel[32, 32].mean() > 0.1 and np.allclose(panel[0, 0], 0)
+    figures = json.loads((report / "report.json").read_text())
+    assert figures["passed"] is True and figures["views"] == 3 and figures["view_mean_angle"] < 1.0
+    assert tk.read_image(report / "texels.png").shape[0] == MAP
+
+
+def test_cli_fails_with_exit_code_1(tmp_path, scene, capsys):
+    files = write_scene(tmp_path, scene, scene[3] * [1, -1, 1] + [0, 1, 0])
+    code = main(["check", *files, "--size", "48", "--views", "2"])
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert code == 1 and last.startswith("check FAIL:") and "view mean angle" in last
+
+
+def test_cli_bad_input_exits_2(tmp_path, scene, capsys):
+    files = write_scene(tmp_path, scene, scene[3])
+    assert main(["check", files[0], files[1], str(tmp_path / "missing.png")]) == 2
+    assert "missing.png: no such file" in capsys.readouterr().err
+    tk.save(scene[1].replace(uvs=None, tangents=None), tmp_path / "nouv.ply")
+    assert main(["check", files[0], str(tmp_path / "nouv.ply"), files[2]]) == 2
+    assert "has no UVs" in capsys.readouterr().err
+    (tmp_path / "file").write_text("x")
+    assert main(["check", *files, "--report", str(tmp_path / "file")]) == 2
+    assert "exists and is not a folder" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        (dict(views=0), "views must be a positive integer or a sequence of Cameras, got 0"),
+        (dict(views=["front"]), r"views must be a positive integer or a sequence of Cameras, got \['front'\]"),
+        (dict(max_p95_angle=-1), "max_p95_angle must be a non-negative number, got -1"),
+        (dict(max_image_difference="x"), "max_image_difference must be a non-negative number, got 'x'"),
+        (dict(front=0, rear=0), r"front \+ rear must be positive"),
+        (dict(y="DX"), r"y must be '\+' .* got 'DX'"),
+        (dict(samples=2), "samples must be a square number"),
+        (dict(material="shiny"), "material must be a tangentkit.Material, got str"),
+        (dict(light="sun"), "light must be a tangentkit.Light, got str"),
+    ],
+)
+def test_check_rejects_bad_options(scene, options, message):
+    high, low, tangents, good = scene
+    with pytest.raises(tk.OptionError, match=message):
+        tk.check_normal_map(high, low, good, tangents=tangents, **options)
+
+
+def test_check_rejects_bad_meshes_and_maps(scene):
+    high, low, tangents, good = scene
+    with pytest.raises(tk.MeshError, match="high must be a tangentkit.Mesh, got list"):
+        tk.check_normal_map([], low, good)
+    with pytest.raises(tk.MeshError, match="the low mesh has no UVs; a normal map needs them"):
+        tk.check_normal_map(high, low.replace(uvs=None), good)
+    with pytest.raises(tk.OptionError, match=r"image must be a numeric image of shape \(h, w, 3 or 4\), got float64 \(4, 4\)"):
+        tk.check_normal_map(high, low, np.zeros((4, 4)), tangents=tangents)
