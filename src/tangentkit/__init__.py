@@ -48,11 +48,13 @@ _LAZY = {
     "Camera": "shading",
     "Light": "shading",
     "Material": "shading",
+    "Rendering": "shading",
     "check_normal_map": "check",
     "CheckResult": "check",
     "height_to_normal": "bump",
     "procedural_bump": "bump",
     "normal_mipmaps": "bump",
+    "MipChain": "bump",
 }
 
 __all__ = [
