@@ -91,6 +91,10 @@ def _downsample_axis(image: np.ndarray, axis: int) -> np.ndarray:
     if size == 1:
         return image
     new = size // 2
+    if size % 2 == 0:  # the common case: pairs, equal weights
+        moved = np.moveaxis(image, axis, 0)
+        pairs = moved.reshape((new, 2) + moved.shape[1:])
+        return np.moveaxis((pairs[:, 0].astype(np.float64) + pairs[:, 1]) / 2.0, 0, axis)
     ratio = size / new
     start = np.arange(new) * ratio
     end = start + ratio

@@ -388,34 +388,38 @@ class _Surface:
             self.corner_positions[:, 1] - self.corner_positions[:, 0], self.corner_positions[:, 2] - self.corner_positions[:, 0]
         )
         self.corner_uvs = mesh.uvs[mesh.faces] if mesh.uvs is not None else None
+        self.uv_gradients = _uv_gradients(self.corner_positions, self.corner_uvs) if need_uvs else None
         self.corner_tangents = _corner_tangents(mesh, tangents) if need_tangents else None
 
 
-def _uv_differentials(surface: _Surface, triangles, points, directions, step_x, step_y, origin) -> tuple[np.ndarray, np.ndarray]:
+def _uv_gradients(corner_positions: np.ndarray, corner_uvs: np.ndarray) -> np.ndarray:
+    """Per face, the (2, 3) matrix taking a position offset in the face's plane to the UV offset."""
+    e1, e2 = corner_positions[:, 1] - corner_positions[:, 0], corner_positions[:, 2] - corner_positions[:, 0]
+    d1, d2 = corner_uvs[:, 1] - corner_uvs[:, 0], corner_uvs[:, 2] - corner_uvs[:, 0]
+    g11, g12, g22 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
+    det = g11 * g22 - g12 * g12
+    uv_edges = np.stack([d1, d2], axis=2)  # (m, 2 uv, 2 edges)
+    edges = np.stack([e1, e2], axis=1)  # (m, 2 edges, 3)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        inverse = np.stack([np.stack([g22, -g12], -1), np.stack([-g12, g11], -1)], -2) / det[:, None, None]  # (m, 2, 2)
+        gradients = uv_edges @ inverse @ edges
+    gradients[~np.isfinite(gradients).all(axis=(1, 2))] = 1e6  # zero-area face: the coarsest mip level
+    return gradients
+
+
+def _uv_differentials(surface: "_Surface", triangles, points, directions, step_x, step_y, origin) -> tuple[np.ndarray, np.ndarray]:
     """UV change from this sample to the next one along x and y: neighbour rays meet the hit triangle's plane."""
     plane = surface.face_normals[triangles]
-    corners = surface.corner_positions[triangles]
-    uvs = surface.corner_uvs[triangles]
-    e1, e2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
-    d1, d2 = uvs[:, 1] - uvs[:, 0], uvs[:, 2] - uvs[:, 0]
-    g11 = np.einsum("kj,kj->k", e1, e1)
-    g12 = np.einsum("kj,kj->k", e1, e2)
-    g22 = np.einsum("kj,kj->k", e2, e2)
-    det = g11 * g22 - g12 * g12
-    depth = np.einsum("kj,kj->k", points - origin, plane)
+    gradients = surface.uv_gradients[triangles]
+    depth = ((points - origin) * plane).sum(1)
     out = []
     for step in (step_x, step_y):
         neighbour = directions + step
         with np.errstate(divide="ignore", invalid="ignore"):
-            t = depth / np.einsum("kj,kj->k", neighbour, plane)
+            t = depth / (neighbour * plane).sum(1)
             delta = origin + t[:, None] * neighbour - points
-            r1 = np.einsum("kj,kj->k", e1, delta)
-            r2 = np.einsum("kj,kj->k", e2, delta)
-            a = (g22 * r1 - g12 * r2) / det
-            b = (g11 * r2 - g12 * r1) / det
-            duv = a[:, None] * d1 + b[:, None] * d2
-        bad = ~np.isfinite(duv).all(axis=1) | (t <= 0)
-        duv[bad] = 1e6  # grazing or degenerate: the coarsest level
+            duv = np.einsum("kij,kj->ki", gradients, delta)
+        duv[~np.isfinite(duv).all(axis=1) | (t <= 0)] = 1e6  # grazing: the coarsest level
         out.append(duv)
     return out[0], out[1]
 
@@ -523,8 +527,9 @@ def render(
         Default: a white directional light from over the camera's right shoulder.
     material : Material, optional
         Default: ``Material()``.
-    normal_map : (h, w, 3 or 4) float array, optional
-        Tangent-space normal map, ``rgb = (c + 1) / 2`` in [0, 1].
+    normal_map : (h, w, 3 or 4) float array or MipChain, optional
+        Tangent-space normal map, ``rgb = (c + 1) / 2`` in [0, 1], or its :func:`normal_mipmaps` chain
+        (built once, reused for several views).
     base_color : (h, w, 1, 3 or 4) float array, optional
         Multiplies the diffuse term (alpha is ignored).
     tangents : (3m, 4) float, optional
@@ -586,8 +591,11 @@ def render(
     if normal_map is not None:
         from .bump import MipChain, normal_mipmaps
 
-        image = _texture("normal_map", normal_map, (3, 4))[:, :, :3]
-        normal_chain = normal_mipmaps(image) if mipmaps else MipChain((image,), (np.ones(image.shape[:2], np.float32),))
+        if isinstance(normal_map, MipChain):
+            normal_chain = normal_map if mipmaps else MipChain(normal_map.levels[:1], normal_map.lengths[:1])
+        else:
+            image = _texture("normal_map", normal_map, (3, 4))[:, :, :3]
+            normal_chain = normal_mipmaps(image) if mipmaps else MipChain((image,), (np.ones(image.shape[:2], np.float32),))
     if base_color is not None:
         from .bump import color_mipmaps
 
