@@ -261,8 +261,8 @@ def height_to_normal(
     --------
     >>> import numpy as np, tangentkit as tk
     >>> ramp = np.tile(np.arange(4.0), (4, 1))       # rises by 1 per column
-    >>> n = 2 * tk.height_to_normal(ramp, boundary="clamp", method="central")[1, 1] - 1
-    >>> np.round(n, 4).tolist()                       # slope 1: normal (-1, 0, 1) / sqrt(2)
+    >>> n = 2.0 * tk.height_to_normal(ramp, boundary="clamp", method="central")[1, 1].astype(float) - 1
+    >>> [round(float(x), 4) for x in n]               # slope 1: normal (-1, 0, 1) / sqrt(2)
     [-0.7071, 0.0, 0.7071]
     """
     image = _image("height", height, channels=(1, 2, 3, 4)).astype(np.float64)

@@ -274,14 +274,16 @@ def check_normal_map(
 
     Notes
     -----
-    Pixels are compared where both renders are fully covered (also in the 4 neighbours, which drops
+    The map is sampled bilinearly at level 0 (no mip-mapping), as the high mesh's normals are sampled
+    once per ray; with ``samples > 1`` both renders average their sample normals alike. Pixels are
+    compared where both renders are fully covered (also in the 4 neighbours, which drops
     silhouettes) and the two hits lie within ``front + rear`` of each other along the ray (so a part of
     the high mesh that the low mesh does not have does not count as a map error).
     """
     from .raster import rasterize_uv
     from .raycast import RayCaster
     from .shading import Camera, Light, Material, _colour, _render_surface, _samples, _size, _Surface, _texture, default_light
-    from .bump import MipChain, normal_mipmaps
+    from .bump import MipChain
     from ._progress import progress as _progress
 
     for name, mesh in (("high", high), ("low", low)):
@@ -303,7 +305,10 @@ def check_normal_map(
     if isinstance(views, (int, np.integer)) and not isinstance(views, bool):
         if views < 1:
             raise OptionError(f"views must be a positive integer or a sequence of Cameras, got {views!r}")
-        cameras = tuple(Camera.framing(high, direction=d) for d in view_directions(int(views)))
+        used = np.zeros(high.n_vertices, dtype=bool)
+        used[high.faces.reshape(-1)] = True
+        points = high.positions[used]
+        cameras = tuple(Camera.framing(points, direction=d) for d in view_directions(int(views)))
     else:
         try:
             cameras = tuple(views)
@@ -325,7 +330,9 @@ def check_normal_map(
 
     high_surface = _Surface(high, need_uvs=False, need_tangents=False, caster=RayCaster(high))
     low_surface = _Surface(low, tangents=tangents, need_uvs=True, need_tangents=True, caster=RayCaster(low))
-    chain = normal_mipmaps(map_image)
+    # level 0 only: the high mesh is point-sampled per ray too, so fine detail is compared as it is,
+    # not blurred on one side (with samples > 1 both sides average their sample normals alike)
+    chain = MipChain((map_image,), (np.ones(map_image.shape[:2], dtype=np.float32),))
     ambient = _colour("global_ambient", 0.2)
     background = _colour("background", 0.0)
 

@@ -139,7 +139,9 @@ class Camera:
             The sphere's radius times ``margin`` fits the vertical field of view.
         """
         if isinstance(positions, Mesh):
-            positions = positions.positions[np.unique(positions.faces)]
+            used = np.zeros(positions.n_vertices, dtype=bool)
+            used[positions.faces.reshape(-1)] = True
+            positions = positions.positions[used]
         positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         low, high = positions.min(axis=0), positions.max(axis=0)
         centre = (low + high) / 2.0
