@@ -82,13 +82,13 @@ def main() -> None:
     for name, mesh, caster in (("low 4k", low, caster_low), (f"high {high.n_faces // 1000}k", high, caster_high)):
         camera = tk.Camera.framing(mesh, direction=(1.0, 0.4, 0.3))
         for size in (512, 1024):
-            for normal_map, samples in ((None, 1), (chain, 1), (chain, 4)):
+            for normal_map, samples in ((None, 1), (chain, 1), (chain, 2)):
                 if normal_map is not None and mesh is high:
                     continue
                 seconds, _ = best_of(args.repeats, lambda: tk.render(mesh, camera=camera, size=size, normal_map=normal_map, samples=samples, caster=caster))
                 megapixels = size * size / 1e6
                 label = "-" if normal_map is None else str(map_size)
-                print(f"{name:>10} {size:>6} {label:>6} {samples:>4} {seconds:8.3f} {seconds / megapixels:8.3f} {megapixels * samples / seconds:11.2f}")
+                print(f"{name:>10} {size:>6} {label:>6} {samples * samples:>4} {seconds:8.3f} {seconds / megapixels:8.3f} {megapixels * samples * samples / seconds:11.2f}")
 
     # ---- check
     print()

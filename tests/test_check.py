@@ -146,7 +146,7 @@ def test_cli_bad_input_exits_2(tmp_path, scene, capsys):
         (dict(max_image_difference="x"), "max_image_difference must be a non-negative number, got 'x'"),
         (dict(front=0, rear=0), r"front \+ rear must be positive"),
         (dict(y="DX"), r"y must be '\+' .* got 'DX'"),
-        (dict(samples=2), "samples must be a square number"),
+        (dict(samples=0), "samples must be a positive integer"),
         (dict(material="shiny"), "material must be a tangentkit.Material, got str"),
         (dict(light="sun"), "light must be a tangentkit.Light, got str"),
     ],

@@ -187,7 +187,7 @@ def test_supersampled_coverage_matches_the_projected_disc(sphere):
     mesh, _ = sphere
     distance, fov, size = 4.0, 40.0, 40
     camera = tk.Camera(position=(distance, 0, 0), up=(0, 0, 1), fov=fov)
-    picture = tk.render(mesh, camera=camera, size=size, samples=16)
+    picture = tk.render(mesh, camera=camera, size=size, samples=4)  # 16 rays per pixel
     assert set(np.unique(picture.coverage * 16).astype(int)) <= set(range(17))
     assert ((picture.coverage > 0) & (picture.coverage < 1)).any()
     # the silhouette is a circle of angular radius asin(1 / d): area in pixels by hand
@@ -222,7 +222,7 @@ def test_render_cli_writes_a_readable_picture(tmp_path):
     [
         (dict(size=0), r"size must be a positive integer or \(height, width\), got 0"),
         (dict(size=(4, 2.5)), r"size must be a positive integer"),
-        (dict(samples=3), r"samples must be a square number .* got 3"),
+        (dict(samples=0), r"samples must be a positive integer \(per pixel and axis\), got 0"),
         (dict(y="x"), r"y must be '\+' .* got 'x'"),
         (dict(normal_map=np.zeros((4, 4, 2))), r"normal_map must be a numeric image of shape \(h, w, 3 or 4\), got float64 \(4, 4, 2\)"),
         (dict(normal_map=np.full((4, 4, 3), np.nan)), r"normal_map contains NaN or Inf"),
@@ -266,3 +266,12 @@ def test_render_needs_uvs_for_a_map_and_a_mesh():
 def test_scene_objects_reject_bad_values(build, message):
     with pytest.raises(tk.OptionError, match=message):
         build()
+
+
+def test_mipmaps_stay_at_level_0_when_texels_are_larger_than_pixels():
+    camera = tk.Camera(position=(0, 0, 3), up=(0, 1, 0), fov=40)  # 8 texels over ~50 pixels
+    checker = checker_map(8, np.radians(35))
+    mipped = tk.render(flat_quad(), camera=camera, normal_map=checker, tangents=quad_tangents(), size=48)
+    level0 = tk.render(flat_quad(), camera=camera, normal_map=checker, tangents=quad_tangents(), size=48, mipmaps=False)
+    assert np.array_equal(mipped.image, level0.image)
+    assert np.abs(level0.image - tk.render(flat_quad(), camera=camera, size=48).image).max() > 0.05

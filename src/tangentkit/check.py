@@ -247,7 +247,7 @@ def check_normal_map(
     size : int or (height, width)
         Size of each view's render, pixels.
     samples : int
-        Samples per pixel of the renders (a square number).
+        Samples per pixel and axis of the renders (``samples ** 2`` rays per pixel).
     y : {'+', '-'}
         Green convention the map claims (the renderer decodes with it).
     tangents : (3m, 4) float, optional

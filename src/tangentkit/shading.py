@@ -152,20 +152,20 @@ class Camera:
         distance = radius * float(margin) / np.sin(np.radians(float(fov)) / 2.0)
         return cls(position=centre + distance * direction, target=centre, up=up, fov=fov)
 
-    def rays(self, height: int, width: int, samples: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Directions of every pixel sample, ``(height, width, samples, 3)``, not normalized.
+    def rays(self, height: int, width: int, samples: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """Directions of every pixel sample, ``(height, width, samples ** 2, 3)``, not normalized.
 
         Returns
         -------
-        directions : (h, w, s, 3) float64
+        directions : (h, w, samples ** 2, 3) float64
             ``forward + x * right + y * up`` through the sample's position on the image plane at
-            distance 1; samples lie on a regular ``sqrt(s) x sqrt(s)`` grid inside each pixel.
+            distance 1; samples lie on a regular ``samples x samples`` grid inside each pixel.
         step_x, step_y : (3,) float64
             Change of the direction from one sample to the next along a row / down a column.
-        spacing : int
-            ``sqrt(s)``.
+        samples : int
+            Samples per pixel and axis.
         """
-        n = int(round(np.sqrt(samples)))
+        n = int(samples)
         right, up, forward = self.basis()
         half = np.tan(np.radians(self.fov) / 2.0)
         aspect = width / height
@@ -340,9 +340,8 @@ def _size(size) -> tuple[int, int]:
 
 
 def _samples(samples) -> int:
-    ok = isinstance(samples, (int, np.integer)) and not isinstance(samples, bool) and samples >= 1
-    if not ok or int(round(np.sqrt(samples))) ** 2 != samples:
-        raise OptionError(f"samples must be a square number of samples per pixel (1, 4, 9, 16, ...), got {samples!r}")
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
+        raise OptionError(f"samples must be a positive integer (per pixel and axis), got {samples!r}")
     return int(samples)
 
 
@@ -540,7 +539,8 @@ def render(
     size : int or (height, width)
         Picture size in pixels.
     samples : int
-        Samples per pixel, a square number; samples lie on a regular grid in the pixel and are averaged.
+        Samples per pixel and axis (``samples ** 2`` rays per pixel, on a regular grid), averaged;
+        the same meaning as the baker's ``samples``.
     y : {'+', '-'}
         Green convention of the normal map.
     global_ambient, background : float or (3,) float
@@ -611,6 +611,7 @@ def render(
 def _render_surface(surface, camera, light, material, global_ambient, background, shape, samples, normal_chain, color_chain, y, toksvig, progress) -> Rendering:
     height, width = shape
     directions, step_x, step_y, _ = camera.rays(height, width, samples)
+    samples = samples * samples  # rays per pixel from here on
     image = np.empty((height, width, 3))
     normals = np.empty((height, width, 3))
     coverage = np.empty((height, width))

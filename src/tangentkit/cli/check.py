@@ -24,7 +24,7 @@ def register(subparsers) -> None:
     parser.add_argument("--report", metavar="DIR", help="folder for the pictures (created if missing): view_N.png = high | low+map | low | error heat map")
     parser.add_argument("--views", type=int, default=4, help="views spread around the bounding sphere")
     parser.add_argument("--size", type=int, default=256, help="render width and height per view, pixels")
-    parser.add_argument("--samples", type=int, default=1, help="samples per pixel (a square number)")
+    parser.add_argument("--samples", type=int, default=1, help="samples per pixel and axis of the renders (samples^2 rays per pixel)")
     parser.add_argument("--y", choices=("+", "-"), default="+", help="green convention of MAP: + OpenGL/glTF/Blender, - DirectX")
     parser.add_argument("--max-mean-angle", type=float, default=5.0, help="largest mean normal error allowed, degrees")
     parser.add_argument("--max-p95-angle", type=float, default=15.0, help="largest 95th-percentile normal error allowed, degrees")

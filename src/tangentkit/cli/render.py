@@ -21,7 +21,7 @@ def register(subparsers) -> None:
     parser.add_argument("--texture", metavar="TEX", help="base colour texture image (multiplies the diffuse term)")
     parser.add_argument("-o", "--output", required=True, metavar="OUT", help="output picture (.png, .tif, .exr)")
     parser.add_argument("--size", type=int, default=512, help="picture width and height, pixels")
-    parser.add_argument("--samples", type=int, default=4, help="samples per pixel (a square number)")
+    parser.add_argument("--samples", type=int, default=2, help="samples per pixel and axis (samples^2 rays per pixel)")
     parser.add_argument("--azimuth", type=float, default=35.0, help="camera azimuth about the up axis, degrees")
     parser.add_argument("--elevation", type=float, default=20.0, help="camera elevation above the horizon, degrees")
     parser.add_argument("--fov", type=float, default=30.0, help="vertical field of view, degrees")
@@ -62,7 +62,7 @@ def run(args) -> int:
     covered = float(np.mean(picture.coverage)) * 100.0
     extras = "".join(f", {name} {value}" for name, value in (("map", args.normal_map), ("texture", args.texture)) if value)
     print(
-        f"render: wrote {args.output} ({args.size}x{args.size}, {args.samples} samples/pixel, {mesh.n_faces} triangles"
+        f"render: wrote {args.output} ({args.size}x{args.size}, {args.samples ** 2} samples/pixel, {mesh.n_faces} triangles"
         f"{extras}, {covered:.0f}% of pixels covered) in {time.perf_counter() - started:.2f} s"
     )
     return 0
