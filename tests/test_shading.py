@@ -231,6 +231,8 @@ def test_render_cli_writes_a_readable_picture(tmp_path):
         (dict(camera="front"), r"camera must be a tangentkit.Camera, got str"),
         (dict(light=1), r"light must be a tangentkit.Light, got int"),
         (dict(material=None, global_ambient=(1, 2)), r"global_ambient must be a non-negative number or RGB triple"),
+        (dict(caster="embree"), r"caster must be a RayCaster built for this mesh \(2 faces\), got str"),
+        (dict(caster=tk.RayCaster(tk.Mesh(np.eye(3), [[0, 1, 2]]))), r"caster must be a RayCaster built for this mesh \(2 faces\), got one of 1 faces"),
     ],
 )
 def test_render_rejects_bad_options(change, message):

@@ -378,6 +378,9 @@ class _Surface:
 
         if need_uvs and mesh.uvs is None:
             raise MeshError(f"mesh {mesh.name + ' ' if mesh.name else ''}has no UVs; textures need them")
+        if caster is not None and (not isinstance(caster, RayCaster) or caster.n_faces != mesh.n_faces):
+            what = f"one of {caster.n_faces} faces" if isinstance(caster, RayCaster) else type(caster).__name__
+            raise OptionError(f"caster must be a RayCaster built for this mesh ({mesh.n_faces} faces), got {what}")
         self.mesh = mesh
         self.caster = caster if caster is not None else RayCaster(mesh)
         self.corner_positions = mesh.positions[mesh.faces]  # (m, 3, 3)
