@@ -165,3 +165,14 @@ def test_check_rejects_bad_meshes_and_maps(scene):
         tk.check_normal_map(high, low.replace(uvs=None), good)
     with pytest.raises(tk.OptionError, match=r"image must be a numeric image of shape \(h, w, 3 or 4\), got float64 \(4, 4\)"):
         tk.check_normal_map(high, low, np.zeros((4, 4)), tangents=tangents)
+
+
+def test_default_mikktspace_tangents_on_a_torus():
+    # no tangents anywhere: the bump is encoded and the check decodes with MikkTSpace frames of the low mesh
+    low = tk.torus(segments=32, rings=16)
+    high = tk.torus(segments=128, rings=64)
+    high = high.replace(normals=bumped_normals(high.positions, high.normals, depth=DEPTH, width=WIDTH))
+    good = tk.procedural_bump(low, size=64, depth=DEPTH, width=WIDTH)
+    assert tk.check_normal_map(high, low, good, size=64).passed
+    other = tk.procedural_bump(low, size=64, depth=DEPTH, width=WIDTH, tangents=orthonormal_tangents(low))
+    assert not tk.check_normal_map(high, low, other, size=64).passed
