@@ -113,6 +113,11 @@ def test_mip_chain_sizes_renormalizes_and_keeps_lost_length():
     assert np.allclose(decode(chain.levels[1]), [0, 0, 1], atol=1e-6)
     assert np.array_equal(chain.levels[0], ((c + 1) / 2).astype(np.float32))
     assert len(tk.normal_mipmaps((c + 1) / 2, levels=2)) == 2
+    gloss = chain.gloss(16.0)
+    f = np.cos(angle) / (np.cos(angle) + 16.0 * (1 - np.cos(angle)))
+    assert np.allclose(gloss[0], 1.0) and np.allclose(gloss[1], f, atol=1e-6) and gloss[1].shape == (6, 10)
+    with pytest.raises(tk.OptionError, match="shininess must be a non-negative number, got -1.0"):
+        chain.gloss(-1)
 
 
 def test_box_filter_keeps_the_mean_on_odd_sizes():

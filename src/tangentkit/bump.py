@@ -149,6 +149,21 @@ class MipChain:
     def __len__(self) -> int:
         return len(self.levels)
 
+    def gloss(self, shininess: float) -> tuple:
+        """Toksvig gloss maps, one per level: the factor ``f`` in (0, 1] that scales the exponent.
+
+        ``f = |Na| / (|Na| + s (1 - |Na|))`` for a Blinn-Phong exponent ``s``: 1 where the level's
+        normals agree, smaller where the texel averaged diverging normals (a rougher surface).
+        """
+        shininess = _finite_float("shininess", shininess)
+        if shininess < 0:
+            raise OptionError(f"shininess must be a non-negative number, got {shininess!r}")
+        factors = []
+        for lengths in self.lengths:
+            exponent, _ = toksvig_shininess(lengths, shininess)
+            factors.append((exponent / shininess if shininess > 0 else np.ones_like(exponent)).astype(np.float32))
+        return tuple(factors)
+
 
 def normal_mipmaps(image, *, levels: int | None = None) -> MipChain:
     """Mip chain of a tangent-space normal map: box filtered, renormalized, with Toksvig lengths.
