@@ -449,12 +449,13 @@ def procedural_bump(
 
 
 def _bumped_coefficients(triangles, barycentrics, corner_positions, corner_normals, corner_tangents, depth, frequency, y, encode_normals):
+    from .shading import _length, _lerp
     from .tangentspace import interpolate_frames
 
-    points = np.einsum("kc,kcj->kj", barycentrics, corner_positions[triangles])
+    points = _lerp(barycentrics, corner_positions[triangles])
     corners = 3 * triangles[:, None] + np.arange(3)
-    normals = np.einsum("kc,kcj->kj", barycentrics, corner_normals[corners])
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True).clip(1e-300)
+    normals = _lerp(barycentrics, corner_normals[corners])
+    normals /= _length(normals).clip(1e-300)
     target = normals + depth * np.sin(frequency * points)
     frames = interpolate_frames(corner_tangents, corner_normals, triangles, barycentrics)
     return encode_normals(target, frames, y=y)

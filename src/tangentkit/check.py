@@ -190,8 +190,9 @@ def smooth_normals(mesh: Mesh) -> np.ndarray:
 
 def _angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Degrees between unit vectors (robust near 0 and 180: atan2 of |cross| and dot)."""
-    cross = np.linalg.norm(np.cross(a, b), axis=-1)
-    dot = np.sum(a * b, axis=-1)
+    cross = np.cross(a, b)
+    cross = np.sqrt(np.einsum("kj,kj->k", cross, cross))
+    dot = np.einsum("kj,kj->k", a, b)
     return np.degrees(np.arctan2(cross, dot))
 
 
@@ -424,6 +425,7 @@ def check_normal_map(
 def _texel_angles(high_surface, low, low_surface, map_image, y, front, rear, rasterize_uv, progress, progress_bar):
     """Per texel: angle between the decoded map and the high normal a baker's ray finds there (NaN where
     not covered or missed), and the (h, w) mask of texels whose centre a low triangle covers."""
+    from .shading import _length, _lerp
     from .tangentspace import decode_normals, interpolate_frames
 
     h, w = map_image.shape[:2]
@@ -439,16 +441,16 @@ def _texel_angles(high_surface, low, low_surface, map_image, y, front, rear, ras
         for start in range(0, texels.size, _CHUNK):
             part = slice(start, start + _CHUNK)
             tri, bary = triangles[part], weights[part]
-            points = np.einsum("kc,kcj->kj", bary, low_surface.corner_positions[tri])
-            ray = np.einsum("kc,kcj->kj", bary, directions[tri])
-            ray /= np.linalg.norm(ray, axis=1, keepdims=True).clip(1e-300)
-            valid = np.linalg.norm(ray, axis=1) > 0.5
+            points = _lerp(bary, low_surface.corner_positions[tri])
+            ray = _lerp(bary, directions[tri])
+            ray /= _length(ray).clip(1e-300)
+            valid = _length(ray)[:, 0] > 0.5
             hits = high_surface.caster.first_hit(points + front * ray, np.where(valid[:, None], -ray, [0.0, 0.0, 1.0]), max_distance=front + rear)
             hit = hits.hit & valid
             rows = np.flatnonzero(hit)
             corners = 3 * hits.triangles[rows][:, None] + np.arange(3)
-            truth = np.einsum("kc,kcj->kj", hits.barycentrics[rows], high_surface.corner_normals[corners])
-            truth /= np.linalg.norm(truth, axis=1, keepdims=True).clip(1e-300)
+            truth = _lerp(hits.barycentrics[rows], high_surface.corner_normals[corners])
+            truth /= _length(truth).clip(1e-300)
             frames = interpolate_frames(low_surface.corner_tangents, low_surface.corner_normals, tri[rows], bary[rows])
             decoded = decode_normals(flat_map[texels[part][rows]], frames, y=y)
             out[texels[part][rows]] = _angles(decoded, truth)

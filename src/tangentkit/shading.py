@@ -63,6 +63,16 @@ def _colour(name: str, value) -> np.ndarray:
     return array
 
 
+def _lerp(weights: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """Barycentric interpolation: (k, 3) weights of (k, 3, c) corner values -> (k, c)."""
+    return np.matmul(weights[:, None, :], corners)[:, 0]
+
+
+def _length(vectors: np.ndarray) -> np.ndarray:
+    """Row lengths of (k, 3) vectors as (k, 1) (faster than np.linalg.norm on many short rows)."""
+    return np.sqrt(np.einsum("kj,kj->k", vectors, vectors))[:, None]
+
+
 # ----------------------------------------------------------------------------------------------------
 # scene description
 
@@ -456,15 +466,15 @@ def _shade_samples(
         return colours, normals, hit, hits.distances
     triangles = hits.triangles[rows]
     weights = hits.barycentrics[rows]
-    unit_directions = directions[rows] / np.linalg.norm(directions[rows], axis=1, keepdims=True)
-    points = np.einsum("kc,kcj->kj", weights, surface.corner_positions[triangles])
+    unit_directions = directions[rows] / _length(directions[rows])
+    points = _lerp(weights, surface.corner_positions[triangles])
     corners = 3 * triangles[:, None] + np.arange(3)
-    shading = np.einsum("kc,kcj->kj", weights, surface.corner_normals[corners])
+    shading = _lerp(weights, surface.corner_normals[corners])
     spec_exponent = np.full(rows.size, material.shininess)
     spec_scale = np.ones(rows.size)
     base = np.ones((rows.size, 3))
     if normal_chain is not None or color_chain is not None:
-        uvs = np.einsum("kc,kcj->kj", weights, surface.corner_uvs[triangles])
+        uvs = _lerp(weights, surface.corner_uvs[triangles])
         need_lod = (normal_chain is not None and len(normal_chain.levels) > 1) or (color_chain is not None and len(color_chain) > 1)
         if need_lod:
             duv_x, duv_y = _uv_differentials(surface, triangles, points, directions[rows], step_x, step_y, origin)
@@ -481,12 +491,12 @@ def _shade_samples(
         if color_chain is not None:
             lod = _texture_lod(duv_x, duv_y, color_chain[0].shape[:2]) if len(color_chain) > 1 else None
             base = _trilinear(color_chain, uvs, lod)[:, :3]
-    length = np.linalg.norm(shading, axis=1, keepdims=True)
+    length = _length(shading)
     shading = np.divide(shading, length, out=np.zeros_like(shading), where=length > 0)
     to_light = light.toward(points)
     to_eye = -unit_directions
     half = to_light + to_eye
-    half /= np.linalg.norm(half, axis=1, keepdims=True).clip(1e-300)
+    half /= _length(half).clip(1e-300)
     n_dot_l = np.einsum("kj,kj->k", shading, to_light)
     n_dot_h = np.clip(np.einsum("kj,kj->k", shading, half), 0.0, None)
     lit = n_dot_l > 0
