@@ -277,3 +277,17 @@ def test_mipmaps_stay_at_level_0_when_texels_are_larger_than_pixels():
     level0 = tk.render(flat_quad(), camera=camera, normal_map=checker, tangents=quad_tangents(), size=48, mipmaps=False)
     assert np.array_equal(mipped.image, level0.image)
     assert np.abs(level0.image - tk.render(flat_quad(), camera=camera, size=48).image).max() > 0.05
+
+
+def test_framing_fits_the_bounding_sphere_in_the_picture(sphere):
+    mesh, _ = sphere
+    for direction in ((1, 0, 0), (0.3, -0.5, 0.8), (0, 0, -1)):
+        camera = tk.Camera.framing(mesh, direction=direction, fov=30)
+        assert np.allclose(camera.target, 0, atol=1e-12)
+        assert np.allclose(camera.forward, -np.asarray(direction) / np.linalg.norm(direction))
+        coverage = tk.render(mesh, camera=camera, size=64).coverage
+        assert not coverage[[0, -1]].any() and not coverage[:, [0, -1]].any()  # nothing clipped
+        # the silhouette's angular radius is asin(sin(15 deg) / 1.05): its share of the picture height by hand
+        rows = np.flatnonzero(coverage.any(axis=1))
+        expected = np.tan(np.arcsin(np.sin(np.radians(15)) / 1.05)) / np.tan(np.radians(15))
+        assert (rows[-1] - rows[0] + 1) / 64 == pytest.approx(expected, abs=2 / 64)
