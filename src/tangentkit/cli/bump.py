@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ._common import add_tangent_option, corner_tangents_for
+from ._shading_options import add_tangent_option, corner_tangents_for
 
 
 def register(subparsers) -> None:

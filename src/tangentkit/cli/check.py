@@ -7,7 +7,7 @@ import json
 import time
 from pathlib import Path
 
-from ._common import add_tangent_option, corner_tangents_for
+from ._shading_options import add_tangent_option, corner_tangents_for
 
 
 def register(subparsers) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from ._common import add_tangent_option, corner_tangents_for, up_vector, view_direction
+from ._shading_options import add_tangent_option, corner_tangents_for, up_vector, view_direction
 
 
 def register(subparsers) -> None:
