@@ -263,7 +263,8 @@ def check_normal_map(
         Mean absolute colour difference allowed (not part of the verdict unless given).
     front, rear : float, optional
         Texel rays start ``front`` above the low surface and reach ``rear`` below it (mesh units).
-        Default: 2% of the low mesh's bounding-box diagonal each.
+        Default: measured, as a baker does: 1.5 times the 99th percentile of how far the high mesh lies
+        outside (inside) the low one along the smooth normals, at least 0.5% of the low mesh's diagonal.
     light, material : Light, Material, optional
         Default: the renderer's light from over each camera's shoulder, ``Material()``.
     progress : bool
@@ -322,14 +323,17 @@ def check_normal_map(
         raise OptionError(f"material must be a tangentkit.Material, got {type(material).__name__}")
     if light is not None and not isinstance(light, Light):
         raise OptionError(f"light must be a tangentkit.Light, got {type(light).__name__}")
-    used = low.positions[np.unique(low.faces)]
-    diagonal = float(np.linalg.norm(used.max(axis=0) - used.min(axis=0))) or 1.0
-    front = 0.02 * diagonal if front is None else _threshold("front", front)
-    rear = 0.02 * diagonal if rear is None else _threshold("rear", rear)
-    if front + rear == 0:
+    front = None if front is None else _threshold("front", front)
+    rear = None if rear is None else _threshold("rear", rear)
+    if front is not None and rear is not None and front + rear == 0:
         raise OptionError("front + rear must be positive (the texel rays need a length)")
 
     high_surface = _Surface(high, need_uvs=False, need_tangents=False, caster=RayCaster(high))
+    directions = smooth_normals(low)
+    if front is None or rear is None:
+        auto_front, auto_rear = _ray_extents(high_surface.caster, low, directions)
+        front = auto_front if front is None else front
+        rear = auto_rear if rear is None else rear
     low_surface = _Surface(low, tangents=tangents, need_uvs=True, need_tangents=True, caster=RayCaster(low))
     # level 0 only: the high mesh is point-sampled per ray too, so fine detail is compared as it is,
     # not blurred on one side (with samples > 1 both sides average their sample normals alike)
@@ -362,7 +366,7 @@ def check_normal_map(
     plain_values = np.concatenate(plain_angles)
     difference_values = np.concatenate(differences)
 
-    texel_angles, covered = _texel_angles(high_surface, low, low_surface, map_image, y, front, rear, rasterize_uv, progress, _progress)
+    texel_angles, covered = _texel_angles(high_surface, low, low_surface, directions, map_image, y, front, rear, rasterize_uv, progress, _progress)
     texel_values = texel_angles[~np.isnan(texel_angles)]
     texel_coverage = float(covered.mean())
     texel_hits = float(texel_values.size / covered.sum()) if covered.any() else 0.0
@@ -422,7 +426,30 @@ def check_normal_map(
     )
 
 
-def _texel_angles(high_surface, low, low_surface, map_image, y, front, rear, rasterize_uv, progress, progress_bar):
+def _ray_extents(caster, low: Mesh, smooth: np.ndarray) -> tuple[float, float]:
+    """Default front and rear: how far the high surface lies outside and inside the low one."""
+    used = low.positions[np.unique(low.faces)]
+    diagonal = float(np.linalg.norm(used.max(axis=0) - used.min(axis=0))) or 1.0
+    faces = low.faces[:: max(1, low.n_faces // 20000)]
+    # probe each sampled face at its corners, edge midpoints and centroid
+    weights = np.array([[4, 1, 1], [1, 4, 1], [1, 1, 4], [1, 1, 0], [0, 1, 1], [1, 0, 1], [1, 1, 1]], dtype=np.float64)
+    weights /= weights.sum(axis=1, keepdims=True)
+    points = np.einsum("sc,kcj->ksj", weights, low.positions[faces]).reshape(-1, 3)
+    rays = np.einsum("sc,kcj->ksj", weights, smooth[faces]).reshape(-1, 3)
+    length = np.linalg.norm(rays, axis=1)
+    good = length > 1e-9
+    floor = 0.005 * diagonal
+    if not good.any():
+        return floor, floor
+    hits = caster.nearest_hit(points[good], rays[good] / length[good, None], max_distance=0.1 * diagonal)
+    distance = hits.distances[hits.hit]
+    outside, inside = distance[distance > 0], -distance[distance < 0]
+    front = max(1.5 * float(np.percentile(outside, 99)) if outside.size else 0.0, floor)
+    rear = max(1.5 * float(np.percentile(inside, 99)) if inside.size else 0.0, floor)
+    return front, rear
+
+
+def _texel_angles(high_surface, low, low_surface, smooth, map_image, y, front, rear, rasterize_uv, progress, progress_bar):
     """Per texel: angle between the decoded map and the high normal a baker's ray finds there (NaN where
     not covered or missed), and the (h, w) mask of texels whose centre a low triangle covers."""
     from .shading import _length, _lerp
@@ -434,7 +461,7 @@ def _texel_angles(high_surface, low, low_surface, map_image, y, front, rear, ras
     texels = raster.texels[keep]
     triangles = raster.triangles[keep]
     weights = raster.barycentrics[keep]
-    directions = smooth_normals(low)[low.faces]  # (m, 3, 3) per corner
+    directions = smooth[low.faces]  # (m, 3, 3) per corner
     flat_map = 2.0 * map_image.reshape(-1, 3).astype(np.float64) - 1.0
     out = np.full(h * w, np.nan)
     with progress_bar(texels.size, "check texels", enabled=progress, unit="texel") as bar:

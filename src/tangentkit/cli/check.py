@@ -30,8 +30,8 @@ def register(subparsers) -> None:
     parser.add_argument("--max-p95-angle", type=float, default=15.0, help="largest 95th-percentile normal error allowed, degrees")
     parser.add_argument("--max-error-ratio", type=float, default=0.5, help="largest fraction of the bare low mesh's error the map may leave (ratio)")
     parser.add_argument("--max-image-difference", type=float, default=None, help="largest mean colour difference allowed, in [0, 1] (default: not checked)")
-    parser.add_argument("--front", type=float, default=None, help="texel rays start this far above LOW, mesh units (default: 2%% of LOW's diagonal)")
-    parser.add_argument("--rear", type=float, default=None, help="texel rays reach this far below LOW, mesh units (default: 2%% of LOW's diagonal)")
+    parser.add_argument("--front", type=float, default=None, help="texel rays start this far above LOW, mesh units (default: measured from how far HIGH lies outside LOW)")
+    parser.add_argument("--rear", type=float, default=None, help="texel rays reach this far below LOW, mesh units (default: measured from how far HIGH lies inside LOW)")
     add_tangent_option(parser)
     parser.set_defaults(run=run)
 
