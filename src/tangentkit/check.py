@@ -279,7 +279,7 @@ def check_normal_map(
     The map is sampled bilinearly at level 0 (no mip-mapping), as the high mesh's normals are sampled
     once per ray; with ``samples > 1`` both renders average their sample normals alike. Pixels are
     compared where both renders are fully covered (also in the 4 neighbours, which drops
-    silhouettes) and the two hits lie within ``front + rear`` of each other along the ray (so a part of
+    silhouettes) and the two hits lie within ``3 (front + rear)`` of each other along the ray (so a part of
     the high mesh that the low mesh does not have does not count as a map error).
     """
     from .raster import rasterize_uv
@@ -355,7 +355,7 @@ def check_normal_map(
             compared = _erode(a.coverage == 1) & _erode(b.coverage == 1)
             gap = np.zeros((height, width))
             gap[compared] = np.abs(a.depth[compared] - b.depth[compared])
-            compared &= gap <= front + rear
+            compared &= gap <= 3.0 * (front + rear)  # slack for rays at grazing angles
             angles[index][compared] = _angles(a.normals[compared], b.normals[compared])
             plain_angles.append(_angles(a.normals[compared], c.normals[compared]))
             differences.append(np.abs(a.image[compared] - b.image[compared]).mean(axis=1))
