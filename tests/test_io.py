@@ -142,3 +142,14 @@ def test_failed_write_leaves_nothing_behind(tmp_path):
             raise RuntimeError("interrupted")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.png"]
     assert (tmp_path / "keep.png").read_bytes() == b"old"
+
+
+def test_written_files_get_the_usual_permissions(tmp_path):
+    import os
+
+    umask = os.umask(0o022)
+    try:
+        tk.write_image(tmp_path / "a.png", np.zeros((2, 2, 3)))
+    finally:
+        os.umask(umask)
+    assert (tmp_path / "a.png").stat().st_mode & 0o777 == 0o644

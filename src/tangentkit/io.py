@@ -41,6 +41,9 @@ def atomic_path(path):
         raise FileFormatError(f"cannot write {path}: folder {folder} does not exist")
     handle, temporary = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=folder)
     os.close(handle)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(temporary, 0o666 & ~umask)  # mkstemp makes 0600; a finished file gets the usual mode
     try:
         yield Path(temporary)
         os.replace(temporary, path)
