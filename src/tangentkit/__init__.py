@@ -37,8 +37,8 @@ _LAZY = {
     "UVSphere": "surfaces",
     "Cylinder": "surfaces",
     "Torus": "surfaces",
-    "unwrap": "unwrap",
-    "UnwrapResult": "unwrap",
+    "unwrap": "unwrapping",
+    "UnwrapResult": "unwrapping",
     "RayCaster": "raycast",
     "Hits": "raycast",
     "encode_normals": "tangentspace",
@@ -54,11 +54,13 @@ _LAZY = {
     "Camera": "shading",
     "Light": "shading",
     "Material": "shading",
+    "Rendering": "shading",
     "check_normal_map": "check",
     "CheckResult": "check",
     "height_to_normal": "bump",
     "procedural_bump": "bump",
     "normal_mipmaps": "bump",
+    "MipChain": "bump",
 }
 
 __all__ = [
