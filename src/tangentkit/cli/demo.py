@@ -15,7 +15,8 @@ def register(subparsers) -> None:
         description=(
             "Generate a sine-bumped torus (high, ~0.5M triangles) and a plain coarse torus with UV charts "
             "(low), bake the high's normals into the low's MikkTSpace normal map, and write "
-            "normal_map.png, torus.glb (low mesh + map, open it in any glTF viewer) and preview.png. "
+            "normal_map.png, torus.glb (low mesh + map, open it in any glTF viewer) and preview.png (the high "
+            "mesh, the low mesh with and without the map, rendered; and the map's coverage). "
             "Prints the decoded map's angle error against the analytic normals."
         ),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
@@ -61,6 +62,22 @@ def run(args) -> int:
     return 0
 
 
-def _render(scene, result):
-    """The picture for preview.png (the map beside its coverage)."""
-    return preview(result.image, result.miss_mask, result.padded)
+def _render(scene, result, size: int = 384):
+    """preview.png: the high mesh, the low mesh with the map, the low mesh without it (Blinn-Phong, one
+    camera), and the map's coverage (grey: padding, white: baked, red: missed)."""
+    import numpy as np
+
+    from ..shading import Camera, render
+
+    camera = Camera.framing(scene.high, direction=(1.0, -1.4, 1.1))
+    panels = [
+        render(scene.high, camera=camera, size=size).image,
+        render(scene.low, camera=camera, size=size, normal_map=result.image, tangents=result.tangents).image,
+        render(scene.low, camera=camera, size=size).image,
+    ]
+    coverage = preview(result.image, result.miss_mask, result.padded)[:, -result.image.shape[1] :]
+    rows = (np.arange(size) * coverage.shape[0]) // size
+    columns = (np.arange(size) * coverage.shape[1]) // size
+    panels.append(coverage[rows][:, columns])
+    gap = np.ones((size, 6, 3), np.float32)
+    return np.concatenate([part for panel in panels for part in (panel, gap)][:-1], axis=1)
