@@ -1,7 +1,7 @@
 """numba kernels of :mod:`tangentkit.tangents` (compiled on first use, cached on disk).
 
 Kept apart so that ``import tangentkit.tangents`` does not import numba, and so that numba can cache
-them (one signature each: float64, float32 and int64 arrays only).
+them. Each compiles for one signature: ``tangents`` passes read-only float64 / int64 / uint64 arrays.
 """
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-# Relative tolerances of the float64 computation. Positions are first moved to the unit box around
-# their centre, so these do not depend on the mesh's size or position.
-_PARALLEL = 1e-10  # |a x b| <= this * |a| |b|: the two vectors count as parallel (zero area)
+# Relative tolerances of the float64 steps (positions are first brought near the unit box by a
+# power-of-two scale, and the tests compare with edge lengths, so nothing depends on the mesh's size).
+_PARALLEL = 1e-10  # lengyel: |det| <= this * |e1| |e2| in UV counts as zero UV area
 _TINY = 1e-12  # a projected unit vector shorter than this counts as zero (it was parallel to the normal)
 # The reference computes cosines in float32 and compares them with cos(180 deg) = -1 exactly, so two
 # tangents closer than about 2^-25 in cosine to antiparallel fall into different subgroups there.

@@ -24,11 +24,10 @@ __all__ = ["corner_tangents", "vertex_tangents", "weld", "METHODS"]
 
 METHODS = ("mikktspace", "lengyel", "analytic")
 
-# Relative tolerances (positions are first brought near the unit box, see _box, and the tests are
-# relative to edge lengths, so these do not depend on the mesh's size or position); the numba kernels
-# in _tangent_kernels use the same.
-_PARALLEL = 1e-10  # |a x b| <= this * |a| |b|: the two vectors count as parallel (zero UV area)
-_TINY = 1e-12  # a projected unit vector shorter than this counts as zero (it was parallel to the normal)
+# A projected unit vector shorter than this counts as zero (it was parallel to the normal); the numba
+# kernels in _tangent_kernels use the same value and relative tests (positions first brought near the
+# unit box, see _box), so nothing depends on the mesh's size or position.
+_TINY = 1e-12
 _PARALLEL_FROM = 100_000  # triangles (or weld rows): below this the kernels run on one thread
 
 
