@@ -250,7 +250,7 @@ def random_rotation(values):
 
 
 quaternions = st.lists(st.floats(-1, 1), min_size=4, max_size=4).filter(lambda q: np.linalg.norm(q) > 0.1)
-PROPERTY = settings(max_examples=12, deadline=None)
+PROPERTY = settings(max_examples=12, deadline=None, derandomize=True)  # reproducible examples
 
 
 @pytest.mark.parametrize("method", METHODS)
