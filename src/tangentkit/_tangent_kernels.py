@@ -18,6 +18,7 @@ _TINY = 1e-12  # a projected unit vector shorter than this counts as zero (it wa
 # The reference computes cosines in float32 and compares them with cos(180 deg) = -1 exactly, so two
 # tangents closer than about 2^-25 in cosine to antiparallel fall into different subgroups there.
 _ANTIPARALLEL = -1.0 + 2.0**-25
+_TINY2 = _TINY * _TINY
 
 
 @njit(inline="always")
@@ -107,11 +108,25 @@ def weld_rows(a, b, c, d):
 
 
 @njit(inline="always")
-def normalize_or_zero(x, y, z, tiny):
-    length = math.sqrt(x * x + y * y + z * z)
-    if length > tiny:
-        return x / length, y / length, z / length, True
+def normalize_or_zero(x, y, z, tiny_squared):
+    """The unit vector along (x, y, z), or zero (and False) when its squared length is <= ``tiny_squared``."""
+    squared = x * x + y * y + z * z
+    if squared > tiny_squared:
+        inverse = 1.0 / math.sqrt(squared)
+        return x * inverse, y * inverse, z * inverse, True
     return 0.0, 0.0, 0.0, False
+
+
+@njit(inline="always")
+def antiparallel(dot, squared_a, squared_b):
+    """Whether two vectors (``dot``, squared lengths) are within float32 resolution of antiparallel.
+
+    The reference normalizes both and compares the cosine with -1; a vector shorter than _TINY is zero
+    there (cosine 0), never antiparallel.
+    """
+    if dot >= 0.0 or squared_a <= _TINY2 or squared_b <= _TINY2:
+        return False
+    return dot * dot >= _ANTIPARALLEL * _ANTIPARALLEL * squared_a * squared_b
 
 @njit(inline="always")
 def fallback_axis(nx, ny, nz):
@@ -166,23 +181,21 @@ def flood(seed, lab, slot_corner, slot_of, out_nb, in_nb, slot_label, orient, wi
 
 @njit(parallel=True)
 def _prepare(raw, raw_normals, uvs, centre, extent):
-    """Unit-box positions (float64 and float32), unit normals, float32 UVs."""
+    """Positions near the unit box (float32), unit normals, float32 UVs."""
     n = raw.shape[0]
-    positions = np.empty((n, 3))
     p32 = np.empty((n, 3), np.float32)
     normals = np.empty((n, 3))
     uv32 = np.empty((n, 2), np.float32)
     for v in prange(n):
         for c in range(3):
-            positions[v, c] = (raw[v, c] - centre[c]) / extent
-            p32[v, c] = np.float32(positions[v, c])
+            p32[v, c] = np.float32((raw[v, c] - centre[c]) / extent)
         x, y, z = raw_normals[v, 0], raw_normals[v, 1], raw_normals[v, 2]
         length = math.sqrt(x * x + y * y + z * z)
         if length > 0.0:
             x, y, z = x / length, y / length, z / length
         normals[v, 0], normals[v, 1], normals[v, 2] = x, y, z
         uv32[v, 0], uv32[v, 1] = np.float32(uvs[v, 0]), np.float32(uvs[v, 1])
-    return positions, p32, normals, uv32
+    return p32, normals, uv32
 
 
 @njit(cache=True, parallel=True)
@@ -195,7 +208,7 @@ def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
     """
     m = faces.shape[0]
     n = raw.shape[0]
-    positions, p32, normals, uv32 = _prepare(raw, raw_normals, uvs, centre, extent)
+    p32, normals, uv32 = _prepare(raw, raw_normals, uvs, centre, extent)
     zero32, one32, tiny32 = np.float32(0.0), np.float32(1.0), np.float32(1.1754944e-38)  # FLT_MIN
     # 1. triangles with two bit-identical corner positions are degenerate: set aside, fixed at the end
     good = np.empty(m, np.bool_)
@@ -216,7 +229,7 @@ def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
     orient = np.zeros(g, np.bool_)
     with_any = np.ones(g, np.bool_)
     proj_s = np.empty((3 * g, 3))
-    proj_t = np.empty((3 * g, 3))
+    proj_t = np.empty((3 * g, 4))
     angle = np.empty(3 * g)
     for t in prange(g):
         f = order[t]
@@ -248,25 +261,32 @@ def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
             if with_any[t]:
                 angle[c] = -1.0
                 proj_s[c, 0], proj_s[c, 1], proj_s[c, 2] = 0.0, 0.0, 0.0
-                proj_t[c, 0], proj_t[c, 1], proj_t[c, 2] = 0.0, 0.0, 0.0
+                proj_t[c, 0], proj_t[c, 1], proj_t[c, 2], proj_t[c, 3] = 0.0, 0.0, 0.0, 0.0
                 continue
-            v, nxt, prev = verts[t, i], verts[t, (i + 1) % 3], verts[t, (i + 2) % 3]
+            v = verts[t, i]
             nx, ny, nz = normals[v, 0], normals[v, 1], normals[v, 2]
             sx, sy, sz = np.float64(tan_s[t, 0]), np.float64(tan_s[t, 1]), np.float64(tan_s[t, 2])
             d = nx * sx + ny * sy + nz * sz
-            proj_s[c, 0], proj_s[c, 1], proj_s[c, 2], _ = normalize_or_zero(sx - d * nx, sy - d * ny, sz - d * nz, _TINY)
+            proj_s[c, 0], proj_s[c, 1], proj_s[c, 2], _ = normalize_or_zero(sx - d * nx, sy - d * ny, sz - d * nz, _TINY2)
             sx, sy, sz = np.float64(tan_t[t, 0]), np.float64(tan_t[t, 1]), np.float64(tan_t[t, 2])
             d = nx * sx + ny * sy + nz * sz
-            proj_t[c, 0], proj_t[c, 1], proj_t[c, 2], _ = normalize_or_zero(sx - d * nx, sy - d * ny, sz - d * nz, _TINY)
-            px, py, pz = positions[v, 0], positions[v, 1], positions[v, 2]
-            ax, ay, az = positions[prev, 0] - px, positions[prev, 1] - py, positions[prev, 2] - pz
-            bx, by, bz = positions[nxt, 0] - px, positions[nxt, 1] - py, positions[nxt, 2] - pz
-            la = math.sqrt(ax * ax + ay * ay + az * az)
-            lb = math.sqrt(bx * bx + by * by + bz * bz)
+            # dP/dv only takes part in the antiparallel test: kept unnormalized, with its squared length
+            x, y, z = sx - d * nx, sy - d * ny, sz - d * nz
+            proj_t[c, 0], proj_t[c, 1], proj_t[c, 2], proj_t[c, 3] = x, y, z, x * x + y * y + z * z
+            # the edges to the previous and the next corner, in float32 as the reference
+            prev, nxt = verts[t, (i + 2) % 3], verts[t, (i + 1) % 3]
+            ax = np.float64(p32[prev, 0] - p32[v, 0])
+            ay = np.float64(p32[prev, 1] - p32[v, 1])
+            az = np.float64(p32[prev, 2] - p32[v, 2])
+            bx = np.float64(p32[nxt, 0] - p32[v, 0])
+            by = np.float64(p32[nxt, 1] - p32[v, 1])
+            bz = np.float64(p32[nxt, 2] - p32[v, 2])
+            la = ax * ax + ay * ay + az * az
+            lb = bx * bx + by * by + bz * bz
             d = nx * ax + ny * ay + nz * az
-            ax, ay, az, _ = normalize_or_zero(ax - d * nx, ay - d * ny, az - d * nz, _TINY * la)
+            ax, ay, az, _ = normalize_or_zero(ax - d * nx, ay - d * ny, az - d * nz, _TINY2 * la)
             d = nx * bx + ny * by + nz * bz
-            bx, by, bz, _ = normalize_or_zero(bx - d * nx, by - d * ny, bz - d * nz, _TINY * lb)
+            bx, by, bz, _ = normalize_or_zero(bx - d * nx, by - d * ny, bz - d * nz, _TINY2 * lb)
             angle[c] = math.acos(min(1.0, max(-1.0, ax * bx + ay * by + az * bz)))
     # 3. the fan of every welded vertex: its corners ("slots"), in triangle order (a counting sort),
     #    each with the triangle's next and previous vertex
@@ -392,7 +412,7 @@ def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
                         continue
                     cs = proj_s[c, 0] * proj_s[c2, 0] + proj_s[c, 1] * proj_s[c2, 1] + proj_s[c, 2] * proj_s[c2, 2]
                     ct = proj_t[c, 0] * proj_t[c2, 0] + proj_t[c, 1] * proj_t[c2, 1] + proj_t[c, 2] * proj_t[c2, 2]
-                    if not (cs > _ANTIPARALLEL and ct > _ANTIPARALLEL):
+                    if not cs > _ANTIPARALLEL or antiparallel(ct, proj_t[c, 3], proj_t[c2, 3]):
                         split = True
             for k in range(lo, hi):
                 if slot_label[k] != lab:
@@ -408,7 +428,7 @@ def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
                     if split and not own and k2 != k:
                         cs = proj_s[c, 0] * proj_s[c2, 0] + proj_s[c, 1] * proj_s[c2, 1] + proj_s[c, 2] * proj_s[c2, 2]
                         ct = proj_t[c, 0] * proj_t[c2, 0] + proj_t[c, 1] * proj_t[c2, 1] + proj_t[c, 2] * proj_t[c2, 2]
-                        take = cs > _ANTIPARALLEL and ct > _ANTIPARALLEL
+                        take = cs > _ANTIPARALLEL and not antiparallel(ct, proj_t[c, 3], proj_t[c2, 3])
                     if take:
                         sx += angle[c2] * proj_s[c2, 0]
                         sy += angle[c2] * proj_s[c2, 1]
@@ -449,15 +469,14 @@ def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
 def lengyel(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
     """Lengyel's per-vertex sums. Fills ``out`` (3m, 4); returns (zero UV area, fallback) counts.
 
-    ``centre`` and ``extent`` map positions into the unit box; normals are normalized. Each triangle adds ``|det| dP/du`` (its dP/du
-    weighted by its UV area) to an accumulator per welded vertex and UV orientation; a corner's
+    Edges are scaled by ``extent`` (a power of two; ``centre`` is unused: edges do not depend on it);
+    normals are normalized. Each triangle adds ``|det| dP/du`` (its dP/du weighted by its UV area) to an accumulator per welded vertex and UV orientation; a corner's
     tangent is its accumulator made perpendicular to the normal; ``w`` is the triangle's UV orientation.
     A zero-UV-area triangle adds nothing, counts as ``w = +1`` and reads the other orientation's
     accumulator when its own is empty.
     """
     m = faces.shape[0]
     n = raw.shape[0]
-    positions, _, normals, _ = _prepare(raw, raw_normals, uvs, centre, extent)
     weighted = np.empty((m, 3))
     negative = np.zeros(m, np.bool_)
     flat = np.zeros(m, np.bool_)
@@ -473,8 +492,8 @@ def lengyel(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
         sign = 1.0 if det > 0.0 else -1.0
         negative[f] = det < 0.0
         for c in range(3):
-            e1 = positions[i1, c] - positions[i0, c]
-            e2 = positions[i2, c] - positions[i0, c]
+            e1 = (raw[i1, c] - raw[i0, c]) / extent
+            e2 = (raw[i2, c] - raw[i0, c]) / extent
             weighted[f, c] = sign * (e1 * d2v - e2 * d1v)
     sums = np.zeros((2 * n, 3))
     for f in range(m):
@@ -490,14 +509,16 @@ def lengyel(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
         w = -1.0 if negative[f] else 1.0
         for i in range(3):
             v = weld_id[faces[f, i]]
-            nx, ny, nz = normals[v, 0], normals[v, 1], normals[v, 2]
+            nx, ny, nz = raw_normals[v, 0], raw_normals[v, 1], raw_normals[v, 2]
+            length = math.sqrt(nx * nx + ny * ny + nz * nz)  # never zero: checked before
+            nx, ny, nz = nx / length, ny / length, nz / length
             ok = False
             for attempt in range(2 if flat[f] else 1):
                 slot = 2 * v + (side if attempt == 0 else 1 - side)
                 x, y, z = sums[slot, 0], sums[slot, 1], sums[slot, 2]
                 length = math.sqrt(x * x + y * y + z * z)
                 d = nx * x + ny * y + nz * z
-                x, y, z, ok = normalize_or_zero(x - d * nx, y - d * ny, z - d * nz, _TINY * length)
+                x, y, z, ok = normalize_or_zero(x - d * nx, y - d * ny, z - d * nz, _TINY2 * length * length)
                 if ok:
                     break
             if not ok:
