@@ -28,7 +28,7 @@ METHODS = ("mikktspace", "lengyel", "analytic")
 # kernels in _tangent_kernels use the same value and relative tests (positions first brought near the
 # unit box, see _box), so nothing depends on the mesh's size or position.
 _TINY = 1e-12
-_PARALLEL_FROM = 100_000  # triangles (or weld rows): below this the kernels run on one thread
+_PARALLEL_FROM = 20_000  # triangles (or weld rows): below this the kernels run on one thread
 
 
 def _kernels():
