@@ -468,3 +468,19 @@ def test_smooth_ray_directions_average_hard_edges():
     # a vertex duplicated with the same normal (a UV seam) does not pull the average towards its face
     seam = tk.Mesh(np.vstack([cube.positions, cube.positions[:1]]), np.vstack([cube.faces, [[24, 1, 2]]]), normals=np.vstack([cube.normals, cube.normals[:1]]))
     assert np.allclose(_smooth_directions(seam, seam.normals)[[0, 24]], cube.positions[0] / np.sqrt(3.0))
+
+
+def test_cli_bake_warns_about_overlapping_uvs_and_bakes(tmp_path, capsys):
+    low = plane(2)
+    doubled = tk.Mesh(
+        np.vstack([low.positions, low.positions]),
+        np.vstack([low.faces, low.faces + low.n_vertices]),
+        normals=np.vstack([low.normals] * 2),
+        uvs=np.vstack([low.uvs] * 2),
+    )
+    tk.save(doubled, tmp_path / "doubled.obj")
+    tk.save(plane(4, z=-0.01), tmp_path / "high.obj")
+    assert cli("bake", tmp_path / "high.obj", tmp_path / "doubled.obj", "-o", tmp_path / "map.png", "--size", 8) == 0
+    captured = capsys.readouterr()
+    assert "warning: the low mesh's UVs overlap" in captured.err and "8x8" in captured.out
+    assert (tmp_path / "map.png").is_file()
