@@ -176,3 +176,17 @@ def test_default_mikktspace_tangents_on_a_torus():
     assert tk.check_normal_map(high, low, good, size=64).passed
     other = tk.procedural_bump(low, size=64, depth=DEPTH, width=WIDTH, tangents=orthonormal_tangents(low))
     assert not tk.check_normal_map(high, low, other, size=64).passed
+
+
+@pytest.mark.parametrize("mirror", [False, True])
+def test_a_baked_map_passes_end_to_end(mirror):
+    # the baker's map of the bumped torus (geometric bumps, UV charts, mirrored charts with w = -1)
+    from tangentkit import scenes
+
+    scene = scenes.bumped_torus(high_resolution=(240, 120), mirror=mirror)
+    baked = tk.bake_normal_map(scene.high, scene.low, size=128).image
+    result = tk.check_normal_map(scene.high, scene.low, baked, size=80)
+    assert result.passed, result.summary()
+    assert result.view_p95_angle < 3.0 and result.texel_p95_angle < 0.5
+    flipped = tk.check_normal_map(scene.high, scene.low, baked * [1, -1, 1] + [0, 1, 0], size=80)
+    assert not flipped.passed and flipped.view_mean_angle > 10

@@ -2,10 +2,12 @@
 
 Two independent measurements, both through the renderer's decode (:mod:`tangentkit.tangentspace`):
 
-* **views**: render the high mesh (its own normals) and the low mesh with the map from several views
-  around the bounding sphere; per pixel where both are fully visible at the same depth, the angle between
-  the two shading normals, and the difference of the shaded pictures. The low mesh without the map is
-  rendered too: a right map must remove most of the normal error the bare low mesh has.
+* **views**: render the high mesh (its own normals), the low mesh with the map and the low mesh without
+  it from several views around the bounding sphere. Per pixel, the angle between the low + map shading
+  normal and the high normal belonging to the low surface point the pixel shows (found by the baker's
+  ray, below), so parallax between the two surfaces is not counted as a map error; the same for the
+  bare low mesh, which a right map must improve on by far; and the difference of the shaded pictures
+  of high and low + map where both show a surface.
 * **texels**: for every texel whose centre a low triangle covers, decode the texel with the low frame
   there and compare it with the high normal found the way a baker finds it (a ray from ``p + front * n``
   back along the smooth normal ``n`` for at most ``front + rear``, first high hit).
@@ -39,7 +41,8 @@ class CheckResult:
     reasons : tuple of str
         One line per failed criterion (empty when passed).
     view_mean_angle, view_p95_angle : float
-        Degrees between the high and the low + map shading normals over the compared pixels of all views.
+        Degrees between the low + map shading normal of each compared pixel and the high normal of the
+        low surface point it shows, over all views.
     plain_mean_angle : float
         The same mean for the low mesh without the map (what the map has to correct).
     error_ratio : float
@@ -58,7 +61,7 @@ class CheckResult:
     high, mapped, plain : (v, h, w, 3) float32
         Renders of each view: high mesh, low mesh with the map, low mesh without it.
     angles : (v, h, w) float64
-        Per-pixel angle (degrees) high vs low + map, NaN where not compared.
+        Per-pixel angle (degrees) of the view statistics, NaN where not compared.
     texel_angles : (H, W) float64
         Per-texel angle (degrees), NaN where not covered or the ray missed.
     thresholds : dict
@@ -277,10 +280,11 @@ def check_normal_map(
     Notes
     -----
     The map is sampled bilinearly at level 0 (no mip-mapping), as the high mesh's normals are sampled
-    once per ray; with ``samples > 1`` both renders average their sample normals alike. Pixels are
-    compared where both renders are fully covered (also in the 4 neighbours, which drops
-    silhouettes) and the two hits lie within ``3 (front + rear)`` of each other along the ray (so a part of
-    the high mesh that the low mesh does not have does not count as a map error).
+    once per ray; with ``samples > 1`` the low + map normal is the mean of the pixel's samples. A pixel's
+    angle compares it with the high normal that the baker's ray from the low surface point at the pixel
+    centre finds; pixels are compared where the low render is fully covered (also in the 4 neighbours,
+    which drops silhouettes) and that ray hit. The image difference is taken where both renders are
+    fully covered and their hits lie within ``3 (front + rear)`` of each other along the view ray.
     """
     from .raster import rasterize_uv
     from .raycast import RayCaster
@@ -341,6 +345,7 @@ def check_normal_map(
     ambient = _colour("global_ambient", 0.2)
     background = _colour("background", 0.0)
 
+    smooth_corners = directions[low.faces]  # (m, 3, 3) ray directions per corner
     renders = {"high": [], "mapped": [], "plain": []}
     angles = np.full((len(cameras), height, width), np.nan)
     plain_angles = []
@@ -352,13 +357,23 @@ def check_normal_map(
             a = _render_surface(high_surface, *args, None, None, y, False, False)
             b = _render_surface(low_surface, *args, chain, None, y, False, False)
             c = _render_surface(low_surface, *args, None, None, y, False, False)
-            compared = _erode(a.coverage == 1) & _erode(b.coverage == 1)
+            # the image difference: where both renders show a surface at about the same depth
+            both = _erode(a.coverage == 1) & _erode(b.coverage == 1)
             gap = np.zeros((height, width))
-            gap[compared] = np.abs(a.depth[compared] - b.depth[compared])
-            compared &= gap <= 3.0 * (front + rear)  # slack for rays at grazing angles
-            angles[index][compared] = _angles(a.normals[compared], b.normals[compared])
-            plain_angles.append(_angles(a.normals[compared], c.normals[compared]))
-            differences.append(np.abs(a.image[compared] - b.image[compared]).mean(axis=1))
+            gap[both] = np.abs(a.depth[both] - b.depth[both])
+            both &= gap <= 3.0 * (front + rear)  # slack for rays at grazing angles
+            differences.append(np.abs(a.image[both] - b.image[both]).mean(axis=1))
+            # the normal angle: at the low surface point each pixel shows, against the high normal a
+            # baker's ray finds for that point (so parallax between the two surfaces is not counted)
+            compared = _erode(b.coverage == 1)
+            centres = camera.rays(height, width, 1)[0][:, :, 0][compared]
+            hits = low_surface.caster.first_hit(np.broadcast_to(camera.position, centres.shape), centres)
+            truth, found = _high_normals(high_surface, low_surface, smooth_corners, hits.triangles, hits.barycentrics, front, rear)
+            rows = np.flatnonzero(compared)[found]
+            compared[:] = False
+            compared.flat[rows] = True
+            angles[index][compared] = _angles(b.normals[compared], truth)
+            plain_angles.append(_angles(c.normals[compared], truth))
             for key, value in (("high", a), ("mapped", b), ("plain", c)):
                 renders[key].append(value.image)
             bar.update(1)
@@ -449,10 +464,33 @@ def _ray_extents(caster, low: Mesh, smooth: np.ndarray) -> tuple[float, float]:
     return front, rear
 
 
+def _high_normals(high_surface, low_surface, smooth_corners, triangles, barycentrics, front, rear):
+    """The high normal a baker's ray finds for low surface points, and which rays found one.
+
+    Ray model: from ``p + front * d`` along ``-d`` for at most ``front + rear`` (``d`` the interpolated
+    smooth direction), first high hit; the high normal is interpolated there. Points with
+    ``triangles == -1`` (nothing there) find nothing.
+    """
+    from .shading import _length, _lerp
+
+    triangles = np.asarray(triangles)
+    valid = triangles >= 0
+    tri = np.where(valid, triangles, 0)
+    points = _lerp(barycentrics, low_surface.corner_positions[tri])
+    ray = _lerp(barycentrics, smooth_corners[tri])
+    length = _length(ray)
+    valid &= length[:, 0] > 1e-9
+    ray = np.where(valid[:, None], ray / np.where(length > 0, length, 1.0), [0.0, 0.0, 1.0])
+    hits = high_surface.caster.first_hit(points + front * ray, -ray, max_distance=front + rear)
+    found = hits.hit & valid
+    corners = 3 * hits.triangles[found][:, None] + np.arange(3)
+    truth = _lerp(hits.barycentrics[found], high_surface.corner_normals[corners])
+    return truth / _length(truth).clip(1e-300), found
+
+
 def _texel_angles(high_surface, low, low_surface, smooth, map_image, y, front, rear, rasterize_uv, progress, progress_bar):
     """Per texel: angle between the decoded map and the high normal a baker's ray finds there (NaN where
     not covered or missed), and the (h, w) mask of texels whose centre a low triangle covers."""
-    from .shading import _length, _lerp
     from .tangentspace import decode_normals, interpolate_frames
 
     h, w = map_image.shape[:2]
@@ -468,16 +506,8 @@ def _texel_angles(high_surface, low, low_surface, smooth, map_image, y, front, r
         for start in range(0, texels.size, _CHUNK):
             part = slice(start, start + _CHUNK)
             tri, bary = triangles[part], weights[part]
-            points = _lerp(bary, low_surface.corner_positions[tri])
-            ray = _lerp(bary, directions[tri])
-            ray /= _length(ray).clip(1e-300)
-            valid = _length(ray)[:, 0] > 0.5
-            hits = high_surface.caster.first_hit(points + front * ray, np.where(valid[:, None], -ray, [0.0, 0.0, 1.0]), max_distance=front + rear)
-            hit = hits.hit & valid
+            truth, hit = _high_normals(high_surface, low_surface, directions, tri, bary, front, rear)
             rows = np.flatnonzero(hit)
-            corners = 3 * hits.triangles[rows][:, None] + np.arange(3)
-            truth = _lerp(hits.barycentrics[rows], high_surface.corner_normals[corners])
-            truth /= _length(truth).clip(1e-300)
             frames = interpolate_frames(low_surface.corner_tangents, low_surface.corner_normals, tri[rows], bary[rows])
             decoded = decode_normals(flat_map[texels[part][rows]], frames, y=y)
             out[texels[part][rows]] = _angles(decoded, truth)
