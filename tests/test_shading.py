@@ -291,3 +291,14 @@ def test_framing_fits_the_bounding_sphere_in_the_picture(sphere):
         rows = np.flatnonzero(coverage.any(axis=1))
         expected = np.tan(np.arcsin(np.sin(np.radians(15)) / 1.05)) / np.tan(np.radians(15))
         assert (rows[-1] - rows[0] + 1) / 64 == pytest.approx(expected, abs=2 / 64)
+
+
+def test_base_colour_and_normal_map_combine():
+    a = np.radians(50)
+    rgb = np.float32([(np.sin(a) + 1) / 2, 0.5, (np.cos(a) + 1) / 2])
+    camera = tk.Camera(position=(0, 0, 4), up=(0, 1, 0), fov=20)
+    picture = tk.render(flat_quad(), camera=camera, light=tk.Light(direction=(0, 0, 1)), material=tk.Material(specular=0.0),
+                        normal_map=np.tile(rgb, (8, 8, 1)), base_color=np.tile(np.float32([1.0, 0.5, 0.0]), (4, 4, 1)),
+                        tangents=quad_tangents(), size=9)
+    lambert = 0.8 * np.cos(a)
+    assert picture.image[4, 4] == pytest.approx([0.04 + lambert, 0.04 + 0.5 * lambert, 0.04], abs=1e-6)
