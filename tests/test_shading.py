@@ -302,3 +302,16 @@ def test_base_colour_and_normal_map_combine():
                         tangents=quad_tangents(), size=9)
     lambert = 0.8 * np.cos(a)
     assert picture.image[4, 4] == pytest.approx([0.04 + lambert, 0.04 + 0.5 * lambert, 0.04], abs=1e-6)
+
+
+def test_render_cli_with_a_texture(tmp_path, capsys):
+    tk.save(flat_quad(), tmp_path / "quad.obj")
+    tk.write_image(tmp_path / "red.png", np.tile(np.float32([1.0, 0.0, 0.0]), (4, 4, 1)), bits=8)
+    out = tmp_path / "red_quad.png"
+    assert main(["render", str(tmp_path / "quad.obj"), "--texture", str(tmp_path / "red.png"), "-o", str(out), "--size", "24", "--up", "y"]) == 0
+    picture = tk.read_image(out)
+    inside = picture[12, 12]
+    # green and blue get no diffuse light, only ambient and the white highlight; red gets all three
+    assert inside[0] > inside[1] + 0.3 and abs(inside[1] - inside[2]) < 1e-4
+    assert "texture" in capsys.readouterr().out.strip().splitlines()[-1]
+    assert main(["render", str(tmp_path / "quad.obj"), "-o", str(out), "--samples", "0"]) == 2
