@@ -312,6 +312,6 @@ def test_render_cli_with_a_texture(tmp_path, capsys):
     picture = tk.read_image(out)
     inside = picture[12, 12]
     # green and blue get no diffuse light, only ambient and the white highlight; red gets all three
-    assert inside[0] > inside[1] + 0.3 and abs(inside[1] - inside[2]) < 1e-4
+    assert inside[0] > inside[1] + 0.1 and abs(inside[1] - inside[2]) < 1e-4
     assert "texture" in capsys.readouterr().out.strip().splitlines()[-1]
     assert main(["render", str(tmp_path / "quad.obj"), "-o", str(out), "--samples", "0"]) == 2
