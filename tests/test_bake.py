@@ -289,8 +289,8 @@ def test_low_without_uvs_points_at_unwrap():
 @pytest.mark.parametrize(
     "options, message",
     [
-        ({"size": -3}, "size must be a positive integer, got -3"),
-        ({"size": 2.5}, "size must be a positive integer, got 2.5"),
+        ({"size": -3}, r"size must be a positive integer or \(height, width\), got -3"),
+        ({"size": 2.5}, r"size must be a positive integer or \(height, width\), got 2.5"),
         ({"size": 8, "samples": 0}, "samples must be a positive integer, got 0"),
         ({"size": 8, "padding": -1}, "padding must be an integer >= 0, got -1"),
         ({"size": 8, "front": -1.0}, r"front must be a finite distance >= 0, got -1\.0"),

@@ -9,9 +9,9 @@ import warnings
 
 import numpy as np
 
-from ._errors import MeshError
+from ._errors import MeshError, OptionError
 
-__all__ = ["float_array", "index_array", "DegenerateGeometryWarning", "warn_degenerate"]
+__all__ = ["float_array", "index_array", "count", "image_size", "DegenerateGeometryWarning", "warn_degenerate"]
 
 
 class DegenerateGeometryWarning(UserWarning):
@@ -68,3 +68,25 @@ def warn_degenerate(count: int, what: str, fallback: str, *, stacklevel: int = 3
     """Warn once for ``count`` degenerate items (nothing when ``count`` is 0)."""
     if count:
         warnings.warn(f"{count} {what}: {fallback}", DegenerateGeometryWarning, stacklevel=stacklevel)
+
+
+def count(name: str, value, *, minimum: int = 1) -> int:
+    """``value`` as an int ``>= minimum`` (bools and floats refused), or raise OptionError."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum:
+        kind = "a positive integer" if minimum == 1 else f"an integer >= {minimum}"
+        raise OptionError(f"{name} must be {kind}, got {value!r}")
+    return int(value)
+
+
+def image_size(size, name: str = "size") -> tuple[int, int]:
+    """``N`` (for N x N) or ``(height, width)`` as a pair of positive ints, or raise OptionError."""
+    pair = (size, size) if isinstance(size, (int, np.integer)) and not isinstance(size, (bool, np.bool_)) else size
+    try:
+        ok = len(pair) == 2 and all(
+            isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) and v > 0 for v in pair
+        )
+    except TypeError:
+        ok = False
+    if not ok:
+        raise OptionError(f"{name} must be a positive integer or (height, width), got {size!r}")
+    return int(pair[0]), int(pair[1])

@@ -23,7 +23,8 @@ from typing import Literal
 import numpy as np
 
 from ._errors import MeshError, OptionError
-from ._validate import float_array, warn_degenerate
+from ._validate import count as _count
+from ._validate import float_array, image_size, warn_degenerate
 from .mesh import Mesh
 
 __all__ = ["bake_normal_map", "BakeResult", "BakeWarning", "dilate", "DEFAULT_PADDING"]
@@ -356,20 +357,6 @@ def _dilate_in_place(image: np.ndarray, mask: np.ndarray, padding: int) -> np.nd
 # the bake
 
 
-def _count(name: str, value, *, minimum: int = 1) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum:
-        kind = "a positive integer" if minimum == 1 else f"an integer >= {minimum}"
-        raise OptionError(f"{name} must be {kind}, got {value!r}")
-    return int(value)
-
-
-def _size(size) -> tuple[int, int]:
-    if isinstance(size, (tuple, list)) and len(size) == 2:
-        return _count("size height", size[0]), _count("size width", size[1])
-    side = _count("size", size)
-    return side, side
-
-
 def _distance(name: str, value) -> float | None:
     if value is None:
         return None
@@ -596,7 +583,7 @@ def bake_normal_map(
     timings: dict[str, float] = {}
     if not isinstance(high, Mesh) or not isinstance(low, Mesh):
         raise MeshError(f"high and low must be tangentkit.Mesh, got {type(high).__name__} and {type(low).__name__}")
-    height, width = _size(size)
+    height, width = image_size(size)
     samples = _count("samples", samples)
     front, rear = _distance("front", front), _distance("rear", rear)
     padding = _count("padding", padding, minimum=0)

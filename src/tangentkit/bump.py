@@ -24,7 +24,8 @@ from typing import Literal
 import numpy as np
 
 from ._errors import MeshError, OptionError
-from ._validate import warn_degenerate
+from ._validate import count as _positive_int
+from ._validate import image_size, warn_degenerate
 from .mesh import Mesh
 
 __all__ = ["procedural_bump", "bumped_normals", "height_to_normal", "normal_mipmaps", "MipChain", "toksvig_shininess"]
@@ -54,11 +55,6 @@ def _image(name: str, image, *, channels: tuple[int, ...]) -> np.ndarray:
         raise OptionError(f"{name} contains NaN or Inf")
     return array
 
-
-def _positive_int(name: str, value) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise OptionError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
 
 
 def _finite_float(name: str, value) -> float:
@@ -313,17 +309,6 @@ def height_to_normal(
 # procedural bumps
 
 
-def _map_size(size) -> tuple[int, int]:
-    pair = (size, size) if isinstance(size, (int, np.integer)) else size
-    try:
-        ok = len(pair) == 2 and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v > 0 for v in pair)
-    except TypeError:
-        ok = False
-    if not ok:
-        raise OptionError(f"size must be a positive integer or (height, width), got {size!r}")
-    return int(pair[0]), int(pair[1])
-
-
 def _pad_charts(image: np.ndarray, covered: np.ndarray, passes: int) -> np.ndarray:
     """Grow covered texels outward ``passes`` times: an empty texel takes the mean of its covered 4-neighbours."""
     image = image.copy()
@@ -411,7 +396,7 @@ def procedural_bump(
         raise MeshError(f"procedural_bump needs a tangentkit.Mesh, got {type(mesh).__name__}")
     if mesh.uvs is None:
         raise MeshError(f"mesh {mesh.name + ' ' if mesh.name else ''}has no UVs; a normal map needs them")
-    height, width_texels = _map_size(size)
+    height, width_texels = image_size(size)
     depth = _finite_float("depth", depth)
     frequency = _finite_float("width", width)
     samples = _positive_int("samples", samples)

@@ -24,6 +24,7 @@ from typing import Literal
 import numpy as np
 
 from ._errors import MeshError, OptionError
+from ._validate import image_size
 from .mesh import Mesh
 
 __all__ = ["check_normal_map", "CheckResult"]
@@ -288,7 +289,7 @@ def check_normal_map(
     """
     from .raster import rasterize_uv
     from .raycast import RayCaster
-    from .shading import Camera, Light, Material, _colour, _render_surface, _samples, _size, _Surface, _texture, default_light
+    from .shading import Camera, Light, Material, _colour, _render_surface, _samples, _Surface, _texture, default_light
     from .bump import MipChain
     from ._progress import progress as _progress
 
@@ -298,7 +299,7 @@ def check_normal_map(
     if low.uvs is None:
         raise MeshError(f"the low mesh {low.name + ' ' if low.name else ''}has no UVs; a normal map needs them")
     map_image = _texture("image", image, (3, 4))[:, :, :3]
-    height, width = _size(size)
+    height, width = image_size(size)
     samples = _samples(samples)
     if y not in ("+", "-"):
         raise OptionError(f"y must be '+' (OpenGL, glTF, Blender) or '-' (DirectX), got {y!r}")

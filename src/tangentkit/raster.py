@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._errors import OptionError
-from ._validate import float_array, index_array
+from ._validate import count, float_array, index_array
 
 __all__ = ["rasterize_uv", "UVRaster"]
 
@@ -90,10 +90,7 @@ def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1) -> UV
     """
     uvs = float_array("uvs", uvs, 2)
     faces = index_array("faces", faces, 3, uvs.shape[0])
-    for name, value in (("height", height), ("width", width), ("samples", samples)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise OptionError(f"{name} must be a positive integer, got {value!r}")
-    height, width, samples = int(height), int(width), int(samples)
+    height, width, samples = count("height", height), count("width", width), count("samples", samples)
     if height * width * samples * samples > 2**31 - 1:
         raise OptionError(f"{height}x{width} texels with {samples}x{samples} samples is too many (over 2^31)")
     from ._raster_kernels import compact, conservative_pass, sample_pass

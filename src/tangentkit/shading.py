@@ -33,6 +33,7 @@ import numpy as np
 
 from ._errors import MeshError, OptionError
 from ._progress import progress as _progress
+from ._validate import image_size
 from .mesh import Mesh
 
 __all__ = ["Camera", "Light", "Material", "Rendering", "render"]
@@ -338,17 +339,6 @@ def _texture_lod(duv_x: np.ndarray, duv_y: np.ndarray, shape: tuple[int, int]) -
 # the renderer
 
 
-def _size(size) -> tuple[int, int]:
-    pair = (size, size) if isinstance(size, (int, np.integer)) else size
-    try:
-        ok = len(pair) == 2 and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v > 0 for v in pair)
-    except TypeError:
-        ok = False
-    if not ok:
-        raise OptionError(f"size must be a positive integer or (height, width), got {size!r}")
-    return int(pair[0]), int(pair[1])
-
-
 def _samples(samples) -> int:
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
         raise OptionError(f"samples must be a positive integer (per pixel and axis), got {samples!r}")
@@ -596,7 +586,7 @@ def render(
     material = Material() if material is None else material
     if not isinstance(material, Material):
         raise OptionError(f"material must be a tangentkit.Material, got {type(material).__name__}")
-    height, width = _size(size)
+    height, width = image_size(size)
     samples = _samples(samples)
     if y not in ("+", "-"):
         raise OptionError(f"y must be '+' (OpenGL, glTF, Blender) or '-' (DirectX), got {y!r}")

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._errors import OptionError
-from ._validate import float_array
+from ._validate import count, float_array
 from .mesh import Mesh
 
 __all__ = ["Surface", "Plane", "UVSphere", "Cylinder", "Torus", "plane", "uv_sphere", "cylinder", "torus"]
@@ -41,11 +41,6 @@ def _positive(name: str, value) -> float:
         raise OptionError(f"{name} must be a positive number, got {value!r}")
     return float(value)
 
-
-def _count(name: str, value, least: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
-        raise OptionError(f"{name} must be an integer >= {least}, got {value!r}")
-    return int(value)
 
 
 class Surface:
@@ -82,8 +77,8 @@ class Surface:
 
     def mesh(self, segments: int, rings: int) -> Mesh:
         """The surface sampled on a ``segments`` (along u) by ``rings`` (along v) grid, seam split."""
-        segments = _count("segments", segments, self._least[0])
-        rings = _count("rings", rings, self._least[1])
+        segments = count("segments", segments, minimum=self._least[0])
+        rings = count("rings", rings, minimum=self._least[1])
         u, v = np.meshgrid(np.arange(segments + 1) / segments, np.arange(rings + 1) / rings)
         uvs = np.column_stack([u.ravel(), v.ravel()])
         index = np.arange((rings + 1) * (segments + 1)).reshape(rings + 1, segments + 1)
@@ -138,8 +133,8 @@ class UVSphere(Surface):
 
     def mesh(self, segments: int, rings: int) -> Mesh:
         """Lat-long grid; each pole is a fan of ``segments`` triangles, one pole vertex each at ``u = (i + 1/2) / segments``."""
-        segments = _count("segments", segments, 3)
-        rings = _count("rings", rings, 2)
+        segments = count("segments", segments, minimum=3)
+        rings = count("rings", rings, minimum=2)
         u = np.arange(segments + 1) / segments
         rows = [np.column_stack([(np.arange(segments) + 0.5) / segments, np.zeros(segments)])]
         rows += [np.column_stack([u, np.full(segments + 1, j / rings)]) for j in range(1, rings)]
