@@ -10,7 +10,21 @@ import sys
 COMMANDS = ("demo", "tangents", "unwrap", "bake", "check", "render", "height2normal", "bump")
 
 
+class _Help(argparse.ArgumentDefaultsHelpFormatter):
+    """Show an option's default, except for required options and those whose help explains None."""
+
+    def _get_help_string(self, action):
+        if action.required or action.default is None:
+            return action.help
+        return super()._get_help_string(action)
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        if kwargs.get("formatter_class") is argparse.ArgumentDefaultsHelpFormatter:
+            kwargs["formatter_class"] = _Help
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str):  # one line, exit code 2, no usage dump
         sys.stderr.write(f"{self.prog}: error: {message}\n")
         raise SystemExit(2)
