@@ -94,11 +94,11 @@ def blender_python() -> str | None:
 
 def raw_embree_rate(caster, low, front, rear, size, samples, threads):
     """Rays/s of embreex alone on the bake's rays (sample points of the raster, smooth directions)."""
-    from tangentkit.bake import _lerp, _smooth_directions, _unit
+    from tangentkit.bake import _lerp, ray_directions, _unit
 
     raster = tk.rasterize_uv(low.uvs, low.faces, size, size, samples=samples)
     points = _lerp(low.positions, low.faces, raster.triangles, raster.barycentrics)
-    directions, _ = _unit(_lerp(_smooth_directions(low, low.normals), low.faces, raster.triangles, raster.barycentrics))
+    directions, _ = _unit(_lerp(ray_directions(low, low.normals), low.faces, raster.triangles, raster.barycentrics))
     origins32 = caster._to_embree(points + front * directions)
     directions32 = np.ascontiguousarray(-directions, dtype=np.float32)
     limit32 = np.full(len(points), (front + rear) * caster._scale, dtype=np.float32)

@@ -447,7 +447,7 @@ def test_cli_demo_writes_map_glb_and_picture(tmp_path, capsys):
 
 
 def test_smooth_ray_directions_average_hard_edges():
-    from tangentkit.bake import _smooth_directions
+    from tangentkit.bake import ray_directions
 
     # a cube with hard edges: 24 vertices (4 per face), each with its face's normal
     positions, normals, faces = [], [], []
@@ -462,12 +462,12 @@ def test_smooth_ray_directions_average_hard_edges():
                 normals.append(normal)
             faces += [[base, base + 1, base + 2], [base, base + 2, base + 3]]
     cube = tk.Mesh(positions, faces, normals=normals)
-    directions = _smooth_directions(cube, cube.normals)
+    directions = ray_directions(cube, cube.normals)
     # every corner's rays point along the corner's diagonal, whichever face the vertex belongs to
     assert np.allclose(directions, cube.positions / np.sqrt(3.0))
     # a vertex duplicated with the same normal (a UV seam) does not pull the average towards its face
     seam = tk.Mesh(np.vstack([cube.positions, cube.positions[:1]]), np.vstack([cube.faces, [[24, 1, 2]]]), normals=np.vstack([cube.normals, cube.normals[:1]]))
-    assert np.allclose(_smooth_directions(seam, seam.normals)[[0, 24]], cube.positions[0] / np.sqrt(3.0))
+    assert np.allclose(ray_directions(seam, seam.normals)[[0, 24]], cube.positions[0] / np.sqrt(3.0))
 
 
 def test_cli_bake_warns_about_overlapping_uvs_and_bakes(tmp_path, capsys):

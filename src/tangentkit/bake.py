@@ -369,8 +369,11 @@ def _distance(name: str, value) -> float | None:
     return number
 
 
-def _smooth_directions(mesh: Mesh, normals: np.ndarray) -> np.ndarray:
-    """Per-vertex ray directions: the mean of the distinct unit normals of all vertices at one position."""
+def ray_directions(mesh: Mesh, normals: np.ndarray) -> np.ndarray:
+    """Per-vertex ray directions: the mean of the distinct unit normals of all vertices at one position.
+
+    The baker's ray model; the checker casts its texel rays with the same directions and extents.
+    """
     unit, _ = _unit(normals)
     _, group = np.unique(mesh.positions, axis=0, return_inverse=True)
     group = group.reshape(-1)
@@ -436,8 +439,11 @@ def _chunks(texels: np.ndarray, size: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
-def _default_extents(caster, low: Mesh, directions: np.ndarray) -> tuple[float, float]:
-    """front, rear from the distances between low and high along the ray directions (see bake_normal_map)."""
+def default_ray_extents(caster, low: Mesh, directions: np.ndarray) -> tuple[float, float]:
+    """front, rear from the distances between low and high along the ray directions (see bake_normal_map).
+
+    ``caster`` is a RayCaster of the high mesh; ``directions`` come from :func:`ray_directions`.
+    """
     diagonal = float(np.linalg.norm(np.ptp(low.positions[np.unique(low.faces)], axis=0)))
     stride = max(1, low.n_faces // 20000)
     faces = low.faces[::stride]
@@ -614,7 +620,7 @@ def bake_normal_map(
     tangents = float_array("tangents", tangents, 4, rows=3 * low.n_faces)
     high_normals = high.normals if high.normals is not None else high.vertex_normals()
     high_normals, _ = _unit(high_normals)
-    directions = _smooth_directions(low, low_normals)
+    directions = ray_directions(low, low_normals)
     unit_low_normals, _ = _unit(low_normals)
     timings["prepare"] = time.perf_counter() - start
 
@@ -649,7 +655,7 @@ def bake_normal_map(
 
     mark = time.perf_counter()
     if front is None or rear is None:
-        default_front, default_rear = _default_extents(caster, low, directions)
+        default_front, default_rear = default_ray_extents(caster, low, directions)
         front = default_front if front is None else front
         rear = default_rear if rear is None else rear
     timings["extents"] = time.perf_counter() - mark

@@ -177,21 +177,6 @@ def view_directions(count: int) -> np.ndarray:
     return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
 
 
-def smooth_normals(mesh: Mesh) -> np.ndarray:
-    """Per-vertex ray directions: the mesh's unit normals averaged over vertices at the same position."""
-    from .shading import _vertex_normals
-
-    normals = _vertex_normals(mesh)
-    normals = normals / np.linalg.norm(normals, axis=1, keepdims=True).clip(1e-300)
-    _, inverse = np.unique(mesh.positions, axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
-    sums = np.zeros((inverse.max() + 1, 3))
-    np.add.at(sums, inverse, normals)
-    averaged = sums[inverse]
-    length = np.linalg.norm(averaged, axis=1, keepdims=True)
-    return np.where(length > 1e-12, averaged / np.where(length > 0, length, 1.0), normals)
-
-
 def _angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Degrees between unit vectors (robust near 0 and 180: atan2 of |cross| and dot)."""
     cross = np.cross(a, b)
@@ -287,9 +272,10 @@ def check_normal_map(
     which drops silhouettes) and that ray hit. The image difference is taken where both renders are
     fully covered and their hits lie within ``3 (front + rear)`` of each other along the view ray.
     """
+    from .bake import default_ray_extents, ray_directions
     from .raster import rasterize_uv
     from .raycast import RayCaster
-    from .shading import Camera, Light, Material, _colour, _render_surface, _samples, _Surface, _texture, default_light
+    from .shading import Camera, Light, Material, _colour, _render_surface, _samples, _Surface, _texture, _vertex_normals, default_light
     from .bump import MipChain
     from ._progress import progress as _progress
 
@@ -334,9 +320,10 @@ def check_normal_map(
         raise OptionError("front + rear must be positive (the texel rays need a length)")
 
     high_surface = _Surface(high, need_uvs=False, need_tangents=False, caster=RayCaster(high))
-    directions = smooth_normals(low)
+    # the texel rays follow the baker's ray model: its directions and its default extents
+    directions = ray_directions(low, _vertex_normals(low))
     if front is None or rear is None:
-        auto_front, auto_rear = _ray_extents(high_surface.caster, low, directions)
+        auto_front, auto_rear = default_ray_extents(high_surface.caster, low, directions)
         front = auto_front if front is None else front
         rear = auto_rear if rear is None else rear
     low_surface = _Surface(low, tangents=tangents, need_uvs=True, need_tangents=True, caster=RayCaster(low))
@@ -440,29 +427,6 @@ def check_normal_map(
         texel_angles=texel_angles,
         thresholds=thresholds,
     )
-
-
-def _ray_extents(caster, low: Mesh, smooth: np.ndarray) -> tuple[float, float]:
-    """Default front and rear: how far the high surface lies outside and inside the low one."""
-    used = low.positions[np.unique(low.faces)]
-    diagonal = float(np.linalg.norm(used.max(axis=0) - used.min(axis=0))) or 1.0
-    faces = low.faces[:: max(1, low.n_faces // 20000)]
-    # probe each sampled face at its corners, edge midpoints and centroid
-    weights = np.array([[4, 1, 1], [1, 4, 1], [1, 1, 4], [1, 1, 0], [0, 1, 1], [1, 0, 1], [1, 1, 1]], dtype=np.float64)
-    weights /= weights.sum(axis=1, keepdims=True)
-    points = np.einsum("sc,kcj->ksj", weights, low.positions[faces]).reshape(-1, 3)
-    rays = np.einsum("sc,kcj->ksj", weights, smooth[faces]).reshape(-1, 3)
-    length = np.linalg.norm(rays, axis=1)
-    good = length > 1e-9
-    floor = 0.005 * diagonal
-    if not good.any():
-        return floor, floor
-    hits = caster.nearest_hit(points[good], rays[good] / length[good, None], max_distance=0.1 * diagonal)
-    distance = hits.distances[hits.hit]
-    outside, inside = distance[distance > 0], -distance[distance < 0]
-    front = max(1.5 * float(np.percentile(outside, 99)) if outside.size else 0.0, floor)
-    rear = max(1.5 * float(np.percentile(inside, 99)) if inside.size else 0.0, floor)
-    return front, rear
 
 
 def _high_normals(high_surface, low_surface, smooth_corners, triangles, barycentrics, front, rear):
