@@ -309,23 +309,6 @@ def height_to_normal(
 # procedural bumps
 
 
-def _pad_charts(image: np.ndarray, covered: np.ndarray, passes: int) -> np.ndarray:
-    """Grow covered texels outward ``passes`` times: an empty texel takes the mean of its covered 4-neighbours."""
-    image = image.copy()
-    covered = covered.copy()
-    for _ in range(passes):
-        if covered.all():
-            break
-        values = np.pad(image * covered[:, :, None], ((1, 1), (1, 1), (0, 0)))
-        weights = np.pad(covered.astype(np.float64), 1)
-        total = values[:-2, 1:-1] + values[2:, 1:-1] + values[1:-1, :-2] + values[1:-1, 2:]
-        count = weights[:-2, 1:-1] + weights[2:, 1:-1] + weights[1:-1, :-2] + weights[1:-1, 2:]
-        grow = ~covered & (count > 0)
-        image[grow] = total[grow] / count[grow][:, None]
-        covered = covered | grow
-    return image
-
-
 def procedural_bump(
     mesh: Mesh,
     *,
@@ -360,7 +343,8 @@ def procedural_bump(
     samples : int
         Samples per texel and axis (``samples ** 2`` per texel), averaged.
     padding : int
-        Texels to grow each chart by (so bilinear and mip filtering at borders read real data);
+        Texels to grow each chart by, with the baker's :func:`tangentkit.dilate` (so bilinear and mip
+        filtering at borders read real data);
         texels farther out stay flat ``(0.5, 0.5, 1)``.
     progress : bool
         Show a progress bar.
@@ -388,6 +372,7 @@ def procedural_bump(
     True
     """
     from ._progress import progress as _progress
+    from .bake import dilate
     from .raster import rasterize_uv
     from .shading import _corner_tangents, _vertex_normals
     from .tangentspace import encode_normals
@@ -429,8 +414,8 @@ def procedural_bump(
     flat = np.tile([0.0, 0.0, 1.0], (sums.shape[0], 1))
     coefficients = np.where(covered[:, None] & (length > 0), sums / np.where(length > 0, length, 1.0), flat)
     image = ((coefficients + 1.0) / 2.0).reshape(height, width_texels, 3)
-    image = _pad_charts(image, covered.reshape(height, width_texels), int(padding))
-    return image.astype(np.float32)
+    image, _ = dilate(image, covered.reshape(height, width_texels), padding=int(padding))  # the baker's padding
+    return image
 
 
 def _bumped_coefficients(triangles, barycentrics, corner_positions, corner_normals, corner_tangents, depth, frequency, y, encode_normals):
