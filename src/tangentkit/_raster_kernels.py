@@ -48,9 +48,26 @@ def _inside(x0, y0, x1, y1, x2, y2, sign, px, py, out):
     return True
 
 
-@njit(cache=True)
-def sample_pass(tri, height, width, samples, owner, weights):
-    """Assign every sample point inside a triangle to the first such triangle; return the overlap count."""
+@njit(cache=True, inline="always")
+def _sample_weights(tri, f, px, py, out):
+    """Barycentrics of p in triangle f with the arithmetic of sample_pass; True when p is inside."""
+    x0, y0 = tri[f, 0, 0], tri[f, 0, 1]
+    x1, y1 = tri[f, 1, 0], tri[f, 1, 1]
+    x2, y2 = tri[f, 2, 0], tri[f, 2, 1]
+    area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
+    if area == 0.0:
+        return False  # zero UV area: no sample can be inside
+    sign = 1.0 if area > 0.0 else -1.0
+    return _inside(x0, y0, x1, y1, x2, y2, sign, px, py, out)
+
+
+@njit(cache=True, nogil=True)
+def sample_pass(tri, height, width, samples, owner):
+    """Assign every sample point inside a triangle to the first such triangle; return the overlap count.
+
+    Only the owner is stored: full-size weight arrays cost more in page faults than recomputing the
+    weights of the covered samples (compact does, with the same arithmetic).
+    """
     sub = samples * samples
     overlaps = 0
     scratch = np.empty(3)
@@ -79,13 +96,10 @@ def sample_pass(tri, height, width, samples, owner, weights):
                                 overlaps += 1
                             else:
                                 owner[index] = f
-                                weights[index, 0] = scratch[0]
-                                weights[index, 1] = scratch[1]
-                                weights[index, 2] = scratch[2]
     return overlaps
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _closest(tri, f, px, py, out):
     """Closest point of triangle f to p (Ericson, Real-Time Collision Detection 5.1.5): barycentrics, distance."""
     ax, ay = tri[f, 0, 0], tri[f, 0, 1]
@@ -128,9 +142,20 @@ def _closest(tri, f, px, py, out):
     return math.sqrt((qx - px) ** 2 + (qy - py) ** 2)
 
 
-@njit(cache=True)
-def conservative_pass(tri, height, width, counts, owner, weights, distance):
-    """Give each uncovered texel a triangle touches the closest point of the nearest such triangle."""
+@njit(cache=True, inline="always")
+def _covered(owner, texel, sub):
+    for s in range(texel * sub, (texel + 1) * sub):
+        if owner[s] >= 0:
+            return True
+    return False
+
+
+@njit(cache=True, nogil=True)
+def conservative_pass(tri, height, width, sub, owner, extra_owner, distance):
+    """Give each uncovered texel a triangle touches the nearest such triangle (extra_owner, distance).
+
+    ``distance`` may be uninitialized: it is read only where ``extra_owner`` is set.
+    """
     reach = math.sqrt(0.5)  # a triangle within this of the centre touches the texel's circumcircle
     scratch = np.empty(3)
     for f in range(tri.shape[0]):
@@ -149,22 +174,23 @@ def conservative_pass(tri, height, width, counts, owner, weights, distance):
         for r in range(r0, r1 + 1):
             for c in range(c0, c1 + 1):
                 texel = r * width + c
-                if counts[texel] > 0:
+                if _covered(owner, texel, sub):
                     continue
                 d = _closest(tri, f, c + 0.5, r + 0.5, scratch)
-                if d < reach and d < distance[texel]:
+                if d < reach and (extra_owner[texel] < 0 or d < distance[texel]):
                     distance[texel] = d
-                    owner[texel] = f
-                    weights[texel, 0] = scratch[0]
-                    weights[texel, 1] = scratch[1]
-                    weights[texel, 2] = scratch[2]
+                    extra_owner[texel] = f
 
 
-@njit(cache=True)
-def compact(owner, weights, sub, extra_owner, extra_weights):
-    """Covered samples and conservative entries as flat arrays in texel order, and counts per texel."""
+@njit(cache=True, nogil=True)
+def compact(tri, owner, samples, width, extra_owner):
+    """Covered samples and conservative entries as flat arrays in texel order, and counts per texel.
+
+    Weights are computed here, for the entries only, with the arithmetic of the passes that chose them.
+    """
+    sub = samples * samples
     texel_count = extra_owner.shape[0]
-    counts = np.zeros(texel_count, dtype=np.int64)
+    counts = np.zeros(texel_count, dtype=np.int32)
     total = 0
     for t in range(texel_count):
         n = 0
@@ -179,20 +205,38 @@ def compact(owner, weights, sub, extra_owner, extra_weights):
     triangles = np.empty(total, dtype=np.int64)
     barycentrics = np.empty((total, 3), dtype=np.float64)
     conservative = np.zeros(total, dtype=np.bool_)
+    scratch = np.empty(3)
     k = 0
     for t in range(texel_count):
+        if counts[t] == 0:
+            continue
+        r, c = t // width, t % width
         found = False
         for s in range(t * sub, (t + 1) * sub):
-            if owner[s] >= 0:
+            f = owner[s]
+            if f >= 0:
+                b, a = (s - t * sub) // samples, (s - t * sub) % samples
+                _sample_weights(tri, f, c + (a + 0.5) / samples, r + (b + 0.5) / samples, scratch)
                 texels[k] = t
-                triangles[k] = owner[s]
-                barycentrics[k, :] = weights[s, :]
+                triangles[k] = f
+                barycentrics[k, :] = scratch
                 k += 1
                 found = True
-        if not found and extra_owner[t] >= 0:
+        if not found:
+            _closest(tri, extra_owner[t], c + 0.5, r + 0.5, scratch)
             texels[k] = t
             triangles[k] = extra_owner[t]
-            barycentrics[k, :] = extra_weights[t, :]
+            barycentrics[k, :] = scratch
             conservative[k] = True
             k += 1
     return texels, triangles, barycentrics, conservative, counts
+
+
+@njit(cache=True, nogil=True)
+def rasterize(tri, height, width, samples, owner, extra_owner, distance):
+    """The three passes in one call: the GIL is taken once at the end, not between passes (a concurrent
+    thread holding it, like embreex copying a mesh, would stall the passes' hand-offs otherwise)."""
+    overlaps = sample_pass(tri, height, width, samples, owner)
+    conservative_pass(tri, height, width, samples * samples, owner, extra_owner, distance)
+    texels, triangles, barycentrics, conservative, counts = compact(tri, owner, samples, width, extra_owner)
+    return texels, triangles, barycentrics, conservative, counts, overlaps

@@ -37,7 +37,7 @@ class UVRaster:
         Weights of the face's corners at the sample point (at the closest point for conservative entries).
     conservative : (k,) bool
         Entries for texels touched by a triangle but with no sample inside any triangle.
-    counts : (h * w,) int64
+    counts : (h * w,) int32
         Entries per texel (0 where uncovered).
     overlaps : int
         Samples that lay inside more than one triangle (overlapping UVs); the first face in order wins.
@@ -93,21 +93,15 @@ def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1) -> UV
     height, width, samples = count("height", height), count("width", width), count("samples", samples)
     if height * width * samples * samples > 2**31 - 1:
         raise OptionError(f"{height}x{width} texels with {samples}x{samples} samples is too many (over 2^31)")
-    from ._raster_kernels import compact, conservative_pass, sample_pass
+    from ._raster_kernels import rasterize
 
     # texel-space coordinates: x right, y down, texel (r, c) spans [c, c+1] x [r, r+1]
     points = np.column_stack([uvs[:, 0] * width, (1.0 - uvs[:, 1]) * height])
     tri = np.ascontiguousarray(points[faces])  # (m, 3, 2)
-    sub = samples * samples
-    owner = np.full(height * width * sub, -1, dtype=np.int32 if faces.shape[0] < 2**31 else np.int64)
-    weights = np.empty((height * width * sub, 3), dtype=np.float64)
-    overlaps = sample_pass(tri, height, width, samples, owner, weights)
-    covered = (owner >= 0).reshape(-1, sub).any(axis=1).astype(np.int64)
-    extra_owner = np.full(height * width, -1, dtype=np.int64)
-    extra_weights = np.empty((height * width, 3), dtype=np.float64)
-    extra_distance = np.full(height * width, np.inf)
-    conservative_pass(tri, height, width, covered, extra_owner, extra_weights, extra_distance)
-    texels, triangles, barycentrics, conservative, counts = compact(owner, weights, sub, extra_owner, extra_weights)
+    owner = np.full(height * width * samples * samples, -1, dtype=np.int32 if faces.shape[0] < 2**31 else np.int64)
+    extra_owner = np.full(height * width, -1, dtype=owner.dtype)
+    extra_distance = np.empty(height * width)  # written before it is read (see conservative_pass)
+    texels, triangles, barycentrics, conservative, counts, overlaps = rasterize(tri, height, width, samples, owner, extra_owner, extra_distance)
     return UVRaster(
         height=height,
         width=width,
