@@ -277,7 +277,78 @@ def _kernels():
                 distances[t] = offset / n
             i = j
 
-    return lerp, dilate_rings, grow_labels, scatter
+    @numba.njit(nogil=True, cache=True)
+    def ray_setup(positions, faces, directions, fallback, cage, use_cage, triangles, weights, front, rear, centre, scale, origins, rays, limits, lead):
+        """The ray of each sample (see bake_normal_map), written straight into embreex's float32 unit-box arrays;
+        ``lead`` gets the distance from the ray's origin to the low surface. A sample with no direction at all
+        gets an inactive ray (limit -1), which Embree reports as a miss."""
+        tiny = 1e-9 * max(front, rear, 1e-300)  # a cage point this close to the low one gives no direction
+        for i in range(triangles.shape[0]):
+            t = triangles[i]
+            a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
+            wa, wb, wc = weights[i, 0], weights[i, 1], weights[i, 2]
+            px = wa * positions[a, 0] + wb * positions[b, 0] + wc * positions[c, 0]
+            py = wa * positions[a, 1] + wb * positions[b, 1] + wc * positions[c, 1]
+            pz = wa * positions[a, 2] + wb * positions[b, 2] + wc * positions[c, 2]
+            dx = wa * directions[a, 0] + wb * directions[b, 0] + wc * directions[c, 0]
+            dy = wa * directions[a, 1] + wb * directions[b, 1] + wc * directions[c, 1]
+            dz = wa * directions[a, 2] + wb * directions[b, 2] + wc * directions[c, 2]
+            length = np.sqrt(dx * dx + dy * dy + dz * dz)
+            if not length > 0:  # opposite directions cancelled: the interpolated face normal instead
+                dx = wa * fallback[a, 0] + wb * fallback[b, 0] + wc * fallback[c, 0]
+                dy = wa * fallback[a, 1] + wb * fallback[b, 1] + wc * fallback[c, 1]
+                dz = wa * fallback[a, 2] + wb * fallback[b, 2] + wc * fallback[c, 2]
+                length = np.sqrt(dx * dx + dy * dy + dz * dz)
+            usable = length > 0
+            if usable:
+                dx, dy, dz = dx / length, dy / length, dz / length
+            reach = front
+            ox, oy, oz = px + front * dx, py + front * dy, pz + front * dz
+            if use_cage:
+                tx = px - (wa * cage[a, 0] + wb * cage[b, 0] + wc * cage[c, 0])
+                ty = py - (wa * cage[a, 1] + wb * cage[b, 1] + wc * cage[c, 1])
+                tz = pz - (wa * cage[a, 2] + wb * cage[b, 2] + wc * cage[c, 2])
+                span = np.sqrt(tx * tx + ty * ty + tz * tz)
+                if span > 0 and span > tiny:
+                    dx, dy, dz = -tx / span, -ty / span, -tz / span
+                    reach = span
+                    ox, oy, oz = px - tx, py - ty, pz - tz
+                    usable = True
+            lead[i] = reach
+            origins[i, 0] = (ox - centre[0]) * scale
+            origins[i, 1] = (oy - centre[1]) * scale
+            origins[i, 2] = (oz - centre[2]) * scale
+            rays[i, 0], rays[i, 1], rays[i, 2] = -dx, -dy, -dz
+            limits[i] = (reach + rear) * scale if usable else -1.0
+
+    @numba.njit(nogil=True, cache=True)
+    def ray_finish(primitives, u, v, tfar, normals, faces, lead, scale, out, found, offsets):
+        """Unit interpolated high-poly normal at each hit, whether it counts, and the hit's offset from the low
+        surface along the ray (positive outward); returns how many hits had a zero normal."""
+        zero = 0
+        for i in range(primitives.shape[0]):
+            t = primitives[i]
+            found[i] = False
+            offsets[i] = np.nan
+            out[i, 0] = out[i, 1] = out[i, 2] = 0.0
+            if t < 0:
+                continue
+            wb, wc = np.float64(u[i]), np.float64(v[i])
+            wa = 1.0 - wb - wc
+            a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
+            x = wa * normals[a, 0] + wb * normals[b, 0] + wc * normals[c, 0]
+            y = wa * normals[a, 1] + wb * normals[b, 1] + wc * normals[c, 1]
+            z = wa * normals[a, 2] + wb * normals[b, 2] + wc * normals[c, 2]
+            length = np.sqrt(x * x + y * y + z * z)
+            if not length > 0:
+                zero += 1
+                continue
+            out[i, 0], out[i, 1], out[i, 2] = x / length, y / length, z / length
+            found[i] = True
+            offsets[i] = lead[i] - np.float64(tfar[i]) / scale
+        return zero
+
+    return lerp, dilate_rings, grow_labels, scatter, ray_setup, ray_finish
 
 
 _KERNELS = None
@@ -286,8 +357,8 @@ _KERNELS = None
 def _kernel(name: str):
     global _KERNELS
     if _KERNELS is None:
-        lerp, dilate_rings, grow_labels, scatter = _kernels()
-        _KERNELS = {"lerp": lerp, "dilate": dilate_rings, "grow": grow_labels, "scatter": scatter}
+        names = ("lerp", "dilate", "grow", "scatter", "ray_setup", "ray_finish")
+        _KERNELS = dict(zip(names, _kernels()))
     return _KERNELS[name]
 
 
@@ -671,38 +742,32 @@ def bake_normal_map(
     cage_positions = cage.positions if cage is not None else None
     stats = []  # (cast seconds, other seconds, singular) per item; list.append is atomic
 
+    centre, scale = caster.unit_box
+    cage_array = cage_positions if cage_positions is not None else low_positions  # (unused without a cage)
+    high_faces = high.faces
+    setup, finish = _kernel("ray_setup"), _kernel("ray_finish")
+
     def shade(triangles: np.ndarray, weights: np.ndarray):
         """Cast and encode the samples at (triangles, weights); returns coefficients, hit, offset, counts, seconds."""
         t0 = time.perf_counter()
-        points = _lerp(low_positions, low_faces, triangles, weights)
-        direction, good = _unit(_lerp(directions, low_faces, triangles, weights))
-        if not good.all():
-            direction[~good] = _lerp(unit_low_normals, low_faces, triangles[~good], weights[~good])
-        lead = np.full(len(triangles), front)
-        origins = points + front * direction
-        if cage_positions is not None:
-            toward = points - _lerp(cage_positions, low_faces, triangles, weights)
-            along, usable = _unit(toward)
-            length = np.sqrt(np.einsum("kj,kj->k", toward, toward))
-            usable &= length > 1e-9 * max(front, rear, 1e-300)
-            direction[usable] = -along[usable]
-            lead[usable] = length[usable]
-            origins[usable] = points[usable] - toward[usable]
+        n = len(triangles)
+        origins, rays = np.empty((n, 3), np.float32), np.empty((n, 3), np.float32)
+        limits, lead = np.empty(n, np.float32), np.empty(n)
+        setup(low_positions, low_faces, directions, unit_low_normals, cage_array, cage_positions is not None,
+              triangles, weights, front, rear, centre, scale, origins, rays, limits, lead)
         t1 = time.perf_counter()
-        hits = caster.first_hit(origins, -direction, max_distance=lead + rear)
+        hits = caster.cast_unit_box(origins, rays, limits)
         t2 = time.perf_counter()
-        found = hits.hit
-        normals, good = _unit(_lerp(high_normals, high.faces, hits.triangles, hits.barycentrics))
-        found &= good
-        singular = int((hits.hit & ~good).sum())
+        normals, found, offset = np.empty((n, 3)), np.empty(n, np.bool_), np.empty(n)
+        singular = int(finish(hits["primID"], hits["u"], hits["v"], hits["tfar"], high_normals, high_faces, lead, scale, normals, found, offset))
         if space == "tangent":
             encoded, bad = encode_at(normals, tangents, corner_normals, triangles, weights, y=y)
-            singular += int((bad & found).sum())
+            singular += int(np.count_nonzero(bad & found))
             encoded[~found] = _FLAT
         else:
             encoded = normals
-            encoded[~found] = _unit(_lerp(unit_low_normals, low_faces, triangles[~found], weights[~found]))[0]
-        offset = np.where(found, lead - hits.distances, np.nan)
+            if not found.all():
+                encoded[~found] = _unit(_lerp(unit_low_normals, low_faces, triangles[~found], weights[~found]))[0]
         t3 = time.perf_counter()
         return encoded, found, offset, singular, t2 - t1, (t1 - t0) + (t3 - t2)
 

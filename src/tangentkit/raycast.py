@@ -8,6 +8,7 @@ relative precision of a unit mesh. Rays are converted the same way, cast in batc
 
 from __future__ import annotations
 
+import gc
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -93,7 +94,20 @@ class RayCaster:
         from embreex import mesh_construction, rtcore_scene
 
         scene = rtcore_scene.EmbreeScene()
-        mesh_construction.TriangleMesh(scene, self._to_embree(mesh.positions), mesh.faces.astype(np.int32))
+        # embreex copies the arrays into Embree's buffers one element at a time through Python indexing,
+        # holding the GIL: vertices[i, j] of a float64 array (its scalars are Python floats) and faces[i][j]
+        # of an object array of lists (a pointer per row instead of a new row view) are its cheapest inputs,
+        # 0.45 s against 1.0 s for 1.3M faces. The float32 rounding happens here, as before.
+        vertices = self._to_embree(mesh.positions).astype(np.float64)
+        collecting = gc.isenabled()
+        gc.disable()  # millions of short lists would trigger the cyclic collector over and over
+        try:
+            rows = np.fromiter(mesh.faces.tolist(), dtype=object, count=mesh.n_faces)
+            mesh_construction.TriangleMesh(scene, vertices, rows)
+            del rows
+        finally:
+            if collecting:
+                gc.enable()
         # the first query commits the scene; do it now, on one thread, so later queries may run in parallel
         scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32))
         return scene
@@ -129,6 +143,19 @@ class RayCaster:
             np.where(take_back[:, None], backward.barycentrics, forward.barycentrics),
             np.where(take_back, -backward.distances, forward.distances),
         )
+
+    @property
+    def unit_box(self) -> tuple[np.ndarray, float]:
+        """(centre, scale): Embree sees the mesh as ``(positions - centre) * scale`` (see the module notes)."""
+        return self._centre.copy(), self._scale
+
+    def cast_unit_box(self, origins: np.ndarray, directions: np.ndarray, limits: np.ndarray) -> dict:
+        """One embreex call on rays already in :attr:`unit_box` coordinates, for callers that prepare rays in
+        compiled code (the baker): C-contiguous float32 (k, 3) origins and unit directions, (k,) limits,
+        which receive the hit distances. Returns embreex's arrays (``primID`` -1 for a miss, ``u``, ``v``,
+        ``tfar``), in Embree's units; no checks, no copies.
+        """
+        return self._scene.run(origins, directions, dists=limits, output=1)
 
     def _cast(self, origins: np.ndarray, directions: np.ndarray, limit: np.ndarray) -> Hits:
         k = origins.shape[0]
