@@ -51,6 +51,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# commands whose first run compiles the MikkTSpace and rasterizer kernels (tens of seconds, silently)
+_COMPILING = {"demo", "bake", "tangents", "check", "render", "bump"}
+
+
+def _first_run_notice(command: str) -> None:
+    """Say once, before a long silent wait, that numba is compiling (when its disk cache has no entry yet)."""
+    try:
+        from .. import _raster_kernels, _tangent_kernels
+
+        # numba's own cache files (private API, so any surprise means: say nothing)
+        cached = all(kernel._cache._cache_file._load_index() for kernel in (_tangent_kernels.mikktspace, _raster_kernels.rasterize))
+    except Exception:
+        return
+    if not cached:
+        sys.stderr.write(f"tangentkit {command}: first run: compiling the numba kernels (about half a minute, once; cached afterwards)\n")
+
+
 def main(argv=None) -> int:
     from .._errors import TangentkitError
 
@@ -60,6 +77,8 @@ def main(argv=None) -> int:
         parser.print_help(sys.stderr)
         return 2
     try:
+        if args.command in _COMPILING:
+            _first_run_notice(args.command)
         return int(args.run(args) or 0)
     except TangentkitError as exc:
         sys.stderr.write(f"tangentkit {args.command}: error: {exc}\n")
