@@ -185,9 +185,12 @@ def test_rasterizer_helpers_on_hand_worked_cases():
 
 
 @pytest.mark.parametrize("preset", ["balanced", "quality", "fast"])
-@pytest.mark.parametrize(("resolution", "padding"), [(256, 2), (128, 4)])
+# 256 and 128 pack on texels; 1024, 1030 and 600 on cells of 4, 4 and 2 texels (1030 leaves 2 texels
+# unused), with cell padding ceil(padding / cell)
+@pytest.mark.parametrize(("resolution", "padding"), [(256, 2), (128, 4), (1024, 4), (1030, 1), (600, 3)])
 def test_no_texel_is_touched_by_two_charts(messy_mesh, preset, resolution, padding):
     result = unwrap(messy_mesh, resolution=resolution, padding=padding, preset=preset)
+    assert result.mesh.uvs.min() >= 0.0 and result.mesh.uvs.max() <= 1.0
     masks = chart_coverage(result.mesh, result.face_charts, resolution)
     assert len(masks) == result.charts
     assert shared_texels(masks, padding) == 0

@@ -23,18 +23,28 @@ from .mesh import Mesh
 
 __all__ = ["unwrap", "UnwrapResult", "PRESETS"]
 
-# Chart options per preset (xatlas ChartOptions fields), the first density as a fraction of the density at
-# which the surface would fill the whole atlas, and how many extra packs search for a larger density.
-# Chosen by measurement (benchmarks/unwrap.py): chart computation is nearly all of the time, a pack of
-# already computed charts costs 1-10% of it, and the utilization is about fill squared.
+# Per preset, tiers by face count (the first tier whose bound covers the mesh; None: any): the xatlas
+# ChartOptions fields, the first density as a fraction of the density at which the surface would fill the
+# whole atlas, and how many extra packs search for a larger density. Chosen by measurement
+# (benchmarks/unwrap.py, issue 3): computing charts costs superlinearly in chart size, so the cost limit
+# that keeps it at a third of xatlas's defaults falls with the face count, and without seed relocation
+# (max_iterations=0) a roundness weight of 2 keeps charts compact enough to pack as tightly as xatlas's
+# own; a density-search pack costs 5-10 ms on 1k faces, 15-30 ms on 10k and ~0.15 s on 100k, so small
+# meshes search little and large ones much. Utilization is about fill squared.
 PRESETS = {
-    "quality": {"chart": {}, "fill": 0.62, "search": 6},
-    "balanced": {"chart": {"max_cost": 0.5}, "fill": 0.62, "search": 2},
-    "fast": {"chart": {"max_cost": 0.5, "max_iterations": 0}, "fill": 0.68, "search": 0},
+    "quality": ((None, {"chart": {}, "fill": 0.72, "search": 8}),),
+    "balanced": (
+        (3_000, {"chart": {"max_iterations": 0, "max_cost": 2.0, "roundness_weight": 2.0}, "fill": 0.74, "search": 2}),
+        (30_000, {"chart": {"max_iterations": 0, "max_cost": 1.0, "roundness_weight": 2.0}, "fill": 0.72, "search": 4}),
+        (None, {"chart": {"max_cost": 0.5}, "fill": 0.72, "search": 8}),
+    ),
+    "fast": ((None, {"chart": {"max_cost": 0.5, "max_iterations": 0}, "fill": 0.7, "search": 1}),),
 }
 
 _UNASSIGNED = 0xFFFFFFFF  # xatlas's "no atlas / no chart" marker in get_mesh_vertex_assignment
 _MAX_SHRINKS = 40  # packs at a 10% smaller density before giving up on fitting the charts
+_STEP = 1.03  # smallest density step of the search while every pack has fit
+_MIN_CELLS = 256  # coarsest grid the density search packs on, in cells per side
 
 
 @dataclass(frozen=True, eq=False)
@@ -134,11 +144,13 @@ def unwrap(
         Use the mesh's UVs as the charts (each UV-connected piece is one chart, kept in shape) and only
         pack them anew: overlapping or mirrored UVs become unique.
     preset : {"balanced", "quality", "fast"}
-        Chart options and how hard the packing searches for a larger density. ``"quality"``: xatlas's
-        default chart options and up to 6 extra packs. ``"balanced"``: charts grown with a lower cost
-        limit (``max_cost=0.5``), computed in about half the time of xatlas's defaults on 10k-100k
-        triangles, and up to 2 extra packs. ``"fast"``: also no seed relocation (``max_iterations=0``)
-        and a single pack; more, smaller charts and a lower utilization. Measured in benchmarks/unwrap.py.
+        Chart options and how hard the packing searches for a larger density (see ``PRESETS``).
+        ``"quality"``: xatlas's default chart options and up to 8 extra packs. ``"balanced"``: chart
+        options by mesh size, no seed relocation (``max_iterations=0``) and a roundness weight of 2 with
+        ``max_cost=2`` up to 3k faces and ``max_cost=1`` up to 30k; above, xatlas's seed relocation with
+        ``max_cost=0.5``; 2, 4 and 8 extra packs. Measured: about half the time of xatlas's defaults at
+        about their utilization. ``"fast"``: ``max_cost=0.5``, no seed relocation and one extra pack;
+        more, smaller charts and a lower utilization. Measured in benchmarks/unwrap.py.
     progress : bool
         Show a phase bar on stderr.
 
@@ -162,9 +174,13 @@ def unwrap(
     Given a resolution but no density, xatlas estimates a density and lets its atlas grow past the
     resolution (padding then shrinks when it is scaled down). ``unwrap`` always packs into exactly
     ``resolution`` x ``resolution``: it packs the charts once at a density estimated from the surface area
-    (``PRESETS[preset]["fill"] * resolution / sqrt(area)``), packs them again (charts kept, which is cheap next to computing them) smaller until they fit and,
-    per the preset, larger while they still fit. Utilization is therefore about the square of the final
-    fill and is limited by the longest chart, which must fit across the atlas.
+    (the preset's ``fill * resolution / sqrt(area)``), packs them again (charts kept, which is cheap next
+    to computing them) smaller until they fit and, per the preset, larger while they still fit.
+    Utilization is therefore about the square of the final fill and is limited by the longest chart,
+    which must fit across the atlas. Without ``texels_per_unit`` these packs run on cells of 4 (or 2)
+    texels when that leaves at least 256 cells per side, with ``ceil(padding / cell)`` cells of padding:
+    a chart touching a texel touches its cell, so the padding holds texel by texel, and a pack costs ~10x
+    less; charts then sit on whole cells, and the padding is rounded up to whole cells.
 
     Vertices are split only where a new seam runs: output vertices are (input vertex, chart) pairs.
     Tangents are dropped (they depend on the UVs); vertices not used by any face are dropped.
@@ -208,7 +224,8 @@ def unwrap(
             return _finish(mesh, np.empty(0, np.int64), np.zeros((0, 2)), np.zeros((0, 3), np.int64), good, degenerate, 0, options, started)
 
         chart_options = xatlas.ChartOptions()
-        for name, value in PRESETS[preset]["chart"].items():
+        tier = _tier(preset, good.size)
+        for name, value in tier["chart"].items():
             setattr(chart_options, name, value)
         if max_chart_area is not None:
             chart_options.max_chart_area = float(max_chart_area * surface)
@@ -227,17 +244,21 @@ def unwrap(
         atlas.add_mesh(positions32, faces32, **extra)
 
         user_density = None if texels_per_unit is None else float(texels_per_unit) * scale
-        density = user_density if user_density is not None else PRESETS[preset]["fill"] * resolution / math.sqrt(surface)
-        atlas.generate(chart_options, _pack_options(xatlas, resolution, padding, density, rotate))
+        # without a density of the user's, the packs that search for one run on the coarse grid
+        grid = _Grid(resolution, padding, 1 if user_density is not None else _coarse_factor(resolution))
+        fill = tier["fill"]
+        density = user_density if user_density is not None else fill * resolution / math.sqrt(surface)
+        atlas.generate(chart_options, _pack_options(xatlas, grid, density, rotate))
         bar.update(1)
 
         bar.set_postfix_str("pack")
-        atlas, corner_vertex = _fit(xatlas, atlas, positions32, resolution, padding, density, rotate, user_density, PRESETS[preset]["search"], texels_per_unit)
+        atlas, corner_vertex = _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, tier["search"], texels_per_unit)
         bar.update(1)
 
         bar.set_postfix_str("attributes")
         _, indices, uvs = atlas.get_mesh(0)
-        texels = uvs.astype(np.float64) * (atlas.width, atlas.height)
+        # xatlas's texels are grid cells of ``grid.factor`` atlas texels each
+        texels = uvs.astype(np.float64) * (atlas.width, atlas.height) * grid.factor
         uv = np.empty_like(texels)
         uv[:, 0] = texels[:, 0] / resolution
         uv[:, 1] = 1.0 - texels[:, 1] / resolution
@@ -279,6 +300,14 @@ def _check_options(mesh, resolution, padding, texels_per_unit, max_chart_area, m
     return {"resolution": int(resolution), "padding": int(padding)}
 
 
+def _tier(preset: str, faces: int) -> dict:
+    """The preset's settings for a mesh of ``faces`` faces: its first tier that covers them."""
+    for most, settings in PRESETS[preset]:
+        if most is None or faces <= most:
+            return settings
+    raise AssertionError(f"preset {preset!r} has no tier for {faces} faces")  # the last tier is open
+
+
 def _real(value) -> bool:
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) and math.isfinite(value)
 
@@ -305,11 +334,43 @@ def _xatlas_positions(positions: np.ndarray, faces: np.ndarray):
     return center, scale, np.ascontiguousarray((positions - center) / scale, dtype=np.float32)
 
 
-def _pack_options(xatlas, resolution, padding, density, rotate):
+@dataclass(frozen=True)
+class _Grid:
+    """The grid xatlas packs on: cells of ``factor`` x ``factor`` atlas texels.
+
+    A chart that touches an atlas texel touches the cell that holds it, so charts packed on cells with
+    ``ceil(padding / factor)`` cells of padding keep at least ``padding`` texels apart in the atlas. A pack
+    costs about the number of cells, so a factor of 4 makes it ~10x cheaper; the price is that charts sit
+    on, and are padded in, whole cells (a few texels per chart side).
+    """
+
+    resolution: int
+    padding: int
+    factor: int
+
+    @property
+    def cells(self) -> int:
+        return self.resolution // self.factor
+
+    @property
+    def cell_padding(self) -> int:
+        return -(-self.padding // self.factor)
+
+
+def _coarse_factor(resolution: int) -> int:
+    """Cell size for the density search: the largest of 4, 2, 1 that leaves at least _MIN_CELLS cells."""
+    for factor in (4, 2):
+        if resolution // factor >= _MIN_CELLS:
+            return factor
+    return 1
+
+
+def _pack_options(xatlas, grid, density, rotate):
+    """PackOptions for ``density`` in atlas texels per unit, on the grid's cells."""
     options = xatlas.PackOptions()
-    options.resolution = int(resolution)
-    options.padding = int(padding)
-    options.texels_per_unit = float(density)
+    options.resolution = int(grid.cells)
+    options.padding = int(grid.cell_padding)
+    options.texels_per_unit = float(density / grid.factor)
     options.bilinear = True  # a texel partly covered by a chart counts as the chart's
     options.blockAlign = False
     options.bruteForce = False
@@ -318,13 +379,14 @@ def _pack_options(xatlas, resolution, padding, density, rotate):
     return options
 
 
-def _fit(xatlas, atlas, positions32, resolution, padding, density, rotate, user_density, search, user_value):
-    """Return the atlas (one page of exactly resolution^2) and, per its output vertex, the input vertex.
+def _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, search, user_value):
+    """Return the atlas (one page of exactly ``grid.cells`` squared) and, per its output vertex, the input vertex.
 
     The charts of ``atlas`` are packed again (kept as they are) at smaller densities until they fit one
     page, then, without a user density, up to ``search`` more times to find a larger density that fits:
     first scaled by the room left free, then by bisection.
     """
+    resolution, padding = grid.resolution, grid.padding
     first_map, first_indices, first_uvs = atlas.get_mesh(0)
     if user_density is not None and atlas.atlas_count > 1:
         raise OptionError(
@@ -343,7 +405,7 @@ def _fit(xatlas, atlas, positions32, resolution, padding, density, rotate, user_
     def pack(value):
         packed = xatlas.Atlas()
         packed.add_mesh(chart_positions, chart_faces, uvs=chart_uvs)
-        packed.generate(chart_options, _pack_options(xatlas, resolution, padding, value, rotate))
+        packed.generate(chart_options, _pack_options(xatlas, grid, value, rotate))
         return packed
 
     best = (atlas, density, None) if atlas.atlas_count == 1 else None
@@ -365,13 +427,11 @@ def _fit(xatlas, atlas, positions32, resolution, padding, density, rotate, user_
             too_large = value
     for _ in range(search):
         if too_large is None:
-            # grow by the room the packed charts left free: xatlas fills the atlas from one corner
+            # grow by the room the packed charts left free (xatlas fills the atlas from one corner), and at
+            # least by _STEP: a full page at one density says little about the next, xatlas places charts anew
             uvs = best[0].get_mesh(0)[2]
-            used = max(float(uvs[:, 0].max()) * best[0].width, float(uvs[:, 1].max()) * best[0].height) + padding
-            growth = 0.98 * resolution / used
-            if growth < 1.005:
-                break
-            value = best[1] * growth
+            used = max(float(uvs[:, 0].max()) * best[0].width, float(uvs[:, 1].max()) * best[0].height) + grid.cell_padding
+            value = best[1] * max(0.98 * grid.cells / used, _STEP)
         else:
             if too_large / best[1] < 1.01:
                 break
