@@ -97,7 +97,7 @@ class RayCaster:
         # embreex copies the arrays into Embree's buffers one element at a time through Python indexing,
         # holding the GIL: vertices[i, j] of a float64 array (its scalars are Python floats) and faces[i][j]
         # of an object array of lists (a pointer per row instead of a new row view) are its cheapest inputs,
-        # 0.45 s against 1.0 s for 1.3M faces. The float32 rounding happens here, as before.
+        # for 1.3M faces 0.55 s with making and freeing the lists, against 0.7 s. float32 rounding happens here.
         vertices = self._to_embree(mesh.positions).astype(np.float64)
         collecting = gc.isenabled()
         gc.disable()  # millions of short lists would trigger the cyclic collector over and over
