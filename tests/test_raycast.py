@@ -37,6 +37,25 @@ def test_tiny_huge_and_far_scenes_hit_the_same(scale, offset):
     assert hits.distances[0] == pytest.approx(scale, rel=1e-5)
 
 
+def test_unit_box_casts_are_the_scaled_first_hits():
+    # a square 1e6 away and 1e3 wide: in the unit box it spans [-0.5, 0.5]^2 at z = 0
+    mesh = square(scale=1e3, offset=(1e6, 1e6, 1e6))
+    caster = tk.RayCaster(mesh)
+    centre, scale = caster.unit_box
+    assert np.allclose(centre, [1e6 + 500, 1e6 + 500, 1e6]) and scale == pytest.approx(1e-3)
+    origins = np.array([[1e6 + 750, 1e6 + 250, 1e6 + 2e3], [1e6 + 250, 1e6 + 750, 1e6 + 10.0], [1e6 + 250, 1e6 + 750, 1e6 + 10.0]])
+    limits = np.array([np.inf, 20.0, 5.0])
+    expected = caster.first_hit(origins, [[0, 0, -1]] * 3, max_distance=limits)
+    raw = caster.cast_unit_box(
+        ((origins - centre) * scale).astype(np.float32),
+        np.tile(np.float32([0, 0, -1]), (3, 1)),
+        np.float32([1e30, 20.0 * scale, 5.0 * scale]),
+    )
+    assert raw["primID"].tolist() == [0, 1, -1] == expected.triangles.tolist()
+    assert np.allclose(raw["tfar"][:2] / scale, [2e3, 10.0], rtol=1e-5)
+    assert np.allclose(raw["tfar"][:2] / scale, expected.distances[:2])
+
+
 def test_nearest_hit_looks_both_ways():
     caster = tk.RayCaster(tk.Mesh(np.vstack([square(0.0).positions, square(1.0).positions]), [[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]]))
     hits = caster.nearest_hit([[0.5, 0.2, 0.4], [0.5, 0.2, 0.7]], [[0, 0, 1], [0, 0, -1]])
