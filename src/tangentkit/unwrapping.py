@@ -371,7 +371,11 @@ def _pack_options(xatlas, grid, density, rotate):
     options.resolution = int(grid.cells)
     options.padding = int(grid.cell_padding)
     options.texels_per_unit = float(density / grid.factor)
-    options.bilinear = True  # a texel partly covered by a chart counts as the chart's
+    # xatlas rasterizes charts conservatively (every texel a triangle touches), which is all the padding
+    # guarantee needs; its bilinear ring (bilinear=True) adds a texel per chart side, a whole cell per side on
+    # the coarse grid. Measured without it (4-texel cells, padding 4): utilization 0.562 -> 0.597 on Suzanne
+    # 1k (99 charts), 0.519 -> 0.569 on Suzanne 16k (289 charts), packs 10-30% cheaper
+    options.bilinear = False
     options.blockAlign = False
     options.bruteForce = False
     options.rotate_charts = bool(rotate)
