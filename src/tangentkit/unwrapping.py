@@ -30,12 +30,15 @@ __all__ = ["unwrap", "UnwrapResult", "PRESETS"]
 # that keeps it at a third of xatlas's defaults falls with the face count, and without seed relocation
 # (max_iterations=0) a roundness weight of 2 keeps charts compact enough to pack as tightly as xatlas's
 # own; a density-search pack costs 5-10 ms on 1k faces, 15-30 ms on 10k and ~0.15 s on 100k, so small
-# meshes search little and large ones much. Utilization is about fill squared.
+# meshes search little and large ones much. Utilization is about fill squared. Up to 30k faces, max_cost
+# 0.9 rather than 1 (measured with packs without the bilinear ring): torus 10k 71 -> 106 charts, utilization
+# 0.935x -> 1.00x of xatlas's defaults, time 0.48x -> 0.41x; blob 10k 1.05x -> 1.07x; Suzanne 16k 1.07x ->
+# 1.02x at 0.33x; max_cost 1.5-2 packs better still but its charts cost 0.5-0.6x.
 PRESETS = {
     "quality": ((None, {"chart": {}, "fill": 0.72, "search": 8}),),
     "balanced": (
         (3_000, {"chart": {"max_iterations": 0, "max_cost": 2.0, "roundness_weight": 2.0}, "fill": 0.74, "search": 2}),
-        (30_000, {"chart": {"max_iterations": 0, "max_cost": 1.0, "roundness_weight": 2.0}, "fill": 0.72, "search": 4}),
+        (30_000, {"chart": {"max_iterations": 0, "max_cost": 0.9, "roundness_weight": 2.0}, "fill": 0.72, "search": 4}),
         (None, {"chart": {"max_cost": 0.5}, "fill": 0.72, "search": 8}),
     ),
     "fast": ((None, {"chart": {"max_cost": 0.5, "max_iterations": 0}, "fill": 0.7, "search": 1}),),
@@ -147,7 +150,7 @@ def unwrap(
         Chart options and how hard the packing searches for a larger density (see ``PRESETS``).
         ``"quality"``: xatlas's default chart options and up to 8 extra packs. ``"balanced"``: chart
         options by mesh size, no seed relocation (``max_iterations=0``) and a roundness weight of 2 with
-        ``max_cost=2`` up to 3k faces and ``max_cost=1`` up to 30k; above, xatlas's seed relocation with
+        ``max_cost=2`` up to 3k faces and ``max_cost=0.9`` up to 30k; above, xatlas's seed relocation with
         ``max_cost=0.5``; 2, 4 and 8 extra packs. Measured: about half the time of xatlas's defaults at
         about their utilization. ``"fast"``: ``max_cost=0.5``, no seed relocation and one extra pack;
         more, smaller charts and a lower utilization. Measured in benchmarks/unwrap.py.
