@@ -198,6 +198,20 @@ def test_no_texel_is_touched_by_two_charts(messy_mesh, preset, resolution, paddi
     assert result.utilization > 0.1
 
 
+@pytest.mark.parametrize(("resolution", "padding"), [(1024, 4), (1030, 3)])
+def test_refined_pack_on_finer_cells_keeps_the_padding(messy_mesh, monkeypatch, resolution, padding):
+    # the large-mesh tier's refinement (2-texel cells after the 4-texel search), forced on a small mesh
+    from tangentkit import unwrapping
+
+    tier = {"chart": {}, "fill": 0.72, "search": 2, "refine": {"factor": 2, "min_charts": 1, "steps": (1.0, 1.02)}}
+    monkeypatch.setitem(unwrapping.PRESETS, "balanced", ((None, tier),))
+    result = unwrap(messy_mesh, resolution=resolution, padding=padding)
+    assert result.mesh.uvs.min() >= 0.0 and result.mesh.uvs.max() <= 1.0
+    masks = chart_coverage(result.mesh, result.face_charts, resolution)
+    assert len(masks) == result.charts and shared_texels(masks, padding) == 0
+    assert result.utilization > 0.1
+
+
 def test_uvs_are_finite_and_inside_the_unit_square(messy_mesh):
     uvs = unwrap(messy_mesh, resolution=256, padding=2).mesh.uvs
     assert np.isfinite(uvs).all()

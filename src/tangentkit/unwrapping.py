@@ -33,13 +33,16 @@ __all__ = ["unwrap", "UnwrapResult", "PRESETS"]
 # meshes search little and large ones much. Utilization is about fill squared. Up to 30k faces, max_cost
 # 0.9 rather than 1 (measured with packs without the bilinear ring): torus 10k 71 -> 106 charts, utilization
 # 0.935x -> 1.00x of xatlas's defaults, time 0.48x -> 0.41x; blob 10k 1.05x -> 1.07x; Suzanne 16k 1.07x ->
-# 1.02x at 0.33x; max_cost 1.5-2 packs better still but its charts cost 0.5-0.6x.
+# 1.02x at 0.33x; max_cost 1.5-2 packs better still but its charts cost 0.5-0.6x. Above 30k faces a pack
+# costs 1-2% of computing the charts, so with many charts (cells waste most on small ones) four more packs
+# on 2-texel cells, 1-4% denser than the coarse search found: Suzanne 63k (69 charts) 0.526 -> 0.540
+# utilization for 0.3 s of 5.5; blob and torus 100k (14 and 24 charts) do not try them.
 PRESETS = {
     "quality": ((None, {"chart": {}, "fill": 0.72, "search": 8}),),
     "balanced": (
         (3_000, {"chart": {"max_iterations": 0, "max_cost": 2.0, "roundness_weight": 2.0}, "fill": 0.74, "search": 2}),
         (30_000, {"chart": {"max_iterations": 0, "max_cost": 0.9, "roundness_weight": 2.0}, "fill": 0.72, "search": 4}),
-        (None, {"chart": {"max_cost": 0.5}, "fill": 0.72, "search": 8}),
+        (None, {"chart": {"max_cost": 0.5}, "fill": 0.72, "search": 8, "refine": {"factor": 2, "min_charts": 50, "steps": (1.01, 1.02, 1.03, 1.04)}}),
     ),
     "fast": ((None, {"chart": {"max_cost": 0.5, "max_iterations": 0}, "fill": 0.7, "search": 1}),),
 }
@@ -255,7 +258,7 @@ def unwrap(
         bar.update(1)
 
         bar.set_postfix_str("pack")
-        atlas, corner_vertex = _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, tier["search"], texels_per_unit)
+        atlas, corner_vertex, grid = _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, tier["search"], texels_per_unit, tier.get("refine"))
         bar.update(1)
 
         bar.set_postfix_str("attributes")
@@ -386,12 +389,14 @@ def _pack_options(xatlas, grid, density, rotate):
     return options
 
 
-def _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, search, user_value):
-    """Return the atlas (one page of exactly ``grid.cells`` squared) and, per its output vertex, the input vertex.
+def _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, search, user_value, refine=None):
+    """Return the atlas (one page of exactly ``grid.cells`` squared), per its output vertex the input vertex, and its grid.
 
     The charts of ``atlas`` are packed again (kept as they are) at smaller densities until they fit one
     page, then, without a user density, up to ``search`` more times to find a larger density that fits:
-    first scaled by the room left free, then by bisection.
+    first scaled by the room left free, then by bisection. ``refine`` (the tier's, optional), for atlases
+    of at least ``min_charts`` charts: packs on cells of ``factor`` texels at the found density times each
+    of ``steps``; the largest that fits is kept (a fit is not monotone in the density, so every step is tried).
     """
     resolution, padding = grid.resolution, grid.padding
     first_map, first_indices, first_uvs = atlas.get_mesh(0)
@@ -401,7 +406,7 @@ def _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, search
             f"{resolution}x{resolution}; lower texels_per_unit or raise resolution"
         )
     if user_density is not None or (atlas.atlas_count == 1 and search == 0):
-        return atlas, first_map.astype(np.int64)
+        return atlas, first_map.astype(np.int64), grid
 
     chart_positions = positions32[first_map]
     chart_faces = np.ascontiguousarray(first_indices, dtype=np.uint32)
@@ -409,10 +414,10 @@ def _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, search
     chart_options = xatlas.ChartOptions()
     chart_options.use_input_mesh_uvs = True
 
-    def pack(value):
+    def pack(value, on=grid):
         packed = xatlas.Atlas()
         packed.add_mesh(chart_positions, chart_faces, uvs=chart_uvs)
-        packed.generate(chart_options, _pack_options(xatlas, grid, value, rotate))
+        packed.generate(chart_options, _pack_options(xatlas, on, value, rotate))
         return packed
 
     best = (atlas, density, None) if atlas.atlas_count == 1 else None
@@ -448,11 +453,19 @@ def _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, search
             best = (packed, value, packed)
         else:
             too_large = value
-    final, _, repacked = best
+    final, found, repacked = best
+    if refine and refine["factor"] < grid.factor and atlas.chart_count >= refine["min_charts"]:
+        finer = _Grid(resolution, padding, refine["factor"])
+        for step in refine["steps"]:
+            packed = pack(found * step, finer)
+            if packed.atlas_count == 1:
+                final = repacked = packed
+        if final is not best[0]:
+            grid = finer
     if repacked is None:
-        return final, first_map.astype(np.int64)
+        return final, first_map.astype(np.int64), grid
     second_map = final.get_mesh(0)[0]
-    return final, first_map.astype(np.int64)[second_map]
+    return final, first_map.astype(np.int64)[second_map], grid
 
 
 def _check_density(mesh, corner_vertex, uv, indices, good, vertex_chart, resolution, texels_per_unit) -> None:
