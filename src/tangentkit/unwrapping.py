@@ -154,7 +154,8 @@ def unwrap(
         ``"quality"``: xatlas's default chart options and up to 8 extra packs. ``"balanced"``: chart
         options by mesh size, no seed relocation (``max_iterations=0``) and a roundness weight of 2 with
         ``max_cost=2`` up to 3k faces and ``max_cost=0.9`` up to 30k; above, xatlas's seed relocation with
-        ``max_cost=0.5``; 2, 4 and 8 extra packs. Measured: about half the time of xatlas's defaults at
+        ``max_cost=0.5``; 2, 4 and 8 extra packs, and above 30k faces with at least 50 charts 4 more on
+        2-texel cells. Measured: about half the time of xatlas's defaults at
         about their utilization. ``"fast"``: ``max_cost=0.5``, no seed relocation and one extra pack;
         more, smaller charts and a lower utilization. Measured in benchmarks/unwrap.py.
     progress : bool
@@ -186,7 +187,8 @@ def unwrap(
     which must fit across the atlas. Without ``texels_per_unit`` these packs run on cells of 4 (or 2)
     texels when that leaves at least 256 cells per side, with ``ceil(padding / cell)`` cells of padding:
     a chart touching a texel touches its cell, so the padding holds texel by texel, and a pack costs ~10x
-    less; charts then sit on whole cells, and the padding is rounded up to whole cells.
+    less; charts then sit on whole cells, and the padding is rounded up to whole cells. Packs leave out
+    xatlas's bilinear ring: its chart raster already holds every texel a triangle touches.
 
     Vertices are split only where a new seam runs: output vertices are (input vertex, chart) pairs.
     Tangents are dropped (they depend on the UVs); vertices not used by any face are dropped.
