@@ -30,13 +30,19 @@ __all__ = ["unwrap", "UnwrapResult", "PRESETS"]
 # that keeps it at a third of xatlas's defaults falls with the face count, and without seed relocation
 # (max_iterations=0) a roundness weight of 2 keeps charts compact enough to pack as tightly as xatlas's
 # own; a density-search pack costs 5-10 ms on 1k faces, 15-30 ms on 10k and ~0.15 s on 100k, so small
-# meshes search little and large ones much. Utilization is about fill squared.
+# meshes search little and large ones much. Utilization is about fill squared. Up to 30k faces, max_cost
+# 0.9 rather than 1 (measured with packs without the bilinear ring): torus 10k 71 -> 106 charts, utilization
+# 0.935x -> 1.00x of xatlas's defaults, time 0.48x -> 0.41x; blob 10k 1.05x -> 1.07x; Suzanne 16k 1.07x ->
+# 1.02x at 0.33x; max_cost 1.5-2 packs better still but its charts cost 0.5-0.6x. Above 30k faces a pack
+# costs 1-2% of computing the charts, so with many charts (cells waste most on small ones) four more packs
+# on 2-texel cells, 1-4% denser than the coarse search found: Suzanne 63k (69 charts) 0.526 -> 0.540
+# utilization for 0.3 s of 5.5; blob and torus 100k (14 and 24 charts) do not try them.
 PRESETS = {
     "quality": ((None, {"chart": {}, "fill": 0.72, "search": 8}),),
     "balanced": (
         (3_000, {"chart": {"max_iterations": 0, "max_cost": 2.0, "roundness_weight": 2.0}, "fill": 0.74, "search": 2}),
-        (30_000, {"chart": {"max_iterations": 0, "max_cost": 1.0, "roundness_weight": 2.0}, "fill": 0.72, "search": 4}),
-        (None, {"chart": {"max_cost": 0.5}, "fill": 0.72, "search": 8}),
+        (30_000, {"chart": {"max_iterations": 0, "max_cost": 0.9, "roundness_weight": 2.0}, "fill": 0.72, "search": 4}),
+        (None, {"chart": {"max_cost": 0.5}, "fill": 0.72, "search": 8, "refine": {"factor": 2, "min_charts": 50, "steps": (1.01, 1.02, 1.03, 1.04)}}),
     ),
     "fast": ((None, {"chart": {"max_cost": 0.5, "max_iterations": 0}, "fill": 0.7, "search": 1}),),
 }
@@ -147,8 +153,9 @@ def unwrap(
         Chart options and how hard the packing searches for a larger density (see ``PRESETS``).
         ``"quality"``: xatlas's default chart options and up to 8 extra packs. ``"balanced"``: chart
         options by mesh size, no seed relocation (``max_iterations=0``) and a roundness weight of 2 with
-        ``max_cost=2`` up to 3k faces and ``max_cost=1`` up to 30k; above, xatlas's seed relocation with
-        ``max_cost=0.5``; 2, 4 and 8 extra packs. Measured: about half the time of xatlas's defaults at
+        ``max_cost=2`` up to 3k faces and ``max_cost=0.9`` up to 30k; above, xatlas's seed relocation with
+        ``max_cost=0.5``; 2, 4 and 8 extra packs, and above 30k faces with at least 50 charts 4 more on
+        2-texel cells. Measured: about half the time of xatlas's defaults at
         about their utilization. ``"fast"``: ``max_cost=0.5``, no seed relocation and one extra pack;
         more, smaller charts and a lower utilization. Measured in benchmarks/unwrap.py.
     progress : bool
@@ -180,7 +187,8 @@ def unwrap(
     which must fit across the atlas. Without ``texels_per_unit`` these packs run on cells of 4 (or 2)
     texels when that leaves at least 256 cells per side, with ``ceil(padding / cell)`` cells of padding:
     a chart touching a texel touches its cell, so the padding holds texel by texel, and a pack costs ~10x
-    less; charts then sit on whole cells, and the padding is rounded up to whole cells.
+    less; charts then sit on whole cells, and the padding is rounded up to whole cells. Packs leave out
+    xatlas's bilinear ring: its chart raster already holds every texel a triangle touches.
 
     Vertices are split only where a new seam runs: output vertices are (input vertex, chart) pairs.
     Tangents are dropped (they depend on the UVs); vertices not used by any face are dropped.
@@ -252,7 +260,7 @@ def unwrap(
         bar.update(1)
 
         bar.set_postfix_str("pack")
-        atlas, corner_vertex = _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, tier["search"], texels_per_unit)
+        atlas, corner_vertex, grid = _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, tier["search"], texels_per_unit, tier.get("refine"))
         bar.update(1)
 
         bar.set_postfix_str("attributes")
@@ -371,7 +379,11 @@ def _pack_options(xatlas, grid, density, rotate):
     options.resolution = int(grid.cells)
     options.padding = int(grid.cell_padding)
     options.texels_per_unit = float(density / grid.factor)
-    options.bilinear = True  # a texel partly covered by a chart counts as the chart's
+    # xatlas rasterizes charts conservatively (every texel a triangle touches), which is all the padding
+    # guarantee needs; its bilinear ring (bilinear=True) adds a texel per chart side, a whole cell per side on
+    # the coarse grid. Measured without it (4-texel cells, padding 4): utilization 0.562 -> 0.597 on Suzanne
+    # 1k (99 charts), 0.519 -> 0.569 on Suzanne 16k (289 charts), packs 10-30% cheaper
+    options.bilinear = False
     options.blockAlign = False
     options.bruteForce = False
     options.rotate_charts = bool(rotate)
@@ -379,12 +391,14 @@ def _pack_options(xatlas, grid, density, rotate):
     return options
 
 
-def _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, search, user_value):
-    """Return the atlas (one page of exactly ``grid.cells`` squared) and, per its output vertex, the input vertex.
+def _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, search, user_value, refine=None):
+    """Return the atlas (one page of exactly ``grid.cells`` squared), per its output vertex the input vertex, and its grid.
 
     The charts of ``atlas`` are packed again (kept as they are) at smaller densities until they fit one
     page, then, without a user density, up to ``search`` more times to find a larger density that fits:
-    first scaled by the room left free, then by bisection.
+    first scaled by the room left free, then by bisection. ``refine`` (the tier's, optional), for atlases
+    of at least ``min_charts`` charts: packs on cells of ``factor`` texels at the found density times each
+    of ``steps``; the largest that fits is kept (a fit is not monotone in the density, so every step is tried).
     """
     resolution, padding = grid.resolution, grid.padding
     first_map, first_indices, first_uvs = atlas.get_mesh(0)
@@ -394,7 +408,7 @@ def _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, search
             f"{resolution}x{resolution}; lower texels_per_unit or raise resolution"
         )
     if user_density is not None or (atlas.atlas_count == 1 and search == 0):
-        return atlas, first_map.astype(np.int64)
+        return atlas, first_map.astype(np.int64), grid
 
     chart_positions = positions32[first_map]
     chart_faces = np.ascontiguousarray(first_indices, dtype=np.uint32)
@@ -402,10 +416,10 @@ def _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, search
     chart_options = xatlas.ChartOptions()
     chart_options.use_input_mesh_uvs = True
 
-    def pack(value):
+    def pack(value, on=grid):
         packed = xatlas.Atlas()
         packed.add_mesh(chart_positions, chart_faces, uvs=chart_uvs)
-        packed.generate(chart_options, _pack_options(xatlas, grid, value, rotate))
+        packed.generate(chart_options, _pack_options(xatlas, on, value, rotate))
         return packed
 
     best = (atlas, density, None) if atlas.atlas_count == 1 else None
@@ -441,11 +455,19 @@ def _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, search
             best = (packed, value, packed)
         else:
             too_large = value
-    final, _, repacked = best
+    final, found, repacked = best
+    if refine and refine["factor"] < grid.factor and atlas.chart_count >= refine["min_charts"]:
+        finer = _Grid(resolution, padding, refine["factor"])
+        for step in refine["steps"]:
+            packed = pack(found * step, finer)
+            if packed.atlas_count == 1:
+                final = repacked = packed
+        if final is not best[0]:
+            grid = finer
     if repacked is None:
-        return final, first_map.astype(np.int64)
+        return final, first_map.astype(np.int64), grid
     second_map = final.get_mesh(0)[0]
-    return final, first_map.astype(np.int64)[second_map]
+    return final, first_map.astype(np.int64)[second_map], grid
 
 
 def _check_density(mesh, corner_vertex, uv, indices, good, vertex_chart, resolution, texels_per_unit) -> None:
