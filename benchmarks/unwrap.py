@@ -9,6 +9,14 @@ wall time (best of ``--repeat``), time relative to the baseline, charts, atlas s
 area over the atlas area, padding not counted) and relative to the baseline, area and angle stretch (as
 defined in ``tangentkit.UnwrapResult``).
 
+A second baseline, "xatlas same input", runs the same default options on the positions tangentkit.unwrap
+hands xatlas (centred, in units of the median edge length). xatlas's tolerances are absolute, so its
+defaults give different charts for the same mesh in other units (subdivided Suzanne at 63k triangles: 499
+charts at 58% in Blender's units, 51 charts at 55% in median-edge units); the columns ``x time*`` and
+``x util*`` are relative to this baseline, so that only the options differ. The last lines say on which
+meshes the default preset meets the issue's target (at most half the time at 95% or more of the
+utilization) against each baseline.
+
 Note: given a resolution but no texel density, xatlas estimates a density and grows the atlas past the
 resolution (the "atlas" column), so its utilization is of a larger atlas than asked for; tangentkit always
 returns exactly resolution x resolution. The "quality" preset is xatlas's default chart options fitted into
@@ -96,12 +104,17 @@ def blender(suzanne: int | None = None, mesh: tangentkit.Mesh | None = None):
             return data["positions"], data["faces"], float(data["seconds"])
 
 
-def xatlas_defaults(mesh: tangentkit.Mesh, resolution: int, padding: int) -> dict:
-    """The baseline: xatlas's default chart and pack options with only resolution and padding set."""
+def xatlas_defaults(mesh: tangentkit.Mesh, resolution: int, padding: int, *, same_input: bool = False) -> dict:
+    """The baseline: xatlas's default chart and pack options with only resolution and padding set.
+
+    ``same_input``: give xatlas the positions tangentkit.unwrap gives it (centred, in units of the median
+    edge) instead of the mesh's own, so that only the options differ from the presets' runs.
+    """
     import xatlas
 
     atlas = xatlas.Atlas()
-    atlas.add_mesh(mesh.positions.astype(np.float32), mesh.faces.astype(np.uint32))
+    positions = unwrapping._xatlas_positions(mesh.positions, mesh.faces)[2] if same_input else mesh.positions.astype(np.float32)
+    atlas.add_mesh(positions, mesh.faces.astype(np.uint32))
     pack = xatlas.PackOptions()
     pack.resolution = resolution
     pack.padding = padding
@@ -166,24 +179,39 @@ def main() -> None:
     import xatlas
 
     print(f"resolution {args.resolution}, padding {args.padding}, xatlas {xatlas.__version__}, {time.strftime('%Y-%m-%d %H:%M')}")
-    header = f"{'mesh':8s} {'triangles':>9s} {'method':16s} {'seconds':>8s} {'x time':>7s} {'charts':>6s} {'atlas':>11s} {'util':>6s} {'x util':>7s} {'area str':>8s} {'angle str':>9s}"
+    header = (
+        f"{'mesh':8s} {'triangles':>9s} {'method':16s} {'seconds':>8s} {'x time':>7s} {'charts':>6s} {'atlas':>11s} {'util':>6s} {'x util':>7s} "
+        f"{'area str':>8s} {'angle str':>9s} {'x time*':>7s} {'x util*':>7s}"
+    )
     print(header)
     print("-" * len(header))
+    verdicts = []
     for name, mesh in meshes:
         base = best_of(args.repeat, lambda: xatlas_defaults(mesh, args.resolution, args.padding))
-        rows = [("xatlas defaults", base)]
+        same = best_of(args.repeat, lambda: xatlas_defaults(mesh, args.resolution, args.padding, same_input=True))
+        rows = [("xatlas defaults", base), ("xatlas same input", same)]
         for preset in unwrapping.PRESETS:
             rows.append((f"unwrap {preset}", best_of(args.repeat, lambda: preset_row(mesh, preset, args.resolution, args.padding))))
         for label, row in rows:
             print(
-                f"{name:8s} {mesh.n_faces:9d} {label:16s} {row['seconds']:8.3f} {row['seconds'] / base['seconds']:7.2f} "
+                f"{name:8s} {mesh.n_faces:9d} {label:17s}{row['seconds']:8.3f} {row['seconds'] / base['seconds']:7.2f} "
                 f"{row['charts']:6d} {row['atlas']:>11s} {100 * row['utilization']:5.1f}% {row['utilization'] / base['utilization']:7.2f} "
-                f"{row['area_stretch']:8.3f} {row['angle_stretch']:9.3f}"
+                f"{row['area_stretch']:8.3f} {row['angle_stretch']:9.3f} {row['seconds'] / same['seconds']:7.2f} {row['utilization'] / same['utilization']:7.2f}"
             )
+        default = dict(rows)["unwrap balanced"]
+        verdicts.append(
+            (name, mesh.n_faces, *(default["seconds"] <= 0.5 * b["seconds"] and default["utilization"] >= 0.95 * b["utilization"] for b in (base, same)))
+        )
         smart = blender(mesh=mesh) if BLENDER else None
         if smart:
             print(f"{name:8s} {mesh.n_faces:9d} {'Blender smart UV':16s} {smart[2]:8.3f} {smart[2] / base['seconds']:7.2f}   (own packing, margin 0.004; not comparable in utilization)")
         sys.stdout.flush()
+    print()
+    print("target (the default preset, balanced: time <= 0.5x and utilization >= 0.95x of the baseline, unrounded):")
+    for label, index in (("xatlas defaults", 2), ("xatlas same input", 3)):
+        met = [f"{name} {faces}" for name, faces, *flags in verdicts if flags[index - 2]]
+        missed = [f"{name} {faces}" for name, faces, *flags in verdicts if not flags[index - 2]]
+        print(f"  vs {label}: met on {len(met)} of {len(verdicts)}" + (f"; missed: {', '.join(missed)}" if missed else ""))
 
 
 if __name__ == "__main__":
