@@ -277,6 +277,15 @@ def _kernels():
                 distances[t] = offset / n
             i = j
 
+    @numba.njit(inline="always", cache=True)
+    def blend(values, a, b, c, wa, wb, wc):
+        """The 3-vector of rows a, b, c of ``values`` at weights wa, wb, wc (one row of ``lerp``)."""
+        return (
+            wa * values[a, 0] + wb * values[b, 0] + wc * values[c, 0],
+            wa * values[a, 1] + wb * values[b, 1] + wc * values[c, 1],
+            wa * values[a, 2] + wb * values[b, 2] + wc * values[c, 2],
+        )
+
     @numba.njit(nogil=True, cache=True)
     def ray_setup(positions, faces, directions, fallback, cage, use_cage, triangles, weights, front, rear, centre, scale, origins, rays, limits, lead):
         """The ray of each sample (see bake_normal_map), written straight into embreex's float32 unit-box arrays;
@@ -287,17 +296,11 @@ def _kernels():
             t = triangles[i]
             a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
             wa, wb, wc = weights[i, 0], weights[i, 1], weights[i, 2]
-            px = wa * positions[a, 0] + wb * positions[b, 0] + wc * positions[c, 0]
-            py = wa * positions[a, 1] + wb * positions[b, 1] + wc * positions[c, 1]
-            pz = wa * positions[a, 2] + wb * positions[b, 2] + wc * positions[c, 2]
-            dx = wa * directions[a, 0] + wb * directions[b, 0] + wc * directions[c, 0]
-            dy = wa * directions[a, 1] + wb * directions[b, 1] + wc * directions[c, 1]
-            dz = wa * directions[a, 2] + wb * directions[b, 2] + wc * directions[c, 2]
+            px, py, pz = blend(positions, a, b, c, wa, wb, wc)
+            dx, dy, dz = blend(directions, a, b, c, wa, wb, wc)
             length = np.sqrt(dx * dx + dy * dy + dz * dz)
             if not length > 0:  # opposite directions cancelled: the interpolated face normal instead
-                dx = wa * fallback[a, 0] + wb * fallback[b, 0] + wc * fallback[c, 0]
-                dy = wa * fallback[a, 1] + wb * fallback[b, 1] + wc * fallback[c, 1]
-                dz = wa * fallback[a, 2] + wb * fallback[b, 2] + wc * fallback[c, 2]
+                dx, dy, dz = blend(fallback, a, b, c, wa, wb, wc)
                 length = np.sqrt(dx * dx + dy * dy + dz * dz)
             usable = length > 0
             if usable:
@@ -305,9 +308,8 @@ def _kernels():
             reach = front
             ox, oy, oz = px + front * dx, py + front * dy, pz + front * dz
             if use_cage:
-                tx = px - (wa * cage[a, 0] + wb * cage[b, 0] + wc * cage[c, 0])
-                ty = py - (wa * cage[a, 1] + wb * cage[b, 1] + wc * cage[c, 1])
-                tz = pz - (wa * cage[a, 2] + wb * cage[b, 2] + wc * cage[c, 2])
+                qx, qy, qz = blend(cage, a, b, c, wa, wb, wc)
+                tx, ty, tz = px - qx, py - qy, pz - qz
                 span = np.sqrt(tx * tx + ty * ty + tz * tz)
                 if span > 0 and span > tiny:
                     dx, dy, dz = -tx / span, -ty / span, -tz / span
@@ -336,9 +338,7 @@ def _kernels():
             wb, wc = np.float64(u[i]), np.float64(v[i])
             wa = 1.0 - wb - wc
             a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
-            x = wa * normals[a, 0] + wb * normals[b, 0] + wc * normals[c, 0]
-            y = wa * normals[a, 1] + wb * normals[b, 1] + wc * normals[c, 1]
-            z = wa * normals[a, 2] + wb * normals[b, 2] + wc * normals[c, 2]
+            x, y, z = blend(normals, a, b, c, wa, wb, wc)
             length = np.sqrt(x * x + y * y + z * z)
             if not length > 0:
                 zero += 1
