@@ -99,13 +99,15 @@ def raw_embree_rate(caster, low, front, rear, size, samples, threads):
     raster = tk.rasterize_uv(low.uvs, low.faces, size, size, samples=samples)
     points = _lerp(low.positions, low.faces, raster.triangles, raster.barycentrics)
     directions, _ = _unit(_lerp(ray_directions(low, low.normals), low.faces, raster.triangles, raster.barycentrics))
-    origins32 = caster._to_embree(points + front * directions)
+    centre, scale = caster.unit_box
+    origins32 = np.ascontiguousarray((points + front * directions - centre) * scale, dtype=np.float32)
     directions32 = np.ascontiguousarray(-directions, dtype=np.float32)
-    limit32 = np.full(len(points), (front + rear) * caster._scale, dtype=np.float32)
+    limit32 = np.full(len(points), (front + rear) * scale, dtype=np.float32)
     batch = 1 << 16
 
     def run(start):
-        caster._scene.run(origins32[start : start + batch], directions32[start : start + batch], dists=limit32[start : start + batch].copy(), output=1)
+        # cast_unit_box is the bare embreex call (no checks, no conversions)
+        caster.cast_unit_box(origins32[start : start + batch], directions32[start : start + batch], limit32[start : start + batch].copy())
 
     run(0)  # warm
     begin = time.perf_counter()

@@ -167,8 +167,8 @@ def main() -> None:
     meshes = []
     suzanne_level = {1000: 0, 10000: 2, 100000: 3}
     for size in args.sizes:
-        meshes.append((f"blob", tangentkit.Mesh(*_organic.blob(size))))
-        meshes.append((f"torus", tangentkit.Mesh(*_organic.bumpy_torus(size))))
+        meshes.append(("blob", tangentkit.Mesh(*_organic.blob(size))))
+        meshes.append(("torus", tangentkit.Mesh(*_organic.bumpy_torus(size))))
         if BLENDER and size in suzanne_level:
             made = blender(suzanne=suzanne_level[size])
             if made:

@@ -170,7 +170,7 @@ class RayCaster:
         def run(start: int) -> None:
             stop = min(start + _BATCH, k)
             # embreex writes the distances into the array it is given: hand it a private copy
-            result = self._scene.run(origin32[start:stop], direction32[start:stop], dists=limit32[start:stop].copy(), output=1)
+            result = self.cast_unit_box(origin32[start:stop], direction32[start:stop], limit32[start:stop].copy())
             primitive = result["primID"].astype(np.int64)
             hit = primitive >= 0
             u = result["u"].astype(np.float64)
