@@ -385,23 +385,25 @@ def check_normal_map(
     image_difference = stat(difference_values, np.mean)
     ratio = view_mean / plain_mean if plain_mean > 0 else float("nan")
 
+    def angle_reasons(label, mean, p95):
+        found = []
+        if mean > thresholds["max_mean_angle"]:
+            found.append(f"{label} mean angle {mean:.2f} > {thresholds['max_mean_angle']:g} deg")
+        if p95 > thresholds["max_p95_angle"]:
+            found.append(f"{label} p95 angle {p95:.2f} > {thresholds['max_p95_angle']:g} deg")
+        return found
+
     reasons = []
     if not view_values.size:
         reasons.append("no pixel shows both meshes in any view")
     else:
-        if view_mean > thresholds["max_mean_angle"]:
-            reasons.append(f"view mean angle {view_mean:.2f} > {thresholds['max_mean_angle']:g} deg")
-        if view_p95 > thresholds["max_p95_angle"]:
-            reasons.append(f"view p95 angle {view_p95:.2f} > {thresholds['max_p95_angle']:g} deg")
+        reasons += angle_reasons("view", view_mean, view_p95)
         if plain_mean >= 1.0 and ratio > thresholds["max_error_ratio"]:
             reasons.append(f"the map leaves {ratio:.2f} of the bare low mesh's error (> {thresholds['max_error_ratio']:g})")
     if not texel_values.size:
         reasons.append("no covered texel found the high mesh")
     else:
-        if texel_mean > thresholds["max_mean_angle"]:
-            reasons.append(f"texel mean angle {texel_mean:.2f} > {thresholds['max_mean_angle']:g} deg")
-        if texel_p95 > thresholds["max_p95_angle"]:
-            reasons.append(f"texel p95 angle {texel_p95:.2f} > {thresholds['max_p95_angle']:g} deg")
+        reasons += angle_reasons("texel", texel_mean, texel_p95)
     limit = thresholds["max_image_difference"]
     if limit is not None and image_difference > limit:
         reasons.append(f"image difference {image_difference:.4f} > {limit:g}")
