@@ -144,6 +144,18 @@ def fallback_axis(nx, ny, nz):
     return x / length, y / length, z / length
 
 @njit(inline="always")
+def _push_neighbours(k, out_nb, in_nb, stack, top):
+    """Push fan slot k's outgoing then incoming edge neighbour (where there is one); return the new top."""
+    if out_nb[k] >= 0:
+        stack[top] = out_nb[k]
+        top += 1
+    if in_nb[k] >= 0:
+        stack[top] = in_nb[k]
+        top += 1
+    return top
+
+
+@njit(inline="always")
 def flood(seed, lab, slot_corner, slot_of, out_nb, in_nb, slot_label, orient, with_any, stack, base):
     """Grow group ``lab`` from fan slot ``seed`` through edge neighbours (the reference's AssignRecur).
 
@@ -153,13 +165,7 @@ def flood(seed, lab, slot_corner, slot_of, out_nb, in_nb, slot_label, orient, wi
     """
     group_orient = orient[slot_corner[seed] // 3]
     slot_label[seed] = lab
-    top = base
-    if out_nb[seed] >= 0:
-        stack[top] = out_nb[seed]
-        top += 1
-    if in_nb[seed] >= 0:
-        stack[top] = in_nb[seed]
-        top += 1
+    top = _push_neighbours(seed, out_nb, in_nb, stack, base)
     while top > base:
         top -= 1
         k = stack[top]
@@ -171,12 +177,7 @@ def flood(seed, lab, slot_corner, slot_of, out_nb, in_nb, slot_label, orient, wi
         if orient[t] != group_orient:
             continue
         slot_label[k] = lab
-        if out_nb[k] >= 0:
-            stack[top] = out_nb[k]
-            top += 1
-        if in_nb[k] >= 0:
-            stack[top] = in_nb[k]
-            top += 1
+        top = _push_neighbours(k, out_nb, in_nb, stack, top)
 
 
 @njit(parallel=True)
