@@ -25,26 +25,31 @@ __all__ = ["unwrap", "UnwrapResult", "PRESETS"]
 
 # Per preset, tiers by face count (the first tier whose bound covers the mesh; None: any): the xatlas
 # ChartOptions fields, the first density as a fraction of the density at which the surface would fill the
-# whole atlas, and how many extra packs search for a larger density. Chosen by measurement
-# (benchmarks/unwrap.py, issue 3): computing charts costs superlinearly in chart size, so the cost limit
-# that keeps it at a third of xatlas's defaults falls with the face count, and without seed relocation
-# (max_iterations=0) a roundness weight of 2 keeps charts compact enough to pack as tightly as xatlas's
-# own; a density-search pack costs 5-10 ms on 1k faces, 15-30 ms on 10k and ~0.15 s on 100k, so small
-# meshes search little and large ones much. Utilization is about fill squared. Up to 30k faces, max_cost
+# whole atlas, how many extra packs search for a larger density, and optionally the largest piece xatlas
+# charts at once (see _pieces) and a refinement on finer cells. Chosen by measurement (benchmarks/unwrap.py,
+# issue 3): computing charts costs superlinearly in the size of what xatlas charts at once, and without
+# seed relocation (max_iterations=0) a roundness weight of 2 keeps charts compact enough to pack as tightly
+# as xatlas's own; a density-search pack costs 5-10 ms on 1k faces, 15-30 ms on 10k and ~0.15 s on 100k, so
+# small meshes search little and large ones much. Utilization is about fill squared. Up to 30k faces, max_cost
 # 0.9 rather than 1 (measured with packs without the bilinear ring): torus 10k 71 -> 106 charts, utilization
 # 0.935x -> 1.00x of xatlas's defaults, time 0.48x -> 0.41x; blob 10k 1.05x -> 1.07x; Suzanne 16k 1.07x ->
-# 1.02x at 0.33x; max_cost 1.5-2 packs better still but its charts cost 0.5-0.6x. Above 30k faces a pack
-# costs 1-2% of computing the charts, so with many charts (cells waste most on small ones) four more packs
-# on 2-texel cells, 1-4% denser than the coarse search found: Suzanne 63k (69 charts) 0.526 -> 0.540
-# utilization for 0.3 s of 5.5; blob and torus 100k (14 and 24 charts) do not try them.
+# 1.02x at 0.33x; max_cost 1.5-2 packs better still but its charts cost 0.5-0.6x. Above 30k faces (where
+# these options on the whole mesh reach 0.45x of the time and fall to 0.83-0.89x utilization on the torus
+# at 35k-45k), the same options on pieces of at most 12,500 faces, then packs on 2- and 1-texel cells a
+# few percent denser than the coarse search found; measured on blob and torus at 30k, 35k, 40k, 45k,
+# 65k and 100k and Suzanne 63k: 0.07-0.33x of xatlas's time at 0.96-1.32x its utilization, except the
+# torus at 35k (0.89x, where xatlas's own pack is 59% against its 53% at 30k and 40k). xatlas's default
+# options on the same pieces cost 0.25-0.5x and miss on blob 30k and 35k (0.87-0.91x); pieces of 20k
+# faces miss more often. "fast": pieces of 3,000 faces (Suzanne 63k 4.9 -> 0.9 s, blob 100k 14.5 -> 2.7 s).
 PRESETS = {
     "quality": ((None, {"chart": {}, "fill": 0.72, "search": 8}),),
     "balanced": (
         (3_000, {"chart": {"max_iterations": 0, "max_cost": 2.0, "roundness_weight": 2.0}, "fill": 0.74, "search": 2}),
-        (30_000, {"chart": {"max_iterations": 0, "max_cost": 0.9, "roundness_weight": 2.0}, "fill": 0.72, "search": 4}),
-        (None, {"chart": {"max_cost": 0.5}, "fill": 0.72, "search": 8, "refine": {"factor": 2, "min_charts": 50, "steps": (1.01, 1.02, 1.03, 1.04)}}),
+        (30_000, {"chart": {"max_iterations": 0, "max_cost": 0.9, "roundness_weight": 2.0}, "piece_faces": 5_000, "fill": 0.72, "search": 4}),
+        (None, {"chart": {"max_iterations": 0, "max_cost": 0.9, "roundness_weight": 2.0}, "piece_faces": 12_500, "fill": 0.72, "search": 8,
+                "refine": ((2, (1.01, 1.02, 1.03, 1.04)), (1, (1.02, 1.04, 1.06, 1.08)))}),
     ),
-    "fast": ((None, {"chart": {"max_cost": 0.5, "max_iterations": 0}, "fill": 0.7, "search": 1}),),
+    "fast": ((None, {"chart": {"max_cost": 0.5, "max_iterations": 0}, "piece_faces": 3_000, "fill": 0.7, "search": 1}),),
 }
 
 _UNASSIGNED = 0xFFFFFFFF  # xatlas's "no atlas / no chart" marker in get_mesh_vertex_assignment
@@ -151,13 +156,14 @@ def unwrap(
         pack them anew: overlapping or mirrored UVs become unique.
     preset : {"balanced", "quality", "fast"}
         Chart options and how hard the packing searches for a larger density (see ``PRESETS``).
-        ``"quality"``: xatlas's default chart options and up to 8 extra packs. ``"balanced"``: chart
-        options by mesh size, no seed relocation (``max_iterations=0``) and a roundness weight of 2 with
-        ``max_cost=2`` up to 3k faces and ``max_cost=0.9`` up to 30k; above, xatlas's seed relocation with
-        ``max_cost=0.5``; 2, 4 and 8 extra packs, and above 30k faces with at least 50 charts 4 more on
-        2-texel cells. Measured: about half the time of xatlas's defaults at
-        about their utilization. ``"fast"``: ``max_cost=0.5``, no seed relocation and one extra pack;
-        more, smaller charts and a lower utilization. Measured in benchmarks/unwrap.py.
+        ``"quality"``: xatlas's default chart options on the whole mesh and up to 8 extra packs.
+        ``"balanced"``: chart options by mesh size; up to 30k faces, no seed relocation
+        (``max_iterations=0``) and a roundness weight of 2 with ``max_cost=2`` up to 3k faces and
+        ``max_cost=0.9`` up to 30k, with 2 and 4 extra packs; above 30k, the same options on pieces of at
+        most 12,500 faces (see Notes), 8 extra packs and 8 more on 2- and 1-texel cells. Measured:
+        at most half the time of xatlas's defaults at about their utilization or more. ``"fast"``:
+        ``max_cost=0.5``, no seed relocation, pieces of at most 3,000 faces and one extra pack; more,
+        smaller charts and a lower utilization. Measured in benchmarks/unwrap.py.
     progress : bool
         Show a phase bar on stderr.
 
@@ -187,8 +193,17 @@ def unwrap(
     which must fit across the atlas. Without ``texels_per_unit`` these packs run on cells of 4 (or 2)
     texels when that leaves at least 256 cells per side, with ``ceil(padding / cell)`` cells of padding:
     a chart touching a texel touches its cell, so the padding holds texel by texel, and a pack costs ~10x
-    less; charts then sit on whole cells, and the padding is rounded up to whole cells. Packs leave out
-    xatlas's bilinear ring: its chart raster already holds every texel a triangle touches.
+    less; charts then sit on whole cells, and the padding is rounded up to whole cells. Above 30k faces,
+    ``balanced`` then tries a few slightly denser packs on 2-texel and 1-texel cells and keeps the densest
+    that fits. Packs leave out xatlas's bilinear ring: its chart raster already holds every texel a
+    triangle touches.
+
+    Large meshes are charted in pieces (the preset's ``piece_faces``; not with ``keep_uvs``): the faces are
+    cut into pieces of equal face counts by halving them across their longest extent, again and again, and
+    xatlas charts every piece on its own, in parallel on its worker threads. A cut between pieces is
+    always a seam. Growing charts costs superlinearly in the size of what xatlas grows them on, so this is
+    several times faster on 30k-100k faces, at about the same utilization (pieces of a mesh that large are
+    larger than most of its charts).
 
     Vertices are split only where a new seam runs: output vertices are (input vertex, chart) pairs.
     Tangents are dropped (they depend on the UVs); vertices not used by any face are dropped.
@@ -243,13 +258,15 @@ def unwrap(
 
         bar.set_postfix_str("charts")
         atlas = xatlas.Atlas()
-        faces32 = mesh.faces[good].astype(np.uint32)
-        extra = {}
-        if mesh.normals is not None:
-            extra["normals"] = np.ascontiguousarray(mesh.normals, dtype=np.float32)
-        if keep_uvs:
-            extra["uvs"] = np.ascontiguousarray(mesh.uvs, dtype=np.float32)
-        atlas.add_mesh(positions32, faces32, **extra)
+        # the user's charts are kept whole; otherwise large meshes go to xatlas in pieces (see _pieces)
+        pieces = _pieces(positions32, mesh.faces[good], None if keep_uvs else tier.get("piece_faces"))
+        for vertices, piece_faces, _ in pieces:
+            extra = {}
+            if mesh.normals is not None:
+                extra["normals"] = np.ascontiguousarray(mesh.normals[vertices], dtype=np.float32)
+            if keep_uvs:
+                extra["uvs"] = np.ascontiguousarray(mesh.uvs[vertices], dtype=np.float32)
+            atlas.add_mesh(np.ascontiguousarray(positions32[vertices]), piece_faces, **extra)
 
         user_density = None if texels_per_unit is None else float(texels_per_unit) * scale
         # without a density of the user's, the packs that search for one run on the coarse grid
@@ -260,19 +277,17 @@ def unwrap(
         bar.update(1)
 
         bar.set_postfix_str("pack")
-        atlas, corner_vertex, grid = _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, tier["search"], texels_per_unit, tier.get("refine"))
+        charted = _gather(atlas, pieces)
+        atlas, charted, grid = _fit(xatlas, atlas, charted, positions32, grid, density, rotate, user_density, tier["search"], texels_per_unit, tier.get("refine"))
         bar.update(1)
 
         bar.set_postfix_str("attributes")
-        _, indices, uvs = atlas.get_mesh(0)
+        corner_vertex, indices, uvs, vertex_chart = charted
         # xatlas's texels are grid cells of ``grid.factor`` atlas texels each
         texels = uvs.astype(np.float64) * (atlas.width, atlas.height) * grid.factor
         uv = np.empty_like(texels)
         uv[:, 0] = texels[:, 0] / resolution
         uv[:, 1] = 1.0 - texels[:, 1] / resolution
-        vertex_chart = atlas.get_mesh_vertex_assignment(0)[1].astype(np.int64)
-        charted = vertex_chart != _UNASSIGNED
-        vertex_chart[~charted] = -1
         if texels_per_unit is not None:
             _check_density(mesh, corner_vertex, uv, indices, good, vertex_chart, resolution, texels_per_unit)
         result = _finish(mesh, corner_vertex, uv, indices.astype(np.int64), good, degenerate, int(atlas.chart_count), options, started, vertex_chart)
@@ -391,25 +406,84 @@ def _pack_options(xatlas, grid, density, rotate):
     return options
 
 
-def _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, search, user_value, refine=None):
-    """Return the atlas (one page of exactly ``grid.cells`` squared), per its output vertex the input vertex, and its grid.
+def _pieces(positions32, faces, most):
+    """Split the faces into pieces of at most ``most`` faces (None: one piece), for xatlas to chart separately.
+
+    Returns a list of (input vertices of the piece, its faces in the piece's own vertex numbering as
+    uint32, their rows in ``faces``). xatlas grows charts in each mesh it is given as a task of its own
+    (on its worker threads), and growing costs superlinearly in the size of the mesh, so pieces are
+    cheaper in two ways. They are cut by halving the face centroids across their longest extent (a k-d
+    split into pieces of equal face counts), so that each piece is compact and its cuts are short: a cut
+    is a chart boundary, one that charts of a mesh this large mostly have anyway (measured in
+    benchmarks/unwrap.py).
+    """
+    rows = np.arange(len(faces))
+    count = 1 if most is None else -(-len(faces) // most)
+    groups = _kd_split(positions32[faces].mean(axis=1), rows, count) if count > 1 else [rows]
+    pieces = []
+    for group in groups:
+        vertices, local = np.unique(faces[group], return_inverse=True)
+        pieces.append((vertices, local.reshape(-1, 3).astype(np.uint32), group))
+    return pieces
+
+
+def _gather(atlas, pieces):
+    """The charted mesh of all of ``atlas``'s meshes as one: (input vertex of every output vertex, faces in
+    input order, UVs as the binding gives them (fractions of the atlas), chart of every vertex, -1 if none).
+
+    ``pieces``: per mesh of the atlas, (input vertex of each of its vertices, -, its faces' rows in the input).
+    """
+    vertex_map, indices, uvs, charts = [], [], [], []
+    rows = []
+    offset = 0
+    for index, (vertices, _, face_rows) in enumerate(pieces):
+        xref, faces, uv = atlas.get_mesh(index)
+        chart = atlas.get_mesh_vertex_assignment(index)[1].astype(np.int64)
+        chart[chart == _UNASSIGNED] = -1
+        vertex_map.append(vertices[xref.astype(np.int64)])
+        indices.append(faces.astype(np.int64) + offset)
+        uvs.append(uv)
+        charts.append(chart)
+        rows.append(face_rows)
+        offset += len(xref)
+    order = np.empty(sum(len(r) for r in rows), dtype=np.int64)
+    order[np.concatenate(rows)] = np.arange(len(order))
+    return (np.concatenate(vertex_map).astype(np.int64), np.concatenate(indices)[order],
+            np.concatenate(uvs), np.concatenate(charts))
+
+
+def _kd_split(points, ids, count):
+    """``ids`` in ``count`` groups of (nearly) equal size, by median cuts across the longest extent."""
+    if count <= 1:
+        return [ids]
+    chosen = points[ids]
+    axis = int(np.argmax(chosen.max(axis=0) - chosen.min(axis=0)))
+    half = count // 2
+    cut = len(ids) * half // count
+    order = np.argpartition(chosen[:, axis], cut) if 0 < cut < len(ids) else np.arange(len(ids))
+    return _kd_split(points, ids[order[:cut]], half) + _kd_split(points, ids[order[cut:]], count - half)
+
+
+def _fit(xatlas, atlas, charted, positions32, grid, density, rotate, user_density, search, user_value, refine=None):
+    """Return the atlas (one page of exactly ``grid.cells`` squared), its charted mesh (see _gather), and its grid.
 
     The charts of ``atlas`` are packed again (kept as they are) at smaller densities until they fit one
     page, then, without a user density, up to ``search`` more times to find a larger density that fits:
-    first scaled by the room left free, then by bisection. ``refine`` (the tier's, optional), for atlases
-    of at least ``min_charts`` charts: packs on cells of ``factor`` texels at the found density times each
-    of ``steps``; the largest that fits is kept (a fit is not monotone in the density, so every step is tried).
+    first scaled by the room left free, then by bisection. ``refine`` (the tier's, optional): passes of
+    (factor, steps), each packing on cells of ``factor`` texels at the found density times each of
+    ``steps``; the densest pack that fits is kept (a fit is not monotone in the density, so every step
+    that would be denser than the best so far is tried).
     """
     resolution, padding = grid.resolution, grid.padding
-    first_map, first_indices, first_uvs = atlas.get_mesh(0)
     if user_density is not None and atlas.atlas_count > 1:
         raise OptionError(
             f"texels_per_unit={user_value!r} does not fit: the charts need {atlas.atlas_count} atlases of "
             f"{resolution}x{resolution}; lower texels_per_unit or raise resolution"
         )
     if user_density is not None or (atlas.atlas_count == 1 and search == 0):
-        return atlas, first_map.astype(np.int64), grid
+        return atlas, charted, grid
 
+    first_map, first_indices, first_uvs, _ = charted
     chart_positions = positions32[first_map]
     chart_faces = np.ascontiguousarray(first_indices, dtype=np.uint32)
     chart_uvs = np.ascontiguousarray(first_uvs, dtype=np.float32)
@@ -422,7 +496,14 @@ def _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, search
         packed.generate(chart_options, _pack_options(xatlas, on, value, rotate))
         return packed
 
-    best = (atlas, density, None) if atlas.atlas_count == 1 else None
+    def result(packed):
+        # the repack keeps the chart mesh's faces in order; its vertices refer to the chart mesh's
+        xref, faces, uvs = packed.get_mesh(0)
+        chart = packed.get_mesh_vertex_assignment(0)[1].astype(np.int64)
+        chart[chart == _UNASSIGNED] = -1
+        return first_map[xref.astype(np.int64)], faces.astype(np.int64), uvs, chart
+
+    best = (atlas, density, charted) if atlas.atlas_count == 1 else None
     too_large = None if best else density
     value = density
     shrinks = 0
@@ -436,14 +517,14 @@ def _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, search
         value *= 0.9
         packed = pack(value)
         if packed.atlas_count == 1:
-            best = (packed, value, packed)
+            best = (packed, value, result(packed))
         else:
             too_large = value
     for _ in range(search):
         if too_large is None:
             # grow by the room the packed charts left free (xatlas fills the atlas from one corner), and at
             # least by _STEP: a full page at one density says little about the next, xatlas places charts anew
-            uvs = best[0].get_mesh(0)[2]
+            uvs = best[2][2]
             used = max(float(uvs[:, 0].max()) * best[0].width, float(uvs[:, 1].max()) * best[0].height) + grid.cell_padding
             value = best[1] * max(0.98 * grid.cells / used, _STEP)
         else:
@@ -452,22 +533,22 @@ def _fit(xatlas, atlas, positions32, grid, density, rotate, user_density, search
             value = (best[1] + too_large) / 2
         packed = pack(value)
         if packed.atlas_count == 1:
-            best = (packed, value, packed)
+            best = (packed, value, result(packed))
         else:
             too_large = value
-    final, found, repacked = best
-    if refine and refine["factor"] < grid.factor and atlas.chart_count >= refine["min_charts"]:
-        finer = _Grid(resolution, padding, refine["factor"])
-        for step in refine["steps"]:
+    final, found, final_charted = best
+    chosen, grid_found = found, grid
+    for factor, steps in refine or ():
+        if factor >= grid.factor:
+            continue
+        finer = _Grid(resolution, padding, factor)
+        for step in steps:
+            if found * step < chosen:
+                continue  # a denser pack already fits
             packed = pack(found * step, finer)
             if packed.atlas_count == 1:
-                final = repacked = packed
-        if final is not best[0]:
-            grid = finer
-    if repacked is None:
-        return final, first_map.astype(np.int64), grid
-    second_map = final.get_mesh(0)[0]
-    return final, first_map.astype(np.int64)[second_map], grid
+                final, final_charted, chosen, grid_found = packed, result(packed), found * step, finer
+    return final, final_charted, grid_found
 
 
 def _check_density(mesh, corner_vertex, uv, indices, good, vertex_chart, resolution, texels_per_unit) -> None:
