@@ -33,9 +33,12 @@ __all__ = ["unwrap", "UnwrapResult", "PRESETS"]
 # small meshes search little and large ones much. Utilization is about fill squared. Up to 30k faces, max_cost
 # 0.9 rather than 1 (measured with packs without the bilinear ring): torus 10k 71 -> 106 charts, utilization
 # 0.935x -> 1.00x of xatlas's defaults, time 0.48x -> 0.41x; blob 10k 1.05x -> 1.07x; Suzanne 16k 1.07x ->
-# 1.02x at 0.33x; max_cost 1.5-2 packs better still but its charts cost 0.5-0.6x. Above 30k faces (where
-# these options on the whole mesh reach 0.45x of the time and fall to 0.83-0.89x utilization on the torus
-# at 35k-45k), the same options on pieces of at most 12,500 faces, then packs on 2- and 1-texel cells a
+# 1.02x at 0.33x; max_cost 1.5-2 packs better still but its charts cost 0.5-0.6x. From 3k faces on, in
+# pieces: of at most 5,000 faces up to 30k (blob, torus and Suzanne at 10k-30k: 0.12-0.26x of the time at
+# 0.98-1.07x the utilization, where the whole mesh took 0.38-0.57x; pieces of 8,000 faces gave 0.90x on
+# blob 30k; but on Suzanne 63k pieces of 5,000 give 0.79x). Above 30k faces (where these options on the
+# whole mesh reach 0.45x of the time and fall to 0.83-0.89x utilization on the torus at 35k-45k), the same
+# options on pieces of at most 12,500 faces, then packs on 2- and 1-texel cells a
 # few percent denser than the coarse search found; measured on blob and torus at 30k, 35k, 40k, 45k,
 # 65k and 100k and Suzanne 63k: 0.07-0.33x of xatlas's time at 0.96-1.32x its utilization, except the
 # torus at 35k (0.89x, where xatlas's own pack is 59% against its 53% at 30k and 40k). xatlas's default
@@ -157,11 +160,11 @@ def unwrap(
     preset : {"balanced", "quality", "fast"}
         Chart options and how hard the packing searches for a larger density (see ``PRESETS``).
         ``"quality"``: xatlas's default chart options on the whole mesh and up to 8 extra packs.
-        ``"balanced"``: chart options by mesh size; up to 30k faces, no seed relocation
-        (``max_iterations=0``) and a roundness weight of 2 with ``max_cost=2`` up to 3k faces and
-        ``max_cost=0.9`` up to 30k, with 2 and 4 extra packs; above 30k, the same options on pieces of at
-        most 12,500 faces (see Notes), 8 extra packs and 8 more on 2- and 1-texel cells. Measured:
-        at most half the time of xatlas's defaults at about their utilization or more. ``"fast"``:
+        ``"balanced"``: no seed relocation (``max_iterations=0``) and a roundness weight of 2, with
+        ``max_cost=2`` up to 3k faces and 2 extra packs, ``max_cost=0.9`` above; in pieces (see Notes) of
+        at most 5,000 faces up to 30k faces with 4 extra packs, of at most 12,500 faces above with 8 extra
+        packs and 8 more on 2- and 1-texel cells. Measured: at most half the time of xatlas's defaults at
+        about their utilization or more. ``"fast"``:
         ``max_cost=0.5``, no seed relocation, pieces of at most 3,000 faces and one extra pack; more,
         smaller charts and a lower utilization. Measured in benchmarks/unwrap.py.
     progress : bool
@@ -202,7 +205,7 @@ def unwrap(
     cut into pieces of equal face counts by halving them across their longest extent, again and again, and
     xatlas charts every piece on its own, in parallel on its worker threads. A cut between pieces is
     always a seam. Growing charts costs superlinearly in the size of what xatlas grows them on, so this is
-    several times faster on 30k-100k faces, at about the same utilization (pieces of a mesh that large are
+    several times faster on 10k-100k faces, at about the same utilization (pieces of a mesh that large are
     larger than most of its charts).
 
     Vertices are split only where a new seam runs: output vertices are (input vertex, chart) pairs.
