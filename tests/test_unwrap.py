@@ -424,7 +424,10 @@ def test_frames_after_unwrap_are_finite(messy_mesh):
 # degenerate faces
 
 
-def test_degenerate_faces_are_collapsed_counted_and_warned_once(blob_mesh):
+@pytest.mark.parametrize("pieces", [False, True])
+def test_degenerate_faces_are_collapsed_counted_and_warned_once(blob_mesh, monkeypatch, pieces):
+    if pieces:
+        charted_in_pieces(monkeypatch, 400)
     positions = np.concatenate([blob_mesh.positions, [[5.0, 5.0, 5.0], [6.0, 5.0, 5.0], [7.0, 5.0, 5.0]]])
     n = blob_mesh.n_vertices
     extra = np.array([[0, 0, 1], [n, n + 1, n + 2], [5, 6, 5]])  # repeated vertex, collinear, repeated
