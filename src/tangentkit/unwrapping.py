@@ -201,12 +201,12 @@ def unwrap(
     that fits. Packs leave out xatlas's bilinear ring: its chart raster already holds every texel a
     triangle touches.
 
-    Large meshes are charted in pieces (the preset's ``piece_faces``; not with ``keep_uvs``): the faces are
-    cut into pieces of equal face counts by halving them across their longest extent, again and again, and
-    xatlas charts every piece on its own, in parallel on its worker threads. A cut between pieces is
-    always a seam. Growing charts costs superlinearly in the size of what xatlas grows them on, so this is
-    several times faster on 10k-100k faces, at about the same utilization (pieces of a mesh that large are
-    larger than most of its charts).
+    Large meshes are charted in pieces (the preset's ``piece_faces``; never by ``"quality"`` or with
+    ``keep_uvs``): the faces are cut into pieces of equal face counts by halving them across their longest
+    extent, again and again, and xatlas charts every piece on its own, in parallel on its worker threads.
+    A cut between pieces is always a seam. Growing charts costs superlinearly in the size of what xatlas
+    grows them on, so this is several times faster on 10k-100k faces, at about the same utilization
+    (pieces of a mesh that large are larger than most of its charts).
 
     Vertices are split only where a new seam runs: output vertices are (input vertex, chart) pairs.
     Tangents are dropped (they depend on the UVs); vertices not used by any face are dropped.
