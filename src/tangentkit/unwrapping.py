@@ -499,12 +499,11 @@ def _fit(xatlas, atlas, charted, positions32, grid, density, rotate, user_densit
         packed.generate(chart_options, _pack_options(xatlas, on, value, rotate))
         return packed
 
+    # a repack is one mesh, the chart mesh: its vertices are first_map's, its faces all rows in order
+    as_input = [(first_map, None, np.arange(len(chart_faces)))]
+
     def result(packed):
-        # the repack keeps the chart mesh's faces in order; its vertices refer to the chart mesh's
-        xref, faces, uvs = packed.get_mesh(0)
-        chart = packed.get_mesh_vertex_assignment(0)[1].astype(np.int64)
-        chart[chart == _UNASSIGNED] = -1
-        return first_map[xref.astype(np.int64)], faces.astype(np.int64), uvs, chart
+        return _gather(packed, as_input)
 
     best = (atlas, density, charted) if atlas.atlas_count == 1 else None
     too_large = None if best else density
