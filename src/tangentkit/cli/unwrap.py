@@ -21,7 +21,7 @@ def register(subparsers) -> None:
     parser.add_argument("-o", "--output", metavar="OUT", required=True, help="mesh to write (.obj, .ply, .glb, .gltf)")
     parser.add_argument("--resolution", type=int, default=1024, help="atlas width and height, in texels")
     parser.add_argument("--padding", type=int, default=4, help="empty texels around each chart, in texels")
-    parser.add_argument("--preset", choices=tuple(PRESETS), default="balanced", help="speed/quality trade: quality = xatlas's default chart options on the whole mesh; balanced = options by mesh size, at most half of xatlas's time at about its utilization; fast = smaller charts, lower utilization (default: balanced)")
+    parser.add_argument("--preset", choices=tuple(PRESETS), default="balanced", help="speed/quality trade: quality = xatlas's default chart options on the whole mesh; balanced = options by mesh size, at most half of xatlas's time at about its utilization; fast = smaller charts, lower utilization; balanced and fast chart large meshes in pieces, whose cuts are seams")
     parser.add_argument("--texels-per-unit", type=float, default=None, help="texel density in texels per mesh unit (default: the largest that fits)")
     parser.add_argument("--max-chart-area", type=float, default=None, help="largest chart as a fraction of the surface area (default: no limit)")
     parser.add_argument("--max-boundary-length", type=float, default=None, help="longest chart boundary in units of sqrt(surface area) (default: no limit)")
