@@ -40,3 +40,24 @@ def test_errors_are_value_errors():
 
 def test_vertex_normals_of_a_flat_triangle_point_up():
     assert np.allclose(triangle().vertex_normals(), [[1 / np.sqrt(3)] * 3] * 3)
+
+
+def test_vertex_normals_are_welded_by_position_across_a_uv_seam():
+    # a unit cube's top face split into two triangles whose shared edge is duplicated (a UV seam):
+    # the closed form of the area-weighted normal of a vertex on a right-angle "roof" is the bisector
+    positions = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [1, 0, 0], [1, 1, 0], [1, 1, 1.0]])
+    faces = np.array([[0, 1, 2], [3, 4, 5]])  # second face stands up along x = 1, normal +x
+    normals = tk.Mesh(positions, faces).vertex_normals()
+    bisector = np.array([1.0, 0.0, 1.0]) / np.sqrt(2.0)
+    # vertices 1 and 3 (and 2 and 4) share a position, so they share the normal of both faces
+    for vertex in (1, 2, 3, 4):
+        np.testing.assert_allclose(normals[vertex], bisector, atol=1e-12)
+    np.testing.assert_allclose(normals[0], (0, 0, 1), atol=1e-12)
+    np.testing.assert_allclose(normals[5], (1, 0, 0), atol=1e-12)
+
+
+def test_with_normals_keeps_given_normals_and_fills_missing_ones():
+    mesh = tk.Mesh(np.eye(3), [[0, 1, 2]])
+    filled = mesh.with_normals()
+    np.testing.assert_allclose(filled.normals, np.tile(np.ones(3) / np.sqrt(3.0), (3, 1)), atol=1e-12)
+    assert filled.with_normals() is filled

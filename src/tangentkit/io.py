@@ -7,15 +7,14 @@ the destination folder and is renamed into place, so a failure never leaves a pa
 from __future__ import annotations
 
 import base64
-import contextlib
 import json
-import os
 import struct
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from ._atomic import atomic_path
 from ._errors import FileFormatError, MeshError
 from .mesh import Mesh
 
@@ -23,34 +22,6 @@ __all__ = ["load", "save", "read_image", "write_image", "atomic_path", "MESH_FOR
 
 MESH_FORMATS = (".obj", ".ply", ".glb", ".gltf")
 IMAGE_FORMATS = (".png", ".tif", ".tiff", ".exr")
-
-
-# ----------------------------------------------------------------------------------------------------
-# atomic writes
-
-
-@contextlib.contextmanager
-def atomic_path(path):
-    """Yield a temporary path beside ``path`` (same extension); rename it to ``path`` on success.
-
-    On any exception the temporary file is removed and ``path`` is left as it was.
-    """
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise FileFormatError(f"cannot write {path}: folder {folder} does not exist")
-    handle, temporary = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=folder)
-    os.close(handle)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(temporary, 0o666 & ~umask)  # mkstemp makes 0600; a finished file gets the usual mode
-    try:
-        yield Path(temporary)
-        os.replace(temporary, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(temporary)
-        raise
 
 
 def _suffix(path, allowed, what) -> str:

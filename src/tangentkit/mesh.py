@@ -94,16 +94,30 @@ class Mesh:
         return np.divide(cross, length, out=np.zeros_like(cross), where=length > 0)
 
     def vertex_normals(self) -> np.ndarray:
-        """Area-weighted smooth vertex normals ``(n, 3)`` from the faces (unit; +z for isolated vertices)."""
+        """Smooth area-weighted unit normals ``(n, 3)``, welded by position (never by UV).
+
+        Vertices with bit-identical positions share one normal, so a UV seam or a mirror split is
+        smooth across; this is the one meaning of "missing normals" everywhere in tangentkit (the
+        README's conventions). Isolated vertices, and positions whose faces cancel, get +z.
+        """
+        from .tangents import _weld_first
+
+        first = _weld_first(self.positions) if self.n_vertices else np.zeros(0, np.int64)
+        faces = first[self.faces]
         p = self.positions[self.faces]
         cross = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
         scale = np.abs(cross).max() if cross.size else 0.0
         if scale > 0:
             cross = cross / scale
-        normals = np.zeros_like(self.positions)
-        for corner in range(3):
-            np.add.at(normals, self.faces[:, corner], cross)
+        n = self.n_vertices
+        corners = faces.reshape(-1)
+        normals = np.column_stack([np.bincount(corners, weights=np.repeat(cross[:, axis], 3), minlength=n) for axis in range(3)])
+        normals = normals[first]
         length = np.linalg.norm(normals, axis=1, keepdims=True)
         normals = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
         normals[length[:, 0] == 0] = (0.0, 0.0, 1.0)
         return normals
+
+    def with_normals(self) -> "Mesh":
+        """This mesh if it has normals, else a copy with :meth:`vertex_normals` (the one meaning of missing normals)."""
+        return self if self.normals is not None else self.replace(normals=self.vertex_normals())

@@ -31,16 +31,6 @@ def register(subparsers) -> None:
     parser.set_defaults(run=run)
 
 
-def smooth_normals(mesh):
-    """Area-weighted unit normals, averaged over vertices with bit-identical positions (UV seams stay smooth)."""
-    from ..mesh import Mesh
-    from ..tangents import _weld_first
-
-    first = _weld_first(mesh.positions)
-    welded = Mesh(mesh.positions, first[mesh.faces])
-    return welded.vertex_normals()[first]
-
-
 def run(args) -> int:
     from .._errors import FileFormatError, MeshError
     from .._validate import DegenerateGeometryWarning
@@ -55,7 +45,7 @@ def run(args) -> int:
         raise MeshError(f"{args.input} has no UVs: tangents need them; make them with `tangentkit unwrap {args.input} -o WITH_UVS.glb`")
     note = ""
     if mesh.normals is None:
-        mesh = mesh.replace(normals=smooth_normals(mesh))
+        mesh = mesh.with_normals()
         note = ", smooth normals computed"
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", DegenerateGeometryWarning)
