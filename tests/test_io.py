@@ -98,8 +98,8 @@ def test_image_row_zero_is_the_top(tmp_path):
 @pytest.mark.parametrize(
     "content, message",
     [
-        (b"", "cannot read OBJ file|no triangles"),
-        (b"v 0 0 0\nv 1 0 0\n", "no triangles"),
+        (b"", "0 'v' lines and 0 'f' lines"),
+        (b"v 0 0 0\nv 1 0 0\n", "2 'v' lines and 0 'f' lines"),
     ],
 )
 def test_bad_obj_files(tmp_path, content, message):
@@ -122,9 +122,9 @@ def test_truncated_glb_is_a_clear_error(tmp_path):
 def test_missing_and_unsupported_files(tmp_path):
     with pytest.raises(tk.FileFormatError, match="no such file"):
         tk.load(tmp_path / "nothing.obj")
-    (tmp_path / "m.stl").write_text("solid")
-    with pytest.raises(tk.FileFormatError, match=r"unsupported mesh format '.stl'"):
-        tk.load(tmp_path / "m.stl")
+    (tmp_path / "m.off").write_text("OFF")
+    with pytest.raises(tk.FileFormatError, match=r"unsupported mesh format '.off'"):
+        tk.load(tmp_path / "m.off")
     with pytest.raises(tk.FileFormatError, match="cannot read image"):
         (tmp_path / "broken.png").write_bytes(b"\x89PNG\r\n\x1a\n broken")
         tk.read_image(tmp_path / "broken.png")

@@ -54,6 +54,9 @@ def index_array(name: str, value, columns: int, count: int) -> np.ndarray:
             array = array.astype(np.int64)
         else:
             raise MeshError(f"{name} must be integer indices, got {array.dtype}")
+    if array.size and array.dtype.kind == "u" and int(array.max()) >= count:
+        # before the int64 cast, which would wrap 2**64 - 1 to -1
+        raise MeshError(f"{name} refer to vertex {int(array.max())} but there are {count} positions")
     array = np.ascontiguousarray(array, dtype=np.int64)
     if array.size:
         low, high = int(array.min()), int(array.max())

@@ -67,6 +67,11 @@ class Mesh:
             value.setflags(write=False)
             object.__setattr__(self, attribute, value)
 
+    def __repr__(self) -> str:
+        present = [name for name in ("normals", "uvs", "tangents") if getattr(self, name) is not None]
+        name = f"{self.name!r}, " if self.name else ""
+        return f"Mesh({name}{self.n_vertices} vertices, {self.n_faces} faces, {', '.join(present) or 'no normals, uvs or tangents'})"
+
     @property
     def n_vertices(self) -> int:
         return int(self.positions.shape[0])
@@ -100,22 +105,12 @@ class Mesh:
         smooth across; this is the one meaning of "missing normals" everywhere in tangentkit (the
         README's conventions). Isolated vertices, and positions whose faces cancel, get +z.
         """
+        from . import _mesh_kernels
         from .tangents import _weld_first
 
+        normals = np.empty((self.n_vertices, 3))
         first = _weld_first(self.positions) if self.n_vertices else np.zeros(0, np.int64)
-        faces = first[self.faces]
-        p = self.positions[self.faces]
-        cross = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-        scale = np.abs(cross).max() if cross.size else 0.0
-        if scale > 0:
-            cross = cross / scale
-        n = self.n_vertices
-        corners = faces.reshape(-1)
-        normals = np.column_stack([np.bincount(corners, weights=np.repeat(cross[:, axis], 3), minlength=n) for axis in range(3)])
-        normals = normals[first]
-        length = np.linalg.norm(normals, axis=1, keepdims=True)
-        normals = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
-        normals[length[:, 0] == 0] = (0.0, 0.0, 1.0)
+        _mesh_kernels.area_weighted_normals(self.positions, self.faces, first, normals)
         return normals
 
     def with_normals(self) -> "Mesh":

@@ -1,0 +1,155 @@
+"""Files: meshes (OBJ, PLY, STL, glTF/GLB, all parsed by tangentkit), images through OpenImageIO.
+
+This is the only package that imports OpenImageIO. Every write goes to a temporary name in the
+destination folder and is renamed into place, so a failure never leaves a partial file behind.
+Every reader checks what a header asks for against the bytes present before allocating, and every
+failure is a :class:`~tangentkit.FileFormatError` with a one-line message naming the file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .._atomic import atomic_path
+from .._errors import FileFormatError, MeshError, TangentkitError
+from .._validate import warn_degenerate
+from ..mesh import Mesh
+from ._files import as_path, existing_file, read_bytes
+from ._files import suffix_of as _suffix
+from ._images import IMAGE_FORMATS, png_bytes, read_image, write_image
+
+__all__ = ["load", "save", "read_image", "write_image", "atomic_path", "MESH_FORMATS", "IMAGE_FORMATS"]
+
+MESH_FORMATS = (".obj", ".ply", ".stl", ".glb", ".gltf")
+
+
+def load(path) -> Mesh:
+    """Read a triangle mesh from OBJ, PLY, STL, glTF or GLB, keeping every vertex as stored.
+
+    Parameters
+    ----------
+    path : str or Path
+        A regular file; the format follows the extension.
+
+    Returns
+    -------
+    Mesh
+        Positions, faces and, when the file has them, normals, UVs (v up) and, for glTF, TANGENT.
+
+    Raises
+    ------
+    FileFormatError
+        The path is not a readable regular file, or the file is not a valid mesh of its format;
+        the message names the file and the problem.
+
+    Notes
+    -----
+    No vertex is merged: OBJ corners with different ``v/vt/vn`` triplets become different vertices.
+    Quads are split along their shorter diagonal (as Blender's exporter does), larger polygons as a
+    fan from their first corner. glTF UVs are stored v-down and are flipped to the library's v-up on
+    read; node transforms are applied (a singular one too). Several objects in one file become one mesh.
+    STL files have no normals (their facet normals are not read) and no shared vertices.
+    Buffer files of a glTF must lie in the asset's folder.
+    """
+    path = existing_file(path)
+    suffix = _suffix(path, MESH_FORMATS, "mesh")
+    try:
+        data = read_bytes(path)
+        tangents = None
+        if suffix in (".glb", ".gltf"):
+            from . import _gltf
+
+            positions, faces, normals, uvs, tangents = _gltf.read(path, data)
+        else:
+            from . import _obj, _ply, _stl
+
+            reader = {".obj": _obj.read, ".ply": _ply.read, ".stl": _stl.read}[suffix]
+            positions, faces, normals, uvs = reader(data)
+        if len(faces) == 0:
+            raise FileFormatError("the file has no triangles")
+        mesh = Mesh(positions, faces, normals=normals, uvs=uvs, tangents=tangents, name=path.stem)
+    except TangentkitError as exc:
+        message = str(exc)
+        raise FileFormatError(message if message.startswith(str(path)) else f"{path}: {message}") from None
+    except MemoryError:
+        raise FileFormatError(f"{path}: not enough memory to read this {suffix[1:].upper()} file") from None
+    except Exception as exc:  # a malformed document can fail anywhere; say so in one line
+        detail = " ".join(str(exc).split())[:200]
+        raise FileFormatError(f"{path}: cannot read {suffix[1:].upper()} file ({type(exc).__name__}: {detail})") from None
+    return mesh
+
+
+def save(mesh: Mesh, path, *, normal_map=None, base_color=None) -> None:
+    """Write ``mesh`` to OBJ, PLY, STL, glTF or GLB, atomically.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    path : str or Path
+        The format follows the extension.
+    normal_map : (h, w, 3) float array or str or Path, optional
+        glTF only: a +Y tangent-space normal map (values in [0, 1]) or a PNG file, embedded as the
+        material's ``normalTexture``.
+    base_color : (h, w, 3 or 4) float array or str or Path, optional
+        glTF only: the material's base colour texture.
+
+    Raises
+    ------
+    FileFormatError
+        A value cannot be stored in the format's type: glTF and STL store float32, and positions or
+        UVs beyond float32's range (3.4e38) are refused rather than written as Inf.
+
+    Warns
+    -----
+    DegenerateGeometryWarning
+        glTF: normals of zero length, which glTF cannot store, are written as the mesh's smooth
+        vertex normals there (the README's meaning of missing normals); the warning counts them.
+
+    Notes
+    -----
+    OBJ is written with 17 significant digits and PLY as float64, so both read back bit-identical.
+    glTF gets POSITION, NORMAL, TEXCOORD_0 (flipped to v down) and TANGENT when the mesh has them,
+    and uint32 indices. NORMAL and TANGENT's xyz are renormalized in float64 before the float32 cast
+    (after dividing by their largest component, so normals of length 1e-200 or 1e200 stay finite).
+    Vertices are written as they are: nothing is merged or reordered.
+    """
+    if not isinstance(mesh, Mesh):
+        raise MeshError(f"save needs a tangentkit.Mesh, got {type(mesh).__name__}")
+    suffix = _suffix(path, MESH_FORMATS, "mesh")
+    path = as_path(path)
+    if (normal_map is not None or base_color is not None) and suffix not in (".glb", ".gltf"):
+        raise FileFormatError(f"{path}: textures can only be embedded in glTF/GLB files")
+    if path.is_dir():
+        raise FileFormatError(f"{path}: is a directory")
+    if suffix in (".glb", ".gltf"):
+        from . import _gltf
+
+        normals = None
+        if mesh.normals is not None:
+            normals, zero = _gltf.unit_rows(mesh.normals)
+            if zero.any():
+                normals[zero] = mesh.vertex_normals()[zero]
+                warn_degenerate(int(zero.sum()), "normals have zero length", "written as smooth vertex normals (glTF needs unit normals)", stacklevel=2)
+        textures = [(key, png_bytes(image)) for key, image in (("normalTexture", normal_map), ("baseColorTexture", base_color)) if image is not None]
+        try:
+            with atomic_path(path) as temporary:
+                _gltf.write(mesh, temporary, binary=suffix == ".glb", normals=normals, textures=textures)
+        except FileFormatError as exc:
+            raise FileFormatError(f"{path}: {exc}") from None
+        return
+    if suffix == ".stl":
+        from . import _gltf, _stl
+
+        try:
+            positions = _gltf.float32("positions", mesh.positions)
+        except FileFormatError as exc:
+            raise FileFormatError(f"{path}: {exc}") from None
+        with atomic_path(path) as temporary:
+            _stl.write(temporary, mesh, positions)
+        return
+    from . import _obj, _ply
+
+    with atomic_path(path) as temporary:
+        (_obj.write if suffix == ".obj" else _ply.write)(temporary, mesh)

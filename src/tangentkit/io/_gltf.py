@@ -1,0 +1,418 @@
+"""glTF 2.0 and GLB, read and written by tangentkit itself (TANGENT and the v flip exact).
+
+Reading bounds everything a header may ask for by the bytes present before allocating: every
+accessor must lie inside its buffer view and every view inside its buffer. The node graph is walked
+with a visited set; buffer URIs are percent-decoded and must stay inside the asset's folder.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import json
+import struct
+import urllib.parse
+from pathlib import Path
+
+import numpy as np
+
+from .._errors import FileFormatError
+
+_COMPONENT = {5120: "i1", 5121: "u1", 5122: "<i2", 5123: "<u2", 5125: "<u4", 5126: "<f4"}
+_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
+_JSON, _BIN = 0x4E4F534A, 0x004E4942
+
+
+def _integer(value, what, minimum=0) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise FileFormatError(f"{what} must be an integer >= {minimum}, got {value!r:.40}")
+    return value
+
+
+def _item(items, index, what):
+    index = _integer(index, f"{what} index")
+    if not isinstance(items, list) or index >= len(items) or not isinstance(items[index], dict):
+        raise FileFormatError(f"{what} {index} does not exist (the file has {len(items) if isinstance(items, list) else 0})")
+    return items[index]
+
+
+def _document(path: Path, data: bytes):
+    """The JSON document and the GLB binary chunk (b"" for .gltf)."""
+    binary = b""
+    if path.suffix.lower() == ".glb":
+        if len(data) < 20 or data[:4] != b"glTF":
+            raise FileFormatError("not a GLB file (bad magic)")
+        _, version, total = struct.unpack_from("<4sII", data, 0)
+        if version != 2:
+            raise FileFormatError(f"GLB version {version} is not supported (only glTF 2.0)")
+        if total > len(data):
+            raise FileFormatError(f"truncated GLB: header says {total} bytes, file has {len(data)}")
+        length, kind = struct.unpack_from("<II", data, 12)
+        if kind != _JSON:
+            raise FileFormatError("GLB's first chunk is not JSON")
+        if 20 + length > len(data):
+            raise FileFormatError(f"truncated GLB: JSON chunk of {length} bytes, file has {len(data) - 20} after the header")
+        text = data[20 : 20 + length]
+        at = 20 + length + (-length) % 4
+        if at + 8 <= len(data):
+            blength, bkind = struct.unpack_from("<II", data, at)
+            if bkind == _BIN:
+                if at + 8 + blength > len(data):
+                    raise FileFormatError(f"truncated GLB: BIN chunk of {blength} bytes, {len(data) - at - 8} present")
+                binary = data[at + 8 : at + 8 + blength]
+    else:
+        text = data
+    try:
+        document = json.loads(text)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise FileFormatError(f"not a glTF file (its JSON does not parse: {exc})") from None
+    except RecursionError:
+        raise FileFormatError("not a glTF file (its JSON nests too deeply)") from None
+    if not isinstance(document, dict):
+        raise FileFormatError("not a glTF file (its JSON is not an object)")
+    return document, binary
+
+
+class _Buffers:
+    """Buffer bytes on demand, each read once; external files only inside the asset's folder."""
+
+    def __init__(self, path: Path, document: dict, binary: bytes):
+        self.path, self.document, self.binary, self.cache = path, document, binary, {}
+
+    def __call__(self, index: int) -> bytes:
+        if index not in self.cache:
+            self.cache[index] = self._read(index)
+        return self.cache[index]
+
+    def _read(self, index: int) -> bytes:
+        spec = _item(self.document.get("buffers"), index, "buffer")
+        declared = _integer(spec.get("byteLength"), f"buffer {index} byteLength", 0)
+        uri = spec.get("uri")
+        if uri is None:
+            data = self.binary
+        elif not isinstance(uri, str):
+            raise FileFormatError(f"buffer {index} uri must be a string, got {uri!r:.40}")
+        elif uri.startswith("data:"):
+            head, _, payload = uri.partition(",")
+            if not head.endswith(";base64"):
+                raise FileFormatError(f"buffer {index}: only base64 data URIs are supported")
+            if len(payload) > 4 * (declared + 2) // 3 + 4 + 64:
+                raise FileFormatError(f"buffer {index}: data URI is longer than its byteLength {declared} needs")
+            try:
+                data = base64.b64decode(payload, validate=True)
+            except (binascii.Error, ValueError):
+                raise FileFormatError(f"buffer {index}: data URI is not valid base64") from None
+        else:
+            data = self._external(index, uri)
+        if len(data) < declared:
+            raise FileFormatError(f"buffer {index} has {len(data)} bytes but its byteLength says {declared} (truncated file?)")
+        return data
+
+    def _external(self, index: int, uri: str) -> bytes:
+        parsed = urllib.parse.urlsplit(uri)
+        if parsed.scheme or parsed.netloc:
+            raise FileFormatError(f"buffer {index} uri {uri!r:.80}: only files beside the asset are read")
+        name = urllib.parse.unquote(parsed.path)
+        folder = self.path.parent.resolve()
+        target = (folder / name).resolve()
+        if Path(name).is_absolute() or not target.is_relative_to(folder):
+            raise FileFormatError(f"buffer {index} uri {uri!r:.80} points outside the asset's folder {folder}; refused")
+        if not target.is_file():
+            raise FileFormatError(f"buffer {index} uri {uri!r:.80}: no such file {target}")
+        return target.read_bytes()
+
+
+def read(path: Path, data: bytes):
+    """Parse glTF/GLB bytes into (positions, faces, normals, uvs, tangents); None for what is absent."""
+    document, binary = _document(path, data)
+    buffers = _Buffers(path, document, binary)
+    parts = {key: [] for key in ("positions", "faces", "normals", "uvs", "tangents")}
+    offset = 0
+    meshes = document.get("meshes")
+    for node_index, matrix in _world_matrices(document):
+        mesh_spec = _item(meshes, document["nodes"][node_index]["mesh"], "mesh")
+        primitives = mesh_spec.get("primitives")
+        if not isinstance(primitives, list):
+            raise FileFormatError(f"mesh {document['nodes'][node_index]['mesh']} has no primitives list")
+        for primitive in primitives:
+            if not isinstance(primitive, dict) or primitive.get("mode", 4) != 4:
+                continue
+            attributes = primitive.get("attributes")
+            if not isinstance(attributes, dict) or "POSITION" not in attributes:
+                raise FileFormatError("a triangle primitive has no POSITION attribute")
+            p = _accessor(document, buffers, attributes["POSITION"], "POSITION", ("VEC3",))
+            if "indices" in primitive:
+                f = _accessor(document, buffers, primitive["indices"], "indices", ("SCALAR",), integer=True)
+                if len(f) % 3:
+                    raise FileFormatError(f"a triangle primitive has {len(f)} indices, not a multiple of 3")
+                f = f.reshape(-1, 3)
+                if f.size and f.max() >= len(p):
+                    raise FileFormatError(f"a primitive's indices refer to vertex {int(f.max())} but it has {len(p)}")
+            else:
+                if len(p) % 3:
+                    raise FileFormatError(f"a non-indexed triangle primitive has {len(p)} vertices, not a multiple of 3")
+                f = np.arange(len(p)).reshape(-1, 3)
+            linear = matrix[:3, :3]
+            determinant = np.linalg.det(linear)
+            parts["positions"].append(p @ linear.T + matrix[:3, 3])
+            parts["faces"].append((f[:, ::-1] if determinant < 0 else f) + offset)
+            offset += len(p)
+
+            def optional(name, types):
+                if name not in attributes:
+                    return None
+                values = _accessor(document, buffers, attributes[name], name, types)
+                if len(values) != len(p):
+                    raise FileFormatError(f"{name} has {len(values)} rows but POSITION has {len(p)}")
+                return values
+
+            n = optional("NORMAL", ("VEC3",))
+            # the cofactor matrix is the inverse transpose times the determinant, and exists for singular
+            # matrices too (an all-zero matrix hides a node: its normals become zero, degenerate geometry)
+            parts["normals"].append(None if n is None else n @ _normal_matrix(linear, determinant).T)
+            uv = optional("TEXCOORD_0", ("VEC2",))
+            parts["uvs"].append(None if uv is None else np.column_stack([uv[:, 0], 1.0 - uv[:, 1]]))
+            t = optional("TANGENT", ("VEC4",))
+            if t is not None:
+                t[:, :3] = t[:, :3] @ linear.T
+                if determinant < 0:
+                    t[:, 3] = -t[:, 3]  # a mirror flips handedness: B = w cross(N, T) must follow the mirror
+            parts["tangents"].append(t)
+    if not parts["positions"]:
+        raise FileFormatError("the file has no triangle primitives")
+
+    def joined(items):
+        return None if any(item is None for item in items) else np.concatenate(items)
+
+    return tuple(joined(parts[key]) for key in ("positions", "faces", "normals", "uvs", "tangents"))
+
+
+def _normal_matrix(linear: np.ndarray, determinant: float) -> np.ndarray:
+    """The inverse transpose of ``linear`` up to a positive factor, defined for singular matrices too.
+
+    The cofactor matrix is the inverse transpose times the determinant; it exists when the determinant
+    is 0 (an all-zero matrix hides a node: its normals become zero, which is degenerate geometry, not
+    an error). Its sign is fixed so mirrored nodes keep outward normals, and it is scaled to at most 1.
+    """
+    a = linear
+    cofactor = np.array([np.cross(a[1], a[2]), np.cross(a[2], a[0]), np.cross(a[0], a[1])])
+    if determinant < 0:
+        cofactor = -cofactor
+    top = np.abs(cofactor).max()
+    return cofactor / top if top > 0 else cofactor
+
+
+def _accessor(document, buffers, index, name, types, *, integer=False):
+    spec = _item(document.get("accessors"), index, "accessor")
+    if "sparse" in spec:
+        raise FileFormatError(f"accessor {index} ({name}) is sparse; sparse accessors are not supported")
+    kind = spec.get("type")
+    if kind not in types:
+        raise FileFormatError(f"accessor {index} ({name}) has type {kind!r:.20}, expected {' or '.join(types)}")
+    component = spec.get("componentType")
+    if component not in _COMPONENT or (integer and component in (5126, 5120, 5122)):
+        raise FileFormatError(f"accessor {index} ({name}) has componentType {component!r:.20}, not supported here")
+    width, dtype = _WIDTH[kind], np.dtype(_COMPONENT[component])
+    count = _integer(spec.get("count"), f"accessor {index} count", 0)
+    if "bufferView" not in spec:
+        raise FileFormatError(f"accessor {index} ({name}) has no bufferView (all zeros); not supported")
+    view_index = spec["bufferView"]
+    view = _item(document.get("bufferViews"), view_index, "bufferView")
+    raw = buffers(_integer(view.get("buffer"), f"bufferView {view_index} buffer"))
+    view_start = _integer(view.get("byteOffset", 0), f"bufferView {view_index} byteOffset")
+    view_length = _integer(view.get("byteLength"), f"bufferView {view_index} byteLength", 1)
+    if view_start + view_length > len(raw):
+        raise FileFormatError(f"bufferView {view_index} reads bytes {view_start}..{view_start + view_length} of a {len(raw)}-byte buffer")
+    element = width * dtype.itemsize
+    stride = view.get("byteStride", element)
+    if _integer(stride, f"bufferView {view_index} byteStride", 0) < element or stride > 252 or stride % dtype.itemsize:
+        raise FileFormatError(f"bufferView {view_index} byteStride {stride} is invalid for {kind} of {dtype.name} (needs {element}..252)")
+    start = _integer(spec.get("byteOffset", 0), f"accessor {index} byteOffset")
+    if count and start + stride * (count - 1) + element > view_length:
+        raise FileFormatError(
+            f"accessor {index} ({name}) asks for {count} elements, more than its bufferView's {view_length} bytes hold (truncated file?)"
+        )
+    if (view_start + start) % dtype.itemsize:
+        raise FileFormatError(f"accessor {index} ({name}) is not aligned to its component size")
+    values = np.ndarray((count, width), dtype=dtype, buffer=raw, offset=view_start + start, strides=(stride, dtype.itemsize))
+    if integer:
+        return values.reshape(-1).astype(np.int64)
+    values = values.astype(np.float64)
+    if spec.get("normalized") and dtype.kind in "iu":
+        values = np.maximum(values / np.iinfo(dtype).max, -1.0)
+    return values
+
+
+
+def _local(node, index) -> np.ndarray:
+    try:
+        if "matrix" in node:
+            matrix = np.array(node["matrix"], dtype=np.float64)
+            if matrix.shape != (16,):
+                raise ValueError
+            matrix = matrix.reshape(4, 4).T
+            if not np.isfinite(matrix).all():
+                raise FileFormatError(f"node {index} has a matrix with NaN or Inf")
+            return matrix
+        t = np.array(node.get("translation", (0, 0, 0)), dtype=np.float64).reshape(3)
+        x, y, z, w = np.array(node.get("rotation", (0, 0, 0, 1)), dtype=np.float64).reshape(4)
+        s = np.array(node.get("scale", (1, 1, 1)), dtype=np.float64).reshape(3)
+    except (ValueError, TypeError):
+        raise FileFormatError(f"node {index} has a matrix, translation, rotation or scale of the wrong shape") from None
+    r = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    matrix = np.eye(4)
+    matrix[:3, :3] = r * s
+    matrix[:3, 3] = t
+    if not np.isfinite(matrix).all():
+        raise FileFormatError(f"node {index} has a transform with NaN or Inf")
+    return matrix
+
+
+def _world_matrices(document) -> list:
+    """(node index, 4x4 world matrix) for every node with a mesh in the default scene, in order.
+
+    A node reached a second time (a cycle, or a child of two parents) is an error: glTF's node
+    hierarchy is a set of disjoint trees.
+    """
+    nodes = document.get("nodes", [])
+    if not isinstance(nodes, list):
+        raise FileFormatError("glTF 'nodes' is not a list")
+    scenes = document.get("scenes")
+    if scenes:
+        scene = _item(scenes, document.get("scene", 0), "scene")
+        roots = scene.get("nodes", [])
+    else:
+        children = {c for node in nodes if isinstance(node, dict) for c in node.get("children", []) if isinstance(c, int)}
+        roots = [i for i in range(len(nodes)) if i not in children]
+    if not isinstance(roots, list):
+        raise FileFormatError("a scene's 'nodes' is not a list")
+    found, visited = [], set()
+    stack = [(i, np.eye(4)) for i in reversed(roots)]
+    while stack:
+        index, parent = stack.pop()
+        node = _item(nodes, index, "node")
+        if index in visited:
+            raise FileFormatError(f"node {index} is reached twice in the scene (a cycle or a shared child)")
+        visited.add(index)
+        world = parent @ _local(node, index)
+        if "mesh" in node:
+            found.append((index, world))
+        children = node.get("children", [])
+        if not isinstance(children, list):
+            raise FileFormatError(f"node {index} children is not a list")
+        stack.extend((c, world) for c in reversed(children))
+    return found
+
+
+# writing -----------------------------------------------------------------------------------------------
+
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def float32(name: str, values: np.ndarray) -> np.ndarray:
+    """``values`` as little-endian float32, refused when a value lies beyond float32's range."""
+    top = float(np.abs(values).max()) if values.size else 0.0
+    if top > _FLOAT32_MAX:
+        row = int(np.argmax(np.abs(values).max(axis=1) > _FLOAT32_MAX))
+        raise FileFormatError(f"{name} reach {top:.3g} at row {row}, beyond float32's range (3.4e38) that the format stores")
+    return values.astype("<f4")
+
+
+def unit_rows(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows scaled to unit length (computed after dividing by the largest component, so 1e-200 and 1e200
+    long rows are fine); the mask of rows of zero length, which stay zero."""
+    top = np.abs(values).max(axis=1, keepdims=True)
+    zero = top[:, 0] == 0
+    scaled = values / np.where(zero[:, None], 1.0, top)
+    length = np.linalg.norm(scaled, axis=1, keepdims=True)
+    return scaled / np.where(zero[:, None], 1.0, length), zero
+
+
+def write(mesh, path: Path, *, binary: bool, normals=None, textures=()) -> None:
+    """Write ``mesh`` (normals: the unit normals to store, or None); textures: [(key, PNG bytes)]."""
+    chunks: list[bytes] = []
+    views: list[dict] = []
+    accessors: list[dict] = []
+    length = 0
+
+    def add_view(payload: bytes, target=None) -> int:
+        nonlocal length
+        pad = (-length) % 4
+        if pad:
+            chunks.append(b"\0" * pad)
+            length += pad
+        view = {"buffer": 0, "byteOffset": length, "byteLength": len(payload)}
+        if target is not None:
+            view["target"] = target
+        views.append(view)
+        chunks.append(payload)
+        length += len(payload)
+        return len(views) - 1
+
+    def add_accessor(values: np.ndarray, kind: str, component: int, target: int, bounds=False) -> int:
+        view = add_view(values.tobytes(), target)
+        spec = {"bufferView": view, "componentType": component, "count": int(values.shape[0]), "type": kind}
+        if bounds:
+            spec["min"] = values.min(axis=0).astype(np.float64).tolist()
+            spec["max"] = values.max(axis=0).astype(np.float64).tolist()
+        accessors.append(spec)
+        return len(accessors) - 1
+
+    attributes = {"POSITION": add_accessor(float32("positions", mesh.positions), "VEC3", 5126, 34962, bounds=True)}
+    if normals is not None:
+        attributes["NORMAL"] = add_accessor(normals.astype("<f4"), "VEC3", 5126, 34962)
+    if mesh.uvs is not None:
+        uv = np.column_stack([mesh.uvs[:, 0], 1.0 - mesh.uvs[:, 1]])
+        attributes["TEXCOORD_0"] = add_accessor(float32("uvs", uv), "VEC2", 5126, 34962)
+    if mesh.tangents is not None:
+        xyz, _ = unit_rows(mesh.tangents[:, :3])
+        attributes["TANGENT"] = add_accessor(np.column_stack([xyz, mesh.tangents[:, 3]]).astype("<f4"), "VEC4", 5126, 34962)
+    if mesh.n_vertices > 2**32 - 1:
+        raise FileFormatError(f"glTF indices are uint32; the mesh has {mesh.n_vertices} vertices")
+    indices = add_accessor(mesh.faces.reshape(-1, 1).astype("<u4"), "SCALAR", 5125, 34963)
+    primitive = {"attributes": attributes, "indices": indices, "mode": 4}
+    document: dict = {
+        "asset": {"version": "2.0", "generator": "tangentkit"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0, "name": mesh.name or "mesh"}],
+        "meshes": [{"primitives": [primitive], "name": mesh.name or "mesh"}],
+    }
+    textures = list(textures)
+    if textures:
+        image_views = [add_view(png) for _, png in textures]
+        document["images"] = [{"bufferView": view, "mimeType": "image/png"} for view in image_views]
+        document["samplers"] = [{"magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497}]
+        document["textures"] = [{"source": i, "sampler": 0} for i in range(len(textures))]
+        material: dict = {"pbrMetallicRoughness": {"metallicFactor": 0.0, "roughnessFactor": 0.5}, "name": "baked"}
+        for i, (key, _) in enumerate(textures):
+            if key == "normalTexture":
+                material["normalTexture"] = {"index": i}
+            else:
+                material["pbrMetallicRoughness"]["baseColorTexture"] = {"index": i}
+        document["materials"] = [material]
+        primitive["material"] = 0
+    payload = b"".join(chunks)
+    payload += b"\0" * ((-len(payload)) % 4)
+    document["buffers"] = [{"byteLength": len(payload)}]
+    document["bufferViews"] = views
+    document["accessors"] = accessors
+    if not binary:
+        document["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(payload).decode()
+        path.write_text(json.dumps(document, allow_nan=False))
+        return
+    text = json.dumps(document, separators=(",", ":"), allow_nan=False).encode()
+    text += b" " * ((-len(text)) % 4)
+    total = 12 + 8 + len(text) + 8 + len(payload)
+    with open(path, "wb") as file:
+        file.write(struct.pack("<4sII", b"glTF", 2, total))
+        file.write(struct.pack("<II", len(text), _JSON))
+        file.write(text)
+        file.write(struct.pack("<II", len(payload), _BIN))
+        file.write(payload)

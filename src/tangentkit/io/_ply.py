@@ -1,0 +1,285 @@
+"""Stanford PLY, ascii and binary (either endianness), read with NumPy; written binary float64.
+
+Reading rules
+-------------
+- ``vertex``: ``x y z`` (any numeric type), normals ``nx ny nz``, UVs as ``s t``, ``u v``,
+  ``texture_u texture_v`` or ``texture_s texture_t``; other properties are skipped.
+- ``face``: the list ``vertex_indices`` (or ``vertex_index``); quads and larger polygons are split as in
+  :mod:`._polygons`. Other elements are skipped.
+- Every count is checked against the bytes that are present before anything is allocated.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._errors import FileFormatError
+from ._polygons import triangulate
+
+_TYPES = {
+    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
+    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
+    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+}  # fmt: skip
+_UV_NAMES = (("s", "t"), ("u", "v"), ("texture_u", "texture_v"), ("texture_s", "texture_t"))
+_MAX_HEADER = 1 << 20
+
+
+def _header(data: bytes):
+    if not data.startswith(b"ply"):
+        raise FileFormatError("not a PLY file (it does not start with 'ply')")
+    end = data.find(b"end_header", 0, _MAX_HEADER)
+    if end < 0:
+        raise FileFormatError("PLY header has no end_header line (truncated or not a PLY file)")
+    body = data.find(b"\n", end)
+    if body < 0:
+        raise FileFormatError("PLY file ends right after end_header")
+    try:
+        lines = data[:end].decode("ascii").splitlines()
+    except UnicodeDecodeError:
+        raise FileFormatError("PLY header is not ascii text") from None
+    fmt = None
+    elements: list = []  # (name, count, [(name, dtype) or (name, count dtype, item dtype)])
+    for number, line in enumerate(lines[1:], start=2):
+        words = line.split()
+        if not words or words[0] in ("comment", "obj_info"):
+            continue
+        try:
+            if words[0] == "format":
+                fmt = {"ascii": "ascii", "binary_little_endian": "<", "binary_big_endian": ">"}[words[1]]
+            elif words[0] == "element":
+                count = int(words[2])
+                if count < 0:
+                    raise ValueError
+                elements.append((words[1], count, []))
+            elif words[0] == "property":
+                if not elements:
+                    raise ValueError
+                if words[1] == "list":
+                    elements[-1][2].append((words[4], _TYPES[words[2]], _TYPES[words[3]]))
+                else:
+                    elements[-1][2].append((words[2], _TYPES[words[1]]))
+            else:
+                raise ValueError
+        except (ValueError, KeyError, IndexError):
+            raise FileFormatError(f"PLY header line {number} is not understood: {line.strip()[:60]!r}") from None
+    if fmt is None:
+        raise FileFormatError("PLY header has no format line")
+    return fmt, elements, body + 1
+
+
+def read(data: bytes):
+    """Parse PLY bytes into (positions, faces, normals or None, uvs or None)."""
+    fmt, elements, at = _header(data)
+    values = {}
+    if fmt == "ascii":
+        tokens = data[at:].split()
+        position = 0
+        for name, count, props in elements:
+            values[name], position = _ascii_element(tokens, position, name, count, props)
+    else:
+        buf = np.frombuffer(data, dtype=np.uint8)
+        for name, count, props in elements:
+            values[name], at = _binary_element(buf, at, fmt, name, count, props)
+    return _mesh(values)
+
+
+def _mesh(values):
+    vertex, face = values.get("vertex"), values.get("face")
+    if vertex is None or not all(k in vertex for k in "xyz"):
+        raise FileFormatError("PLY file has no vertex element with x, y, z")
+    if face is None or not ({"vertex_indices", "vertex_index"} & face.keys()):
+        raise FileFormatError("PLY file has no face element with vertex_indices (a point cloud?)")
+
+    def columns(names):
+        return np.column_stack([np.asarray(vertex[k], dtype=np.float64) for k in names])
+
+    positions = columns("xyz")
+    normals = columns(("nx", "ny", "nz")) if all(k in vertex for k in ("nx", "ny", "nz")) else None
+    uvs = next((columns(pair) for pair in _UV_NAMES if all(k in vertex for k in pair)), None)
+    items, sizes = face.get("vertex_indices", face.get("vertex_index"))
+    if sizes.size and sizes.min() < 3:
+        raise FileFormatError(f"PLY face {int(np.argmax(sizes < 3))} has {int(sizes.min())} corners (at least 3 needed)")
+    indices = np.asarray(items)
+    if indices.dtype.kind == "f":
+        raise FileFormatError("PLY face indices are floats; they must be integers")
+    indices = indices.astype(np.int64)
+    if indices.size and (indices.min() < 0 or indices.max() >= len(positions)):
+        bad = indices.min() if indices.min() < 0 else indices.max()
+        raise FileFormatError(f"PLY faces refer to vertex {int(bad)} but there are {len(positions)} vertices")
+    return positions, triangulate(indices, sizes, positions), normals, uvs
+
+
+# binary ------------------------------------------------------------------------------------------------
+
+
+def _binary_element(buf, at, endian, name, count, props):
+    left = buf.size - at
+    if not any(len(p) == 3 for p in props):
+        dtype = np.dtype([(p[0], endian + p[1]) for p in props])
+        if count * dtype.itemsize > left:
+            raise FileFormatError(f"PLY element {name!r} needs {count} x {dtype.itemsize} bytes but {left} remain (truncated file?)")
+        table = np.frombuffer(buf, dtype=dtype, count=count, offset=at)
+        return {p[0]: table[p[0]] for p in props}, at + count * dtype.itemsize
+    smallest = sum(np.dtype(p[1]).itemsize for p in props)  # every list may be empty
+    if count * smallest > left:
+        raise FileFormatError(f"PLY element {name!r} needs at least {count} x {smallest} bytes but {left} remain (truncated file?)")
+    fixed = _uniform_rows(buf, at, endian, count, props)
+    if fixed is not None:
+        return fixed
+    return _varying_rows(buf, at, endian, name, count, props)
+
+
+def _uniform_rows(buf, at, endian, count, props):
+    """Rows whose lists all have the length of the first row's (all triangles): one frombuffer, checked."""
+    if count == 0:
+        return {p[0]: (np.zeros(0, p[2]), np.zeros(0, np.int64)) if len(p) == 3 else np.zeros(0, p[1]) for p in props}, at
+    fields, offset, lengths = [], at, {}
+    for p in props:
+        if len(p) == 2:
+            fields.append((p[0], endian + p[1]))
+            offset += np.dtype(p[1]).itemsize
+            continue
+        size = np.dtype(p[1]).itemsize
+        if offset + size > buf.size:
+            return None
+        length = int(np.frombuffer(buf, dtype=endian + p[1], count=1, offset=offset)[0])
+        if length < 0 or length > 65536:
+            return None
+        lengths[p[0]] = length
+        fields.append(("#" + p[0], endian + p[1]))
+        fields.append((p[0], endian + p[2], (length,)))
+        offset += size + length * np.dtype(p[2]).itemsize
+    dtype = np.dtype(fields)
+    if at + count * dtype.itemsize > buf.size:
+        return None
+    table = np.frombuffer(buf, dtype=dtype, count=count, offset=at)
+    out = {}
+    for p in props:
+        if len(p) == 2:
+            out[p[0]] = table[p[0]]
+        else:
+            if not (table["#" + p[0]] == lengths[p[0]]).all():
+                return None
+            out[p[0]] = (table[p[0]].reshape(-1), np.full(count, lengths[p[0]], np.int64))
+    return out, at + count * dtype.itemsize
+
+
+def _varying_rows(buf, at, endian, name, count, props):
+    """Rows with lists of different lengths (triangles and quads): walk the rows once, compiled."""
+    from . import _ply_kernels
+
+    layout = np.array(
+        [(0, np.dtype(p[1]).itemsize, 0) if len(p) == 2 else (1, np.dtype(p[1]).itemsize, np.dtype(p[2]).itemsize) for p in props],
+        dtype=np.int64,
+    )
+    signed = np.array([np.dtype(p[1]).kind == "i" for p in props], dtype=np.bool_)
+    offsets = np.empty((count, len(props)), np.int64)
+    lengths = np.zeros((count, len(props)), np.int64)
+    end = _ply_kernels.walk_rows(buf, at, layout, signed, endian == ">", offsets, lengths)
+    if end < 0:
+        raise FileFormatError(f"PLY element {name!r} runs past the end of the file or has a negative list length (truncated file?)")
+    out = {}
+    for j, p in enumerate(props):
+        if len(p) == 2:
+            out[p[0]] = _gather(buf, offsets[:, j], np.ones(count, np.int64), endian + p[1])
+        else:
+            out[p[0]] = (_gather(buf, offsets[:, j] + layout[j, 1], lengths[:, j], endian + p[2]), lengths[:, j].copy())
+    return out, int(end)
+
+
+def _gather(buf, starts, lengths, dtype):
+    """Items of ``dtype`` at byte ``starts`` (``lengths`` items each) gathered into one array."""
+    dtype = np.dtype(dtype)
+    total = int(lengths.sum())
+    first = np.repeat(np.cumsum(lengths) - lengths, lengths)
+    item_starts = np.repeat(starts, lengths) + (np.arange(total) - first) * dtype.itemsize
+    raw = buf[item_starts[:, None] + np.arange(dtype.itemsize)]
+    return np.ascontiguousarray(raw).view(dtype).reshape(-1)
+
+
+# ascii -------------------------------------------------------------------------------------------------
+
+
+def _ascii_element(tokens, position, name, count, props):
+    def numbers(chunk, what):
+        try:
+            return np.array(chunk, dtype=np.float64)
+        except ValueError:
+            raise FileFormatError(f"PLY element {name!r}: {what} holds a value that is not a number") from None
+
+    left = len(tokens) - position
+    minimum = count * len(props)
+    if minimum > left:
+        raise FileFormatError(f"PLY element {name!r} needs at least {minimum} values but {left} remain (truncated file?)")
+    if not any(len(p) == 3 for p in props):
+        table = numbers(tokens[position : position + minimum], "a row").reshape(count, len(props))
+        return {p[0]: table[:, j] for j, p in enumerate(props)}, position + minimum
+    # rows whose lists all have the first row's length: one conversion, checked
+    if count and all(len(p) == 2 for p in props[:-1]) and len(props[-1]) == 3:
+        scalars = len(props) - 1
+        length = numbers(tokens[position + scalars : position + scalars + 1], "a list length")
+        width = scalars + 1 + int(length[0]) if length.size and length[0] >= 0 else 0
+        if width and count * width <= left:
+            table = numbers(tokens[position : position + count * width], "a row").reshape(count, width)
+            if (table[:, scalars] == length[0]).all():
+                out = {p[0]: table[:, j] for j, p in enumerate(props[:-1])}
+                out[props[-1][0]] = (_integral(table[:, scalars + 1 :].reshape(-1), name), np.full(count, width - scalars - 1, np.int64))
+                return out, position + count * width
+    rows = {p[0]: [] for p in props}
+    sizes = {p[0]: [] for p in props if len(p) == 3}
+    for _ in range(count):
+        for p in props:
+            if position >= len(tokens):
+                raise FileFormatError(f"PLY element {name!r} ends early (truncated file?)")
+            if len(p) == 2:
+                rows[p[0]].append(tokens[position])
+                position += 1
+            else:
+                length = numbers(tokens[position : position + 1], "a list length")[0]
+                if length < 0 or length != int(length) or position + 1 + length > len(tokens):
+                    raise FileFormatError(f"PLY element {name!r} has a list of length {length:g} (truncated file?)")
+                sizes[p[0]].append(int(length))
+                rows[p[0]].extend(tokens[position + 1 : position + 1 + int(length)])
+                position += 1 + int(length)
+    out = {}
+    for p in props:
+        values = numbers(rows[p[0]], p[0])
+        out[p[0]] = values if len(p) == 2 else (_integral(values, name), np.array(sizes[p[0]], np.int64))
+    return out, position
+
+
+def _integral(values, name):
+    if not np.isfinite(values).all() or (values != np.round(values)).any():
+        raise FileFormatError(f"PLY element {name!r} has list items that are not integers")
+    if values.size and np.abs(values).max() >= 2.0**62:
+        raise FileFormatError(f"PLY element {name!r} has an index of {np.abs(values).max():g}, out of range")
+    return values.astype(np.int64)
+
+
+# writing -----------------------------------------------------------------------------------------------
+
+
+def write(path, mesh) -> None:
+    """Binary little endian, float64 so nothing is rounded; int32 indices."""
+    n = mesh.n_vertices
+    fields = [("x", mesh.positions[:, 0]), ("y", mesh.positions[:, 1]), ("z", mesh.positions[:, 2])]
+    if mesh.normals is not None:
+        fields += [(name, mesh.normals[:, i]) for i, name in enumerate(("nx", "ny", "nz"))]
+    if mesh.uvs is not None:
+        fields += [("s", mesh.uvs[:, 0]), ("t", mesh.uvs[:, 1])]
+    vertex = np.empty(n, dtype=[(name, "<f8") for name, _ in fields])
+    for name, column in fields:
+        vertex[name] = column
+    index = "<i4" if n < 2**31 else "<u4"
+    face = np.empty(mesh.n_faces, dtype=[("count", "u1"), ("indices", index, (3,))])
+    face["count"] = 3
+    face["indices"] = mesh.faces
+    header = ["ply", "format binary_little_endian 1.0", "comment tangentkit", f"element vertex {n}"]
+    header += [f"property double {name}" for name, _ in fields]
+    header += [f"element face {mesh.n_faces}", f"property list uchar {'int' if index == '<i4' else 'uint'} vertex_indices", "end_header"]
+    with open(path, "wb") as file:
+        file.write(("\n".join(header) + "\n").encode("ascii"))
+        file.write(vertex.tobytes())
+        file.write(face.tobytes())
