@@ -1,5 +1,6 @@
 import json
 import struct
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -153,3 +154,118 @@ def test_written_files_get_the_usual_permissions(tmp_path):
     finally:
         os.umask(umask)
     assert (tmp_path / "a.png").stat().st_mode & 0o777 == 0o644
+
+
+# ----------------------------------------------------------------------------------------------------
+# the corpus: files written by Blender's exporters and trimesh (tests/data/make_corpus.py), each
+# compared with what the writing tool itself held, per corner
+
+CORPUS = Path(__file__).parent / "data" / "corpus"
+CORPUS_FILES = sorted(p.name for p in CORPUS.iterdir() if p.suffix not in (".npz", ".bin"))
+# (positions, uvs, normals): how many digits each writer keeps (Blender's OBJ: "%f" positions and UVs,
+# "%.4f" normals; float32 elsewhere, our float64 node transforms against Blender's float32 world
+# matrix); the normals Blender's glTF exporter writes differ from its corner_normals by up to 3.5e-5
+TOLERANCE = {".obj": (1e-6, 1e-6, 1e-4), ".ply": (1e-5, 1e-6, 1e-6), ".stl": (1e-6, 0, 0), ".glb": (2e-6, 1e-6, 1e-4), ".gltf": (2e-6, 1e-6, 1e-4)}
+
+
+def corpus_reference(name):
+    with np.load(CORPUS / f"{name}.npz") as data:
+        return {key: data[key].astype(np.float64 if data[key].dtype.kind == "f" else np.int64) for key in data.files}
+
+
+def expected_triangles(reference):
+    """Blender's triangles for triangles and quads; a fan for larger polygons (tangentkit's rule)."""
+    sizes, triangles = reference["sizes"], reference["triangles"]
+    if reference["triangulated_by_exporter"]:
+        return triangles, None
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    polygon_of_loop = np.repeat(np.arange(len(sizes)), sizes)
+    polygon_of_triangle = polygon_of_loop[triangles[:, 0]]
+    out = [triangles[polygon_of_triangle == p] if sizes[p] <= 4 else
+           np.array([[starts[p], starts[p] + i, starts[p] + i + 1] for i in range(1, sizes[p] - 1)]) for p in range(len(sizes))]
+    return np.concatenate(out), polygon_of_triangle
+
+
+def match_triangles(mesh, reference, loops):
+    """For each expected triangle (rows of loop indices), the loaded triangle with the same corners,
+    rotated so corner i of both is the same loop; asserts a one-to-one match with the same winding."""
+    p = mesh.positions[mesh.faces]
+    q = reference["positions"][loops]
+
+    def key(t):  # centroid, plus a little of the unit normal so back-to-back twins differ
+        n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+        return t.mean(axis=1) + 0.01 * n / np.linalg.norm(n, axis=1, keepdims=True).clip(1e-300)
+
+    distance = np.linalg.norm(key(q)[:, None, :] - key(p)[None, :, :], axis=2)
+    mine = distance.argmin(axis=1)
+    assert np.array_equal(np.sort(mine), np.arange(len(p))), "triangles do not match one to one"
+    rotated = np.empty_like(mesh.faces)
+    for row, (t, loop) in enumerate(zip(mine, loops)):
+        offsets = [np.abs(p[t][(np.arange(3) + r) % 3] - q[row]).max() for r in range(3)]
+        r = int(np.argmin(offsets))
+        assert offsets[r] < 1e-4, f"triangle {row}: corners differ by {offsets[r]:.2e} in every rotation"
+        rotated[row] = mesh.faces[t][(np.arange(3) + r) % 3]
+    return mine, rotated
+
+
+@pytest.mark.parametrize("name", CORPUS_FILES)
+def test_corpus_file_loads_to_the_mesh_the_tool_meant(name):
+    mesh = tk.load(CORPUS / name)
+    reference = corpus_reference(name)
+    expected, _ = expected_triangles(reference)
+    assert mesh.n_faces == len(expected)
+    mine, rotated = match_triangles(mesh, reference, expected)
+    position_tol, uv_tol, normal_tol = TOLERANCE[Path(name).suffix]
+    np.testing.assert_allclose(mesh.positions[rotated], reference["positions"][expected], rtol=0, atol=position_tol)
+    for attribute, tolerance in (("uvs", uv_tol), ("normals", normal_tol)):
+        if attribute in reference:
+            assert getattr(mesh, attribute) is not None, f"{name} has {attribute} but they were not loaded"
+            np.testing.assert_allclose(getattr(mesh, attribute)[rotated], reference[attribute][expected], rtol=0, atol=tolerance)
+        else:
+            assert getattr(mesh, attribute) is None
+
+
+@pytest.mark.parametrize("name", [n for n in CORPUS_FILES if (corpus_reference(n)["sizes"] == 3).all() and not n.startswith("blender_nodes")])
+def test_corpus_triangle_files_keep_corner_order(name):
+    # triangles are taken as stored: the same triangles in the same order, each starting at the same corner
+    mesh = tk.load(CORPUS / name)
+    reference = corpus_reference(name)
+    np.testing.assert_allclose(mesh.corners("positions"), reference["positions"][reference["triangles"].reshape(-1)], rtol=0, atol=1e-5)
+
+
+def test_corpus_quads_are_split_like_blenders_exporter_and_ngons_cover_the_polygon():
+    mesh = tk.load(CORPUS / "blender_objects.obj")
+    reference = corpus_reference("blender_objects.obj")
+    sizes = reference["sizes"]
+    assert (sizes == 4).sum() > 0 and (sizes > 4).sum() > 0  # the file has quads and n-gons
+    _, polygon = expected_triangles(reference)
+    # the bent grid quad: its diagonals differ, and Blender's exporter (bmesh, shortest edge) picked one
+    blender = reference["triangles"]
+    area = lambda t: 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
+    ours = mesh.positions[mesh.faces]
+    fan_polygon = np.repeat(np.arange(len(sizes)), sizes - 2)
+    for p in np.flatnonzero(sizes > 4):
+        # the fan covers the same area as Blender's beauty fill of the same (convex) polygon
+        assert np.isclose(area(ours[fan_polygon == p]).sum(), area(reference["positions"][blender[polygon == p]]).sum(), rtol=1e-5)
+
+
+def test_corpus_zero_normals_load_as_stored():
+    mesh = tk.load(CORPUS / "blender_zero_normals.obj")
+    length = np.linalg.norm(mesh.normals, axis=1)
+    # the fold's two outer vertices, as Blender holds them; every other normal is unit
+    assert np.array_equal(np.unique(mesh.positions[length == 0], axis=0), [[2, 0, 0], [2, 1, 0]])
+    assert np.allclose(length[length > 0], 1.0, atol=1e-4)
+
+
+def test_corpus_gltf_nodes_primitives_tangents_and_mirror():
+    for suffix in (".glb", ".gltf"):
+        mesh = tk.load(CORPUS / f"blender_nodes{suffix}")
+        document = json.loads((CORPUS / "blender_nodes.gltf").read_text())
+        parent = next(node for node in document["nodes"] if node.get("children"))
+        assert len(document["nodes"]) == 3 and len(document["meshes"][parent["mesh"]]["primitives"]) == 2
+        assert any(np.prod(node.get("scale", [1, 1, 1])) < 0 for node in document["nodes"])  # a mirror
+        assert mesh.tangents is not None and np.all(np.abs(mesh.tangents[:, 3]) == 1)
+        # the tangent stays perpendicular to the normal after the node transforms (and the mirror)
+        t, n = mesh.tangents[:, :3], mesh.normals
+        cos = np.abs((t * n).sum(axis=1)) / np.linalg.norm(t, axis=1) / np.linalg.norm(n, axis=1)
+        assert cos.max() < 1e-3

@@ -37,8 +37,10 @@ def float_array(name: str, value, columns: int, *, rows: int | None = None) -> n
     if rows is not None and array.shape[0] != rows:
         raise MeshError(f"{name} must have {rows} rows (one per {'vertex' if rows else 'row'}), got {array.shape[0]}")
     array = np.ascontiguousarray(array, dtype=np.float64)
-    bad = ~np.isfinite(array).all(axis=1)
-    if bad.any():
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = array.sum()  # finite exactly when every entry is, unless the sum overflows
+    if not np.isfinite(total) and not np.isfinite(array).all():
+        bad = ~np.isfinite(array).all(axis=1)
         kind = "NaN" if np.isnan(array[bad]).any() else "Inf"
         raise MeshError(f"{name} contain {kind} at rows {_rows(bad)}")
     return array

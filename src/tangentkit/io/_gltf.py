@@ -169,12 +169,13 @@ def read(path: Path, data: bytes):
             n = optional("NORMAL", ("VEC3",))
             # the cofactor matrix is the inverse transpose times the determinant, and exists for singular
             # matrices too (an all-zero matrix hides a node: its normals become zero, degenerate geometry)
-            parts["normals"].append(None if n is None else n @ _normal_matrix(linear, determinant).T)
+            # unit again after the transform, as a renderer normalizes them (zero normals stay zero)
+            parts["normals"].append(None if n is None else unit_rows(n @ _normal_matrix(linear, determinant).T)[0])
             uv = optional("TEXCOORD_0", ("VEC2",))
             parts["uvs"].append(None if uv is None else np.column_stack([uv[:, 0], 1.0 - uv[:, 1]]))
             t = optional("TANGENT", ("VEC4",))
             if t is not None:
-                t[:, :3] = t[:, :3] @ linear.T
+                t[:, :3] = unit_rows(t[:, :3] @ linear.T)[0]
                 if determinant < 0:
                     t[:, 3] = -t[:, 3]  # a mirror flips handedness: B = w cross(N, T) must follow the mirror
             parts["tangents"].append(t)

@@ -13,10 +13,13 @@ from ._files import captured_stderr, existing_file, suffix_of
 IMAGE_FORMATS = (".png", ".tif", ".tiff", ".exr", ".tga", ".jpg", ".jpeg")
 _EIGHT_BIT_ONLY = (".tga", ".jpg", ".jpeg")
 
-# Write settings (benchmarks/io.py measures them): zlib level 1 for PNG and TIFF writes a 2048 map
-# several times faster than the default level 6, at files some 10-25% larger; EXR uses zip over 16
-# scanlines ("zips"), lossless like "zip" and cheaper to write. JPEG quality 95 (JPEG is lossy).
+# Write settings (benchmarks/io.py measures them). PNG: zlib level 1 and the fixed "sub" row filter
+# instead of OpenImageIO's default (level 6, libpng's adaptive filter choice, which tries every filter
+# on every row): some 6x faster at 2048 x 2048 x 16 bit, files a few percent larger. EXR: "zips"
+# (zip over single scanlines), lossless like the default "zip" and about 3x cheaper to write, files
+# about 5% larger. TIFF keeps zip. JPEG quality 95 (JPEG is lossy).
 PNG_COMPRESSION_LEVEL = 1
+PNG_FILTER_SUB = 0x10  # libpng's PNG_FILTER_SUB
 EXR_COMPRESSION = "zips"
 JPEG_QUALITY = 95
 
@@ -92,8 +95,8 @@ def write_image(path, image, *, bits: int | None = None) -> None:
 
     Notes
     -----
-    PNG and TIFF are written with zlib level 1 and EXR with "zips" compression: fast writes for
-    slightly larger files (the numbers are in ``benchmarks/results/io.txt``). Everything is written
+    PNG is written with zlib level 1 and one fixed row filter, EXR with "zips" compression: several
+    times faster writes for files a few percent larger (``benchmarks/results/io.txt``). Everything is written
     linear (never sRGB-encoded).
     """
     import OpenImageIO as oiio
@@ -139,8 +142,9 @@ def _settings(spec, suffix: str) -> None:
         spec.attribute("compression", EXR_COMPRESSION)
     elif suffix == ".png":
         spec.attribute("png:compressionLevel", PNG_COMPRESSION_LEVEL)
+        spec.attribute("png:filter", PNG_FILTER_SUB)
     elif suffix in (".tif", ".tiff"):
-        spec.attribute("compression", f"zip:{PNG_COMPRESSION_LEVEL}")
+        spec.attribute("compression", "zip")
     elif suffix in (".jpg", ".jpeg"):
         spec.attribute("Compression", f"jpeg:{JPEG_QUALITY}")
     elif suffix == ".tga":

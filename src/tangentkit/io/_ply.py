@@ -104,10 +104,11 @@ def _mesh(values):
     indices = np.asarray(items)
     if indices.dtype.kind == "f":
         raise FileFormatError("PLY face indices are floats; they must be integers")
-    indices = indices.astype(np.int64)
-    if indices.size and (indices.min() < 0 or indices.max() >= len(positions)):
-        bad = indices.min() if indices.min() < 0 else indices.max()
-        raise FileFormatError(f"PLY faces refer to vertex {int(bad)} but there are {len(positions)} vertices")
+    indices = indices.astype(np.int64)  # Mesh checks the range and names the offending index
+    if sizes.size and not (sizes == 3).all():
+        high = int(indices.max()) if indices.size else 0
+        if indices.size and (indices.min() < 0 or high >= len(positions)):
+            raise FileFormatError(f"PLY faces refer to vertex {int(indices.min()) if indices.min() < 0 else high} but there are {len(positions)} vertices")
     return positions, triangulate(indices, sizes, positions), normals, uvs
 
 

@@ -19,12 +19,14 @@ def triangulate(vertex: np.ndarray, sizes: np.ndarray, positions: np.ndarray) ->
     triangles = np.column_stack([base, base + step + 1, base + step + 2])
     quads = np.flatnonzero(sizes == 4)
     if quads.size:
-        # Blender's exporter splits a quad along its shorter diagonal (0-2 on a tie)
+        # Blender's OBJ and PLY exporters (bmesh, "shortest edge") split a quad along 0-2 only when
+        # that diagonal is strictly shorter, else along 1-3. A file stores rounded coordinates, so
+        # diagonals within a relative 1e-5 count as equal (Blender saw them equal, or nearly).
         q = starts[quads][:, None] + np.arange(4)
         p = positions[vertex[q]]
         d02 = ((p[:, 2] - p[:, 0]) ** 2).sum(axis=1)
         d13 = ((p[:, 3] - p[:, 1]) ** 2).sum(axis=1)
-        other = d13 < d02
+        other = ~(d02 < d13 * (1.0 - 1e-5))
         rows = np.searchsorted(face_of, quads[other])  # first triangle of each of those quads
         corners_of = q[other]
         triangles[rows] = corners_of[:, [0, 1, 3]]

@@ -1,0 +1,178 @@
+"""Mesh readers and image writers, timed in fresh processes on files written by Blender and trimesh.
+
+Usage: TANGENTKIT_BLENDER_PYTHON=/path/to/python-with-bpy python benchmarks/io.py [LEVEL]
+
+Makes Suzanne subdivided LEVEL times (default 5: 1,007,616 triangles) with Blender's OBJ and PLY
+exporters (benchmarks/_blender_export.py), a binary PLY with normals written by trimesh from the
+same data, then times each reader in its own fresh process: the seconds to import the reader and
+the seconds of the load call (numba's first-call setup included). trimesh and libigl are the peers;
+they are needed only here (``pip install trimesh libigl``). The last table times image writes of a
+2048 x 2048 RGB normal map for each compression setting.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).parent
+
+CHILD = r"""
+import json, sys, time
+reader, path = sys.argv[1], sys.argv[2]
+start = time.perf_counter()
+if reader == "tangentkit":
+    import tangentkit.io as io
+    imported = time.perf_counter()
+    mesh = io.load(path)
+    loaded = time.perf_counter()
+    io.load(path)
+    again = time.perf_counter() - loaded
+    got = dict(vertices=mesh.n_vertices, faces=mesh.n_faces, uvs=mesh.uvs is not None, normals=mesh.normals is not None)
+elif reader == "trimesh":
+    from trimesh.exchange import obj, ply
+    imported = time.perf_counter()
+    with open(path, "rb") as file:
+        result = obj.load_obj(file) if path.endswith(".obj") else ply.load_ply(file)
+    loaded = time.perf_counter()
+    again = float("nan")
+    parts = list(result["geometry"].values()) if "geometry" in result else [result]
+    part = parts[0]
+    visual = part.get("visual")
+    got = dict(vertices=sum(len(p["vertices"]) for p in parts), faces=sum(len(p["faces"]) for p in parts),
+               uvs=getattr(visual, "uv", None) is not None, normals=part.get("vertex_normals") is not None)
+else:
+    import igl
+    imported = time.perf_counter()
+    if path.endswith(".obj"):
+        v, tc, n, f, ftc, fn = igl.readOBJ(path)
+        got = dict(vertices=len(v), faces=len(f), uvs=len(tc) > 0, normals=len(n) > 0)
+    else:
+        v, f = igl.read_triangle_mesh(path)
+        got = dict(vertices=len(v), faces=len(f), uvs=False, normals=False)
+    loaded = time.perf_counter()
+    again = float("nan")
+mods = sorted(m for m in ("scipy", "trimesh", "numba") if m in sys.modules)
+print(json.dumps(dict(imported=imported - start, load=loaded - imported, again=again, modules=mods, **got)))
+"""
+
+IMAGE_CHILD = r"""
+import json, sys, time, tempfile
+import numpy as np
+import OpenImageIO as oiio
+suffix, attribute, value, bits = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
+# like a bake: a smooth normal field over most of the map, flat padding colour over the rest
+y, x = np.mgrid[0:2048, 0:2048] / 2048.0
+n = np.stack([0.3 * np.sin(40 * x) * np.cos(23 * y), 0.3 * np.cos(31 * y + 5 * x), np.ones_like(x)], axis=-1)
+n /= np.linalg.norm(n, axis=-1, keepdims=True)
+image = ((n + 1) / 2).astype(np.float32)
+image[:, 1400:] = (0.5, 0.5, 1.0)
+if suffix == ".exr":
+    pixels, fmt = image, oiio.FLOAT
+else:
+    top = 255 if bits == 8 else 65535
+    pixels = np.rint(image * top).astype(np.uint8 if bits == 8 else np.uint16)
+    fmt = oiio.UINT8 if bits == 8 else oiio.UINT16
+best = float("inf")
+with tempfile.TemporaryDirectory() as folder:
+    target = folder + "/image" + suffix
+    for _ in range(3):
+        start = time.perf_counter()
+        out = oiio.ImageOutput.create(target)
+        spec = oiio.ImageSpec(2048, 2048, 3, fmt)
+        if attribute != "-":
+            for key, item in zip(attribute.split(","), value.split(",")):
+                spec.attribute(key, int(item) if item.isdigit() else item)
+        out.open(target, spec)
+        out.write_image(pixels)
+        out.close()
+        best = min(best, time.perf_counter() - start)
+    import os
+    size = os.path.getsize(target)
+    back = oiio.ImageInput.open(target).read_image(format=oiio.FLOAT)
+print(json.dumps(dict(seconds=best, bytes=size, error=float(np.abs(np.asarray(back) - image).max()))))
+"""
+
+
+def run(reader: str, path: Path) -> dict:
+    out = subprocess.run([sys.executable, "-c", CHILD, reader, str(path)], capture_output=True, text=True)
+    if out.returncode:
+        return {"error": out.stderr.strip().splitlines()[-1][:60]}
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def make_files(level: int, folder: Path) -> list[Path]:
+    blender = os.environ.get("TANGENTKIT_BLENDER_PYTHON")
+    if not blender:
+        sys.exit("set TANGENTKIT_BLENDER_PYTHON to a Python with bpy (Blender 4.5)")
+    subprocess.run([blender, str(HERE / "_blender_export.py"), str(level), str(folder)], check=True, capture_output=True)
+    import numpy as np
+    import trimesh
+
+    import tangentkit as tk
+
+    mesh = tk.load(folder / "suzanne.ply")
+    soup = trimesh.Trimesh(mesh.positions, mesh.faces, vertex_normals=mesh.with_normals().normals, process=False)
+    (folder / "trimesh.ply").write_bytes(trimesh.exchange.ply.export_ply(soup, encoding="binary", include_attributes=False))
+    del np
+    return [folder / "suzanne.ply", folder / "trimesh.ply", folder / "suzanne.obj"]
+
+
+def main() -> None:
+    level = int(sys.argv[1]) if len(sys.argv) > 1 else 5
+    import tangentkit
+
+    print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {os.cpu_count()} cores, {platform.processor() or platform.machine()}, python benchmarks/io.py {level}")
+    print(f"tangentkit {tangentkit.__version__}, Python {platform.python_version()}; each cell a fresh process\n")
+    with tempfile.TemporaryDirectory() as name:
+        folder = Path(name)
+        files = make_files(level, folder)
+        print("| file | MB | reader | import s | load s | warm load s | vertices | faces | uvs | normals | modules loaded |")
+        print("| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | --- | --- | --- |")
+        for path in files:
+            size = path.stat().st_size / 1e6
+            for reader in ("tangentkit", "trimesh", "libigl"):
+                r = run(reader, path)
+                if "error" in r:
+                    print(f"| {path.name} | {size:.1f} | {reader} | | | | | | | | failed: {r['error']} |")
+                    continue
+                warm = "" if r["again"] != r["again"] else f"{r['again']:.2f}"
+                print(
+                    f"| {path.name} | {size:.1f} | {reader} | {r['imported']:.2f} | {r['load']:.2f} | {warm} | {r['vertices']:,} | {r['faces']:,} "
+                    f"| {'yes' if r['uvs'] else 'no'} | {'yes' if r['normals'] else 'no'} | {', '.join(r['modules']) or '-'} |"
+                )
+    print("\nImage writes, 2048 x 2048 x 3, best of 3 in one process each (OpenImageIO)\n")
+    print("| format | setting | seconds | MB | max abs error |")
+    print("| --- | --- | ---: | ---: | ---: |")
+    cases = [
+        (".png", "-", "-", 16, "16-bit, OpenImageIO default (zlib 6, adaptive filter)"),
+        (".png", "png:compressionLevel", "1", 16, "16-bit, zlib 1, adaptive filter"),
+        (".png", "png:compressionLevel,png:filter", "1,16", 16, "16-bit, zlib 1, sub filter (tangentkit)"),
+        (".png", "png:compressionLevel,png:filter", "0,8", 16, "16-bit, uncompressed"),
+        (".png", "-", "-", 8, "8-bit, OpenImageIO default"),
+        (".png", "png:compressionLevel,png:filter", "1,16", 8, "8-bit, zlib 1, sub filter (tangentkit)"),
+        (".tif", "compression", "zip", 16, "16-bit, zip (tangentkit)"),
+        (".exr", "compression", "zip", 32, "float, zip"),
+        (".exr", "compression", "zips", 32, "float, zips (tangentkit)"),
+        (".exr", "compression", "piz", 32, "float, piz"),
+        (".exr", "compression", "none", 32, "float, none"),
+        (".tga", "compression", "rle", 8, "8-bit, rle (tangentkit)"),
+        (".jpg", "Compression", "jpeg:95", 8, "8-bit, quality 95 (tangentkit; lossy)"),
+    ]
+    for suffix, attribute, value, bits, label in cases:
+        out = subprocess.run([sys.executable, "-c", IMAGE_CHILD, suffix, attribute, value, str(bits)], capture_output=True, text=True)
+        if out.returncode:
+            print(f"| {suffix} | {label} | failed: {out.stderr.strip().splitlines()[-1][:60]} | | |")
+            continue
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        print(f"| {suffix} | {label} | {r['seconds']:.2f} | {r['bytes'] / 1e6:.1f} | {r['error']:.1e} |")
+
+
+if __name__ == "__main__":
+    main()
