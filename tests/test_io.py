@@ -1,4 +1,5 @@
 import json
+import re
 import struct
 from pathlib import Path
 
@@ -269,3 +270,223 @@ def test_corpus_gltf_nodes_primitives_tangents_and_mirror():
         t, n = mesh.tangents[:, :3], mesh.normals
         cos = np.abs((t * n).sum(axis=1)) / np.linalg.norm(t, axis=1) / np.linalg.norm(n, axis=1)
         assert cos.max() < 1e-3
+
+
+# ----------------------------------------------------------------------------------------------------
+# hostile inputs (issue 15): every case generates its file
+
+
+def glb_bytes(document: dict, binary: bytes = b"") -> bytes:
+    text = json.dumps(document).encode()
+    text += b" " * ((-len(text)) % 4)
+    binary += b"\0" * ((-len(binary)) % 4)
+    chunks = struct.pack("<II", len(text), 0x4E4F534A) + text
+    if binary:
+        chunks += struct.pack("<II", len(binary), 0x004E4942) + binary
+    return struct.pack("<4sII", b"glTF", 2, 12 + len(chunks)) + chunks
+
+
+def triangle_document(**changes):
+    """A one-triangle glTF document whose buffer is the GLB chunk (36 bytes of float32 positions)."""
+    document = {
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0]}],
+        "nodes": [{"mesh": 0}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"}],
+        "bufferViews": [{"buffer": 0, "byteLength": 36}],
+        "buffers": [{"byteLength": 36}],
+    }
+    for key, value in changes.items():
+        document[key] = value
+    return document
+
+
+TRIANGLE = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], "<f4").tobytes()
+
+
+def test_glb_node_that_is_its_own_child_is_an_error_not_a_hang(tmp_path):
+    (tmp_path / "cycle.glb").write_bytes(glb_bytes(triangle_document(nodes=[{"mesh": 0, "children": [0]}]), TRIANGLE))
+    with pytest.raises(tk.FileFormatError, match="node 0 is reached twice"):
+        tk.load(tmp_path / "cycle.glb")
+
+
+@pytest.mark.parametrize(
+    "accessor, view, message",
+    [
+        ({"count": 100_000_000}, {"byteStride": 0}, "byteStride 0 is invalid"),
+        ({"count": 100_000_000}, {}, "asks for 100000000 elements, more than its bufferView's 36 bytes hold"),
+        ({"count": 1e8}, {}, "count must be an integer >= 0, got 100000000.0"),
+        ({"byteOffset": 2**62}, {}, "asks for 3 elements"),
+        ({}, {"byteLength": 2**40}, "reads bytes 0..1099511627776 of a 36-byte buffer"),
+        ({"count": -3}, {}, "count must be an integer >= 0, got -3"),
+    ],
+)
+def test_glb_headers_that_ask_for_more_than_the_file_holds(tmp_path, accessor, view, message):
+    document = triangle_document()
+    document["accessors"][0].update(accessor)
+    document["bufferViews"][0].update(view)
+    (tmp_path / "lie.glb").write_bytes(glb_bytes(document, TRIANGLE))
+    with pytest.raises(tk.FileFormatError, match=message):
+        tk.load(tmp_path / "lie.glb")
+
+
+@pytest.mark.parametrize("uri", ["../../../../../../etc/passwd", "/etc/passwd", "..%2F..%2Fsecret.bin", "file:///etc/passwd"])
+def test_gltf_buffer_uri_outside_the_asset_folder_is_refused_and_named(tmp_path, uri):
+    (tmp_path / "secret.bin").write_bytes(TRIANGLE)
+    (tmp_path / "asset").mkdir()
+    document = triangle_document(buffers=[{"byteLength": 36, "uri": uri}])
+    (tmp_path / "asset" / "m.gltf").write_text(json.dumps(document))
+    with pytest.raises(tk.FileFormatError, match=re.escape(f"uri {uri!r}") + ".*(outside the asset's folder|only files beside the asset)"):
+        tk.load(tmp_path / "asset" / "m.gltf")
+
+
+def test_gltf_buffer_uris_are_percent_decoded(tmp_path):
+    (tmp_path / "my buf.bin").write_bytes(TRIANGLE)
+    (tmp_path / "m.gltf").write_text(json.dumps(triangle_document(buffers=[{"byteLength": 36, "uri": "my%20buf.bin"}])))
+    assert np.array_equal(tk.load(tmp_path / "m.gltf").positions, np.frombuffer(TRIANGLE, "<f4").reshape(3, 3))
+
+
+def test_gltf_node_with_an_all_zero_matrix_is_geometry(tmp_path):
+    normals = np.array([[0, 0, 1]] * 3, "<f4").tobytes()
+    document = triangle_document(nodes=[{"mesh": 0, "matrix": [0.0] * 16}])
+    document["meshes"][0]["primitives"][0]["attributes"]["NORMAL"] = 1
+    document["accessors"].append({"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC3"})
+    document["bufferViews"].append({"buffer": 0, "byteOffset": 36, "byteLength": 36})
+    document["buffers"][0]["byteLength"] = 72
+    (tmp_path / "hidden.glb").write_bytes(glb_bytes(document, TRIANGLE + normals))
+    mesh = tk.load(tmp_path / "hidden.glb")
+    assert np.array_equal(mesh.positions, np.zeros((3, 3))) and np.array_equal(mesh.normals, np.zeros((3, 3)))
+
+
+def test_gltf_mirror_node_flips_winding_and_tangent_sign(tmp_path):
+    mesh = seam_mesh()
+    tk.save(mesh, tmp_path / "m.gltf")
+    document = json.loads((tmp_path / "m.gltf").read_text())
+    document["nodes"][0]["scale"] = [-1.0, 1.0, 1.0]
+    (tmp_path / "mirror.gltf").write_text(json.dumps(document))
+    back = tk.load(tmp_path / "mirror.gltf")
+    assert np.array_equal(back.faces, mesh.faces[:, ::-1])
+    assert np.array_equal(back.tangents[:, 3], -mesh.tangents[:, 3])
+    # the frame stays consistent: B = w cross(N, T) is the mirrored bitangent
+    b_before = mesh.tangents[:, 3:] * np.cross(mesh.normals, mesh.tangents[:, :3])
+    b_after = back.tangents[:, 3:] * np.cross(back.normals, back.tangents[:, :3])
+    assert np.allclose(b_after, b_before * [-1, 1, 1], atol=1e-6)
+
+
+@pytest.mark.parametrize("content", [bytes(range(256)) * 4, b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR" + bytes(64)])
+def test_binary_data_named_obj_is_a_clear_message(tmp_path, content):
+    (tmp_path / "image.obj").write_bytes(content)
+    with pytest.raises(tk.FileFormatError, match="not a text OBJ file"):
+        tk.load(tmp_path / "image.obj")
+
+
+def test_directory_fifo_and_device_are_named_for_what_they_are(tmp_path):
+    import os
+
+    (tmp_path / "folder.obj").mkdir()
+    with pytest.raises(tk.FileFormatError, match="is a directory"):
+        tk.load(tmp_path / "folder.obj")
+    os.mkfifo(tmp_path / "pipe.obj")
+    with pytest.raises(tk.FileFormatError, match=r"not a regular file \(a FIFO\)"):
+        tk.load(tmp_path / "pipe.obj")
+    with pytest.raises(tk.FileFormatError, match="not a regular file"):
+        tk.read_image("/dev/null")
+    with pytest.raises(tk.FileFormatError, match="unsupported mesh format|not a regular file"):
+        tk.load("/dev/stdin")
+
+
+@pytest.mark.parametrize("path", [None, 3, 2.5, ["m.obj"]])
+def test_load_of_something_that_is_not_a_path(path):
+    with pytest.raises(tk.TangentkitError, match="a file path must be a str or os.PathLike"):
+        tk.load(path)
+
+
+def test_uint64_faces_report_the_real_index():
+    faces = np.array([[0, 1, 2**64 - 1]], dtype=np.uint64)
+    with pytest.raises(tk.MeshError, match="faces refer to vertex 18446744073709551615 but there are 3 positions"):
+        tk.Mesh(np.eye(3), faces)
+
+
+def test_truncated_png_message_carries_libpngs_words_and_stderr_stays_clean(tmp_path, capfd):
+    tk.write_image(tmp_path / "full.png", np.linspace(0, 1, 64 * 64 * 3).reshape(64, 64, 3))
+    data = (tmp_path / "full.png").read_bytes()
+    (tmp_path / "cut.png").write_bytes(data[: len(data) // 2])
+    capfd.readouterr()
+    with pytest.raises(tk.FileFormatError, match="cut.png: cannot read image") as error:
+        tk.read_image(tmp_path / "cut.png")
+    assert "\n" not in str(error.value)
+    assert capfd.readouterr().err == ""
+
+
+@pytest.mark.parametrize(
+    "image, message",
+    [
+        (np.full((2, 2, 3), np.nan), r"image contains NaN \(4 pixels, first at row 0, column 0\)"),
+        (np.array([[[0.0], [np.inf]]]), r"image contains Inf \(1 pixels, first at row 0, column 1\)"),
+        (np.array([[["a"]]], dtype=object), "image must be a numeric array, got dtype object"),
+        (np.array([[["a"]]]), "image must be a numeric array, got dtype <U1"),
+        (np.full((2, 2, 1), 1e300), "exceed float32's range"),
+    ],
+)
+@pytest.mark.parametrize("suffix", [".exr", ".png"])
+def test_write_image_refuses_what_no_file_stores(tmp_path, image, message, suffix):
+    with pytest.raises(tk.FileFormatError, match=message):
+        tk.write_image(tmp_path / f"bad{suffix}", image)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_tga_and_jpeg_are_8_bit_and_jpeg_is_lossy(tmp_path, rng):
+    image = np.repeat(np.linspace(0, 1, 32)[None, :, None], 16, axis=0) * [1.0, 0.5, 0.25]
+    tk.write_image(tmp_path / "a.tga", image)
+    assert np.abs(tk.read_image(tmp_path / "a.tga") - image).max() <= 0.5 / 255 + 1e-7  # exact 8-bit
+    tk.write_image(tmp_path / "a.jpg", image)
+    back = tk.read_image(tmp_path / "a.jpg")
+    assert back.shape == (16, 32, 3) and 0 < np.abs(back - image).max() < 0.05  # close, not exact
+    with pytest.raises(tk.FileFormatError, match="TGA files are 8 bit here, got bits=16"):
+        tk.write_image(tmp_path / "b.tga", image, bits=16)
+    with pytest.raises(tk.FileFormatError, match="JPEG stores 1 or 3 channels, got 4"):
+        tk.write_image(tmp_path / "b.jpg", np.zeros((2, 2, 4)))
+
+
+def test_gltf_write_refuses_positions_beyond_float32(tmp_path):
+    mesh = tk.Mesh(np.eye(3) * 1e300, [[0, 1, 2]])
+    with pytest.raises(tk.FileFormatError, match=r"positions reach 1e\+300 at row 0, beyond float32's range"):
+        tk.save(mesh, tmp_path / "huge.glb")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_gltf_write_renormalizes_tiny_and_huge_normals_and_replaces_zero_ones(tmp_path):
+    normals = np.array([[0, 0, 1e-200], [0, 1e200, 1e200], [0, 0, 0.0]])
+    mesh = tk.Mesh(np.eye(3), [[0, 1, 2]], normals=normals)
+    with pytest.warns(tk.DegenerateGeometryWarning, match="1 normals have zero length"):
+        tk.save(mesh, tmp_path / "n.glb")
+    back = tk.load(tmp_path / "n.glb")
+    np.testing.assert_allclose(back.normals, [[0, 0, 1], [0, 2**-0.5, 2**-0.5], [3**-0.5] * 3], atol=1e-7)
+
+
+def test_lying_ply_and_stl_counts(tmp_path):
+    tk.save(seam_mesh(), tmp_path / "m.ply")
+    data = (tmp_path / "m.ply").read_bytes().replace(b"element face 2", b"element face 2000000000")
+    (tmp_path / "lie.ply").write_bytes(data)
+    with pytest.raises(tk.FileFormatError, match="element 'face' needs at least 2000000000 x 1 bytes but 26 remain"):
+        tk.load(tmp_path / "lie.ply")
+    tk.save(seam_mesh(), tmp_path / "m.stl")
+    data = bytearray((tmp_path / "m.stl").read_bytes())
+    data[80:84] = struct.pack("<I", 2**32 - 1)
+    (tmp_path / "lie.stl").write_bytes(bytes(data))
+    with pytest.raises(tk.FileFormatError, match="header says 4294967295 triangles but the file holds 2"):
+        tk.load(tmp_path / "lie.stl")
+
+
+def test_stl_round_trip_is_a_soup_without_normals(tmp_path):
+    tk.save(seam_mesh(), tmp_path / "m.stl")
+    back = tk.load(tmp_path / "m.stl")
+    assert back.normals is None and back.uvs is None
+    np.testing.assert_allclose(back.positions, seam_mesh().corners("positions"), atol=1e-7)
+
+
+def test_mesh_repr_is_short():
+    assert repr(seam_mesh().replace(name="seam")) == "Mesh('seam', 6 vertices, 2 faces, normals, uvs, tangents)"
+    assert repr(tk.Mesh(np.eye(3), [[0, 1, 2]])) == "Mesh(3 vertices, 1 faces, no normals, uvs or tangents)"
