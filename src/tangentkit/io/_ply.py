@@ -93,7 +93,10 @@ def _mesh(values):
         raise FileFormatError("PLY file has no face element with vertex_indices (a point cloud?)")
 
     def columns(names):
-        return np.column_stack([np.asarray(vertex[k], dtype=np.float64) for k in names])
+        out = np.empty((len(vertex[names[0]]), len(names)))
+        for j, k in enumerate(names):
+            out[:, j] = vertex[k]
+        return out
 
     positions = columns("xyz")
     normals = columns(("nx", "ny", "nz")) if all(k in vertex for k in ("nx", "ny", "nz")) else None
@@ -104,7 +107,7 @@ def _mesh(values):
     indices = np.asarray(items)
     if indices.dtype.kind == "f":
         raise FileFormatError("PLY face indices are floats; they must be integers")
-    indices = indices.astype(np.int64)  # Mesh checks the range and names the offending index
+    indices = indices.astype(np.int64).reshape(-1)  # one copy; Mesh checks the range and names the index
     if sizes.size and not (sizes == 3).all():
         high = int(indices.max()) if indices.size else 0
         if indices.size and (indices.min() < 0 or high >= len(positions)):
@@ -121,6 +124,10 @@ def _binary_element(buf, at, endian, name, count, props):
         dtype = np.dtype([(p[0], endian + p[1]) for p in props])
         if count * dtype.itemsize > left:
             raise FileFormatError(f"PLY element {name!r} needs {count} x {dtype.itemsize} bytes but {left} remain (truncated file?)")
+        if len({p[1] for p in props}) == 1 and len({p[0] for p in props}) == len(props):
+            # one type for every property (the usual case): a plain 2-D view, columns strided
+            table = np.frombuffer(buf, dtype=endian + props[0][1], count=count * len(props), offset=at).reshape(count, len(props))
+            return {p[0]: table[:, j] for j, p in enumerate(props)}, at + count * dtype.itemsize
         table = np.frombuffer(buf, dtype=dtype, count=count, offset=at)
         return {p[0]: table[p[0]] for p in props}, at + count * dtype.itemsize
     smallest = sum(np.dtype(p[1]).itemsize for p in props)  # every list may be empty
@@ -163,7 +170,7 @@ def _uniform_rows(buf, at, endian, count, props):
         else:
             if not (table["#" + p[0]] == lengths[p[0]]).all():
                 return None
-            out[p[0]] = (table[p[0]].reshape(-1), np.full(count, lengths[p[0]], np.int64))
+            out[p[0]] = (table[p[0]], np.full(count, lengths[p[0]], np.int64))  # (count, length), strided
     return out, at + count * dtype.itemsize
 
 
