@@ -100,6 +100,39 @@ print(json.dumps(dict(seconds=best, bytes=size, error=float(np.abs(np.asarray(ba
 """
 
 
+NORMALS_CHILD = r"""
+import json, sys, time
+import numpy as np
+import tangentkit as tk
+from tangentkit.tangents import _weld_first
+
+def numpy_normals(mesh):  # Mesh.vertex_normals as it was before (commit a47a3ce): bincount per axis
+    first = _weld_first(mesh.positions)
+    faces = first[mesh.faces]
+    p = mesh.positions[mesh.faces]
+    cross = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    cross = cross / np.abs(cross).max()
+    n = mesh.n_vertices
+    corners = faces.reshape(-1)
+    normals = np.column_stack([np.bincount(corners, weights=np.repeat(cross[:, a], 3), minlength=n) for a in range(3)])[first]
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
+    normals[length[:, 0] == 0] = (0.0, 0.0, 1.0)
+    return normals
+
+mesh = tk.load(sys.argv[1])
+mesh = mesh.replace(normals=None)
+start = time.perf_counter(); new = mesh.vertex_normals(); first_call = time.perf_counter() - start
+old = numpy_normals(mesh)
+times = {"kernel": [], "numpy": []}
+for _ in range(3):
+    for name, f in (("kernel", mesh.vertex_normals), ("numpy", lambda: numpy_normals(mesh))):
+        start = time.perf_counter(); f(); times[name].append(time.perf_counter() - start)
+print(json.dumps(dict(vertices=mesh.n_vertices, first=first_call, kernel=min(times["kernel"]), numpy=min(times["numpy"]),
+                      diff=float(np.abs(new - old).max()))))
+"""
+
+
 def run(reader: str, path: Path) -> dict:
     out = subprocess.run([sys.executable, "-c", CHILD, reader, str(path)], capture_output=True, text=True)
     if out.returncode:
@@ -129,7 +162,8 @@ def main() -> None:
     import tangentkit
 
     print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {os.cpu_count()} cores, {platform.processor() or platform.machine()}, python benchmarks/io.py {level}")
-    print(f"tangentkit {tangentkit.__version__}, Python {platform.python_version()}; each cell a fresh process\n")
+    print(f"tangentkit {tangentkit.__version__}, Python {platform.python_version()}; each cell a fresh process; "
+          f"load average at start {os.getloadavg()[0]:.1f} (compare ratios within one run)\n")
     with tempfile.TemporaryDirectory() as name:
         folder = Path(name)
         files = make_files(level, folder)
@@ -147,6 +181,13 @@ def main() -> None:
                     f"| {path.name} | {size:.1f} | {reader} | {r['imported']:.2f} | {r['load']:.2f} | {warm} | {r['vertices']:,} | {r['faces']:,} "
                     f"| {'yes' if r['uvs'] else 'no'} | {'yes' if r['normals'] else 'no'} | {', '.join(r['modules']) or '-'} |"
                 )
+        out = subprocess.run([sys.executable, "-c", NORMALS_CHILD, str(files[0])], capture_output=True, text=True)
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        print(f"\nMesh.vertex_normals on {files[0].name} ({r['vertices']:,} vertices), warm, best of 3 interleaved\n")
+        print("| version | seconds | max abs difference |")
+        print("| --- | ---: | ---: |")
+        print(f"| one compiled pass (tangentkit now; first call in the process {r['first']:.2f} s) | {r['kernel']:.3f} | {r['diff']:.1e} |")
+        print(f"| NumPy bincount per axis (before) | {r['numpy']:.3f} | |")
     print("\nImage writes, 2048 x 2048 x 3, best of 3 in one process each (OpenImageIO)\n")
     print("| format | setting | seconds | MB | max abs error |")
     print("| --- | --- | ---: | ---: | ---: |")
@@ -159,7 +200,9 @@ def main() -> None:
         (".png", "png:compressionLevel,png:filter", "1,16", 8, "8-bit, zlib 1, sub filter (tangentkit)"),
         (".tif", "compression", "zip", 16, "16-bit, zip (tangentkit)"),
         (".exr", "compression", "zip", 32, "float, zip"),
-        (".exr", "compression", "zips", 32, "float, zips (tangentkit)"),
+        (".exr", "compression", "zip:1", 32, "float, zip level 1 (tangentkit)"),
+        (".exr", "compression", "zips", 32, "float, zips"),
+        (".exr", "compression", "rle", 32, "float, rle"),
         (".exr", "compression", "piz", 32, "float, piz"),
         (".exr", "compression", "none", 32, "float, none"),
         (".tga", "compression", "rle", 8, "8-bit, rle (tangentkit)"),

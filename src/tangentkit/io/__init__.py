@@ -47,9 +47,12 @@ def load(path) -> Mesh:
     Notes
     -----
     No vertex is merged: OBJ corners with different ``v/vt/vn`` triplets become different vertices.
-    Quads are split along their shorter diagonal (as Blender's exporter does), larger polygons as a
-    fan from their first corner. glTF UVs are stored v-down and are flipped to the library's v-up on
-    read; node transforms are applied (a singular one too). Several objects in one file become one mesh.
+    Quads are split as Blender's OBJ and PLY exporters split them (along corners 0-2 when that
+    diagonal is strictly shorter, else along 1-3); larger polygons as a fan from their first corner
+    (Blender's exporters fill n-gons differently, "beauty"; the surface is the same for convex ones).
+    glTF UVs are stored v-down and are flipped to the library's v-up on read; node transforms are
+    applied (a singular one too; normals are unit again afterwards, and a mirror flips the winding and
+    TANGENT's w). Several objects in one file become one mesh.
     STL files have no normals (their facet normals are not read) and no shared vertices.
     Buffer files of a glTF must lie in the asset's folder.
     """

@@ -13,14 +13,15 @@ from ._files import captured_stderr, existing_file, suffix_of
 IMAGE_FORMATS = (".png", ".tif", ".tiff", ".exr", ".tga", ".jpg", ".jpeg")
 _EIGHT_BIT_ONLY = (".tga", ".jpg", ".jpeg")
 
-# Write settings (benchmarks/io.py measures them). PNG: zlib level 1 and the fixed "sub" row filter
-# instead of OpenImageIO's default (level 6, libpng's adaptive filter choice, which tries every filter
-# on every row): some 6x faster at 2048 x 2048 x 16 bit, files a few percent larger. EXR: "zips"
-# (zip over single scanlines), lossless like the default "zip" and about 3x cheaper to write, files
-# about 5% larger. TIFF keeps zip. JPEG quality 95 (JPEG is lossy).
+# Write settings (benchmarks/io.py measures them, benchmarks/results/io.txt). PNG: zlib level 1 and
+# the fixed "sub" row filter instead of OpenImageIO's default (level 6 and libpng's adaptive filter
+# choice, which tries every filter on every row): about 3x faster for a 2048 x 2048 16-bit map, files
+# about 15% larger. EXR: zip at zlib level 1, lossless, files within 1% of the default's, a little
+# faster; the much faster EXR settings cost much more disk ("rle" about 45%, "none" about 70%).
+# TIFF keeps zip. JPEG quality 95 (JPEG is lossy).
 PNG_COMPRESSION_LEVEL = 1
 PNG_FILTER_SUB = 0x10  # libpng's PNG_FILTER_SUB
-EXR_COMPRESSION = "zips"
+EXR_COMPRESSION = "zip:1"
 JPEG_QUALITY = 95
 
 
@@ -95,8 +96,8 @@ def write_image(path, image, *, bits: int | None = None) -> None:
 
     Notes
     -----
-    PNG is written with zlib level 1 and one fixed row filter, EXR with "zips" compression: several
-    times faster writes for files a few percent larger (``benchmarks/results/io.txt``). Everything is written
+    PNG is written with zlib level 1 and one fixed row filter (about 3x faster than OpenImageIO's
+    default for files about 15% larger), EXR with lossless zip at level 1 (``benchmarks/results/io.txt``). Everything is written
     linear (never sRGB-encoded).
     """
     import OpenImageIO as oiio
