@@ -490,3 +490,32 @@ def test_stl_round_trip_is_a_soup_without_normals(tmp_path):
 def test_mesh_repr_is_short():
     assert repr(seam_mesh().replace(name="seam")) == "Mesh('seam', 6 vertices, 2 faces, normals, uvs, tangents)"
     assert repr(tk.Mesh(np.eye(3), [[0, 1, 2]])) == "Mesh(3 vertices, 1 faces, no normals, uvs or tangents)"
+
+
+def test_obj_numbers_parse_exactly_as_pythons_float(tmp_path, rng):
+    # the compiled fast path (digits / 10**k) and the fallback (exponents, long decimals) both match strtod
+    values = np.concatenate([rng.normal(0, 10.0, 300), rng.normal(0, 1e-5, 60), rng.normal(0, 1e12, 60), [0.1, -0.0, 1e-310, 5e-324, 1.7976931348623157e308]])
+    values = values[: len(values) // 3 * 3]
+    formats = ["{:.6f}", "{!r}", "{:.3e}", "{:.17g}", "{:.0f}", "{:+.9f}"]
+    texts = [formats[i % len(formats)].format(v) for i, v in enumerate(values.tolist())]
+    rows = [texts[i : i + 3] for i in range(0, len(texts), 3)]
+    lines = [f"v {' '.join(row)}" for row in rows] + [f"f {i + 1} {i + 1} {i + 1}" for i in range(len(rows))]
+    (tmp_path / "numbers.obj").write_text("\n".join(lines) + "\n")
+    mesh = tk.load(tmp_path / "numbers.obj")
+    expected = np.array([[float(t) for t in row] for row in rows])
+    assert np.array_equal(mesh.positions.view(np.uint64), expected.view(np.uint64))  # bit for bit
+
+
+def test_big_endian_ply_with_double_vertices_and_uint_lists(tmp_path):
+    positions = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 0.5, 0]], ">f8")
+    header = (
+        "ply\nformat binary_big_endian 1.0\nelement vertex 5\nproperty double x\nproperty double y\nproperty double z\n"
+        "element face 2\nproperty list ushort uint vertex_indices\nproperty uchar flags\nend_header\n"
+    )
+    quad = np.array([4], ">u2").tobytes() + np.array([0, 1, 2, 3], ">u4").tobytes() + b"\x07"
+    triangle = np.array([3], ">u2").tobytes() + np.array([1, 4, 2], ">u4").tobytes() + b"\x01"
+    (tmp_path / "big.ply").write_bytes(header.encode() + positions.tobytes() + quad + triangle)
+    mesh = tk.load(tmp_path / "big.ply")
+    assert np.array_equal(mesh.positions, positions.astype(np.float64))
+    # the square's diagonals tie: split along 1-3 like Blender's exporter; then the triangle as stored
+    assert mesh.faces.tolist() == [[0, 1, 3], [1, 2, 3], [1, 4, 2]]
