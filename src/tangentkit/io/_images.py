@@ -34,17 +34,20 @@ def read_image(path) -> np.ndarray:
     import OpenImageIO as oiio
 
     path = existing_file(path)
+    source, pixels, error = None, None, ""
     with captured_stderr() as printed:
-        source = oiio.ImageInput.open(str(path))
-        pixels, error = None, ""
-        if source is not None:
-            try:
-                pixels = source.read_image(format=oiio.FLOAT)
-                error = source.geterror()
-            finally:
-                source.close()
-        else:
-            error = oiio.geterror() or "unknown format"
+        try:
+            source = oiio.ImageInput.open(str(path))
+            if source is not None:
+                try:
+                    pixels = source.read_image(format=oiio.FLOAT)
+                    error = source.geterror()
+                finally:
+                    source.close()
+            else:
+                error = oiio.geterror() or "unknown format"
+        except Exception as exc:  # the binding can fail on a corrupt header (a non-UTF-8 attribute string)
+            source, error = None, f"{type(exc).__name__}: {exc}"
     if source is None or pixels is None or error:
         detail = "; ".join(dict.fromkeys([*_lines(error or "no pixels"), *printed]))
         raise FileFormatError(f"{path}: cannot read image ({detail[:300]})")
