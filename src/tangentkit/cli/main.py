@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import sys
+import warnings
 
 # subcommand modules of tangentkit.cli; each has register(subparsers) that sets ``run`` on its parser
 COMMANDS = ("demo", "tangents", "unwrap", "bake", "check", "render", "height2normal", "bump")
@@ -68,25 +70,69 @@ def _first_run_notice(command: str) -> None:
         sys.stderr.write(f"tangentkit {command}: first run: compiling the numba kernels (about half a minute, once; cached afterwards)\n")
 
 
-def main(argv=None) -> int:
+def _one_line(command: str):
+    """warnings.showwarning for the command line: ``tangentkit COMMAND: warning: message``, one line each."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = " ".join(str(message).split())
+        sys.stderr.write(f"tangentkit {command}: warning: {text}\n")
+
+    return show
+
+
+@contextlib.contextmanager
+def _warnings_as_lines(command: str):
+    """Every warning of a command as one clean line; numpy's floating-point warnings and deprecations never.
+
+    Options are range-checked before work starts and the library checks its results, so an overflow or
+    an invalid value inside numpy is either handled where it happens or refused with a message; numpy's
+    own ``RuntimeWarning`` (with a file path and a source line) would only be noise on stderr.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        warnings.filterwarnings("ignore", category=DeprecationWarning)
+        warnings.filterwarnings("ignore", category=PendingDeprecationWarning)
+        warnings.filterwarnings("ignore", category=ImportWarning)
+        warnings.filterwarnings("ignore", category=RuntimeWarning, message=r"(overflow|invalid value|divide by zero|underflow) encountered")
+        warnings.showwarning = _one_line(command)
+        yield
+
+
+def main(argv=None, *, signals: bool | None = None) -> int:
+    """Run ``tangentkit`` with ``argv`` (default: ``sys.argv[1:]``); returns the exit code.
+
+    ``signals`` (default: True when ``argv`` is None, as for the installed command) installs the SIGINT /
+    SIGTERM handling of ``tangentkit.cli._signals``: exit 130 / 143, one line, no output left behind.
+    """
     from .._errors import TangentkitError
 
+    if signals is None:
+        signals = argv is None
+    command = next((word for word in (sys.argv[1:] if argv is None else argv) if word in COMMANDS), "")
+    if signals:  # first of all, before any thread exists: every later thread inherits the blocked signals
+        from . import _signals
+
+        _signals.install(command or "tangentkit")
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "run", None):
         parser.print_help(sys.stderr)
         return 2
+    from .. import _atomic
+
     try:
         if args.command in _COMPILING:
             _first_run_notice(args.command)
-        return int(args.run(args) or 0)
+        with _warnings_as_lines(args.command), _atomic.transaction():
+            code = int(args.run(args) or 0)
+        return code
     except TangentkitError as exc:
-        sys.stderr.write(f"tangentkit {args.command}: error: {exc}\n")
+        sys.stderr.write(f"tangentkit {args.command}: error: {' '.join(str(exc).split())}\n")
         return 2
     except OSError as exc:
         sys.stderr.write(f"tangentkit {args.command}: error: {exc.strerror or exc}: {exc.filename or ''}\n".rstrip() + "\n")
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # only without the signal handling (in-process callers)
         sys.stderr.write(f"tangentkit {args.command}: interrupted\n")
         return 130
 
