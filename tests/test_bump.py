@@ -3,7 +3,7 @@ import pytest
 from shading_meshes import flat_quad, quad_tangents
 
 import tangentkit as tk
-from tangentkit.bump import color_mipmaps, toksvig_shininess
+from tangentkit.bump import bumped_normals, color_mipmaps, toksvig_shininess
 from tangentkit.cli.main import main
 
 
@@ -194,3 +194,51 @@ def test_bump_cli_writes_the_map(tmp_path):
     assert code == 0
     expected = tk.procedural_bump(flat_quad(), size=16, depth=0.3, width=5.0, tangents=quad_tangents(), samples=1)
     assert np.abs(tk.read_image(out) - expected).max() <= 0.6 / 65535 + 1e-7
+
+
+@pytest.mark.parametrize("strength", [1e308, -1e308, 1e200])
+def test_height_to_normal_of_a_huge_strength_is_finite_and_the_limit_of_steep_slopes(strength):
+    """As strength grows, n -> (-sign(s) d_col, sign(s) d_row, 0) / |d|: every slope becomes a wall."""
+    rows, cols = np.indices((8, 8))
+    ramp = (0.1 * cols).astype(np.float64)  # d_col = 0.1 everywhere inside, d_row = 0
+    image = tk.height_to_normal(ramp, strength=strength, boundary="clamp", method="central")
+    assert np.isfinite(image).all()
+    n = 2.0 * image[2:-2, 2:-2].astype(np.float64) - 1.0
+    assert np.allclose(n, [-np.sign(strength), 0.0, 0.0], atol=1e-6)
+
+
+def test_height_to_normal_scaling_changes_nothing_for_moderate_strengths():
+    rng = np.random.default_rng(7)
+    height = rng.random((12, 10))
+    strength = 30.0  # steep (|s| d > 1) at many texels: the scaled path, against the plain formula
+    d_col = (np.pad(height, 1, mode="wrap")[1:-1, 2:] - np.pad(height, 1, mode="wrap")[1:-1, :-2]) / 2.0
+    d_row = (np.pad(height, 1, mode="wrap")[2:, 1:-1] - np.pad(height, 1, mode="wrap")[:-2, 1:-1]) / 2.0
+    plain = np.stack([-strength * d_col, strength * d_row, np.ones_like(d_col)], axis=2)
+    plain /= np.linalg.norm(plain, axis=2, keepdims=True)
+    got = 2.0 * tk.height_to_normal(height, strength=strength, method="central").astype(np.float64) - 1.0
+    assert np.abs(got - plain).max() < 1e-6
+
+
+def test_procedural_bump_of_a_huge_depth_is_finite_and_tends_to_the_sine_direction():
+    quad = flat_quad()
+    image = tk.procedural_bump(quad, size=8, depth=1e308, width=5.0, tangents=quad_tangents(), samples=1, padding=0)
+    assert np.isfinite(image).all()
+    n = bumped_normals([[0.3, 0.6, 0.0]], [[0.0, 0.0, 1.0]], depth=1e308, width=5.0)
+    expected = np.array([np.sin(1.5), np.sin(3.0), 0.0])
+    assert np.allclose(n[0], expected / np.linalg.norm(expected), atol=1e-12)
+
+
+def test_bump_and_height2normal_cli_refuse_out_of_range_options_by_name(tmp_path, capsys):
+    tk.save(flat_quad(), tmp_path / "quad.obj")
+    cases = [
+        (["bump", str(tmp_path / "quad.obj"), "-o", str(tmp_path / "b.png"), "--size", "0"], "argument --size: must be an integer from 1 to 16384, got '0'"),
+        (["bump", str(tmp_path / "quad.obj"), "-o", str(tmp_path / "b.png"), "--depth", "1e309"], "argument --depth: must be a number in [0, 1e+06], got '1e309'"),
+        (["bump", str(tmp_path / "quad.obj"), "-o", str(tmp_path / "b.png"), "--width", "0"], "argument --width: must be a number in (0, 1e+06], got '0'"),
+        (["bump", str(tmp_path), "-o", str(tmp_path / "b.png")], f"argument MESH: {tmp_path}: is a folder, not a file"),
+        (["height2normal", str(tmp_path / "quad.obj"), "-o", str(tmp_path / "n.png"), "--strength", "nan"], "argument --strength: must be a number in [-1e+06, 1e+06], got 'nan'"),
+    ]
+    for argv, message in cases:
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["quad.obj"]

@@ -190,3 +190,23 @@ def test_a_baked_map_passes_end_to_end(mirror):
     assert result.view_p95_angle < 3.0 and result.texel_p95_angle < 0.5
     flipped = tk.check_normal_map(scene.high, scene.low, baked * [1, -1, 1] + [0, 1, 0], size=80)
     assert not flipped.passed and flipped.view_mean_angle > 10
+
+
+def test_the_scale_bar_writes_the_value_of_each_tick_beside_it():
+    from tangentkit._glyphs import text_mask
+
+    from tangentkit.check import scale_bar
+
+    bar = scale_bar(256, 30.0, marker=15.0)
+    ink = (bar < 0.05).all(axis=2)
+    strip = max(8, 256 // 16)
+    tick = max(3, strip // 2)
+    left = strip + tick + 2
+    for value in (0, 10, 20, 30):  # labels drawn where they fit: each found at its tick's row
+        mask = text_mask(f"{value}°")
+        row = int(np.clip(round((1.0 - value / 30.0) * 255), 0, 255))
+        top = int(np.clip(row - 3, 0, 256 - 7))
+        assert np.array_equal(ink[top : top + 7, left : left + mask.shape[1]], mask), value
+    # every glyph of the numbers differs from every other: the numbers can be read
+    digits = [text_mask(str(d)) for d in range(10)]
+    assert all(not np.array_equal(a, b) for i, a in enumerate(digits) for b in digits[i + 1 :])

@@ -297,9 +297,15 @@ def height_to_normal(
     else:
         d_col = d_col[1:-1]
         d_row = d_row[:, 1:-1]
-    dz_du = strength * d_col
-    dz_dv = -strength * d_row  # v points up, rows down
-    normals = np.stack([-dz_du, -dz_dv, np.ones_like(dz_du)], axis=2)
+    # n ~ (-s d_col, s d_row, 1) (v points up, rows down), scaled by 1 / max(|s| max(|d_col|, |d_row|), 1)
+    # before it is normalized, so that no strength up to the float range overflows
+    steepest = np.maximum(np.abs(d_col), np.abs(d_row))
+    with np.errstate(over="ignore"):
+        reach = abs(strength) * steepest
+    steep = reach > 1.0
+    sign_s = 1.0 if strength >= 0 else -1.0
+    across = np.where(steep, 1.0 / np.where(steep, steepest, 1.0), abs(strength))
+    normals = np.stack([-sign_s * d_col * across, sign_s * d_row * across, np.where(steep, 1.0 / np.where(steep, reach, 1.0), 1.0)], axis=2)
     normals /= np.linalg.norm(normals, axis=2, keepdims=True)
     normals[:, :, 1] *= sign
     return ((normals + 1.0) / 2.0).astype(np.float32)
@@ -426,7 +432,9 @@ def _bumped_coefficients(triangles, barycentrics, corner_positions, corner_norma
     corners = 3 * triangles[:, None] + np.arange(3)
     normals = _lerp(barycentrics, corner_normals[corners])
     normals /= _length(normals).clip(1e-300)
-    target = normals + depth * np.sin(frequency * points)
+    # N + a sin(b p), divided by max(a, 1) so that no depth up to the float range overflows the normalization
+    shrink = max(abs(depth), 1.0)
+    target = normals / shrink + (depth / shrink) * np.sin(frequency * points)
     frames = interpolate_frames(corner_tangents, corner_normals, triangles, barycentrics)
     return encode_normals(target, frames, y=y)
 
@@ -435,5 +443,6 @@ def bumped_normals(points, normals, *, depth: float, width: float) -> np.ndarray
     """The procedural bump's perturbed unit normals ``normalize(N + depth * sin(width * p))`` at points."""
     normals = np.asarray(normals, dtype=np.float64)
     normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
-    target = normals + float(depth) * np.sin(float(width) * np.asarray(points, dtype=np.float64))
+    shrink = max(abs(float(depth)), 1.0)  # as in the bake: no overflow for any finite depth
+    target = normals / shrink + (float(depth) / shrink) * np.sin(float(width) * np.asarray(points, dtype=np.float64))
     return target / np.linalg.norm(target, axis=1, keepdims=True)

@@ -115,7 +115,8 @@ class CheckResult:
         -------
         list of (h, 4 w + bar, 3) float32
             The scale bar runs from 0 (bottom) to ``max_angle`` (top), with a tick every 5 degrees (10
-            above 40) and a long tick at the p95 threshold. Grey pixels were not compared.
+            above 40), each numbered in degrees, and a long tick at the p95 threshold. Grey pixels were
+            not compared.
         """
         top = float(max_angle) if max_angle is not None else 2.0 * float(self.thresholds["max_p95_angle"])
         out = []
@@ -148,20 +149,44 @@ def heat_map(angles: np.ndarray, max_angle: float) -> np.ndarray:
 
 
 def scale_bar(height: int, max_angle: float, *, marker: float | None = None, width: int | None = None) -> np.ndarray:
-    """A vertical colour scale (0 at the bottom, ``max_angle`` at the top) with tick marks, (h, width, 3)."""
-    width = width or max(12, height // 8)
-    image = np.ones((height, width, 3))
-    strip = slice(width // 3, width)
-    fraction = 1.0 - (np.arange(height) + 0.5) / height
-    image[:, strip] = _colour_scale(fraction)[:, None, :]
-    step = 5.0 if max_angle <= 40 else 10.0
+    """A vertical colour scale (0 at the bottom, ``max_angle`` at the top), with ticks and their numbers.
+
+    Returns (h, w, 3) float32 on white: the colour strip, a tick every 5 degrees (10 above 40, 30 above 120)
+    with its value in degrees written beside it, and a longer, thicker tick at ``marker`` (the check's p95
+    threshold). ``width`` is the colour strip's width (default ``max(8, height // 16)``); the numbers add
+    their own columns.
+    """
+    from ._glyphs import HEIGHT, text_mask
+
+    strip_width = width or max(8, height // 16)
+    scale = 2 if height >= 480 else 1
+    step = 5.0 if max_angle <= 40 else 10.0 if max_angle <= 120 else 30.0
     ticks = np.arange(0.0, max_angle + 1e-9, step)
-    for value in ticks:
-        row = int(np.clip(round((1.0 - value / max_angle) * (height - 1)), 0, height - 1))
-        image[row, : width // 3] = 0.0
+    labels = [f"{value:g}°" for value in ticks]
+    label_width = max(text_mask(label, scale=scale).shape[1] for label in labels) if labels else 0
+    tick = max(3, strip_width // 2)
+    image = np.ones((height, strip_width + tick + 2 + label_width + 2, 3))
+    fraction = 1.0 - (np.arange(height) + 0.5) / height
+    image[:, :strip_width] = _colour_scale(fraction)[:, None, :]
+
+    def row_of(value: float) -> int:
+        return int(np.clip(round((1.0 - value / max_angle) * (height - 1)), 0, height - 1))
+
+    # a label is drawn only where it does not overlap the one below it (short bars drop some numbers)
+    room = HEIGHT * scale + 1
+    last = height + room
+    for value, label in zip(ticks, labels):
+        row = row_of(value)
+        image[row, strip_width : strip_width + tick] = 0.0
+        top = int(np.clip(row - (HEIGHT * scale) // 2, 0, height - HEIGHT * scale))
+        if last - top >= room:
+            mask = text_mask(label, scale=scale)
+            left = strip_width + tick + 2
+            image[top : top + mask.shape[0], left : left + mask.shape[1]][mask] = 0.0
+            last = top
     if marker is not None and 0 <= marker <= max_angle:
-        row = int(np.clip(round((1.0 - marker / max_angle) * (height - 1)), 0, height - 1))
-        image[max(0, row - 1) : row + 1, : width // 3 + width // 4] = 0.0
+        row = row_of(marker)
+        image[max(0, row - 1) : row + 1, : strip_width + tick] = 0.0
     return image.astype(np.float32)
 
 

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 from ._shading_options import add_tangent_option, corner_tangents_for
+from ._types import count, distance, input_file, number
 
 
 def register(subparsers) -> None:
@@ -18,20 +19,26 @@ def register(subparsers) -> None:
         "texel. Exit code 0 when the map passes, 1 when it fails, 2 on bad input. The last line printed is the summary.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("high", metavar="HIGH", help="high-poly mesh file (its normals are the truth)")
-    parser.add_argument("low", metavar="LOW", help="low-poly mesh file with the UVs the map belongs to")
-    parser.add_argument("map", metavar="MAP", help="tangent-space normal map image")
-    parser.add_argument("--report", metavar="DIR", help="folder for the pictures (created if missing): view_N.png = high | low+map | low | error heat map")
-    parser.add_argument("--views", type=int, default=4, help="views spread around the bounding sphere")
-    parser.add_argument("--size", type=int, default=256, help="render width and height per view, pixels")
-    parser.add_argument("--samples", type=int, default=1, help="samples per pixel and axis of the renders (samples^2 rays per pixel)")
+    parser.add_argument("high", metavar="HIGH", type=input_file, help="high-poly mesh file (its normals are the truth)")
+    parser.add_argument("low", metavar="LOW", type=input_file, help="low-poly mesh file with the UVs the map belongs to")
+    parser.add_argument("map", metavar="MAP", type=input_file, help="tangent-space normal map image")
+    parser.add_argument(
+        "--report",
+        metavar="DIR",
+        type=Path,
+        help="folder for the pictures and figures (created if missing): view_N.png (high | low+map | low | error heat map "
+        "with its scale in degrees), texels.png (the error of every texel, same scale) and report.json (default: no report)",
+    )
+    parser.add_argument("--views", type=count(1, 64), default=4, help="views spread around the bounding sphere (1 to 64)")
+    parser.add_argument("--size", type=count(8, 4096), default=256, help="render width and height per view, pixels (8 to 4096)")
+    parser.add_argument("--samples", type=count(1, 8), default=1, help="samples per pixel and axis of the renders, samples^2 rays per pixel (1 to 8)")
     parser.add_argument("--y", choices=("+", "-"), default="+", help="green convention of MAP: + OpenGL/glTF/Blender, - DirectX")
-    parser.add_argument("--max-mean-angle", type=float, default=5.0, help="largest mean normal error allowed, degrees")
-    parser.add_argument("--max-p95-angle", type=float, default=15.0, help="largest 95th-percentile normal error allowed, degrees")
-    parser.add_argument("--max-error-ratio", type=float, default=0.5, help="largest fraction of the bare low mesh's error the map may leave (ratio)")
-    parser.add_argument("--max-image-difference", type=float, default=None, help="largest mean colour difference allowed, in [0, 1] (default: not checked)")
-    parser.add_argument("--front", type=float, default=None, help="texel rays start this far above LOW, mesh units (default: measured from how far HIGH lies outside LOW)")
-    parser.add_argument("--rear", type=float, default=None, help="texel rays reach this far below LOW, mesh units (default: measured from how far HIGH lies inside LOW)")
+    parser.add_argument("--max-mean-angle", type=number(0.0, 180.0), default=5.0, help="largest mean normal error allowed, degrees (0 to 180)")
+    parser.add_argument("--max-p95-angle", type=number(0.0, 180.0, low_open=True), default=15.0, help="largest 95th-percentile normal error allowed, degrees (above 0, up to 180); the heat maps' scale runs to twice this")
+    parser.add_argument("--max-error-ratio", type=number(0.0), default=0.5, help="largest fraction of the bare low mesh's error the map may leave, a ratio >= 0")
+    parser.add_argument("--max-image-difference", type=number(0.0, 1.0), default=None, help="largest mean colour difference allowed, in [0, 1] (default: not checked)")
+    parser.add_argument("--front", type=distance, default=None, help="texel rays start this far above LOW, mesh units >= 0 (default: measured from how far HIGH lies outside LOW)")
+    parser.add_argument("--rear", type=distance, default=None, help="texel rays reach this far below LOW, mesh units >= 0 (default: measured from how far HIGH lies inside LOW)")
     add_tangent_option(parser)
     parser.set_defaults(run=run)
 
@@ -39,21 +46,20 @@ def register(subparsers) -> None:
 def run(args) -> int:
     import numpy as np
 
-    from .. import io
+    from .. import _atomic, io
     from .._errors import FileFormatError
+    from .._progress import wanted
     from ..check import check_normal_map, heat_map, scale_bar
 
     started = time.perf_counter()
+    report = args.report
+    if report is not None and report.exists() and not report.is_dir():
+        raise FileFormatError(f"--report {report}: exists and is not a folder")
     high = io.load(args.high)
     low = io.load(args.low)
     image = io.read_image(args.map)
     if image.shape[2] < 3:
         raise FileFormatError(f"{args.map}: a normal map needs 3 channels, the file has {image.shape[2]}")
-    report = Path(args.report) if args.report else None
-    if report is not None:
-        if report.exists() and not report.is_dir():
-            raise FileFormatError(f"--report {report}: exists and is not a folder")
-        report.mkdir(parents=True, exist_ok=True)
     result = check_normal_map(
         high,
         low,
@@ -69,8 +75,10 @@ def run(args) -> int:
         max_image_difference=args.max_image_difference,
         front=args.front,
         rear=args.rear,
+        progress=wanted(),
     )
     if report is not None:
+        _atomic.make_folders(report)
         for index, panel in enumerate(result.panels()):
             io.write_image(report / f"view_{index}.png", panel, bits=8)
         top = 2.0 * args.max_p95_angle
@@ -87,7 +95,7 @@ def run(args) -> int:
         figures["scale_max_angle"] = top
         with io.atomic_path(report / "report.json") as temporary:
             temporary.write_text(json.dumps(figures, indent=2, default=float) + "\n")
-        for index in range(len(result.cameras)):
-            print(f"check: wrote {report / f'view_{index}.png'}")
+        views = ", ".join(f"view_{index}.png" for index in range(len(result.cameras)))
+        print(f"check: wrote {views}, texels.png and report.json in {report}")
     print(f"check {result.summary()} ({time.perf_counter() - started:.1f} s)")
     return 0 if result.passed else 1

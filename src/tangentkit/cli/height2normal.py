@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
+
+from ._types import input_file, number
 
 
 def register(subparsers) -> None:
@@ -13,13 +16,13 @@ def register(subparsers) -> None:
         "The surface is z = strength * height with x, y in texels: STRENGTH is height units per texel.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("input", metavar="IN", help="height map or photo (PNG, TIFF, EXR); colour images use Rec. 709 luminance")
-    parser.add_argument("-o", "--output", required=True, metavar="OUT", help="output normal map image")
-    parser.add_argument("--strength", type=float, default=4.0, help="height units per texel: slope of a height step of 1.0 between neighbours")
+    parser.add_argument("input", metavar="IN", type=input_file, help="height map or photo (PNG, TIFF, EXR); colour images use Rec. 709 luminance")
+    parser.add_argument("-o", "--output", required=True, type=Path, metavar="OUT", help="output normal map image (.png, .tif, .exr)")
+    parser.add_argument("--strength", type=number(-1e6, 1e6), default=4.0, help="height units per texel: the slope of a height step of 1.0 between neighbours, -1e6 to 1e6 (negative inverts the relief)")
     border = parser.add_mutually_exclusive_group()
-    border.add_argument("--wrap", dest="boundary", action="store_const", const="wrap", help="tiling texture: borders wrap around (default)")
-    border.add_argument("--clamp", dest="boundary", action="store_const", const="clamp", help="borders repeat the edge texel")
-    parser.set_defaults(boundary="wrap")
+    # store_const options show no "(default: ...)": the help says which one is the default
+    border.add_argument("--wrap", dest="boundary", action="store_const", const="wrap", default=None, help="tiling texture: borders wrap around (the default)")
+    border.add_argument("--clamp", dest="boundary", action="store_const", const="clamp", default=None, help="borders repeat the edge texel (default: --wrap)")
     parser.add_argument("--method", choices=("sobel", "central"), default="sobel", help="difference stencil")
     parser.add_argument("--y", choices=("+", "-"), default="+", help="green convention of OUT: + OpenGL/glTF/Blender, - DirectX")
     parser.add_argument("--bits", type=int, choices=(8, 16), default=16, help="bit depth of PNG/TIFF output")
@@ -33,9 +36,11 @@ def run(args) -> int:
     from ..bump import height_to_normal
 
     started = time.perf_counter()
+    io._suffix(args.output, io.IMAGE_FORMATS, "image")
+    args.boundary = args.boundary or "wrap"
     height = io.read_image(args.input)
     image = height_to_normal(height, strength=args.strength, boundary=args.boundary, method=args.method, y=args.y)
-    io.write_image(args.output, image, bits=None if args.output.lower().endswith(".exr") else args.bits)
+    io.write_image(args.output, image, bits=None if args.output.suffix.lower() == ".exr" else args.bits)
     print(
         f"height2normal: wrote {args.output} ({image.shape[1]}x{image.shape[0]}, {args.method}, strength {args.strength:g} per texel, "
         f"{args.boundary}, {args.y}Y) in {time.perf_counter() - started:.2f} s"

@@ -114,7 +114,10 @@ def main(argv=None, *, signals: bool | None = None) -> int:
 
         _signals.install(command or "tangentkit")
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # a usage error (one line written, code 2), --help or --version (code 0)
+        return exc.code if isinstance(exc.code, int) else 2
     if not getattr(args, "run", None):
         parser.print_help(sys.stderr)
         return 2

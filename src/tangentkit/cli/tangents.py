@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import sys
-import warnings
 from pathlib import Path
+
+from ._types import input_file
 
 
 def register(subparsers) -> None:
@@ -20,8 +20,8 @@ def register(subparsers) -> None:
         ),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("input", help="mesh file: OBJ, PLY, glTF or GLB (UVs required)")
-    parser.add_argument("-o", "--output", required=True, help="output mesh file, .glb or .gltf")
+    parser.add_argument("input", type=input_file, help="mesh file: OBJ, PLY, glTF or GLB (UVs required)")
+    parser.add_argument("-o", "--output", required=True, type=Path, help="output mesh file, .glb or .gltf")
     parser.add_argument(
         "--method",
         choices=("mikktspace", "lengyel"),
@@ -33,7 +33,6 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from .._errors import FileFormatError, MeshError
-    from .._validate import DegenerateGeometryWarning
     from ..io import load, save
     from ..tangents import vertex_tangents
 
@@ -47,11 +46,7 @@ def run(args) -> int:
     if mesh.normals is None:
         mesh = mesh.with_normals()
         note = ", smooth normals computed"
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", DegenerateGeometryWarning)
-        result = vertex_tangents(mesh, method=args.method)
-    for warning in caught:
-        sys.stderr.write(f"tangentkit tangents: warning: {warning.message}\n")
+    result = vertex_tangents(mesh, method=args.method)  # warnings: one line each, by tangentkit.cli.main
     save(result, output)
     print(f"wrote {output}: {result.n_vertices} vertices (input {mesh.n_vertices}), {result.n_faces} triangles, {args.method} tangents{note}")
     return 0
