@@ -13,10 +13,11 @@ COMMANDS = ("demo", "tangents", "unwrap", "bake", "check", "render", "height2nor
 
 
 class _Help(argparse.ArgumentDefaultsHelpFormatter):
-    """Show an option's default, except for required options and those whose help explains None."""
+    """Show an option's default, except for required options, flags (off unless given) and those whose help
+    explains what happens without them (default None)."""
 
     def _get_help_string(self, action):
-        if action.required or action.default is None:
+        if action.required or action.default is None or action.nargs == 0:
             return action.help
         return super()._get_help_string(action)
 

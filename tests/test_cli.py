@@ -1,0 +1,185 @@
+"""The command line as a new user meets it: ranges named in one line, warnings in one line, bars on a terminal.
+
+Everything runs ``tangentkit.cli.main.main`` in-process except the progress bar test, which starts the
+installed command under a pseudo-terminal.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from shading_meshes import flat_quad
+
+import tangentkit as tk
+from tangentkit.cli.main import main
+from tangentkit.scenes import bumped_torus
+
+COMMAND = shutil.which("tangentkit") or str(Path(sys.executable).with_name("tangentkit"))
+
+
+@pytest.fixture(scope="module")
+def torus(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("cli_meshes")
+    scene = bumped_torus(high_resolution=(60, 30), low_resolution=(16, 8))
+    tk.save(scene.low, folder / "low.obj")
+    tk.save(scene.high, folder / "high.ply")
+    return folder
+
+
+def _one_error(capsys, argv, message):
+    code = main(argv)
+    captured = capsys.readouterr()
+    assert code == 2, captured
+    assert captured.err.count("\n") == 1, captured.err
+    assert message in captured.err, captured.err
+    return captured.err
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        (["--fov", "0"], "argument --fov: must be a number in (0, 180), got '0'"),
+        (["--fov", "nan"], "argument --fov: must be a number in (0, 180), got 'nan'"),
+        (["--elevation", "inf"], "argument --elevation: must be a number in [-90, 90], got 'inf'"),
+        (["--size", "0"], "argument --size: must be an integer from 1 to 16384, got '0'"),
+        (["--samples", "1.5"], "argument --samples: must be an integer from 1 to 16, got '1.5'"),
+    ],
+)
+def test_render_refuses_an_out_of_range_option_by_name_before_any_work(torus, tmp_path, capsys, options, message):
+    _one_error(capsys, ["render", str(torus / "low.obj"), "-o", str(tmp_path / "r.png"), *options], message)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_folder_given_as_input_is_called_a_folder(tmp_path, capsys):
+    _one_error(capsys, ["render", str(tmp_path), "-o", str(tmp_path / "r.png")], f"argument MESH: {tmp_path}: is a folder, not a file")
+    _one_error(capsys, ["tangents", str(tmp_path / "missing.obj"), "-o", str(tmp_path / "t.glb")], "missing.obj: no such file")
+
+
+def test_check_refuses_out_of_range_thresholds(torus, tmp_path, capsys):
+    tk.write_image(tmp_path / "map.png", np.full((8, 8, 3), 0.5, np.float32))
+    base = ["check", str(torus / "high.ply"), str(torus / "low.obj"), str(tmp_path / "map.png")]
+    _one_error(capsys, base + ["--views", "0"], "argument --views: must be an integer from 1 to 64, got '0'")
+    _one_error(capsys, base + ["--max-p95-angle", "-1"], "argument --max-p95-angle: must be a number in (0, 180], got '-1'")
+    _one_error(capsys, base + ["--front", "-0.1"], "argument --front: must be a finite number >= 0, got '-0.1'")
+
+
+def test_two_outputs_of_bake_at_one_path_are_refused_and_nothing_is_written(torus, tmp_path, capsys):
+    out = tmp_path / "same.png"
+    _one_error(capsys, ["bake", str(torus / "high.ply"), str(torus / "low.obj"), "-o", str(out), "--size", "16", "--miss-map", str(out)], f"would be written to {out}")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_degenerate_geometry_warnings_are_one_clean_line_in_unwrap_and_bump(tmp_path, capsys):
+    quad = flat_quad()
+    degenerate = tk.Mesh(
+        np.vstack([quad.positions, [[2.0, 0.0, 0.0]]]),
+        np.vstack([quad.faces, [[1, 4, 4]]]),  # a repeated vertex: zero area
+        normals=np.vstack([quad.normals, [[0.0, 0.0, 1.0]]]),
+        uvs=np.vstack([quad.uvs, [[1.0, 0.0]]]),
+    )
+    tk.save(degenerate, tmp_path / "degenerate.obj")
+    assert main(["unwrap", str(tmp_path / "degenerate.obj"), "-o", str(tmp_path / "unwrapped.obj"), "--resolution", "64"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("tangentkit unwrap: warning: 1 degenerate faces"), err
+    assert ".py:" not in err[0] and "DegenerateGeometryWarning" not in err[0]
+    assert main(["bump", str(tmp_path / "unwrapped.obj"), "-o", str(tmp_path / "bump.png"), "--size", "16", "--samples", "1"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert all(line.startswith("tangentkit bump: warning: ") for line in err), err
+
+
+def test_numpy_floating_point_warnings_never_reach_stderr(tmp_path, capsys):
+    height = np.random.default_rng(3).random((8, 8)).astype(np.float32)
+    tk.write_image(tmp_path / "h.png", height)
+    assert main(["height2normal", str(tmp_path / "h.png"), "-o", str(tmp_path / "n.png"), "--strength", "1e6"]) == 0
+    assert capsys.readouterr().err == ""
+    assert np.isfinite(tk.read_image(tmp_path / "n.png")).all()
+
+
+def test_render_uses_the_normal_texture_inside_a_glb_and_views_it_y_up(tmp_path, capsys):
+    scene = bumped_torus(high_resolution=(60, 30), low_resolution=(16, 8))
+    rng = np.random.default_rng(5)
+    texture = np.clip(0.5 + 0.2 * rng.standard_normal((32, 32, 3)), 0, 1).astype(np.float32)
+    texture[..., 2] = 1.0
+    tk.save(scene.low, tmp_path / "low.glb", normal_map=texture)
+    tk.write_image(tmp_path / "texture.png", texture, bits=8)  # what the GLB stores: 8-bit PNG
+    common = ["--size", "48", "--samples", "1"]
+    assert main(["render", str(tmp_path / "low.glb"), "-o", str(tmp_path / "auto.png"), *common]) == 0
+    summary = capsys.readouterr().out
+    assert "y up" in summary and "the normal texture in low.glb" in summary
+    assert main(["render", str(tmp_path / "low.glb"), "-o", str(tmp_path / "given.png"), "--map", str(tmp_path / "texture.png"), "--up", "y", *common]) == 0
+    assert main(["render", str(tmp_path / "low.glb"), "-o", str(tmp_path / "plain.png"), "--no-map", "--up", "y", *common]) == 0
+    auto, given, plain = (tk.read_image(tmp_path / f"{name}.png") for name in ("auto", "given", "plain"))
+    assert np.array_equal(auto, given)
+    assert np.abs(auto - plain).max() > 0.05
+
+
+def test_render_up_auto_is_z_for_ply(torus, tmp_path, capsys):
+    assert main(["render", str(torus / "high.ply"), "-o", str(tmp_path / "r.png"), "--size", "16", "--samples", "1"]) == 0
+    assert ", z up," in capsys.readouterr().out
+
+
+def test_check_says_every_file_it_wrote(torus, tmp_path, capsys):
+    scene = bumped_torus(high_resolution=(60, 30), low_resolution=(16, 8))
+    result = tk.bake_normal_map(scene.high, scene.low, size=64)
+    tk.write_image(tmp_path / "map.png", result.image)
+    report = tmp_path / "report"
+    code = main(["check", str(torus / "high.ply"), str(torus / "low.obj"), str(tmp_path / "map.png"), "--report", str(report), "--views", "2", "--size", "32"])
+    out = capsys.readouterr().out
+    assert code in (0, 1)
+    assert f"check: wrote view_0.png, view_1.png, texels.png and report.json in {report}" in out
+    assert sorted(p.name for p in report.iterdir()) == ["report.json", "texels.png", "view_0.png", "view_1.png"]
+
+
+def test_every_option_of_every_command_has_help_with_its_default(capsys):
+    from tangentkit.cli.main import COMMANDS, build_parser
+
+    parser = build_parser()
+    subparsers = next(action for action in parser._actions if action.__class__.__name__ == "_SubParsersAction")
+    for name in [c for c in COMMANDS if c not in ("bake", "unwrap")]:  # bake's and unwrap's help: their owners
+        sub = subparsers.choices[name]
+        for action in sub._actions:
+            if action.dest == "help":
+                continue
+            assert action.help, f"{name} {action.option_strings or action.dest} has no help"
+            text = sub.formatter_class("x")._get_help_string(action).replace("%(default)s", str(action.default))
+            assert text.count("(default") <= 1, f"{name} {action.option_strings}: {text}"
+            if action.option_strings and not action.required and action.default is not None and action.nargs != 0:
+                assert "(default" in text, f"{name} {action.option_strings} does not say its default: {text}"
+            if action.default is None and action.option_strings and action.nargs != 0 and not action.required:
+                assert "default" in text.lower(), f"{name} {action.option_strings} does not say what happens without it: {text}"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="pty")
+def test_a_progress_bar_appears_on_a_pseudo_terminal_without_a_window_size(torus, tmp_path):
+    """pty.fork gives a terminal of 0 x 0 (as ``script -qc`` does): tqdm used to hide every bar there."""
+    import pty
+
+    pid, fd = pty.fork()
+    if pid == 0:  # the child: the installed command on the pty
+        os.execv(COMMAND, [COMMAND, "render", str(torus / "high.ply"), "-o", str(tmp_path / "r.png"), "--size", "256", "--samples", "2"])
+    output = b""
+    while True:
+        try:
+            chunk = os.read(fd, 4096)
+        except OSError:  # EIO: the child closed the terminal
+            break
+        if not chunk:
+            break
+        output += chunk
+    _, status = os.waitpid(pid, 0)
+    text = output.decode(errors="replace")
+    assert os.waitstatus_to_exitcode(status) == 0, text
+    assert "render:" in text and "%|" in text and "row/s" in text, text  # tqdm's bar: "render:  40%|####  | 102/256 [...row/s]"
+    assert text.rstrip().splitlines()[-1].lstrip("\r ").startswith("render: wrote"), text
+
+
+def test_no_progress_bar_when_stderr_is_not_a_terminal(torus, tmp_path):
+    run = subprocess.run([COMMAND, "render", str(torus / "high.ply"), "-o", str(tmp_path / "r.png"), "--size", "32"], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert [line for line in run.stderr.splitlines() if "first run: compiling" not in line] == []
