@@ -1,0 +1,117 @@
+"""The README's commands, read out of README.md and run on generated files, so that they cannot drift.
+
+The opening command's ``tangentkit`` part and every line of the "## Commands" block are parsed: the
+placeholders (HIGH, LOW, OUT.png, ...) become generated files, brackets around optional options are dropped
+(the options inside are run, with the values the README shows) and ``--size`` is lowered to keep the test
+fast. Each command must exit as the README says (0; ``check``: 0 or 1) and write what the README names.
+"""
+
+from __future__ import annotations
+
+import re
+import shlex
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import tangentkit as tk
+from tangentkit.cli.main import build_parser, main
+from tangentkit.scenes import bumped_torus
+
+README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+SMALL = "64"
+
+
+def _blocks_after(heading: str) -> list[str]:
+    at = README.index(heading)
+    return re.findall(r"```bash\n(.*?)```", README[at:], flags=re.S)
+
+
+def opening_commands() -> list[list[str]]:
+    first = _blocks_after("On a fresh machine")[0]
+    parts = [part.strip() for part in first.replace("\n", " ").split("&&")]
+    return [shlex.split(part)[1:] for part in parts if part.startswith("tangentkit ")]
+
+
+def commands_block() -> list[list[str]]:
+    lines = _blocks_after("## Commands\n")[0].strip().splitlines()
+    out = []
+    for line in lines:
+        line = line.split("  #", 1)[0].replace("[", " ").replace("]", " ")
+        words = shlex.split(line)
+        assert words[0] == "tangentkit", line
+        out.append(words[1:])
+    return out
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("readme")
+    scene = bumped_torus(high_resolution=(60, 30), low_resolution=(16, 8))
+    tk.save(scene.high, folder / "high.ply")
+    tk.save(scene.low, folder / "low.obj")
+    tk.save(tk.Mesh(scene.low.positions, scene.low.faces), folder / "bare.obj")  # no UVs: for unwrap
+    result = tk.bake_normal_map(scene.high, scene.low, size=64)
+    tk.write_image(folder / "map.png", result.image)
+    tk.write_image(folder / "texture.png", np.full((8, 8, 3), 0.7, np.float32), bits=8)
+    rows, cols = np.indices((32, 32))
+    tk.write_image(folder / "height.png", (0.5 + 0.3 * np.sin(cols / 3.0) * np.cos(rows / 4.0)).astype(np.float32))
+    return folder
+
+
+def _substitute(argv: list[str], files: Path, out: Path) -> list[str]:
+    command = argv[0]
+    names = {
+        "HIGH": files / "high.ply",
+        "LOW": files / "low.obj",
+        "MAP": files / "map.png",
+        "MESH": files / "low.obj",
+        "TEX": files / "texture.png",
+        "HEIGHT.png": files / "height.png",
+        "IN": files / ("bare.obj" if command == "unwrap" else "low.obj"),
+        "OUT": out / "unwrapped.obj",
+        "DIR": out / ("report" if command == "check" else "demo"),
+    }
+    result = []
+    for i, word in enumerate(argv):
+        if word in names:
+            word = str(names[word])
+        elif re.fullmatch(r"[A-Z]+\.(png|glb)", word):  # OUT.png, OUT.glb, MISS.png, NORMAL.png
+            word = str(out / word.lower())
+        elif i and argv[i - 1] == "--size":
+            word = SMALL
+        result.append(word)
+    return result
+
+
+def test_the_readme_shows_the_commands_this_test_runs():
+    commands = [argv[0] for argv in commands_block()]
+    assert commands == ["demo", "unwrap", "tangents", "bake", "check", "render", "height2normal", "bump"]
+    assert opening_commands() == [["demo", "-o", "tangentkit-demo"]]
+
+
+@pytest.mark.parametrize("index", range(1, 8))
+def test_each_readme_command_runs_on_generated_files(files, tmp_path, index):
+    argv = _substitute(commands_block()[index], files, tmp_path)
+    code = main(argv)
+    assert code in ((0, 1) if argv[0] == "check" else (0,)), argv
+    for word in argv:  # every output the command line names exists
+        if word.startswith(str(tmp_path)) and argv[argv.index(word) - 1] in ("-o", "--glb", "--miss-map", "--report"):
+            assert Path(word).exists(), (argv, word)
+
+
+def test_the_opening_demo_command_writes_the_files_the_readme_names(tmp_path, monkeypatch):
+    """The opening's ``tangentkit demo -o tangentkit-demo`` and the Commands block's demo line are one command
+    (the block only spells out the default size); it is run once, small, in a scratch folder."""
+    opening = opening_commands()[0]
+    block = commands_block()[0]
+    parser = build_parser()
+    assert vars(parser.parse_args(opening)) == vars(parser.parse_args([w if w != "DIR" else "tangentkit-demo" for w in block]))
+    monkeypatch.chdir(tmp_path)
+    assert main(opening + ["--size", SMALL]) == 0
+    folder = tmp_path / "tangentkit-demo"
+    opening_text = README[README.index("The first generates") : README.index("![demo preview")]
+    named = set(re.findall(r"`([a-z_]+\.(?:png|glb))`", opening_text))
+    assert named == {"normal_map.png", "torus.glb", "preview.png"}
+    assert sorted(p.name for p in folder.iterdir()) == sorted(named)
