@@ -183,3 +183,15 @@ def test_no_progress_bar_when_stderr_is_not_a_terminal(torus, tmp_path):
     run = subprocess.run([COMMAND, "render", str(torus / "high.ply"), "-o", str(tmp_path / "r.png"), "--size", "32"], capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
     assert [line for line in run.stderr.splitlines() if "first run: compiling" not in line] == []
+
+
+def test_a_libraries_own_message_on_stderr_is_not_a_second_line(tmp_path):
+    """libpng writes 'libpng error: ...' straight to file descriptor 2 before OpenImageIO reports the error."""
+    tk.write_image(tmp_path / "h.png", np.random.default_rng(0).random((64, 64)).astype(np.float32))
+    data = (tmp_path / "h.png").read_bytes()
+    (tmp_path / "cut.png").write_bytes(data[: len(data) // 2])
+    run = subprocess.run([COMMAND, "height2normal", str(tmp_path / "cut.png"), "-o", str(tmp_path / "n.png")], capture_output=True, text=True, timeout=120)
+    lines = [line for line in run.stderr.splitlines() if "first run: compiling" not in line]
+    assert run.returncode == 2
+    assert len(lines) == 1 and lines[0].startswith("tangentkit height2normal: error: ") and "cut.png" in lines[0], lines
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cut.png", "h.png"]

@@ -99,16 +99,56 @@ def _warnings_as_lines(command: str):
         yield
 
 
-def main(argv=None, *, signals: bool | None = None) -> int:
+@contextlib.contextmanager
+def _native_messages_as_lines(command: str, outcome: list):
+    """Messages that compiled libraries write straight to file descriptor 2 (libpng's ``libpng error: ...``)
+    go to a scratch file while the command runs; Python's own stderr (tangentkit's lines, the progress bars)
+    is moved to a copy of the real descriptor. If the command succeeds, each distinct captured line becomes
+    one ``warning:`` line; if it fails, its error line (which carries the library's message) is the one line.
+    """
+    import os
+    import tempfile
+
+    try:
+        sys.stderr.flush()
+        real = os.dup(2)
+    except (AttributeError, ValueError, OSError):  # no real stderr (embedded, captured): nothing to do
+        yield
+        return
+    scratch = tempfile.TemporaryFile()
+    original = sys.stderr
+    os.dup2(scratch.fileno(), 2)
+    sys.stderr = open(real, "w", buffering=1, encoding=getattr(original, "encoding", None) or "utf-8", errors="backslashreplace")
+    try:
+        yield
+    finally:
+        sys.stderr.flush()
+        os.dup2(sys.stderr.fileno(), 2)
+        sys.stderr.close()
+        sys.stderr = original
+        scratch.seek(0)
+        captured = scratch.read().decode(errors="replace")
+        scratch.close()
+        if outcome and outcome[0] in (0, 1):
+            seen = set()
+            for line in (" ".join(line.split()) for line in captured.splitlines()):
+                if line and line not in seen:
+                    seen.add(line)
+                    sys.stderr.write(f"tangentkit {command}: warning: {line}\n")
+
+
+def main(argv=None, *, standalone: bool | None = None) -> int:
     """Run ``tangentkit`` with ``argv`` (default: ``sys.argv[1:]``); returns the exit code.
 
-    ``signals`` (default: True when ``argv`` is None, as for the installed command) installs the SIGINT /
-    SIGTERM handling of ``tangentkit.cli._signals``: exit 130 / 143, one line, no output left behind.
+    ``standalone`` (default: True when ``argv`` is None, as for the installed command) installs the SIGINT /
+    SIGTERM handling of ``tangentkit.cli._signals`` (exit 130 / 143, one line, no output left behind) and
+    turns what compiled libraries write to file descriptor 2 into one-line warnings.
     """
     from .._errors import TangentkitError
 
-    if signals is None:
-        signals = argv is None
+    if standalone is None:
+        standalone = argv is None
+    signals = standalone
     command = next((word for word in (sys.argv[1:] if argv is None else argv) if word in COMMANDS), "")
     if signals:  # first of all, before any thread exists: every later thread inherits the blocked signals
         from . import _signals
@@ -124,18 +164,22 @@ def main(argv=None, *, signals: bool | None = None) -> int:
         return 2
     from .. import _atomic
 
+    outcome: list[int] = []
+    native = _native_messages_as_lines(args.command, outcome) if standalone else contextlib.nullcontext()
     try:
-        if args.command in _COMPILING:
-            _first_run_notice(args.command)
-        with _warnings_as_lines(args.command), _atomic.transaction():
-            code = int(args.run(args) or 0)
-        return code
-    except TangentkitError as exc:
-        sys.stderr.write(f"tangentkit {args.command}: error: {' '.join(str(exc).split())}\n")
-        return 2
-    except OSError as exc:
-        sys.stderr.write(f"tangentkit {args.command}: error: {exc.strerror or exc}: {exc.filename or ''}\n".rstrip() + "\n")
-        return 2
+        with native:
+            if args.command in _COMPILING:
+                _first_run_notice(args.command)
+            try:
+                with _warnings_as_lines(args.command), _atomic.transaction():
+                    outcome.append(int(args.run(args) or 0))
+            except TangentkitError as exc:
+                sys.stderr.write(f"tangentkit {args.command}: error: {' '.join(str(exc).split())}\n")
+                outcome.append(2)
+            except OSError as exc:
+                sys.stderr.write(f"tangentkit {args.command}: error: {exc.strerror or exc}: {exc.filename or ''}\n".rstrip() + "\n")
+                outcome.append(2)
+        return outcome[0]
     except KeyboardInterrupt:  # only without the signal handling (in-process callers)
         sys.stderr.write(f"tangentkit {args.command}: interrupted\n")
         return 130
