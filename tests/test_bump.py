@@ -184,7 +184,9 @@ def test_height2normal_cli_writes_the_map(tmp_path, capsys):
     expected = tk.height_to_normal(tk.read_image(tmp_path / "height.png"), strength=3, boundary="clamp", y="-")
     assert written.shape == (16, 24, 3) and np.abs(written - expected).max() <= 0.6 / 65535 + 1e-7
     assert capsys.readouterr().out.strip().splitlines()[-1].startswith(f"height2normal: wrote {out}")
-    assert main(["height2normal", str(tmp_path / "missing.png"), "-o", str(out)]) == 2
+    with pytest.raises(SystemExit) as exit_:  # an argparse error: the input is checked before any work
+        main(["height2normal", str(tmp_path / "missing.png"), "-o", str(out)])
+    assert exit_.value.code == 2
 
 
 def test_bump_cli_writes_the_map(tmp_path):
@@ -238,7 +240,9 @@ def test_bump_and_height2normal_cli_refuse_out_of_range_options_by_name(tmp_path
         (["height2normal", str(tmp_path / "quad.obj"), "-o", str(tmp_path / "n.png"), "--strength", "nan"], "argument --strength: must be a number in [-1e+06, 1e+06], got 'nan'"),
     ]
     for argv, message in cases:
-        assert main(argv) == 2
+        with pytest.raises(SystemExit) as exit_:
+            main(argv)
+        assert exit_.value.code == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and message in err, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["quad.obj"]

@@ -33,7 +33,11 @@ def torus(tmp_path_factory):
 
 
 def _one_error(capsys, argv, message):
-    code = main(argv)
+    """An error: exit code 2 (argparse's SystemExit for options and inputs, main's return value for the rest)."""
+    try:
+        code = main(argv)
+    except SystemExit as exit_:
+        code = exit_.code
     captured = capsys.readouterr()
     assert code == 2, captured
     assert captured.err.count("\n") == 1, captured.err

@@ -155,10 +155,7 @@ def main(argv=None, *, standalone: bool | None = None) -> int:
 
         _signals.install(command or "tangentkit")
     parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # a usage error (one line written, code 2), --help or --version (code 0)
-        return exc.code if isinstance(exc.code, int) else 2
+    args = parser.parse_args(argv)  # a usage error: one line and SystemExit(2), as argparse does
     if not getattr(args, "run", None):
         parser.print_help(sys.stderr)
         return 2
