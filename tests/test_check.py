@@ -127,8 +127,10 @@ def test_cli_fails_with_exit_code_1(tmp_path, scene, capsys):
 
 def test_cli_bad_input_exits_2(tmp_path, scene, capsys):
     files = write_scene(tmp_path, scene, scene[3])
-    assert main(["check", files[0], files[1], str(tmp_path / "missing.png")]) == 2
-    assert "missing.png: no such file" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:  # inputs are checked by argparse, before any work
+        main(["check", files[0], files[1], str(tmp_path / "missing.png")])
+    assert exit_.value.code == 2
+    assert "argument MAP: " in (err := capsys.readouterr().err) and "missing.png: no such file" in err
     tk.save(scene[1].replace(uvs=None, tangents=None), tmp_path / "nouv.ply")
     assert main(["check", files[0], str(tmp_path / "nouv.ply"), files[2]]) == 2
     assert "has no UVs" in capsys.readouterr().err

@@ -314,4 +314,7 @@ def test_render_cli_with_a_texture(tmp_path, capsys):
     # green and blue get no diffuse light, only ambient and the white highlight; red gets all three
     assert inside[0] > inside[1] + 0.1 and abs(inside[1] - inside[2]) < 1e-4
     assert "texture" in capsys.readouterr().out.strip().splitlines()[-1]
-    assert main(["render", str(tmp_path / "quad.obj"), "-o", str(out), "--samples", "0"]) == 2
+    with pytest.raises(SystemExit) as exit_:
+        main(["render", str(tmp_path / "quad.obj"), "-o", str(out), "--samples", "0"])
+    assert exit_.value.code == 2
+    assert "argument --samples: must be an integer from 1 to 16, got '0'" in capsys.readouterr().err
