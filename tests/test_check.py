@@ -127,8 +127,10 @@ def test_cli_fails_with_exit_code_1(tmp_path, scene, capsys):
 
 def test_cli_bad_input_exits_2(tmp_path, scene, capsys):
     files = write_scene(tmp_path, scene, scene[3])
-    assert main(["check", files[0], files[1], str(tmp_path / "missing.png")]) == 2
-    assert "missing.png: no such file" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:  # inputs are checked by argparse, before any work
+        main(["check", files[0], files[1], str(tmp_path / "missing.png")])
+    assert exit_.value.code == 2
+    assert "argument MAP: " in (err := capsys.readouterr().err) and "missing.png: no such file" in err
     tk.save(scene[1].replace(uvs=None, tangents=None), tmp_path / "nouv.ply")
     assert main(["check", files[0], str(tmp_path / "nouv.ply"), files[2]]) == 2
     assert "has no UVs" in capsys.readouterr().err
@@ -190,3 +192,23 @@ def test_a_baked_map_passes_end_to_end(mirror):
     assert result.view_p95_angle < 3.0 and result.texel_p95_angle < 0.5
     flipped = tk.check_normal_map(scene.high, scene.low, baked * [1, -1, 1] + [0, 1, 0], size=80)
     assert not flipped.passed and flipped.view_mean_angle > 10
+
+
+def test_the_scale_bar_writes_the_value_of_each_tick_beside_it():
+    from tangentkit._glyphs import text_mask
+
+    from tangentkit.check import scale_bar
+
+    bar = scale_bar(256, 30.0, marker=15.0)
+    ink = (bar < 0.05).all(axis=2)
+    strip = max(8, 256 // 16)
+    tick = max(3, strip // 2)
+    left = strip + tick + 2
+    for value in (0, 10, 20, 30):  # labels drawn where they fit: each found at its tick's row
+        mask = text_mask(f"{value}°")
+        row = int(np.clip(round((1.0 - value / 30.0) * 255), 0, 255))
+        top = int(np.clip(row - 3, 0, 256 - 7))
+        assert np.array_equal(ink[top : top + 7, left : left + mask.shape[1]], mask), value
+    # every glyph of the numbers differs from every other: the numbers can be read
+    digits = [text_mask(str(d)) for d in range(10)]
+    assert all(not np.array_equal(a, b) for i, a in enumerate(digits) for b in digits[i + 1 :])

@@ -3,18 +3,21 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import sys
+import warnings
 
 # subcommand modules of tangentkit.cli; each has register(subparsers) that sets ``run`` on its parser
 COMMANDS = ("demo", "tangents", "unwrap", "bake", "check", "render", "height2normal", "bump")
 
 
 class _Help(argparse.ArgumentDefaultsHelpFormatter):
-    """Show an option's default, except for required options and those whose help explains None."""
+    """Show an option's default, except for required options, flags (off unless given) and those whose help
+    explains what happens without them (default None)."""
 
     def _get_help_string(self, action):
-        if action.required or action.default is None:
+        if action.required or action.default is None or action.nargs == 0:
             return action.help
         return super()._get_help_string(action)
 
@@ -68,25 +71,113 @@ def _first_run_notice(command: str) -> None:
         sys.stderr.write(f"tangentkit {command}: first run: compiling the numba kernels (about half a minute, once; cached afterwards)\n")
 
 
-def main(argv=None) -> int:
+def _one_line(command: str):
+    """warnings.showwarning for the command line: ``tangentkit COMMAND: warning: message``, one line each."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = " ".join(str(message).split())
+        sys.stderr.write(f"tangentkit {command}: warning: {text}\n")
+
+    return show
+
+
+@contextlib.contextmanager
+def _warnings_as_lines(command: str):
+    """Every warning of a command as one clean line; numpy's floating-point warnings and deprecations never.
+
+    Options are range-checked before work starts and the library checks its results, so an overflow or
+    an invalid value inside numpy is either handled where it happens or refused with a message; numpy's
+    own ``RuntimeWarning`` (with a file path and a source line) would only be noise on stderr.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        warnings.filterwarnings("ignore", category=DeprecationWarning)
+        warnings.filterwarnings("ignore", category=PendingDeprecationWarning)
+        warnings.filterwarnings("ignore", category=ImportWarning)
+        warnings.filterwarnings("ignore", category=RuntimeWarning, message=r"(overflow|invalid value|divide by zero|underflow) encountered")
+        warnings.showwarning = _one_line(command)
+        yield
+
+
+@contextlib.contextmanager
+def _native_messages_as_lines(command: str, outcome: list):
+    """Messages that compiled libraries write straight to file descriptor 2 (libpng's ``libpng error: ...``)
+    go to a scratch file while the command runs; Python's own stderr (tangentkit's lines, the progress bars)
+    is moved to a copy of the real descriptor. If the command succeeds, each distinct captured line becomes
+    one ``warning:`` line; if it fails, its error line (which carries the library's message) is the one line.
+    """
+    import os
+    import tempfile
+
+    try:
+        sys.stderr.flush()
+        real = os.dup(2)
+    except (AttributeError, ValueError, OSError):  # no real stderr (embedded, captured): nothing to do
+        yield
+        return
+    scratch = tempfile.TemporaryFile()
+    original = sys.stderr
+    os.dup2(scratch.fileno(), 2)
+    sys.stderr = open(real, "w", buffering=1, encoding=getattr(original, "encoding", None) or "utf-8", errors="backslashreplace")
+    try:
+        yield
+    finally:
+        sys.stderr.flush()
+        os.dup2(sys.stderr.fileno(), 2)
+        sys.stderr.close()
+        sys.stderr = original
+        scratch.seek(0)
+        captured = scratch.read().decode(errors="replace")
+        scratch.close()
+        if outcome and outcome[0] in (0, 1):
+            seen = set()
+            for line in (" ".join(line.split()) for line in captured.splitlines()):
+                if line and line not in seen:
+                    seen.add(line)
+                    sys.stderr.write(f"tangentkit {command}: warning: {line}\n")
+
+
+def main(argv=None, *, standalone: bool | None = None) -> int:
+    """Run ``tangentkit`` with ``argv`` (default: ``sys.argv[1:]``); returns the exit code.
+
+    ``standalone`` (default: True when ``argv`` is None, as for the installed command) installs the SIGINT /
+    SIGTERM handling of ``tangentkit.cli._signals`` (exit 130 / 143, one line, no output left behind) and
+    turns what compiled libraries write to file descriptor 2 into one-line warnings.
+    """
     from .._errors import TangentkitError
 
+    if standalone is None:
+        standalone = argv is None
+    signals = standalone
+    command = next((word for word in (sys.argv[1:] if argv is None else argv) if word in COMMANDS), "")
+    if signals:  # first of all, before any thread exists: every later thread inherits the blocked signals
+        from . import _signals
+
+        _signals.install(command or "tangentkit")
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(argv)  # a usage error: one line and SystemExit(2), as argparse does
     if not getattr(args, "run", None):
         parser.print_help(sys.stderr)
         return 2
+    from .. import _atomic
+
+    outcome: list[int] = []
+    native = _native_messages_as_lines(args.command, outcome) if standalone else contextlib.nullcontext()
     try:
-        if args.command in _COMPILING:
-            _first_run_notice(args.command)
-        return int(args.run(args) or 0)
-    except TangentkitError as exc:
-        sys.stderr.write(f"tangentkit {args.command}: error: {exc}\n")
-        return 2
-    except OSError as exc:
-        sys.stderr.write(f"tangentkit {args.command}: error: {exc.strerror or exc}: {exc.filename or ''}\n".rstrip() + "\n")
-        return 2
-    except KeyboardInterrupt:
+        with native:
+            if args.command in _COMPILING:
+                _first_run_notice(args.command)
+            try:
+                with _warnings_as_lines(args.command), _atomic.transaction():
+                    outcome.append(int(args.run(args) or 0))
+            except TangentkitError as exc:
+                sys.stderr.write(f"tangentkit {args.command}: error: {' '.join(str(exc).split())}\n")
+                outcome.append(2)
+            except OSError as exc:
+                sys.stderr.write(f"tangentkit {args.command}: error: {exc.strerror or exc}: {exc.filename or ''}\n".rstrip() + "\n")
+                outcome.append(2)
+        return outcome[0]
+    except KeyboardInterrupt:  # only without the signal handling (in-process callers)
         sys.stderr.write(f"tangentkit {args.command}: interrupted\n")
         return 130
 
