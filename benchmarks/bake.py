@@ -94,11 +94,14 @@ def blender_python() -> str | None:
 
 def raw_embree_rate(caster, low, front, rear, size, samples, threads):
     """Rays/s of embreex alone on the bake's rays (sample points of the raster, smooth directions)."""
-    from tangentkit.bake import _lerp, ray_directions, _unit
+    from tangentkit.bake import ray_directions
+    from tangentkit.bake._kernels import lerp
 
     raster = tk.rasterize_uv(low.uvs, low.faces, size, size, samples=samples)
-    points = _lerp(low.positions, low.faces, raster.triangles, raster.barycentrics)
-    directions, _ = _unit(_lerp(ray_directions(low, low.normals), low.faces, raster.triangles, raster.barycentrics))
+    triangles, barycentrics = np.asarray(raster.triangles, np.int64), np.asarray(raster.barycentrics, np.float64)
+    points = lerp(low.positions, low.faces, triangles, barycentrics)
+    directions = lerp(ray_directions(low, low.normals), low.faces, triangles, barycentrics)
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
     centre, scale = caster.unit_box
     origins32 = np.ascontiguousarray((points + front * directions - centre) * scale, dtype=np.float32)
     directions32 = np.ascontiguousarray(-directions, dtype=np.float32)

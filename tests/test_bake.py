@@ -484,3 +484,58 @@ def test_cli_bake_warns_about_overlapping_uvs_and_bakes(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "warning: the low mesh's UVs overlap" in captured.err and "8x8" in captured.out
     assert (tmp_path / "map.png").is_file()
+
+
+# ----------------------------------------------------------------------------------------------------
+# degenerate normals, kernels
+
+
+def test_zero_length_high_normals_use_the_face_normal_counted_once():
+    low = plane(4)
+    high = plane(8, z=-0.05)
+    normals = np.array(high.normals)
+    normals[:] = 0.0  # every high normal zero: each hit takes its face's geometric normal, +z
+    high = high.replace(normals=normals)
+    with pytest.warns(tk.DegenerateGeometryWarning, match=r"zero-length or cancelling normal") as caught:
+        result = tk.bake_normal_map(high, low, size=16, tangents=mikktspace(low), padding=0)
+    assert len(caught) == 1
+    assert result.misses == 0
+    assert result.fallbacks >= result.texels
+    np.testing.assert_allclose(result.image[result.mask], np.broadcast_to([0.5, 0.5, 1.0], (result.texels, 3)), atol=1e-6)
+
+
+def test_zero_length_low_normals_cast_along_the_face_normal():
+    low = plane(4)
+    normals = np.array(low.normals)
+    normals[:] = 0.0  # no ray direction anywhere: the rays follow the low faces' normals (+z)
+    low = low.replace(normals=normals)
+    high = plane(8, z=-0.05, normal=tilted)
+    tangents = np.tile([1.0, 0.0, 0.0, 1.0], (3 * low.n_faces, 1))
+    with pytest.warns(tk.DegenerateGeometryWarning, match=r"samples were degenerate"):
+        result = tk.bake_normal_map(high, low, size=16, tangents=tangents, padding=0, front=0.1, rear=0.1, space="object")
+    assert result.misses == 0
+    # straight down along -z: the hit's x equals the texel's u, and the map holds the tilted high normal there
+    u, _ = texel_centres(16)
+    expected = expected_tilted(u, cells=8)
+    np.testing.assert_allclose(2 * result.image - 1, expected, atol=2e-6)
+
+
+def test_every_baker_kernel_has_one_signature(torus):
+    import tangentkit.bake._kernels as kernels
+
+    scene, caster, _ = torus
+    tk.bake_normal_map(scene.high, scene.low, size=32, samples=2, caster=caster)
+    tk.bake_normal_map(scene.high, scene.low, size=32, space="object", cage=scene.low, caster=caster)
+    tk.bake_normal_map(plane(4), plane(4), size=8, padding=0)
+    dispatchers = [getattr(kernels, name) for name in dir(kernels) if hasattr(getattr(kernels, name), "signatures")]
+    assert len(dispatchers) >= 6
+    for dispatcher in dispatchers:
+        assert len(dispatcher.signatures) <= 1, (dispatcher.__name__, dispatcher.signatures)
+
+
+def test_the_bake_package_is_callable_as_the_bake_function():
+    import tangentkit.bake
+
+    low = plane(2)
+    result = tangentkit.bake(low, low, maps=("normal",), size=8)
+    np.testing.assert_allclose(result.maps["normal"][result.mask], np.broadcast_to([0.5, 0.5, 1.0], (result.texels, 3)), atol=1e-6)

@@ -1,0 +1,42 @@
+"""What every map of one bake may read: the low mesh's frames, the high surface, the caster, options."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(eq=False)
+class Context:
+    """Built once per bake by :func:`tangentkit.bake.bake` (and by ``procedural_bump``).
+
+    Attributes
+    ----------
+    low_positions, low_faces : the low mesh's arrays (read-only float64 / int64).
+    unit_low_normals : (n, 3) float64
+        The low mesh's unit vertex normals (the shading normals N).
+    corner_normals : (3m, 3) float64
+        The same per corner (the frames' N).
+    tangents : (3m, 4) float64 or None
+        The low mesh's per-corner tangents (None when no map needs them).
+    caster : RayCaster or None
+        Embree scene of the high mesh (None for a procedural source).
+    high : HighSurface or None
+    space, y : str
+        Normal-like maps' encoding.
+    options : dict
+        Per-map options (``rays``, ``max_distance``, ``cone``).
+    """
+
+    low_positions: np.ndarray
+    low_faces: np.ndarray
+    unit_low_normals: np.ndarray
+    corner_normals: np.ndarray
+    tangents: np.ndarray | None
+    caster: object
+    high: object
+    space: str = "tangent"
+    y: str = "+"
+    options: dict = field(default_factory=dict)
+    precomputed: dict = field(default_factory=dict)

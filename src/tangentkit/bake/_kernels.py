@@ -1,0 +1,267 @@
+"""numba kernels of the baker, at module level (so numba's on-disk cache finds them in every process).
+
+Each kernel is called with one set of argument types: C-contiguous, writable float64 / int64 arrays
+(float32 where Embree reads or writes them). The callers in this package make their arrays so.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def _blend(values, a, b, c, wa, wb, wc):
+    """The 3-vector of rows a, b, c of ``values`` at weights wa, wb, wc (one row of :func:`lerp`)."""
+    return (
+        wa * values[a, 0] + wb * values[b, 0] + wc * values[c, 0],
+        wa * values[a, 1] + wb * values[b, 1] + wc * values[c, 1],
+        wa * values[a, 2] + wb * values[b, 2] + wc * values[c, 2],
+    )
+
+
+@njit(cache=True, inline="always")
+def _face_normal(positions, faces, t):
+    """Unit geometric normal of face ``t`` (zeros for a zero-area face)."""
+    a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
+    ux, uy, uz = positions[b, 0] - positions[a, 0], positions[b, 1] - positions[a, 1], positions[b, 2] - positions[a, 2]
+    vx, vy, vz = positions[c, 0] - positions[a, 0], positions[c, 1] - positions[a, 1], positions[c, 2] - positions[a, 2]
+    x, y, z = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    length = np.sqrt(x * x + y * y + z * z)
+    if length > 0:
+        return x / length, y / length, z / length
+    return 0.0, 0.0, 0.0
+
+
+@njit(cache=True, nogil=True)
+def lerp(values, faces, triangles, barycentrics):
+    """(k, 3) barycentric interpolation of the rows of ``values`` (n, 3); zeros where the triangle is -1."""
+    k = triangles.shape[0]
+    out = np.zeros((k, 3))
+    for i in range(k):
+        t = triangles[i]
+        if t < 0:
+            continue
+        x, y, z = _blend(values, faces[t, 0], faces[t, 1], faces[t, 2], barycentrics[i, 0], barycentrics[i, 1], barycentrics[i, 2])
+        out[i, 0], out[i, 1], out[i, 2] = x, y, z
+    return out
+
+
+@njit(cache=True, nogil=True)
+def ray_setup(positions, faces, directions, cage, use_cage, triangles, weights, front, rear, centre, scale, origins, rays, limits, lead):
+    """The ray of each low sample (see :mod:`tangentkit.bake.rays`), written straight into embreex's float32
+    unit-box arrays; ``lead`` gets the distance from the ray's origin to the low surface. Where the smooth
+    directions cancel (or are zero), the low face's geometric normal is the direction; a sample with no
+    direction at all gets an inactive ray (limit -1), which Embree reports as a miss. Returns how many
+    samples needed the face-normal fallback or had no direction."""
+    tiny = 1e-9 * max(front, rear, 1e-300)  # a cage point this close to the low one gives no direction
+    fallbacks = 0
+    for i in range(triangles.shape[0]):
+        t = triangles[i]
+        a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
+        wa, wb, wc = weights[i, 0], weights[i, 1], weights[i, 2]
+        px, py, pz = _blend(positions, a, b, c, wa, wb, wc)
+        dx, dy, dz = _blend(directions, a, b, c, wa, wb, wc)
+        length = np.sqrt(dx * dx + dy * dy + dz * dz)
+        if not length > 0:  # opposite (or zero) directions: the low face's own normal instead
+            dx, dy, dz = _face_normal(positions, faces, t)
+            length = np.sqrt(dx * dx + dy * dy + dz * dz)
+            fallbacks += 1
+        usable = length > 0
+        if usable:
+            dx, dy, dz = dx / length, dy / length, dz / length
+        reach = front
+        ox, oy, oz = px + front * dx, py + front * dy, pz + front * dz
+        if use_cage:
+            qx, qy, qz = _blend(cage, a, b, c, wa, wb, wc)
+            tx, ty, tz = px - qx, py - qy, pz - qz
+            span = np.sqrt(tx * tx + ty * ty + tz * tz)
+            if span > 0 and span > tiny:
+                dx, dy, dz = -tx / span, -ty / span, -tz / span
+                reach = span
+                ox, oy, oz = px - tx, py - ty, pz - tz
+                usable = True
+        lead[i] = reach
+        origins[i, 0] = (ox - centre[0]) * scale
+        origins[i, 1] = (oy - centre[1]) * scale
+        origins[i, 2] = (oz - centre[2]) * scale
+        rays[i, 0], rays[i, 1], rays[i, 2] = -dx, -dy, -dz
+        limits[i] = (reach + rear) * scale if usable else -1.0
+    return fallbacks
+
+
+@njit(cache=True, nogil=True)
+def ray_finish(primitives, u, v, tfar, positions, normals, faces, lead, scale, triangles, barycentrics, out, found, offsets):
+    """Per hit: the high triangle and barycentrics, the unit interpolated high normal (the face's geometric
+    normal where the interpolated one has zero length), whether it counts, and the hit's offset from the
+    low surface along the ray (positive outward). Returns how many hits needed the face-normal fallback."""
+    fallbacks = 0
+    for i in range(primitives.shape[0]):
+        t = primitives[i]
+        found[i] = False
+        offsets[i] = np.nan
+        triangles[i] = -1
+        out[i, 0] = out[i, 1] = out[i, 2] = 0.0
+        barycentrics[i, 0] = barycentrics[i, 1] = barycentrics[i, 2] = 0.0
+        if t < 0:
+            continue
+        wb, wc = np.float64(u[i]), np.float64(v[i])
+        wa = 1.0 - wb - wc
+        x, y, z = _blend(normals, faces[t, 0], faces[t, 1], faces[t, 2], wa, wb, wc)
+        length = np.sqrt(x * x + y * y + z * z)
+        if not length > 0:
+            fallbacks += 1
+            x, y, z = _face_normal(positions, faces, t)
+            length = np.sqrt(x * x + y * y + z * z)
+            if not length > 0:
+                continue
+        out[i, 0], out[i, 1], out[i, 2] = x / length, y / length, z / length
+        triangles[i] = t
+        barycentrics[i, 0], barycentrics[i, 1], barycentrics[i, 2] = wa, wb, wc
+        found[i] = True
+        offsets[i] = lead[i] - np.float64(tfar[i]) / scale
+    return fallbacks
+
+
+@njit(cache=True, nogil=True)
+def scatter(texels, values, hit, extension, unit, image, hits):
+    """Write each texel of one chunk (its entries contiguous) into ``image`` (h * w, c) float32: the mean of
+    its hit samples' values, or of all its samples' (miss) values where none hit; extension texels without
+    a hit are left alone. ``unit``: the mean of 3-vectors is made unit and stored as ``(v + 1) / 2``.
+    ``hits`` (h * w,) gets the number of hit samples per texel."""
+    k = texels.shape[0]
+    channels = values.shape[1]
+    total = np.zeros(channels)
+    i = 0
+    while i < k:
+        t = texels[i]
+        j = i
+        while j < k and texels[j] == t:
+            j += 1
+        total[:] = 0.0
+        n = 0
+        for e in range(i, j):
+            if hit[e]:
+                for c in range(channels):
+                    total[c] += values[e, c]
+                n += 1
+        count = n
+        if n == 0 and not extension:
+            for e in range(i, j):
+                for c in range(channels):
+                    total[c] += values[e, c]
+            count = j - i
+        hits[t] = n
+        if count > 0:
+            if unit:
+                length = np.sqrt(total[0] * total[0] + total[1] * total[1] + total[2] * total[2])
+                if length > 0:
+                    for c in range(3):
+                        image[t, c] = 0.5 * (total[c] / length + 1.0)
+            else:
+                for c in range(channels):
+                    image[t, c] = total[c] / count
+        i = j
+
+
+@njit(cache=True, nogil=True)
+def dilate_rings(image, filled, rings):
+    """Grow ``image`` (h, w, c) float32 from the texels under ``filled`` by ``rings`` rings, in place (see
+    :func:`tangentkit.bake.dilate`); returns the texels holding data afterwards."""
+    h, w, channels = image.shape
+    state = np.zeros((h, w), np.uint8)  # 0 empty, 1 filled, 2 filled in this ring
+    frontier = np.empty(h * w, np.int32)
+    count = 0
+    for i in range(h):
+        for j in range(w):
+            if filled[i, j]:
+                state[i, j] = 1
+    for i in range(h):
+        for j in range(w):
+            if state[i, j] == 1:
+                edge = False
+                for di in range(-1, 2):
+                    for dj in range(-1, 2):
+                        a, b = i + di, j + dj
+                        if 0 <= a < h and 0 <= b < w and state[a, b] == 0:
+                            edge = True
+                if edge:
+                    frontier[count] = i * w + j
+                    count += 1
+    following = np.empty(h * w, np.int32)
+    total = np.zeros(channels)
+    for _ in range(rings):
+        new = 0
+        for f in range(count):
+            i, j = frontier[f] // w, frontier[f] % w
+            for di in range(-1, 2):
+                for dj in range(-1, 2):
+                    a, b = i + di, j + dj
+                    if 0 <= a < h and 0 <= b < w and state[a, b] == 0:
+                        state[a, b] = 2
+                        following[new] = a * w + b
+                        new += 1
+        if new == 0:
+            break
+        for f in range(new):
+            i, j = following[f] // w, following[f] % w
+            total[:] = 0.0
+            weight = 0.0
+            for di in range(-1, 2):
+                for dj in range(-1, 2):
+                    a, b = i + di, j + dj
+                    if 0 <= a < h and 0 <= b < w and state[a, b] == 1:
+                        # orthogonal neighbours count twice as much as diagonal ones
+                        s = 1.0 if (di == 0 or dj == 0) else 0.5
+                        for c in range(channels):
+                            total[c] += s * image[a, b, c]
+                        weight += s
+            for c in range(channels):
+                image[i, j, c] = total[c] / weight
+        for f in range(new):
+            state[following[f] // w, following[f] % w] = 1
+        frontier, following = following, frontier
+        count = new
+    return state == 1
+
+
+@njit(cache=True, nogil=True)
+def grow_labels(labels, rings):
+    """Label empty texels (-1) up to ``rings`` rings out with a nearest labelled neighbour's label, in place
+    (orthogonal neighbours first); return the newly labelled texels (flat indices, ring by ring)."""
+    h, w = labels.shape
+    frontier = np.empty(h * w, np.int32)
+    count = 0
+    for i in range(h):
+        for j in range(w):
+            if labels[i, j] >= 0:
+                edge = False
+                for di in range(-1, 2):
+                    for dj in range(-1, 2):
+                        a, b = i + di, j + dj
+                        if 0 <= a < h and 0 <= b < w and labels[a, b] < 0:
+                            edge = True
+                if edge:
+                    frontier[count] = i * w + j
+                    count += 1
+    added = np.empty(h * w, np.int32)
+    total = 0
+    for _ in range(rings):
+        start = total
+        for diagonal in range(2):
+            for f in range(count):
+                i, j = frontier[f] // w, frontier[f] % w
+                for di in range(-1, 2):
+                    for dj in range(-1, 2):
+                        if (di == 0 and dj == 0) or ((di != 0 and dj != 0) != (diagonal == 1)):
+                            continue
+                        a, b = i + di, j + dj
+                        if 0 <= a < h and 0 <= b < w and labels[a, b] < 0:
+                            labels[a, b] = labels[i, j]
+                            added[total] = a * w + b
+                            total += 1
+        if total == start:
+            break
+        frontier[: total - start] = added[start:total]
+        count = total - start
+    return added[:total].copy()

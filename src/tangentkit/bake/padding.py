@@ -1,0 +1,114 @@
+"""Padding: charts continued past their borders, then grown by dilation (every map alike)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._errors import OptionError
+from .._validate import count as _count
+
+__all__ = ["dilate", "DEFAULT_PADDING"]
+
+# 16 texels: at mip level 3 one texel spans 8 base texels, and bilinear filtering there reads the
+# level-3 texel next to the one that holds the chart border, which reaches up to 2 * 8 texels out.
+DEFAULT_PADDING = 16
+
+EXTEND_RINGS = 2  # texels outside each chart baked from its triangles' planes, before plain dilation
+_EXTRAPOLATE = 1.0  # ... where no barycentric falls below -1 (the texel is not far from the triangle)
+
+
+def dilate(image, mask, *, padding: int = DEFAULT_PADDING) -> tuple[np.ndarray, np.ndarray]:
+    """Grow the texels under ``mask`` outward by ``padding`` rings of texels.
+
+    Each ring fills the empty texels touching the filled ones (8-neighbourhood) with the weighted mean of
+    their filled neighbours (orthogonal weight 1, diagonal 1/2), so every chart is extended by about
+    ``padding`` texels and bilinear or mip-mapped lookups near its border read baked data. Where two
+    charts grow into each other, each texel takes its value from whichever is closer (in rings).
+
+    Parameters
+    ----------
+    image : (h, w, c) float
+    mask : (h, w) bool
+        Texels holding data.
+    padding : int
+        Rings to grow, in texels (>= 0).
+
+    Returns
+    -------
+    image : (h, w, c) float32
+        A new image; texels outside the grown region keep their input values.
+    filled : (h, w) bool
+        Texels holding data after dilation.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from tangentkit.bake import dilate
+    >>> image = np.zeros((1, 5, 1), np.float32); image[0, 2] = 1.0
+    >>> mask = np.zeros((1, 5), bool); mask[0, 2] = True
+    >>> grown, filled = dilate(image, mask, padding=1)
+    >>> grown[0, :, 0].tolist(), filled[0].tolist()
+    ([0.0, 1.0, 1.0, 1.0, 0.0], [False, True, True, True, False])
+    """
+    image = np.array(image, dtype=np.float32)
+    if image.ndim == 2:
+        image = image[:, :, None]
+    mask = np.asarray(mask, dtype=bool)
+    if image.ndim != 3 or mask.shape != image.shape[:2]:
+        raise OptionError(f"image (h, w, c) and mask (h, w) must match, got {image.shape} and {mask.shape}")
+    padding = _count("padding", padding, minimum=0)
+    return image, dilate_in_place(image, mask, padding)
+
+
+def dilate_in_place(image: np.ndarray, mask: np.ndarray, padding: int) -> np.ndarray:
+    """:func:`dilate` on a C-contiguous (h, w, c) float32 image, in place; returns the filled texels."""
+    if padding == 0 or not mask.any():
+        return mask.copy()
+    from ._kernels import dilate_rings
+
+    return dilate_rings(image, np.ascontiguousarray(mask), int(padding))
+
+
+def _unclamped_barycentrics(uvs, faces, triangles, texels, height, width):
+    """Barycentrics (not clamped to the triangle) of texel centres in their triangles' UV planes, and validity."""
+    corners = uvs[faces[triangles]]  # (k, 3, 2)
+    x = corners[:, :, 0] * width
+    y = (1.0 - corners[:, :, 1]) * height
+    px = (texels % width) + 0.5
+    py = (texels // width) + 0.5
+    ex1, ey1, ex2, ey2 = x[:, 1] - x[:, 0], y[:, 1] - y[:, 0], x[:, 2] - x[:, 0], y[:, 2] - y[:, 0]
+    qx, qy = px - x[:, 0], py - y[:, 0]
+    area = ex1 * ey2 - ey1 * ex2
+    good = area != 0
+    area = np.where(good, area, 1.0)
+    b1 = (qx * ey2 - qy * ex2) / area
+    b2 = (ex1 * qy - ey1 * qx) / area
+    weights = np.column_stack([1.0 - b1 - b2, b1, b2])
+    return weights, good & (weights.min(axis=1) >= -_EXTRAPOLATE)
+
+
+def extend(raster, uvs, faces, rings):
+    """Entries that continue each chart linearly past its border (see :func:`tangentkit.bake.bake`, Notes).
+
+    Returns ``replaced`` (sorted indices of conservative raster entries) with ``replacement`` weights:
+    their barycentrics unclamped at the texel centre where that is a moderate extrapolation; and extra
+    ``(texels, triangles, barycentrics)`` for ``rings`` rings of texels outside the coverage, each in the
+    plane of the triangle of a nearest covered texel.
+    """
+    from ._kernels import grow_labels
+
+    height, width = raster.height, raster.width
+    texels = np.asarray(raster.texels, dtype=np.int64)
+    triangles = np.asarray(raster.triangles, dtype=np.int64)
+    border = np.flatnonzero(raster.conservative)
+    weights, good = _unclamped_barycentrics(uvs, faces, triangles[border], texels[border], height, width)
+    replaced, replacement = border[good], weights[good]
+    if rings == 0:
+        empty = np.zeros(0, dtype=np.int64)
+        return replaced, replacement, empty, empty, np.zeros((0, 3))
+    labels = np.full(height * width, -1, dtype=np.int32)
+    labels[texels] = triangles  # any entry's triangle will do
+    extra = np.sort(grow_labels(labels.reshape(height, width), int(rings))).astype(np.int64)
+    extra_triangles = labels[extra].astype(np.int64)
+    weights, good = _unclamped_barycentrics(uvs, faces, extra_triangles, extra, height, width)
+    return replaced, replacement, extra[good], extra_triangles[good], np.ascontiguousarray(weights[good])
