@@ -171,8 +171,8 @@ def test_bake_pads_every_chart():
                 out |= padded[di : di + 128, dj : dj + 128]
         return out
 
-    # every texel within 3 rings holds data; the 2 rings baked past the border may add 2 more
-    assert result.padded[near(3)].all() and not result.padded[~near(5)].any()
+    # every texel within 3 rings holds data (2 rings baked past the border, 1 of dilation), no texel beyond
+    assert result.padded[near(3)].all() and not result.padded[~near(3)].any()
     assert np.allclose(result.image[~result.padded], [0.5, 0.5, 1.0])
     assert np.allclose(np.linalg.norm(2 * result.image[result.padded] - 1, axis=1), 1.0, atol=1e-5)
 

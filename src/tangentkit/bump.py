@@ -371,11 +371,8 @@ def procedural_bump(
     >>> np.allclose(image, [0.5, 0.5, 1.0])
     True
     """
-    from ._progress import progress as _progress
-    from .bake import dilate
-    from .raster import rasterize_uv
-    from .shading import _corner_tangents, _vertex_normals
-    from .tangentspace import encode_normals
+    from .bake.procedural import surface_normal_map
+    from .shading import _corner_tangents
 
     if not isinstance(mesh, Mesh):
         raise MeshError(f"procedural_bump needs a tangentkit.Mesh, got {type(mesh).__name__}")
@@ -388,47 +385,17 @@ def procedural_bump(
     if isinstance(padding, bool) or not isinstance(padding, (int, np.integer)) or padding < 0:
         raise OptionError(f"padding must be a non-negative integer, got {padding!r}")
     _sign_y(y)
-    corner_tangents = _corner_tangents(mesh, tangents)
-    normals = _vertex_normals(mesh)
-    length = np.linalg.norm(normals, axis=1, keepdims=True)
-    unit = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
-    corner_normals = unit[mesh.faces].reshape(-1, 3)
-    corner_positions = mesh.positions[mesh.faces]
-    raster = rasterize_uv(mesh.uvs, mesh.faces, height, width_texels, samples=samples)
-    sums = np.zeros((height * width_texels, 3))
-    singular_count = 0
-    chunk = 1 << 20
-    with _progress(raster.texels.size, "bump", enabled=progress, unit="sample") as bar:
-        for start in range(0, raster.texels.size, chunk):
-            part = slice(start, start + chunk)
-            c, singular = _bumped_coefficients(
-                raster.triangles[part], raster.barycentrics[part], corner_positions, corner_normals, corner_tangents, depth, frequency, y, encode_normals
-            )
-            singular_count += int(singular.sum())
-            for axis in range(3):
-                sums[:, axis] += np.bincount(raster.texels[part], weights=c[:, axis], minlength=sums.shape[0])
-            bar.update(min(chunk, raster.texels.size - start))
-    warn_degenerate(singular_count, "samples had a singular tangent frame", "encoded in an orthonormal frame around the normal")
-    covered = raster.counts > 0
-    length = np.linalg.norm(sums, axis=1, keepdims=True)
-    flat = np.tile([0.0, 0.0, 1.0], (sums.shape[0], 1))
-    coefficients = np.where(covered[:, None] & (length > 0), sums / np.where(length > 0, length, 1.0), flat)
-    image = ((coefficients + 1.0) / 2.0).reshape(height, width_texels, 3)
-    image, _ = dilate(image, covered.reshape(height, width_texels), padding=int(padding))  # the baker's padding
+    corner_tangents = np.ascontiguousarray(_corner_tangents(mesh, tangents), dtype=np.float64)
+
+    def bumped(points, normals):
+        return normals + depth * np.sin(frequency * points)
+
+    # the baker's driver: its layout, supersampling, chart-border extension and padding
+    image, _, singular = surface_normal_map(
+        mesh, bumped, size=(height, width_texels), samples=samples, padding=int(padding), tangents=corner_tangents, y=y, progress=progress
+    )
+    warn_degenerate(singular, "samples had a singular tangent frame", "encoded in an orthonormal frame around the normal")
     return image
-
-
-def _bumped_coefficients(triangles, barycentrics, corner_positions, corner_normals, corner_tangents, depth, frequency, y, encode_normals):
-    from .shading import _length, _lerp
-    from .tangentspace import interpolate_frames
-
-    points = _lerp(barycentrics, corner_positions[triangles])
-    corners = 3 * triangles[:, None] + np.arange(3)
-    normals = _lerp(barycentrics, corner_normals[corners])
-    normals /= _length(normals).clip(1e-300)
-    target = normals + depth * np.sin(frequency * points)
-    frames = interpolate_frames(corner_tangents, corner_normals, triangles, barycentrics)
-    return encode_normals(target, frames, y=y)
 
 
 def bumped_normals(points, normals, *, depth: float, width: float) -> np.ndarray:

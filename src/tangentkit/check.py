@@ -272,7 +272,7 @@ def check_normal_map(
     which drops silhouettes) and that ray hit. The image difference is taken where both renders are
     fully covered and their hits lie within ``3 (front + rear)`` of each other along the view ray.
     """
-    from .bake import default_ray_extents, ray_directions
+    from .bake.rays import HighSurface, RayModel
     from .raster import rasterize_uv
     from .raycast import RayCaster
     from .shading import Camera, Light, Material, _colour, _render_surface, _samples, _Surface, _texture, _vertex_normals, default_light
@@ -320,12 +320,10 @@ def check_normal_map(
         raise OptionError("front + rear must be positive (the texel rays need a length)")
 
     high_surface = _Surface(high, need_uvs=False, need_tangents=False, caster=RayCaster(high))
-    # the texel rays follow the baker's ray model: its directions and its default extents
-    directions = ray_directions(low, _vertex_normals(low))
-    if front is None or rear is None:
-        auto_front, auto_rear = default_ray_extents(high_surface.caster, low, directions)
-        front = auto_front if front is None else front
-        rear = auto_rear if rear is None else rear
+    # the texel and view rays are the baker's (its directions, its default extents, its cast)
+    rays = RayModel.of(low, _vertex_normals(low), caster=high_surface.caster, front=front, rear=rear)
+    front, rear = rays.front, rays.rear
+    high_rays = (rays, high_surface.caster, HighSurface.of(high))
     low_surface = _Surface(low, tangents=tangents, need_uvs=True, need_tangents=True, caster=RayCaster(low))
     # level 0 only: the high mesh is point-sampled per ray too, so fine detail is compared as it is,
     # not blurred on one side (with samples > 1 both sides average their sample normals alike)
@@ -333,7 +331,6 @@ def check_normal_map(
     ambient = _colour("global_ambient", 0.2)
     background = _colour("background", 0.0)
 
-    smooth_corners = directions[low.faces]  # (m, 3, 3) ray directions per corner
     renders = {"high": [], "mapped": [], "plain": []}
     angles = np.full((len(cameras), height, width), np.nan)
     plain_angles = []
@@ -356,7 +353,7 @@ def check_normal_map(
             compared = _erode(b.coverage == 1)
             centres = camera.rays(height, width, 1)[0][:, :, 0][compared]
             hits = low_surface.caster.first_hit(np.broadcast_to(camera.position, centres.shape), centres)
-            truth, found = _high_normals(high_surface, low_surface, smooth_corners, hits.triangles, hits.barycentrics, front, rear)
+            truth, found = _high_normals(high_rays, hits.triangles, hits.barycentrics)
             rows = np.flatnonzero(compared)[found]
             compared[:] = False
             compared.flat[rows] = True
@@ -369,7 +366,7 @@ def check_normal_map(
     plain_values = np.concatenate(plain_angles)
     difference_values = np.concatenate(differences)
 
-    texel_angles, covered = _texel_angles(high_surface, low, low_surface, directions, map_image, y, front, rear, rasterize_uv, progress, _progress)
+    texel_angles, covered = _texel_angles(high_rays, low, low_surface, map_image, y, rasterize_uv, progress, _progress)
     texel_values = texel_angles[~np.isnan(texel_angles)]
     texel_coverage = float(covered.mean())
     texel_hits = float(texel_values.size / covered.sum()) if covered.any() else 0.0
@@ -431,31 +428,24 @@ def check_normal_map(
     )
 
 
-def _high_normals(high_surface, low_surface, smooth_corners, triangles, barycentrics, front, rear):
+def _high_normals(high_rays, triangles, barycentrics):
     """The high normal a baker's ray finds for low surface points, and which rays found one.
 
-    Ray model: from ``p + front * d`` along ``-d`` for at most ``front + rear`` (``d`` the interpolated
-    smooth direction), first high hit; the high normal is interpolated there. Points with
+    ``high_rays`` is (RayModel, RayCaster, HighSurface): the baker's ray model and cast
+    (:func:`tangentkit.bake.rays.cast_samples`), with its fallbacks for degenerate normals. Points with
     ``triangles == -1`` (nothing there) find nothing.
     """
-    from .shading import _length, _lerp
+    from .bake.rays import cast_samples
 
     triangles = np.asarray(triangles)
-    valid = triangles >= 0
-    tri = np.where(valid, triangles, 0)
-    points = _lerp(barycentrics, low_surface.corner_positions[tri])
-    ray = _lerp(barycentrics, smooth_corners[tri])
-    length = _length(ray)
-    valid &= length[:, 0] > 1e-9
-    ray = np.where(valid[:, None], ray / np.where(length > 0, length, 1.0), [0.0, 0.0, 1.0])
-    hits = high_surface.caster.first_hit(points + front * ray, -ray, max_distance=front + rear)
-    found = hits.hit & valid
-    corners = 3 * hits.triangles[found][:, None] + np.arange(3)
-    truth = _lerp(hits.barycentrics[found], high_surface.corner_normals[corners])
-    return truth / _length(truth).clip(1e-300), found
+    valid = np.flatnonzero(triangles >= 0)
+    hits = cast_samples(*high_rays, triangles[valid], np.asarray(barycentrics)[valid])
+    found = np.zeros(triangles.shape[0], dtype=bool)
+    found[valid] = hits.found
+    return hits.normals[hits.found], found
 
 
-def _texel_angles(high_surface, low, low_surface, smooth, map_image, y, front, rear, rasterize_uv, progress, progress_bar):
+def _texel_angles(high_rays, low, low_surface, map_image, y, rasterize_uv, progress, progress_bar):
     """Per texel: angle between the decoded map and the high normal a baker's ray finds there (NaN where
     not covered or missed), and the (h, w) mask of texels whose centre a low triangle covers."""
     from .tangentspace import decode_normals, interpolate_frames
@@ -466,14 +456,13 @@ def _texel_angles(high_surface, low, low_surface, smooth, map_image, y, front, r
     texels = raster.texels[keep]
     triangles = raster.triangles[keep]
     weights = raster.barycentrics[keep]
-    directions = smooth[low.faces]  # (m, 3, 3) per corner
     flat_map = 2.0 * map_image.reshape(-1, 3).astype(np.float64) - 1.0
     out = np.full(h * w, np.nan)
     with progress_bar(texels.size, "check texels", enabled=progress, unit="texel") as bar:
         for start in range(0, texels.size, _CHUNK):
             part = slice(start, start + _CHUNK)
             tri, bary = triangles[part], weights[part]
-            truth, hit = _high_normals(high_surface, low_surface, directions, tri, bary, front, rear)
+            truth, hit = _high_normals(high_rays, tri, bary)
             rows = np.flatnonzero(hit)
             frames = interpolate_frames(low_surface.corner_tangents, low_surface.corner_normals, tri[rows], bary[rows])
             decoded = decode_normals(flat_map[texels[part][rows]], frames, y=y)

@@ -23,6 +23,8 @@ __all__ = ["bake", "BakedMaps", "MAPS", "bake_normal_map", "BakeResult", "BakeWa
 # map name -> "module.Class" in this package; adding a map is one module and one line here
 MAPS = {
     "normal": "normal.NormalMap",
+    "height": "height.HeightMap",
+    "position": "position.PositionMap",
 }
 
 
@@ -78,8 +80,9 @@ class BakedMaps:
         Rays or hits that used a face normal instead of a zero-length vertex normal.
     rays : int
         Low samples cast (further rays of AO-like maps not included).
-    scales : dict of str to float
-        Per map, the scale its 8/16-bit file uses (see :meth:`file_image`).
+    scales : dict of str to dict
+        Per map with one, the scale its 8/16-bit file uses (see :meth:`file_image`), e.g.
+        ``{"height": {"H": 0.05}}``.
     timings : dict of str to float
         Wall-clock seconds of each stage.
     """
@@ -117,7 +120,7 @@ class BakedMaps:
     def summary(self) -> str:
         """One line: size, maps, covered texels, misses, scales, time."""
         h, w = self.mask.shape
-        scales = "".join(f", {name} scale {value:.4g}" for name, value in self.scales.items())
+        scales = "".join(f", {name} {key} {_number(value)}" for name, scale in self.scales.items() for key, value in scale.items())
         line = (
             f"baked {w}x{h} {', '.join(self.maps)}: {self.texels} texels, {self.misses} missed "
             f"({100 * self.miss_ratio:.3g}%), {self.rays} rays{scales}, {self.timings.get('total', 0.0):.2f} s"
@@ -133,6 +136,12 @@ class BakedMaps:
         cls = _map_classes((name,))[0]
         to_file = getattr(cls, "to_file", None)
         return image if to_file is None else to_file(image, self.scales[name]).astype(np.float32)
+
+
+def _number(value) -> str:
+    if isinstance(value, (list, tuple)):
+        return "(" + ", ".join(f"{v:.4g}" for v in value) + ")"
+    return f"{value:.4g}"
 
 
 def bake(
@@ -180,10 +189,10 @@ def bake(
     The ray model is :mod:`tangentkit.bake.rays`; every map reads the same hits, so every map has the
     same coverage, misses and padding. Chart borders: texels that a triangle touches but whose centre
     lies outside every triangle (the rasterizer's conservative entries), and two more rings of texels
-    around each chart, are baked at their texel centre extended into the plane of the nearest triangle
+    around each chart (fewer when ``padding`` is smaller), are baked at their texel centre extended into the plane of the nearest triangle
     (barycentrics down to -1; the closest point of the triangle where that ray misses), so each map
     continues linearly past the border and bilinear lookups inside the chart read consistent data;
-    plain dilation (:func:`tangentkit.bake.dilate`) fills the rest of the padding.
+    plain dilation (:func:`tangentkit.bake.dilate`) fills the rest of the ``padding`` rings.
 
     Examples
     --------
@@ -196,7 +205,7 @@ def bake(
     ([0.5, 0.5, 1.0], 0.01)
     """
     from .driver import finish, layout, run
-    from .rays import HighSurface, RayModel, cast_samples
+    from .rays import HighSurface, RayModel, cast_samples, frozen
     from ..raycast import RayCaster
     from ..tangentspace import _sign_y
     from ._context import Context
@@ -241,7 +250,7 @@ def bake(
     low_normals = low.normals if low.normals is not None else low.vertex_normals()
     unit_low_normals = np.asarray(low_normals, dtype=np.float64)
     length = np.linalg.norm(unit_low_normals, axis=1, keepdims=True)
-    unit_low_normals = np.ascontiguousarray(unit_low_normals / np.where(length > 0, length, 1.0))
+    unit_low_normals = frozen(unit_low_normals / np.where(length > 0, length, 1.0))
     if any(getattr(c, "needs_tangents", False) for c in classes) and space == "tangent" or tangents is not None:
         from .._validate import float_array
 
@@ -280,7 +289,7 @@ def bake(
     timings["extents"] = time.perf_counter() - mark
 
     ctx = Context(
-        low.positions, low.faces, unit_low_normals, np.ascontiguousarray(unit_low_normals[low.faces.reshape(-1)]), tangents, caster, surface,
+        low.positions, low.faces, unit_low_normals, frozen(unit_low_normals[low.faces.reshape(-1)]), tangents, caster, surface,
         space=space, y=y, options={"rays": rays, "max_distance": limit, "cone": cone},
     )
     instances = [c(ctx) for c in classes]
@@ -297,7 +306,7 @@ def bake(
     timings["dilate"] = time.perf_counter() - mark
     timings["total"] = time.perf_counter() - start
 
-    scales = {m.name: float(m.file_scale(done.images[m.name], done.padded)) for m in instances if hasattr(m, "file_scale")}
+    scales = {m.name: m.file_scale(done.images[m.name], done.padded) for m in instances if hasattr(m, "file_scale")}
     result = BakedMaps(
         maps=done.images, mask=done.mask, miss_mask=done.miss_mask, padded=done.padded, distances=done.distances,
         tangents=tangents, front=model.front, rear=model.rear, space=space, y=y, singular=acc.singular,
@@ -343,8 +352,7 @@ class BakeResult:
         Signed distance from the low surface to the high-poly hit along the ray direction (positive
         outward, towards ``front``), averaged over the texel's hits; NaN where there is no hit.
     padded : (h, w) bool
-        Texels that hold data after padding: all within ``padding`` rings of a covered texel (and
-        at most 2 rings more, where the charts were baked past their borders).
+        Texels that hold data after padding: those within ``padding`` rings of a covered texel.
     tangents : (3m, 4) float64
         The low mesh's per-corner tangents the map was encoded with.
     front, rear : float

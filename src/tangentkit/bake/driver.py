@@ -64,7 +64,7 @@ def layout(uvs: np.ndarray, faces: np.ndarray, height: int, width: int, *, sampl
     from ..raster import rasterize_uv
 
     raster = rasterize_uv(uvs, faces, height, width, samples=samples)
-    replaced, replacement, extra_texels, extra_triangles, extra_barycentrics = extend(raster, uvs, faces, EXTEND_RINGS if padding else 0)
+    replaced, replacement, extra_texels, extra_triangles, extra_barycentrics = extend(raster, uvs, faces, min(EXTEND_RINGS, padding))
     texels = np.ascontiguousarray(raster.texels, dtype=np.int64)
     barycentrics = np.ascontiguousarray(raster.barycentrics, dtype=np.float64)
     aimed = barycentrics.copy()
@@ -201,8 +201,8 @@ def finish(lay: Layout, acc: Accumulated, maps: list, *, padding: int) -> Finish
     padded = baked.copy()
     for m in maps:
         image = acc.images[m.name].reshape(h, w, m.channels)
-        # every texel within `padding` rings of a covered one gets data (up to EXTEND_RINGS more may)
-        padded = dilate_in_place(image, baked, padding)
+        # every texel within `padding` rings of a covered one gets data: the extension rings, then dilation
+        padded = dilate_in_place(image, baked, padding - min(EXTEND_RINGS, padding))
         grown = padded & ~baked
         if m.unit and grown.any():  # means of unit vectors are shorter than 1: make the padding unit again
             vectors = 2.0 * image[grown].astype(np.float64) - 1.0

@@ -31,6 +31,16 @@ def _unit(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return vectors / np.where(good, length, 1.0)[:, None], good
 
 
+def frozen(array) -> np.ndarray:
+    """A C-contiguous read-only float64 copy (or the array itself when it is one): the kernels read every
+    value array read-only, as a Mesh's arrays are, so each kernel has one signature."""
+    array = np.ascontiguousarray(array, dtype=np.float64)
+    if array.flags.writeable:
+        array = array.copy() if array.base is not None else array
+        array.setflags(write=False)
+    return array
+
+
 def _distance(name: str, value) -> float | None:
     """A ray extent option: None (measured) or a finite distance >= 0."""
     if value is None:
@@ -79,7 +89,7 @@ def ray_directions(mesh: Mesh, normals: np.ndarray) -> np.ndarray:
     total = np.zeros((group.max() + 1, 3))
     np.add.at(total, group[first], unit[first])
     directions, _ = _unit(total[group])
-    return np.ascontiguousarray(directions)
+    return frozen(directions)
 
 
 def default_ray_extents(caster, low: Mesh, directions: np.ndarray) -> tuple[float, float]:
@@ -131,7 +141,7 @@ class HighSurface:
         """The high mesh's surface; normals: its own, else :meth:`Mesh.vertex_normals`."""
         normals = high.normals if high.normals is not None else high.vertex_normals()
         # a Mesh's arrays are read-only float64 / int64: passed as they are (one kernel signature)
-        return cls(high.positions, high.faces, np.ascontiguousarray(_unit(np.asarray(normals, dtype=np.float64))[0]))
+        return cls(high.positions, high.faces, frozen(_unit(np.asarray(normals, dtype=np.float64))[0]))
 
 
 @dataclass(frozen=True, eq=False)

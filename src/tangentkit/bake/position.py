@@ -1,0 +1,46 @@
+"""The ``position`` map: the object-space position of the high hit.
+
+Mesh units, the mean over a texel's hits; where the rays missed, the low surface point (flagged in
+the miss mask). An 8/16-bit file stores ``(p - lo) / (hi - lo)`` per axis, ``[lo, hi]`` the high
+mesh's bounding box (:attr:`BakedMaps.scales`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .driver import Chunk
+
+
+class PositionMap:
+    """See the module notes."""
+
+    name = "position"
+    channels = 3
+    unit = False
+    background = (0.0, 0.0, 0.0)
+
+    def __init__(self, ctx) -> None:
+        self.ctx = ctx
+
+    def values(self, chunk: Chunk) -> tuple[np.ndarray, int]:
+        from . import _kernels
+
+        ctx, hits = self.ctx, chunk.hits
+        points = _kernels.lerp(ctx.high.positions, ctx.high.faces, hits.triangles, hits.barycentrics)
+        if not hits.found.all():
+            missed = ~hits.found
+            points[missed] = _kernels.lerp(ctx.low_positions, ctx.low_faces, np.ascontiguousarray(chunk.triangles[missed]), np.ascontiguousarray(chunk.weights[missed]))
+        return points, 0
+
+    def file_scale(self, image: np.ndarray, padded: np.ndarray) -> dict:
+        used = np.zeros(self.ctx.high.positions.shape[0], dtype=bool)
+        used[self.ctx.high.faces.reshape(-1)] = True
+        points = self.ctx.high.positions[used]
+        return {"lo": points.min(axis=0).tolist(), "hi": points.max(axis=0).tolist()}
+
+    @staticmethod
+    def to_file(image: np.ndarray, scale: dict) -> np.ndarray:
+        lo, hi = np.asarray(scale["lo"]), np.asarray(scale["hi"])
+        extent = np.where(hi > lo, hi - lo, 1.0)
+        return np.clip((image - lo) / extent, 0.0, 1.0)
