@@ -104,3 +104,125 @@ def test_unknown_map_names_list_the_known_ones():
     with pytest.raises(tk.OptionError, match=r"must not repeat"):
         tk.bake(low, low, maps=("height", "height"), size=8)
     assert set(MAPS) >= {"normal", "height", "position"}
+
+
+# ----------------------------------------------------------------------------------------------------
+# ambient occlusion, bent normals, thickness
+
+
+def quad(corner, edge_u, edge_v, normal, cells=1):
+    """A grid over corner + s edge_u + t edge_v (s, t in [0, 1]), uvs (s, t), the given normal everywhere."""
+    s, t = np.meshgrid(np.linspace(0, 1, cells + 1), np.linspace(0, 1, cells + 1))
+    st = np.column_stack([s.ravel(), t.ravel()])
+    positions = np.asarray(corner, float) + st[:, :1] * np.asarray(edge_u, float) + st[:, 1:] * np.asarray(edge_v, float)
+    i, j = np.meshgrid(np.arange(cells), np.arange(cells), indexing="ij")
+    a = (i * (cells + 1) + j).ravel()
+    faces = np.concatenate([np.column_stack([a, a + 1, a + cells + 2]), np.column_stack([a, a + cells + 2, a + cells + 1])])
+    return tk.Mesh(positions, faces, normals=np.tile(normal, (len(st), 1)), uvs=st)
+
+
+def merged(*meshes):
+    offsets = np.cumsum([0] + [m.n_vertices for m in meshes[:-1]])
+    return tk.Mesh(
+        np.concatenate([m.positions for m in meshes]),
+        np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]),
+        normals=np.concatenate([m.normals for m in meshes]),
+    )
+
+
+def test_ao_of_a_plane_is_one():
+    low = quad([0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1])
+    high = quad([-5, -5, 0], [10, 0, 0], [0, 10, 0], [0, 0, 1], cells=4)
+    result = tk.bake(high, low, maps=("ao",), size=16, rays=64, front=0.01, rear=0.01)
+    assert np.all(result.maps["ao"][result.mask] == 1.0)
+
+
+@pytest.mark.parametrize("degrees", [60.0, 90.0, 135.0])
+def test_ao_on_a_face_of_a_wedge_is_one_minus_cos_over_two(degrees):
+    a = np.radians(degrees)
+    length = 400.0
+    # the edge is the z axis; face A is y = 0, x > 0 (normal +y), face B opens at angle a from it
+    face_a = quad([0, 0, -length], [length, 0, 0], [0, 0, 2 * length], [0, 1, 0])
+    face_b = quad([0, 0, -length], [length * np.cos(a), length * np.sin(a), 0], [0, 0, 2 * length], [np.sin(a), -np.cos(a), 0])
+    low = quad([0.5, 0, -0.5], [1, 0, 0], [0, 0, 1], [0, 1, 0])  # on face A, 0.5 to 1.5 from the edge
+    result = tk.bake(merged(face_a, face_b), low, maps=("ao",), size=16, rays=256, front=0.01, rear=0.01, padding=0)
+    values = result.maps["ao"][result.mask, 0]
+    expected = (1 - np.cos(a)) / 2
+    assert result.misses == 0
+    assert abs(values.mean() - expected) < 0.01, (values.mean(), expected)
+    assert np.abs(values - expected).max() < 0.06
+
+
+def test_ao_in_a_closed_box_is_zero_and_max_distance_opens_it():
+    faces = []
+    for axis in range(3):
+        for side in (-1.0, 1.0):
+            normal = np.zeros(3)
+            normal[axis] = -side  # facing into the box
+            u, v = np.eye(3)[(axis + 1) % 3] * 2, np.eye(3)[(axis + 2) % 3] * 2
+            corner = -np.ones(3)
+            corner[axis] = side
+            faces.append(quad(corner, u, v, normal))
+    box = merged(*faces)
+    low = quad([-0.5, -0.5, -1], [1, 0, 0], [0, 1, 0], [0, 0, 1])  # on the floor, facing up into the box
+    closed = tk.bake(box, low, maps=("ao",), size=8, rays=64, front=0.01, rear=0.01, padding=0)
+    assert np.all(closed.maps["ao"][closed.mask] == 0.0)
+    # occluders farther than 0.05 do not count: the walls are at least 0.5 away
+    near = tk.bake(box, low, maps=("ao",), size=8, rays=64, front=0.01, rear=0.01, padding=0, max_distance=0.05)
+    assert np.all(near.maps["ao"][near.mask] == 1.0)
+
+
+def test_ao_of_a_convex_sphere_is_exactly_one_despite_its_smooth_normals():
+    high = tk.uv_sphere(1.0, segments=32, rings=16)  # coarse: smooth normals lean far past the faces
+    low = tk.uv_sphere(1.0, segments=12, rings=6)
+    result = tk.bake(high, low, maps=("ao", "bent"), size=32, rays=64, space="object")
+    assert result.misses == 0
+    assert np.all(result.maps["ao"][result.mask] == 1.0)
+
+
+def test_bent_normal_of_an_open_plane_is_the_normal_and_leans_away_from_a_wall():
+    low = quad([0.5, 0, -0.5], [1, 0, 0], [0, 0, 1], [0, 1, 0])
+    floor = quad([0, 0, -400], [400, 0, 0], [0, 0, 800], [0, 1, 0])
+    open_result = tk.bake(floor, low, maps=("bent",), size=8, rays=256, front=0.01, rear=0.01, padding=0, space="object")
+    bent = 2.0 * open_result.maps["bent"][open_result.mask].astype(np.float64) - 1.0
+    assert np.abs(bent - [0, 1, 0]).max() < 0.02
+    wall = quad([0, 0, -400], [0, 400, 0], [0, 0, 800], [1, 0, 0])  # the plane x = 0, facing +x (a 90-degree wedge)
+    result = tk.bake(merged(floor, wall), low, maps=("bent",), size=8, rays=256, front=0.01, rear=0.01, padding=0, space="object")
+    bent = 2.0 * result.maps["bent"][result.mask].astype(np.float64) - 1.0
+    # the open directions are the half of the hemisphere with x > 0; their cosine-weighted (about +y) mean:
+    # x : y = (int cos(phi) dphi * int sin^2 cos dtheta) : (int dphi * int cos^2 sin dtheta) = 2 : pi
+    np.testing.assert_allclose(bent.mean(axis=0), np.array([2.0, np.pi, 0.0]) / np.hypot(2.0, np.pi), atol=0.01)
+
+
+@pytest.mark.parametrize("cone", [0.0, 60.0])
+def test_thickness_of_a_sphere_is_its_chord(cone):
+    high = tk.uv_sphere(1.0, segments=256, rings=128)
+    low = tk.uv_sphere(1.0, segments=24, rings=12)
+    result = tk.bake(high, low, maps=("thickness",), size=32, rays=64, cone=cone, padding=0)
+    a = np.radians(cone)
+    expected = 2.0 if cone == 0 else 2.0 * 2 * (1 - np.cos(a) ** 3) / (3 * np.sin(a) ** 2)
+    values = result.maps["thickness"][result.mask, 0]
+    assert result.misses == 0
+    assert abs(values.mean() - expected) < 0.005 * expected, (values.mean(), expected)
+    assert np.abs(values - expected).max() < (0.001 if cone == 0 else 0.03) * expected + 2e-4
+
+
+def test_thickness_of_a_slab_is_its_width():
+    width = 0.3
+    top = quad([-50, -50, 0], [100, 0, 0], [0, 100, 0], [0, 0, 1])
+    bottom = quad([-50, -50, -width], [100, 0, 0], [0, 100, 0], [0, 0, -1])
+    low = quad([0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1])
+    straight = tk.bake(merged(top, bottom), low, maps=("thickness",), size=8, rays=16, cone=0.0, front=0.01, rear=0.01, padding=0)
+    np.testing.assert_allclose(straight.maps["thickness"][straight.mask], width, rtol=1e-5)
+    cone = tk.bake(merged(top, bottom), low, maps=("thickness",), size=8, rays=256, cone=60.0, front=0.01, rear=0.01, padding=0)
+    assert abs(cone.maps["thickness"][cone.mask].mean() - 2 * width / (1 + np.cos(np.radians(60)))) < 0.003
+
+
+def test_ao_rays_are_reproducible():
+    high = tk.uv_sphere(1.0, segments=32, rings=16)
+    low = tk.uv_sphere(0.95, segments=12, rings=6)
+    box = merged(high, quad([-2, -2, -0.9], [4, 0, 0], [0, 4, 0], [0, 0, 1]))  # a floor through the sphere
+    a = tk.bake(box, low, maps=("ao",), size=16, rays=16, threads=1)
+    b = tk.bake(box, low, maps=("ao",), size=16, rays=16, threads=2)
+    assert np.array_equal(a.maps["ao"], b.maps["ao"])
+    assert 0.0 < a.maps["ao"][a.mask].min() < 1.0  # the floor occludes part of the sphere

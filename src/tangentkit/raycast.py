@@ -157,6 +157,11 @@ class RayCaster:
         """
         return self._scene.run(origins, directions, dists=limits, output=1)
 
+    def occluded_unit_box(self, origins: np.ndarray, directions: np.ndarray, limits: np.ndarray) -> np.ndarray:
+        """Embree's occlusion query (any hit, early exit) on rays in :attr:`unit_box` coordinates, arrays as
+        for :meth:`cast_unit_box`; returns (k,) int32, >= 0 where something lies within the limit, -1 where not."""
+        return self._scene.run(origins, directions, dists=limits, query="OCCLUDED")
+
     def _cast(self, origins: np.ndarray, directions: np.ndarray, limit: np.ndarray) -> Hits:
         k = origins.shape[0]
         triangles = np.full(k, -1, dtype=np.int64)

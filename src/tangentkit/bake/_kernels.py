@@ -265,3 +265,111 @@ def grow_labels(labels, rings):
         frontier[: total - start] = added[start:total]
         count = total - start
     return added[:total].copy()
+
+
+@njit(cache=True, inline="always")
+def _mix(x):
+    """splitmix64's finalizer: a well-spread 64-bit hash of ``x``."""
+    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
+
+
+@njit(cache=True, inline="always")
+def _radical_inverse(j):
+    """Van der Corput radical inverse of ``j`` in base 2, in [0, 1)."""
+    bits = np.uint32(j)
+    bits = (bits << np.uint32(16)) | (bits >> np.uint32(16))
+    bits = ((bits & np.uint32(0x55555555)) << np.uint32(1)) | ((bits & np.uint32(0xAAAAAAAA)) >> np.uint32(1))
+    bits = ((bits & np.uint32(0x33333333)) << np.uint32(2)) | ((bits & np.uint32(0xCCCCCCCC)) >> np.uint32(2))
+    bits = ((bits & np.uint32(0x0F0F0F0F)) << np.uint32(4)) | ((bits & np.uint32(0xF0F0F0F0)) >> np.uint32(4))
+    bits = ((bits & np.uint32(0x00FF00FF)) << np.uint32(8)) | ((bits & np.uint32(0xFF00FF00)) >> np.uint32(8))
+    return np.float64(bits) * 2.3283064365386963e-10
+
+
+@njit(cache=True, nogil=True)
+def hemisphere_rays(positions, faces, hits, barycentrics, normals, seeds, count, inward, cos_max, offset, centre, scale, origins, directions, lift):
+    """``count`` rays per hit ``i`` (rows ``i * count ...``) into embreex's float32 unit-box arrays.
+
+    Directions are cosine-weighted about the hit's shading normal (``inward``: about its opposite)
+    within a cone of ``cos_max`` = cos(half-angle): Hammersley points rotated per hit by a hash of
+    ``seeds[i]``, so a bake is reproducible. Each ray starts ``offset`` (unit-box units) off the hit,
+    on the side it is cast to of the face's own plane, and a direction below that plane is mirrored
+    above it (the shading normal may lean past the face): the ray cannot hit its own face. ``lift``
+    gets each ray's cosine to the face normal (to measure distances from the hit, not the origin).
+    """
+    for i in range(hits.shape[0]):
+        t = hits[i]
+        a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
+        px, py, pz = _blend(positions, a, b, c, barycentrics[i, 0], barycentrics[i, 1], barycentrics[i, 2])
+        gx, gy, gz = _face_normal(positions, faces, t)
+        nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
+        if gx * nx + gy * ny + gz * nz < 0:
+            gx, gy, gz = -gx, -gy, -gz
+        if inward:
+            nx, ny, nz, gx, gy, gz = -nx, -ny, -nz, -gx, -gy, -gz
+        # an orthonormal basis (e, f, n) about the axis (Duff et al. 2017)
+        sign = 1.0 if nz >= 0 else -1.0
+        k = -1.0 / (sign + nz)
+        m = nx * ny * k
+        ex, ey, ez = 1.0 + sign * nx * nx * k, sign * m, -sign * nx
+        fx, fy, fz = m, sign + ny * ny * k, -ny
+        h = _mix(np.uint64(seeds[i]) + np.uint64(0x9E3779B97F4A7C15))
+        r1 = np.float64(h >> np.uint64(11)) * 1.1102230246251565e-16
+        r2 = np.float64(_mix(h) >> np.uint64(11)) * 1.1102230246251565e-16
+        ox = (px + offset / scale * gx - centre[0]) * scale
+        oy = (py + offset / scale * gy - centre[1]) * scale
+        oz = (pz + offset / scale * gz - centre[2]) * scale
+        for j in range(count):
+            u1 = (j + 0.5) / count + r1
+            u1 -= np.floor(u1)
+            u2 = _radical_inverse(j) + r2
+            u2 -= np.floor(u2)
+            cos2 = 1.0 - u1 * (1.0 - cos_max * cos_max)  # cos^2 uniform: cosine-weighted in the cone
+            cos_t = np.sqrt(cos2)
+            sin_t = np.sqrt(max(0.0, 1.0 - cos2))
+            phi = 2.0 * np.pi * u2
+            lx, ly = sin_t * np.cos(phi), sin_t * np.sin(phi)
+            dx = lx * ex + ly * fx + cos_t * nx
+            dy = lx * ey + ly * fy + cos_t * ny
+            dz = lx * ez + ly * fz + cos_t * nz
+            below = dx * gx + dy * gy + dz * gz
+            if below < 0:
+                dx, dy, dz = dx - 2.0 * below * gx, dy - 2.0 * below * gy, dz - 2.0 * below * gz
+            r = i * count + j
+            lift[r] = max(below, -below)
+            origins[r, 0], origins[r, 1], origins[r, 2] = ox, oy, oz
+            directions[r, 0], directions[r, 1], directions[r, 2] = dx, dy, dz
+
+
+@njit(cache=True, nogil=True)
+def open_fraction(blocked, directions, count, out, bent):
+    """Per hit: the fraction of its ``count`` rays not ``blocked`` (>= 0 means blocked), and the sum of
+    their open directions (zero when all are blocked)."""
+    for i in range(out.shape[0]):
+        n = 0
+        x = y = z = 0.0
+        for j in range(i * count, (i + 1) * count):
+            if blocked[j] < 0:
+                n += 1
+                x += directions[j, 0]
+                y += directions[j, 1]
+                z += directions[j, 2]
+        out[i] = n / count
+        bent[i, 0], bent[i, 1], bent[i, 2] = x, y, z
+
+
+@njit(cache=True, nogil=True)
+def mean_distance(primitives, tfar, lift, count, offset, scale, out):
+    """Per hit: the mean distance (caller's units) from the hit, not the ray's origin ``offset`` off it, to
+    where its ``count`` rays met the mesh (those that did); 0 if none did."""
+    e = offset / scale
+    for i in range(out.shape[0]):
+        n = 0
+        total = 0.0
+        for j in range(i * count, (i + 1) * count):
+            if primitives[j] >= 0:
+                n += 1
+                t = np.float64(tfar[j]) / scale
+                total += np.sqrt(t * t + 2.0 * t * e * lift[j] + e * e)
+        out[i] = total / n if n > 0 else 0.0

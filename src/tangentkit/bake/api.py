@@ -25,6 +25,9 @@ MAPS = {
     "normal": "normal.NormalMap",
     "height": "height.HeightMap",
     "position": "position.PositionMap",
+    "ao": "ao.AOMap",
+    "bent": "bent.BentMap",
+    "thickness": "thickness.ThicknessMap",
 }
 
 

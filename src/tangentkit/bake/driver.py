@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -88,6 +88,7 @@ class Chunk:
     triangles: np.ndarray
     weights: np.ndarray
     hits: SampleHits
+    cache: dict = field(default_factory=dict)  # what two maps share (the AO rays of ao and bent)
 
 
 def _merge(first: SampleHits, again: SampleHits, rows: np.ndarray) -> SampleHits:
