@@ -14,6 +14,13 @@ MODULES = [
     "tangentkit.bake.driver",
     "tangentkit.bake.normal",
     "tangentkit.bake.procedural",
+    "tangentkit.bake.height",
+    "tangentkit.bake.position",
+    "tangentkit.bake.hemisphere",
+    "tangentkit.bake.ao",
+    "tangentkit.bake.bent",
+    "tangentkit.bake.thickness",
+    "tangentkit.bake.curvature",
     "tangentkit.raycast",
 ]
 

@@ -226,3 +226,46 @@ def test_ao_rays_are_reproducible():
     b = tk.bake(box, low, maps=("ao",), size=16, rays=16, threads=2)
     assert np.array_equal(a.maps["ao"], b.maps["ao"])
     assert 0.0 < a.maps["ao"][a.mask].min() < 1.0  # the floor occludes part of the sphere
+
+
+# ----------------------------------------------------------------------------------------------------
+# curvature
+
+
+def torus_mean_curvature(points, major, minor):
+    """Mean curvature of the ring torus at points on it: (R + 2 r cos v) / (2 r (R + r cos v)), convex positive."""
+    cos_v = (np.hypot(points[:, 0], points[:, 1]) - major) / minor
+    return (major + 2 * minor * cos_v) / (2 * minor * (major + minor * cos_v))
+
+
+@pytest.mark.parametrize(
+    "surface, expected, tolerance",
+    [
+        ("sphere", lambda p: np.full(len(p), 0.5), 4e-4),  # radius 2; 128 x 64 facets
+        ("cylinder", lambda p: np.full(len(p), 0.5), 1e-6),  # radius 1: 1 / (2 r)
+        ("torus", lambda p: torus_mean_curvature(p, 1.0, 0.35), 3e-3),
+    ],
+)
+def test_curvature_matches_the_closed_form(surface, expected, tolerance):
+    high, low = {
+        "sphere": (tk.uv_sphere(2.0, segments=128, rings=64), tk.uv_sphere(2.0, segments=16, rings=8)),
+        "cylinder": (tk.cylinder(1.0, 2.0, segments=128, rings=16), tk.cylinder(1.0, 2.0, segments=16, rings=2)),
+        "torus": (tk.torus(1.0, 0.35, segments=256, rings=128), tk.torus(1.0, 0.35, segments=32, rings=16)),
+    }[surface]
+    result = tk.bake(high, low, maps=("curvature", "position"), size=64, padding=0)
+    assert result.misses == 0
+    keep = result.mask.copy()
+    if surface == "cylinder":  # the open ends have no full vertex rings
+        keep &= np.abs(result.maps["position"][..., 2]) < 0.8
+    values = result.maps["curvature"][keep, 0].astype(np.float64)
+    truth = expected(result.maps["position"][keep].astype(np.float64))
+    assert np.ptp(truth) > 0 or surface != "torus"
+    assert np.abs(values - truth).max() < tolerance * np.abs(truth).max(), np.abs(values - truth).max()
+
+
+def test_curvature_sign_follows_the_normals():
+    from tangentkit.bake.curvature import mean_curvature
+
+    sphere = tk.uv_sphere(1.0, segments=32, rings=16)
+    inside_out = sphere.replace(normals=-sphere.normals)
+    assert np.all(mean_curvature(sphere) > 0.99) and np.all(mean_curvature(inside_out) < -0.99)

@@ -28,6 +28,7 @@ MAPS = {
     "ao": "ao.AOMap",
     "bent": "bent.BentMap",
     "thickness": "thickness.ThicknessMap",
+    "curvature": "curvature.CurvatureMap",
 }
 
 

@@ -1,0 +1,102 @@
+"""The ``curvature`` map: signed mean curvature of the high surface at each hit, 1 / mesh units.
+
+Per high vertex (welded by position, so UV seams do not cut the surface), the discrete mean
+curvature normal of Meyer et al.: ``K = (1 / 2A) sum_j (cot a_ij + cot b_ij) (x_i - x_j)`` over the
+mixed Voronoi area ``A``, and ``H = K . n / 2`` with ``n`` the high vertex normal, so a convex
+surface (a sphere of radius ``r``: ``1 / r``; a cylinder: ``1 / (2 r)``) is positive; interpolated at
+the hit. Vertices on an open boundary have no full ring: their value is not meaningful. Missed samples
+hold 0 (flagged in the miss mask). An 8/16-bit file stores ``0.5 + H / (2 C)`` (0.5 = flat), ``C``
+the 99th percentile of ``|H|`` over the map, clipped to [0, 1].
+
+References
+----------
+Meyer, M., Desbrun, M., Schröder, P., Barr, A. H. (2003). Discrete differential-geometry operators for
+triangulated 2-manifolds. Visualization and Mathematics III, 35-57.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..mesh import Mesh
+
+
+def mean_curvature(mesh: Mesh, normals: np.ndarray | None = None) -> np.ndarray:
+    """Signed mean curvature (n,) float64 at each vertex of ``mesh`` (see the module notes).
+
+    Examples
+    --------
+    >>> import numpy as np, tangentkit as tk
+    >>> from tangentkit.bake.curvature import mean_curvature
+    >>> sphere = tk.uv_sphere(2.0, segments=64, rings=32)
+    >>> round(float(np.median(mean_curvature(sphere))), 3)
+    0.5
+    """
+    from ..tangents import _weld_first
+
+    positions = np.asarray(mesh.positions, dtype=np.float64)
+    n = positions.shape[0]
+    if normals is None:
+        normals = mesh.normals if mesh.normals is not None else mesh.vertex_normals()
+    first = _weld_first(positions) if n else np.zeros(0, np.int64)
+    faces = first[mesh.faces]
+    p = positions[faces]  # (m, 3, 3)
+    twice_area = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
+    good = twice_area > 0
+    faces, p, twice_area = faces[good], p[good], twice_area[good]
+    laplacian = np.zeros((n, 3))
+    area = np.zeros(n)
+    cots = []
+    for k in range(3):  # cotangent of the angle at corner k
+        a, b = p[:, (k + 1) % 3] - p[:, k], p[:, (k + 2) % 3] - p[:, k]
+        cots.append(np.einsum("kj,kj->k", a, b) / twice_area)
+    obtuse = np.stack(cots, axis=1) < 0  # a negative cotangent: an obtuse angle
+    any_obtuse = obtuse.any(axis=1)
+    for k in range(3):
+        i, j, opposite = (k + 1) % 3, (k + 2) % 3, k
+        edge = p[:, i] - p[:, j]  # the edge opposite corner k
+        weighted = cots[opposite][:, None] * edge
+        for axis in range(3):
+            laplacian[:, axis] += np.bincount(faces[:, i], weights=weighted[:, axis], minlength=n)
+            laplacian[:, axis] -= np.bincount(faces[:, j], weights=weighted[:, axis], minlength=n)
+        # Voronoi area of corner k: (|e_kj|^2 cot at i + |e_ki|^2 cot at j) / 8, or the obtuse-triangle rule
+        to_i, to_j = p[:, i] - p[:, k], p[:, j] - p[:, k]
+        voronoi = (np.einsum("kj,kj->k", to_j, to_j) * cots[i] + np.einsum("kj,kj->k", to_i, to_i) * cots[j]) / 8.0
+        whole = twice_area / 2.0
+        mixed = np.where(~any_obtuse, voronoi, np.where(obtuse[:, k], whole / 2.0, whole / 4.0))
+        area += np.bincount(faces[:, k], weights=mixed, minlength=n)
+    unit = np.asarray(normals, dtype=np.float64)[first]
+    unit = unit / np.linalg.norm(unit, axis=1, keepdims=True).clip(1e-300)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        curvature = np.einsum("kj,kj->k", laplacian, unit) / (4.0 * area)
+    curvature = np.where(area > 0, curvature, 0.0)
+    return curvature[first]
+
+
+class CurvatureMap:
+    """See the module notes."""
+
+    name = "curvature"
+    channels = 1
+    unit = False
+    background = (0.0,)
+
+    def __init__(self, ctx) -> None:
+        self.ctx = ctx
+        high = ctx.high
+        self.vertex_curvature = mean_curvature(Mesh(high.positions, high.faces), high.normals)
+
+    def values(self, chunk) -> tuple[np.ndarray, int]:
+        hits = chunk.hits
+        tri = np.where(hits.found, hits.triangles, 0)
+        values = np.einsum("kc,kc->k", hits.barycentrics, self.vertex_curvature[self.ctx.high.faces[tri]])
+        return np.where(hits.found, values, 0.0)[:, None], 0
+
+    @staticmethod
+    def file_scale(image: np.ndarray, padded: np.ndarray) -> dict:
+        largest = float(np.percentile(np.abs(image[padded]), 99)) if padded.any() else 0.0
+        return {"C": largest if largest > 0 else 1.0}
+
+    @staticmethod
+    def to_file(image: np.ndarray, scale: dict) -> np.ndarray:
+        return np.clip(0.5 + image / (2.0 * scale["C"]), 0.0, 1.0)
