@@ -396,6 +396,27 @@ def test_cli_bake_writes_map_glb_and_miss_map(scene_files, tmp_path, capsys):
     assert back.tangents is not None and back.n_faces == 2 * 16 * 8
 
 
+def test_cli_bake_several_maps_by_suffix_and_by_pattern(scene_files, tmp_path, capsys):
+    import json
+
+    out = tmp_path / "low.png"
+    code = cli("bake", scene_files / "high.ply", scene_files / "low.obj", "-o", out, "--size", 32, "--maps", "normal,ao,height", "--rays", 8)
+    assert code == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["low.png", "low_ao.png", "low_height.json", "low_height.png"]
+    line = capsys.readouterr().out
+    scale = json.loads((tmp_path / "low_height.json").read_text())
+    assert scale["map"] == "height" and scale["image"] == "low_height.png" and f"height H {scale['scale']['H']:.4g}" in line
+    assert tk.read_image(tmp_path / "low_ao.png").shape == (32, 32, 1)
+    # the height file holds (height / H + 1) / 2: read back, it is the EXR's height to 16-bit rounding
+    exr = tmp_path / "exr"
+    exr.mkdir()
+    assert cli("bake", scene_files / "high.ply", scene_files / "low.obj", "-o", exr / "{map}.exr", "--size", 32, "--maps", "height,normal") == 0
+    assert sorted(p.name for p in exr.iterdir()) == ["height.exr", "normal.exr"]
+    height = tk.read_image(exr / "height.exr")
+    stored = tk.read_image(tmp_path / "low_height.png")
+    np.testing.assert_allclose((2 * stored - 1) * scale["scale"]["H"], height, atol=scale["scale"]["H"] / 65535 + 1e-7)
+
+
 def test_cli_bake_exr_and_8_bit(scene_files, tmp_path):
     assert cli("bake", scene_files / "high.ply", scene_files / "low.obj", "-o", tmp_path / "map.exr", "--size", 32) == 0
     assert cli("bake", scene_files / "high.ply", scene_files / "low.obj", "-o", tmp_path / "map.png", "--size", 32, "--bits", 8) == 0
@@ -413,6 +434,9 @@ def test_cli_bake_exr_and_8_bit(scene_files, tmp_path):
         (("low.obj", "low.obj", "--size", "0"), r"argument --size: must be a positive integer, got '0'"),
         (("low.obj", "low.obj", "--size", "abc"), r"argument --size: must be a positive integer, got 'abc'"),
         (("low.obj", "low.obj", "--space", "object", "--glb", "x.glb"), r"--glb needs a tangent-space map"),
+        (("low.obj", "low.obj", "--maps", "normal,shiny"), r"argument --maps: unknown map 'shiny'; known maps: normal, height, position, ao"),
+        (("low.obj", "low.obj", "--maps", "ao", "--glb", "x.glb"), r"--glb needs the normal map among --maps, got ao"),
+        (("low.obj", "low.obj", "--maps", "normal,ao", "--miss-map", "map_ao.png"), r"the ao map and --miss-map would both write .*map_ao\.png"),
     ],
 )
 def test_cli_bake_bad_input_exits_2_without_output(scene_files, tmp_path, capsys, arguments, message):
@@ -423,7 +447,8 @@ def test_cli_bake_bad_input_exits_2_without_output(scene_files, tmp_path, capsys
     files = [scene_files / a if a.endswith((".obj", ".ply")) else a for a in arguments]
     if "--size" not in arguments:
         files += ["--size", "16"]
-    with pytest.raises(SystemExit) if "argument --size" in message else _no_raise() as caught:
+    files = [tmp_path / a if isinstance(a, str) and a.endswith(".png") else a for a in files]
+    with pytest.raises(SystemExit) if "argument --" in message else _no_raise() as caught:
         code = cli("bake", *files, "-o", tmp_path / "map.png")
     code = caught.value.code if caught is not None and hasattr(caught, "value") else code
     assert code == 2

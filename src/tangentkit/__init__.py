@@ -46,6 +46,8 @@ _LAZY = {
     "interpolate_frames": "tangentspace",
     "rasterize_uv": "raster",
     "UVRaster": "raster",
+    "bake": "bake",
+    "BakedMaps": "bake",
     "bake_normal_map": "bake",
     "BakeResult": "bake",
     "dilate": "bake",
@@ -79,7 +81,9 @@ def __getattr__(name: str):
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'tangentkit' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    value = importlib.import_module(f".{module}", __name__)
+    if name != module:  # tangentkit.bake is the package, which calls bake() when called
+        value = getattr(value, name)
     globals()[name] = value
     return value
 

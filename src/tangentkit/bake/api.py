@@ -125,8 +125,9 @@ class BakedMaps:
         """One line: size, maps, covered texels, misses, scales, time."""
         h, w = self.mask.shape
         scales = "".join(f", {name} {key} {_number(value)}" for name, scale in self.scales.items() for key, value in scale.items())
+        names = [f"{self.space}-space {name}" if name in ("normal", "bent") else name for name in self.maps]
         line = (
-            f"baked {w}x{h} {', '.join(self.maps)}: {self.texels} texels, {self.misses} missed "
+            f"baked {w}x{h} {', '.join(names)}: {self.texels} texels, {self.misses} missed "
             f"({100 * self.miss_ratio:.3g}%), {self.rays} rays{scales}, {self.timings.get('total', 0.0):.2f} s"
         )
         if self.miss_ratio > 0.5:

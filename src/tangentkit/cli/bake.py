@@ -1,4 +1,4 @@
-"""``tangentkit bake HIGH LOW -o OUT``: bake a high mesh's normals into the low mesh's normal map."""
+"""``tangentkit bake HIGH LOW -o OUT [--maps normal,ao,...]``: bake maps of a high mesh into the low mesh's UV layout."""
 
 from __future__ import annotations
 
@@ -38,22 +38,49 @@ def distance(text: str) -> float:
     return value
 
 
+def map_names(text: str) -> tuple[str, ...]:
+    """``--maps``: comma-separated names of known maps."""
+    from ..bake import MAPS
+
+    names = tuple(name.strip() for name in text.split(",") if name.strip())
+    unknown = [name for name in names if name not in MAPS]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"unknown map {unknown[0]!r}; known maps: {', '.join(MAPS)}" if unknown else f"names no map; known maps: {', '.join(MAPS)}")
+    if len(set(names)) != len(names):
+        raise argparse.ArgumentTypeError(f"names a map twice, got {text!r}")
+    return names
+
+
+def output_paths(output: Path, maps: tuple[str, ...]) -> dict:
+    """The file of each map: ``{map}`` in OUTPUT is the pattern for every map; otherwise the first map is
+    OUTPUT and every other one ``<stem>_<map><ext>`` beside it."""
+    if "{map}" in str(output):
+        return {name: Path(str(output).replace("{map}", name)) for name in maps}
+    return {name: output if i == 0 else output.with_name(f"{output.stem}_{name}{output.suffix}") for i, name in enumerate(maps)}
+
+
 def register(subparsers) -> None:
-    from ..bake import DEFAULT_PADDING
+    from ..bake import DEFAULT_PADDING, MAPS
 
     parser = subparsers.add_parser(
         "bake",
-        help="bake a high-poly mesh's normals into a normal map of a low-poly mesh with UVs",
+        help="bake a high-poly mesh's normals (and AO, height, ...) into maps of a low-poly mesh with UVs",
         description=(
-            "Bake HIGH's normals into a normal map of LOW's UV layout, encoded in LOW's MikkTSpace "
-            "tangent frames (or in object space). Rays start FRONT outside the low surface and run back "
+            "Bake maps of HIGH into LOW's UV layout from one pass of rays: the normal map encoded in LOW's "
+            "MikkTSpace tangent frames (or in object space), and with --maps any of "
+            f"{', '.join(MAPS)}. Rays start FRONT outside the low surface and run back "
             "through it for at most FRONT + REAR; the first high-poly hit is taken."
         ),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("high", type=Path, help="high-poly mesh (OBJ, PLY, glTF, GLB)")
     parser.add_argument("low", type=Path, help="low-poly mesh with UVs (OBJ, PLY, glTF, GLB)")
-    parser.add_argument("-o", "--output", type=Path, required=True, help="normal map to write: .png, .tif (8/16 bit) or .exr (float)")
+    parser.add_argument(
+        "-o", "--output", type=Path, required=True,
+        help="map to write: .png, .tif (8/16 bit) or .exr (float); with several --maps, {map} in it is replaced by each "
+        "map's name, else maps after the first are written as <stem>_<map><ext>",
+    )
+    parser.add_argument("--maps", type=map_names, default=("normal",), help=f"comma-separated maps to bake, of {', '.join(MAPS)}")
     parser.add_argument("--size", type=positive_int, required=True, help="map size in texels (N x N)")
     parser.add_argument("--samples", type=positive_int, default=1, help="samples per texel and axis (S x S rays per texel)")
     parser.add_argument("--front", type=distance, default=None, help="ray start outside the low surface, in mesh units; None: 1.5x the measured high-low gap")
@@ -65,27 +92,48 @@ def register(subparsers) -> None:
     parser.add_argument("--bits", type=int, choices=(8, 16), default=16, help="bit depth of PNG and TIFF maps")
     parser.add_argument("--glb", type=Path, default=None, help="also write LOW with its tangents and the map as normal texture (.glb)")
     parser.add_argument("--miss-map", type=Path, default=None, help="also write a mask image: 1 where a texel's rays all missed")
+    parser.add_argument("--rays", type=positive_int, default=64, help="further rays per sample of ao, bent and thickness")
+    parser.add_argument("--max-distance", type=distance, default=None, help="longest occluder distance of ao and bent, in mesh units; None: unlimited")
+    parser.add_argument("--cone", type=float, default=90.0, help="half-angle (degrees) of thickness's cone about the inward normal")
     parser.add_argument("--threads", type=positive_int, default=None, help="threads to cast with; None: all cores")
     parser.set_defaults(run=run)
 
 
 def run(args) -> int:
+    import json
+
     import numpy as np
 
     from .._errors import FileFormatError, OptionError
-    from ..bake import BakeWarning, bake_normal_map, corner_mesh
+    from ..bake import BakeWarning, bake, corner_mesh
     from ..io import IMAGE_FORMATS, _suffix, atomic_path, load, save, write_image
 
     # check every output before the (long) bake
-    _suffix(args.output, IMAGE_FORMATS, "image")
+    maps = tuple(args.maps)
+    paths = output_paths(args.output, maps)
+    for path in paths.values():
+        _suffix(path, IMAGE_FORMATS, "image")
     if args.miss_map is not None:
         _suffix(args.miss_map, IMAGE_FORMATS, "image")
     if args.glb is not None:
         _suffix(args.glb, (".glb", ".gltf"), "glTF")
+        if "normal" not in maps:
+            raise OptionError(f"--glb needs the normal map among --maps, got {','.join(maps)}")
         if args.space != "tangent":
             raise OptionError("--glb needs a tangent-space map (glTF normal textures are tangent space), got --space object")
-    for path in (args.output, args.miss_map, args.glb):
-        if path is not None and not (path.parent if str(path.parent) else Path(".")).is_dir():
+    scaled = {name: paths[name].with_suffix(".json") for name in maps if _has_scale(name) and paths[name].suffix.lower() != ".exr"}
+    labelled = [(f"the {name} map", path) for name, path in paths.items()]
+    labelled += [(f"the {name} map's scale", path) for name, path in scaled.items()]
+    labelled += [(option, path) for option, path in (("--miss-map", args.miss_map), ("--glb", args.glb)) if path is not None]
+    seen = {}
+    for label, path in labelled:
+        key = path.resolve()
+        if key in seen:
+            raise OptionError(f"{seen[key]} and {label} would both write {path}; give each its own file (-o with {{map}} names one per map)")
+        seen[key] = label
+    outputs = [path for _, path in labelled]
+    for path in outputs:
+        if not (path.parent if str(path.parent) else Path(".")).is_dir():
             raise FileFormatError(f"cannot write {path}: folder {path.parent} does not exist")
 
     low = load(args.low)
@@ -96,9 +144,10 @@ def run(args) -> int:
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        result = bake_normal_map(
+        result = bake(
             high,
             low,
+            maps=maps,
             size=args.size,
             samples=args.samples,
             front=args.front,
@@ -107,6 +156,9 @@ def run(args) -> int:
             space=args.space,
             y=args.y,
             padding=args.padding,
+            rays=args.rays,
+            max_distance=args.max_distance,
+            cone=args.cone,
             threads=args.threads,
             progress=True,
         )
@@ -120,19 +172,30 @@ def run(args) -> int:
             f"(front {result.front:.4g}, rear {result.rear:.4g}; try larger --front/--rear); nothing written"
         )
 
-    bits = None if args.output.suffix.lower() == ".exr" else args.bits
     with contextlib.ExitStack() as stack:  # every output appears together, or none
-        temporary = stack.enter_context(atomic_path(args.output))
-        write_image(temporary, result.image, bits=bits)
+        for name, path in paths.items():
+            exr = path.suffix.lower() == ".exr"
+            temporary = stack.enter_context(atomic_path(path))
+            write_image(temporary, result.maps[name] if exr else result.file_image(name), bits=None if exr else args.bits)
+            if name in scaled:  # what an 8/16-bit file's values mean
+                temporary = stack.enter_context(atomic_path(scaled[name]))
+                temporary.write_text(json.dumps({"map": name, "image": path.name, "scale": result.scales[name]}, indent=2) + "\n")
         if args.miss_map is not None:
             temporary = stack.enter_context(atomic_path(args.miss_map))
             write_image(temporary, result.miss_mask.astype(np.float32), bits=None if args.miss_map.suffix.lower() == ".exr" else 8)
         if args.glb is not None:
-            texture = result.image.copy()
+            texture = result.maps["normal"].copy()
             if args.y == "-":  # glTF normal textures are +Y
                 texture[..., 1] = 1.0 - texture[..., 1]
             temporary = stack.enter_context(atomic_path(args.glb))
             save(corner_mesh(low, result.tangents), temporary, normal_map=texture)
-    written = ", ".join(str(p) for p in (args.output, args.miss_map, args.glb) if p is not None)
+    written = ", ".join(str(p) for p in outputs)
     print(f"{result.summary()} -> {written}")
     return 0
+
+
+def _has_scale(name: str) -> bool:
+    """Whether map ``name``'s 8/16-bit file needs a scale to be read back (written to a JSON beside it)."""
+    from ..bake.api import _map_classes
+
+    return hasattr(_map_classes((name,))[0], "to_file") and hasattr(_map_classes((name,))[0], "file_scale")
