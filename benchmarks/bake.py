@@ -20,9 +20,15 @@ For each map size it prints:
 Blender runs as a subprocess of ``$TANGENTKIT_BLENDER_PYTHON`` (default ``/tmp/bpyvenv/bin/python`` when it
 exists); without it the Blender columns are skipped with a note.
 
+The fixed cost (``--fixed-cost N``): N fresh ``tangentkit bake`` processes on a 2-triangle pair at
+64x64 (files written by ``tangentkit.save``), numba cache warm, process wall time; with
+``--compare-src OLD/src`` they alternate with processes running another source tree (each process
+gets ``PYTHONPATH`` set to one tree), so a change's fixed cost is measured against its base in one run.
+
 Usage::
 
     PYTHONPATH=src python benchmarks/bake.py [--sizes 1024 2048 4096] [--high 1140 570] [--samples 1]
+    PYTHONPATH=src python benchmarks/bake.py --fixed-cost 10 [--compare-src /path/to/base/src]
 """
 
 from __future__ import annotations
@@ -119,6 +125,38 @@ def raw_embree_rate(caster, low, front, rear, size, samples, threads):
     return len(points) / (time.perf_counter() - begin)
 
 
+def fixed_cost(count: int, compare: str | None) -> None:
+    """Wall time of fresh ``tangentkit bake`` processes on a 2-triangle pair at 64x64 (see the module notes)."""
+    import statistics
+    import sys
+
+    folder = Path(tempfile.mkdtemp(prefix="tangentkit-fixed-"))
+    square = tk.Mesh([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], [[0, 1, 2], [0, 2, 3]], normals=[[0, 0, 1]] * 4, uvs=[[0, 0], [1, 0], [1, 1], [0, 1]])
+    tk.save(square, folder / "low.obj")
+    tk.save(square, folder / "high.obj")
+    trees = {"this": str(Path(tk.__file__).resolve().parents[1])}
+    if compare:
+        trees["compare"] = str(Path(compare).resolve())
+    times = {name: [] for name in trees}
+    for i in range(count + 1):  # the first round warms the numba caches and the file cache; not kept
+        for name, tree in trees.items():
+            env = dict(os.environ, PYTHONPATH=tree)
+            begin = time.perf_counter()
+            done = subprocess.run([sys.executable, "-m", "tangentkit", "bake", str(folder / "high.obj"), str(folder / "low.obj"),
+                                   "-o", str(folder / f"{name}.png"), "--size", "64"], env=env, capture_output=True, text=True)
+            wall = time.perf_counter() - begin
+            if done.returncode:
+                raise SystemExit(f"{name} failed: {done.stderr.strip()[-300:]}")
+            if i:
+                times[name].append(wall)
+    print(f"# fixed cost {time.strftime('%Y-%m-%d %H:%M')}: {count} fresh `tangentkit bake` processes per tree, 2 triangles at 64x64, interleaved")
+    print("| source | min s | median s | max s |")
+    print("|---|---|---|---|")
+    for name, tree in trees.items():
+        values = times[name]
+        print(f"| {name} ({tree}) | {min(values):.2f} | {statistics.median(values):.2f} | {max(values):.2f} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[1024, 2048, 4096])
@@ -127,7 +165,12 @@ def main() -> None:
     parser.add_argument("--points", type=int, default=200_000, help="evaluation points for the accuracy columns")
     parser.add_argument("--repeat", type=int, default=2, help="runs of each baker per size (alternating order); fastest kept")
     parser.add_argument("--warm-memory", type=float, default=4.0, help="GB of memory to touch before timing")
+    parser.add_argument("--fixed-cost", type=int, default=0, help="time this many fresh 2-triangle bake processes instead")
+    parser.add_argument("--compare-src", default=None, help="with --fixed-cost: another source tree to alternate with")
     args = parser.parse_args()
+    if args.fixed_cost:
+        fixed_cost(args.fixed_cost, args.compare_src)
+        return
     threads = os.cpu_count() or 1
     blender = blender_python()
 

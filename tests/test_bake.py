@@ -564,3 +564,14 @@ def test_the_bake_package_is_callable_as_the_bake_function():
     low = plane(2)
     result = tangentkit.bake(low, low, maps=("normal",), size=8)
     np.testing.assert_allclose(result.maps["normal"][result.mask], np.broadcast_to([0.5, 0.5, 1.0], (result.texels, 3)), atol=1e-6)
+
+
+def test_check_uses_the_face_normal_for_zero_high_normals_and_warns_once():
+    low = plane(4)
+    high = plane(8, z=-0.05)
+    high = high.replace(normals=np.zeros_like(high.normals))  # every high normal zero: the faces' +z
+    image = np.full((16, 16, 3), [0.5, 0.5, 1.0], np.float32)
+    with pytest.warns(tk.DegenerateGeometryWarning, match="zero-length or cancelling normal") as caught:
+        result = tk.check_normal_map(high, low, image, views=1, size=32, tangents=mikktspace(low))
+    assert len([w for w in caught if issubclass(w.category, tk.DegenerateGeometryWarning)]) == 1
+    assert result.texel_hits == 1.0 and result.texel_mean_angle < 1e-4

@@ -24,7 +24,7 @@ from typing import Literal
 import numpy as np
 
 from ._errors import MeshError, OptionError
-from ._validate import image_size
+from ._validate import image_size, warn_degenerate
 from .mesh import Mesh
 
 __all__ = ["check_normal_map", "CheckResult"]
@@ -323,7 +323,7 @@ def check_normal_map(
     # the texel and view rays are the baker's (its directions, its default extents, its cast)
     rays = RayModel.of(low, _vertex_normals(low), caster=high_surface.caster, front=front, rear=rear)
     front, rear = rays.front, rays.rear
-    high_rays = (rays, high_surface.caster, HighSurface.of(high))
+    high_rays = (rays, high_surface.caster, HighSurface.of(high), [])  # the last item collects fallback counts
     low_surface = _Surface(low, tangents=tangents, need_uvs=True, need_tangents=True, caster=RayCaster(low))
     # level 0 only: the high mesh is point-sampled per ray too, so fine detail is compared as it is,
     # not blurred on one side (with samples > 1 both sides average their sample normals alike)
@@ -367,6 +367,7 @@ def check_normal_map(
     difference_values = np.concatenate(differences)
 
     texel_angles, covered = _texel_angles(high_rays, low, low_surface, map_image, y, rasterize_uv, progress, _progress)
+    warn_degenerate(sum(high_rays[3]), "rays or hits had a zero-length or cancelling normal", "the face's geometric normal used")
     texel_values = texel_angles[~np.isnan(texel_angles)]
     texel_coverage = float(covered.mean())
     texel_hits = float(texel_values.size / covered.sum()) if covered.any() else 0.0
@@ -431,15 +432,18 @@ def check_normal_map(
 def _high_normals(high_rays, triangles, barycentrics):
     """The high normal a baker's ray finds for low surface points, and which rays found one.
 
-    ``high_rays`` is (RayModel, RayCaster, HighSurface): the baker's ray model and cast
-    (:func:`tangentkit.bake.rays.cast_samples`), with its fallbacks for degenerate normals. Points with
+    ``high_rays`` is (RayModel, RayCaster, HighSurface, list): the baker's ray model and cast
+    (:func:`tangentkit.bake.rays.cast_samples`), with its fallbacks for degenerate normals (their
+    counts are appended to the list). Points with
     ``triangles == -1`` (nothing there) find nothing.
     """
     from .bake.rays import cast_samples
 
+    model, caster, surface, fallbacks = high_rays
     triangles = np.asarray(triangles)
     valid = np.flatnonzero(triangles >= 0)
-    hits = cast_samples(*high_rays, triangles[valid], np.asarray(barycentrics)[valid])
+    hits = cast_samples(model, caster, surface, triangles[valid], np.asarray(barycentrics)[valid])
+    fallbacks.append(hits.fallbacks)
     found = np.zeros(triangles.shape[0], dtype=bool)
     found[valid] = hits.found
     return hits.normals[hits.found], found
