@@ -35,8 +35,8 @@ class Layout:
     texels: np.ndarray  # (k,) int64 flat texel of each raster sample, sorted
     triangles: np.ndarray  # (k,) int64
     barycentrics: np.ndarray  # (k, 3) float64, the rasterizer's (clamped into the triangle)
-    aimed: np.ndarray  # (k, 3) float64, the same with border entries re-aimed at their texel centre
-    replaced: np.ndarray  # sorted indices of the re-aimed entries
+    replaced: np.ndarray  # sorted indices of the border entries re-aimed at their texel centre
+    replacement: np.ndarray  # (r, 3) float64, their barycentrics there
     extra_texels: np.ndarray  # extension rings outside the charts
     extra_triangles: np.ndarray
     extra_barycentrics: np.ndarray
@@ -67,12 +67,10 @@ def layout(uvs: np.ndarray, faces: np.ndarray, height: int, width: int, *, sampl
     replaced, replacement, extra_texels, extra_triangles, extra_barycentrics = extend(raster, uvs, faces, min(EXTEND_RINGS, padding))
     texels = np.ascontiguousarray(raster.texels, dtype=np.int64)
     barycentrics = np.ascontiguousarray(raster.barycentrics, dtype=np.float64)
-    aimed = barycentrics.copy()
-    aimed[replaced] = replacement
     items = [(False, a, b) for a, b in _chunks(texels, CHUNK)]
     items += [(True, a, min(a + CHUNK, extra_texels.size)) for a in range(0, extra_texels.size, CHUNK)]
     return Layout(
-        height, width, texels, np.ascontiguousarray(raster.triangles, dtype=np.int64), barycentrics, aimed, replaced,
+        height, width, texels, np.ascontiguousarray(raster.triangles, dtype=np.int64), barycentrics, replaced, replacement,
         extra_texels, extra_triangles, extra_barycentrics, np.asarray(raster.counts) > 0, int(raster.overlaps), items,
     )
 
@@ -108,16 +106,18 @@ def _cast_item(item, lay: Layout, source):
     if extension:
         triangles, weights = lay.extra_triangles[begin:end], lay.extra_barycentrics[begin:end]
         return lay.extra_texels[begin:end], Chunk(triangles, weights, source(triangles, weights))
-    triangles, weights = lay.triangles[begin:end], lay.aimed[begin:end]
-    hits = source(triangles, weights)
+    triangles, weights = lay.triangles[begin:end], lay.barycentrics[begin:end]
     first, last = np.searchsorted(lay.replaced, [begin, end])
     local = lay.replaced[first:last] - begin
+    if local.size:  # a copy only for the chunks that have border entries
+        weights = weights.copy()
+        weights[local] = lay.replacement[first:last]
+    hits = source(triangles, weights)
     retry = local[~hits.found[local]]
     if retry.size:
         closest = lay.barycentrics[begin:end][retry]
         hits = _merge(hits, source(np.ascontiguousarray(triangles[retry]), np.ascontiguousarray(closest)), retry)
-        weights = weights.copy()
-        weights[retry] = closest
+        weights[retry] = closest  # (a copy already: retried entries are border entries)
     return lay.texels[begin:end], Chunk(triangles, weights, hits)
 
 
