@@ -373,3 +373,43 @@ def mean_distance(primitives, tfar, lift, count, offset, scale, out):
                 t = np.float64(tfar[j]) / scale
                 total += np.sqrt(t * t + 2.0 * t * e * lift[j] + e * e)
         out[i] = total / n if n > 0 else 0.0
+
+
+@njit(cache=True, nogil=True)
+def curvature_sums(positions, faces, laplacian, area):
+    """Per vertex, add each face's cotangent-weighted edges ``sum (cot a + cot b) (x_i - x_j)`` into
+    ``laplacian`` (n, 3) and its mixed Voronoi area into ``area`` (n,) (Meyer et al. 2003); zero-area
+    faces are skipped. ``faces`` index the welded vertices."""
+    for f in range(faces.shape[0]):
+        i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+        ax, ay, az = positions[i1, 0] - positions[i0, 0], positions[i1, 1] - positions[i0, 1], positions[i1, 2] - positions[i0, 2]
+        bx, by, bz = positions[i2, 0] - positions[i0, 0], positions[i2, 1] - positions[i0, 1], positions[i2, 2] - positions[i0, 2]
+        cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+        twice = np.sqrt(cx * cx + cy * cy + cz * cz)
+        if not twice > 0:
+            continue
+        corner = (i0, i1, i2)
+        cots = np.empty(3)
+        for k in range(3):
+            p, q, r = corner[k], corner[(k + 1) % 3], corner[(k + 2) % 3]
+            ux, uy, uz = positions[q, 0] - positions[p, 0], positions[q, 1] - positions[p, 1], positions[q, 2] - positions[p, 2]
+            vx, vy, vz = positions[r, 0] - positions[p, 0], positions[r, 1] - positions[p, 1], positions[r, 2] - positions[p, 2]
+            cots[k] = (ux * vx + uy * vy + uz * vz) / twice
+        obtuse = cots[0] < 0 or cots[1] < 0 or cots[2] < 0
+        for k in range(3):
+            p, q, r = corner[k], corner[(k + 1) % 3], corner[(k + 2) % 3]
+            # the edge q - r is opposite corner k
+            ex, ey, ez = positions[q, 0] - positions[r, 0], positions[q, 1] - positions[r, 1], positions[q, 2] - positions[r, 2]
+            w = cots[k]
+            laplacian[q, 0] += w * ex
+            laplacian[q, 1] += w * ey
+            laplacian[q, 2] += w * ez
+            laplacian[r, 0] -= w * ex
+            laplacian[r, 1] -= w * ey
+            laplacian[r, 2] -= w * ez
+            if obtuse:
+                area[p] += twice / 4.0 if cots[k] < 0 else twice / 8.0
+            else:
+                tqx, tqy, tqz = positions[q, 0] - positions[p, 0], positions[q, 1] - positions[p, 1], positions[q, 2] - positions[p, 2]
+                trx, try_, trz = positions[r, 0] - positions[p, 0], positions[r, 1] - positions[p, 1], positions[r, 2] - positions[p, 2]
+                area[p] += ((trx * trx + try_ * try_ + trz * trz) * cots[(k + 1) % 3] + (tqx * tqx + tqy * tqy + tqz * tqz) * cots[(k + 2) % 3]) / 8.0

@@ -33,38 +33,17 @@ def mean_curvature(mesh: Mesh, normals: np.ndarray | None = None) -> np.ndarray:
     0.5
     """
     from ..tangents import _weld_first
+    from ._kernels import curvature_sums
+    from .rays import frozen
 
     positions = np.asarray(mesh.positions, dtype=np.float64)
     n = positions.shape[0]
     if normals is None:
         normals = mesh.normals if mesh.normals is not None else mesh.vertex_normals()
     first = _weld_first(positions) if n else np.zeros(0, np.int64)
-    faces = first[mesh.faces]
-    p = positions[faces]  # (m, 3, 3)
-    twice_area = np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1)
-    good = twice_area > 0
-    faces, p, twice_area = faces[good], p[good], twice_area[good]
     laplacian = np.zeros((n, 3))
     area = np.zeros(n)
-    cots = []
-    for k in range(3):  # cotangent of the angle at corner k
-        a, b = p[:, (k + 1) % 3] - p[:, k], p[:, (k + 2) % 3] - p[:, k]
-        cots.append(np.einsum("kj,kj->k", a, b) / twice_area)
-    obtuse = np.stack(cots, axis=1) < 0  # a negative cotangent: an obtuse angle
-    any_obtuse = obtuse.any(axis=1)
-    for k in range(3):
-        i, j, opposite = (k + 1) % 3, (k + 2) % 3, k
-        edge = p[:, i] - p[:, j]  # the edge opposite corner k
-        weighted = cots[opposite][:, None] * edge
-        for axis in range(3):
-            laplacian[:, axis] += np.bincount(faces[:, i], weights=weighted[:, axis], minlength=n)
-            laplacian[:, axis] -= np.bincount(faces[:, j], weights=weighted[:, axis], minlength=n)
-        # Voronoi area of corner k: (|e_kj|^2 cot at i + |e_ki|^2 cot at j) / 8, or the obtuse-triangle rule
-        to_i, to_j = p[:, i] - p[:, k], p[:, j] - p[:, k]
-        voronoi = (np.einsum("kj,kj->k", to_j, to_j) * cots[i] + np.einsum("kj,kj->k", to_i, to_i) * cots[j]) / 8.0
-        whole = twice_area / 2.0
-        mixed = np.where(~any_obtuse, voronoi, np.where(obtuse[:, k], whole / 2.0, whole / 4.0))
-        area += np.bincount(faces[:, k], weights=mixed, minlength=n)
+    curvature_sums(frozen(positions), np.ascontiguousarray(first[mesh.faces], dtype=np.int64), laplacian, area)
     unit = np.asarray(normals, dtype=np.float64)[first]
     unit = unit / np.linalg.norm(unit, axis=1, keepdims=True).clip(1e-300)
     with np.errstate(invalid="ignore", divide="ignore"):
