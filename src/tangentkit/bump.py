@@ -387,8 +387,10 @@ def procedural_bump(
     _sign_y(y)
     corner_tangents = np.ascontiguousarray(_corner_tangents(mesh, tangents), dtype=np.float64)
 
+    shrink = max(abs(depth), 1.0)  # N + a sin(b p) divided by max(a, 1): no depth up to the float range overflows
+
     def bumped(points, normals):
-        return normals + depth * np.sin(frequency * points)
+        return normals / shrink + (depth / shrink) * np.sin(frequency * points)
 
     # the baker's driver: its layout, supersampling, chart-border extension and padding
     image, _, singular = surface_normal_map(
