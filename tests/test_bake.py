@@ -171,8 +171,8 @@ def test_bake_pads_every_chart():
                 out |= padded[di : di + 128, dj : dj + 128]
         return out
 
-    # every texel within 3 rings holds data; the 2 rings baked past the border may add 2 more
-    assert result.padded[near(3)].all() and not result.padded[~near(5)].any()
+    # every texel within 3 rings holds data (2 rings baked past the border, 1 of dilation), no texel beyond
+    assert result.padded[near(3)].all() and not result.padded[~near(3)].any()
     assert np.allclose(result.image[~result.padded], [0.5, 0.5, 1.0])
     assert np.allclose(np.linalg.norm(2 * result.image[result.padded] - 1, axis=1), 1.0, atol=1e-5)
 
@@ -396,6 +396,27 @@ def test_cli_bake_writes_map_glb_and_miss_map(scene_files, tmp_path, capsys):
     assert back.tangents is not None and back.n_faces == 2 * 16 * 8
 
 
+def test_cli_bake_several_maps_by_suffix_and_by_pattern(scene_files, tmp_path, capsys):
+    import json
+
+    out = tmp_path / "low.png"
+    code = cli("bake", scene_files / "high.ply", scene_files / "low.obj", "-o", out, "--size", 32, "--maps", "normal,ao,height", "--rays", 8)
+    assert code == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["low.png", "low_ao.png", "low_height.json", "low_height.png"]
+    line = capsys.readouterr().out
+    scale = json.loads((tmp_path / "low_height.json").read_text())
+    assert scale["map"] == "height" and scale["image"] == "low_height.png" and f"height H {scale['scale']['H']:.4g}" in line
+    assert tk.read_image(tmp_path / "low_ao.png").shape == (32, 32, 1)
+    # the height file holds (height / H + 1) / 2: read back, it is the EXR's height to 16-bit rounding
+    exr = tmp_path / "exr"
+    exr.mkdir()
+    assert cli("bake", scene_files / "high.ply", scene_files / "low.obj", "-o", exr / "{map}.exr", "--size", 32, "--maps", "height,normal") == 0
+    assert sorted(p.name for p in exr.iterdir()) == ["height.exr", "normal.exr"]
+    height = tk.read_image(exr / "height.exr")
+    stored = tk.read_image(tmp_path / "low_height.png")
+    np.testing.assert_allclose((2 * stored - 1) * scale["scale"]["H"], height, atol=scale["scale"]["H"] / 65535 + 1e-7)
+
+
 def test_cli_bake_exr_and_8_bit(scene_files, tmp_path):
     assert cli("bake", scene_files / "high.ply", scene_files / "low.obj", "-o", tmp_path / "map.exr", "--size", 32) == 0
     assert cli("bake", scene_files / "high.ply", scene_files / "low.obj", "-o", tmp_path / "map.png", "--size", 32, "--bits", 8) == 0
@@ -413,6 +434,9 @@ def test_cli_bake_exr_and_8_bit(scene_files, tmp_path):
         (("low.obj", "low.obj", "--size", "0"), r"argument --size: must be a positive integer, got '0'"),
         (("low.obj", "low.obj", "--size", "abc"), r"argument --size: must be a positive integer, got 'abc'"),
         (("low.obj", "low.obj", "--space", "object", "--glb", "x.glb"), r"--glb needs a tangent-space map"),
+        (("low.obj", "low.obj", "--maps", "normal,shiny"), r"argument --maps: unknown map 'shiny'; known maps: normal, height, position, ao"),
+        (("low.obj", "low.obj", "--maps", "ao", "--glb", "x.glb"), r"--glb needs the normal map among --maps, got ao"),
+        (("low.obj", "low.obj", "--maps", "normal,ao", "--miss-map", "map_ao.png"), r"the ao map and --miss-map would both write .*map_ao\.png"),
     ],
 )
 def test_cli_bake_bad_input_exits_2_without_output(scene_files, tmp_path, capsys, arguments, message):
@@ -423,7 +447,8 @@ def test_cli_bake_bad_input_exits_2_without_output(scene_files, tmp_path, capsys
     files = [scene_files / a if a.endswith((".obj", ".ply")) else a for a in arguments]
     if "--size" not in arguments:
         files += ["--size", "16"]
-    with pytest.raises(SystemExit) if "argument --size" in message else _no_raise() as caught:
+    files = [tmp_path / a if isinstance(a, str) and a.endswith(".png") else a for a in files]
+    with pytest.raises(SystemExit) if "argument --" in message else _no_raise() as caught:
         code = cli("bake", *files, "-o", tmp_path / "map.png")
     code = caught.value.code if caught is not None and hasattr(caught, "value") else code
     assert code == 2
@@ -484,3 +509,73 @@ def test_cli_bake_warns_about_overlapping_uvs_and_bakes(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "warning: the low mesh's UVs overlap" in captured.err and "8x8" in captured.out
     assert (tmp_path / "map.png").is_file()
+
+
+# ----------------------------------------------------------------------------------------------------
+# degenerate normals, kernels
+
+
+def test_zero_length_high_normals_use_the_face_normal_counted_once():
+    low = plane(4)
+    high = plane(8, z=-0.05)
+    normals = np.array(high.normals)
+    normals[:] = 0.0  # every high normal zero: each hit takes its face's geometric normal, +z
+    high = high.replace(normals=normals)
+    with pytest.warns(tk.DegenerateGeometryWarning, match=r"zero-length or cancelling normal") as caught:
+        result = tk.bake_normal_map(high, low, size=16, tangents=mikktspace(low), padding=0)
+    assert len(caught) == 1
+    assert result.misses == 0
+    assert result.fallbacks >= result.texels
+    np.testing.assert_allclose(result.image[result.mask], np.broadcast_to([0.5, 0.5, 1.0], (result.texels, 3)), atol=1e-6)
+
+
+def test_zero_length_low_normals_cast_along_the_face_normal():
+    low = plane(4)
+    normals = np.array(low.normals)
+    normals[:] = 0.0  # no ray direction anywhere: the rays follow the low faces' normals (+z)
+    low = low.replace(normals=normals)
+    high = plane(8, z=-0.05, normal=tilted)
+    tangents = np.tile([1.0, 0.0, 0.0, 1.0], (3 * low.n_faces, 1))
+    with pytest.warns(tk.DegenerateGeometryWarning, match=r"samples were degenerate"):
+        result = tk.bake_normal_map(high, low, size=16, tangents=tangents, padding=0, front=0.1, rear=0.1, space="object")
+    assert result.misses == 0
+    # straight down along -z: the hit's x equals the texel's u, and the map holds the tilted high normal there
+    u, _ = texel_centres(16)
+    expected = expected_tilted(u, cells=8)
+    np.testing.assert_allclose(2 * result.image - 1, expected, atol=2e-6)
+
+
+def test_every_baker_kernel_has_one_signature(torus):
+    import tangentkit.bake._kernels as kernels
+
+    scene, caster, _ = torus
+    tk.bake_normal_map(scene.high, scene.low, size=32, samples=2, caster=caster)
+    tk.bake_normal_map(scene.high, scene.low, size=32, space="object", cage=scene.low, caster=caster)
+    tk.bake_normal_map(plane(4), plane(4), size=8, padding=0)
+    every_map = tuple(tk.bake.MAPS)
+    tk.bake(scene.high, scene.low, maps=every_map, size=16, rays=4, caster=caster)
+    tk.bake(scene.high, scene.low, maps=every_map, size=16, rays=4, space="object", cage=scene.low, caster=caster, padding=0)
+    tk.procedural_bump(scene.low, size=16)
+    dispatchers = [getattr(kernels, name) for name in dir(kernels) if hasattr(getattr(kernels, name), "signatures")]
+    assert len(dispatchers) >= 10
+    for dispatcher in dispatchers:
+        assert len(dispatcher.signatures) <= 1, (dispatcher.__name__, dispatcher.signatures)
+
+
+def test_the_bake_package_is_callable_as_the_bake_function():
+    import tangentkit.bake
+
+    low = plane(2)
+    result = tangentkit.bake(low, low, maps=("normal",), size=8)
+    np.testing.assert_allclose(result.maps["normal"][result.mask], np.broadcast_to([0.5, 0.5, 1.0], (result.texels, 3)), atol=1e-6)
+
+
+def test_check_uses_the_face_normal_for_zero_high_normals_and_warns_once():
+    low = plane(4)
+    high = plane(8, z=-0.05)
+    high = high.replace(normals=np.zeros_like(high.normals))  # every high normal zero: the faces' +z
+    image = np.full((16, 16, 3), [0.5, 0.5, 1.0], np.float32)
+    with pytest.warns(tk.DegenerateGeometryWarning, match="zero-length or cancelling normal") as caught:
+        result = tk.check_normal_map(high, low, image, views=1, size=32, tangents=mikktspace(low))
+    assert len([w for w in caught if issubclass(w.category, tk.DegenerateGeometryWarning)]) == 1
+    assert result.texel_hits == 1.0 and result.texel_mean_angle < 1e-4

@@ -1,0 +1,271 @@
+"""Maps other than the normal map, against closed forms (tangentkit.bake with maps=...)."""
+
+import json
+
+import numpy as np
+import pytest
+
+import tangentkit as tk
+import tangentkit.bake
+from tangentkit.bake import MAPS
+
+
+def bumped_sphere(amplitude=0.03, segments=256, rings=128):
+    """A unit sphere displaced radially by ``amplitude * x * z`` (of the unit direction); exact radius function."""
+    sphere = tk.uv_sphere(1.0, segments=segments, rings=rings)
+    unit = sphere.positions / np.linalg.norm(sphere.positions, axis=1, keepdims=True)
+    radius = lambda d: 1.0 + amplitude * d[:, 0] * d[:, 2]  # noqa: E731
+    return sphere.replace(positions=unit * radius(unit)[:, None], normals=None), radius
+
+
+def centre_samples(low, size):
+    """Texels whose centre a low triangle covers, with the low surface point there (one sample per texel)."""
+    raster = tk.rasterize_uv(low.uvs, low.faces, size, size, samples=1)
+    keep = ~raster.conservative
+    corners = low.positions[low.faces[raster.triangles[keep]]]
+    points = np.einsum("kc,kcj->kj", raster.barycentrics[keep], corners)
+    return raster.texels[keep], points
+
+
+def at(image, texels):
+    return image.reshape(-1, image.shape[-1])[texels].astype(np.float64)
+
+
+@pytest.fixture(scope="module")
+def sphere_bake():
+    high, radius = bumped_sphere()
+    low = tk.uv_sphere(1.0, segments=24, rings=12)
+    result = tk.bake(high, low, maps=("normal", "height", "position"), size=128, padding=4)
+    return high, low, radius, result
+
+
+def test_height_on_a_bumped_sphere_is_the_displacement_along_the_ray(sphere_bake):
+    _, low, radius, result = sphere_bake
+    texels, points = centre_samples(low, 128)
+    # the low sphere's normals are radial, so its interpolated ray direction is p / |p|: the high surface
+    # is at radius(p / |p|) along it, |p| below
+    direction = points / np.linalg.norm(points, axis=1, keepdims=True)
+    expected = radius(direction) - np.linalg.norm(points, axis=1)
+    assert np.ptp(expected) > 0.02  # the bump and the facets matter
+    # the high mesh's own facets sag by about (pi / 128)^2 / 8 = 8e-5
+    np.testing.assert_allclose(at(result.maps["height"], texels)[:, 0], expected, atol=2e-4)
+    assert result.maps["height"].dtype == np.float32 and result.maps["height"].shape == (128, 128, 1)
+
+
+def test_position_is_the_hit_point(sphere_bake):
+    _, low, radius, result = sphere_bake
+    texels, points = centre_samples(low, 128)
+    direction = points / np.linalg.norm(points, axis=1, keepdims=True)
+    np.testing.assert_allclose(at(result.maps["position"], texels), direction * radius(direction)[:, None], atol=2e-4)
+
+
+def test_every_map_shares_the_masks_and_the_padding():
+    # one triangle over the lower-left half of UV space, 0.02 above a larger plane
+    low = tk.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]], uvs=[[0, 0], [1, 0], [0, 1]])
+    high = tk.plane(4.0, 4.0, segments=2, rings=2)
+    result = tk.bake(high.replace(positions=high.positions - [0, 0, 0.02]), low, maps=("normal", "height", "position"), size=32, padding=3)
+    assert result.misses == 0 and result.texels > 0
+    outside = ~result.padded
+    assert outside.any()
+    assert np.all(result.maps["height"][outside] == 0.0)
+    assert np.all(result.maps["position"][outside] == 0.0)
+    assert np.allclose(result.maps["normal"][outside], [0.5, 0.5, 1.0])
+    grown = result.padded & ~result.mask
+    assert np.all(np.abs(result.maps["height"][grown]) > 0)  # padding holds data in every map
+
+
+def test_misses_keep_the_low_point_and_are_flagged():
+    low = tk.plane(2.0, 2.0, segments=4, rings=4)
+    high = tk.plane(1.0, 1.0, segments=4, rings=4)  # covers the middle quarter of the low plane
+    with pytest.warns(tk.BakeWarning, match="75.0% of the texels missed"):
+        result = tk.bake(high.replace(positions=high.positions - [0, 0, 0.01]), low, maps=("height", "position"), size=32, front=0.05, rear=0.05)
+    texels, points = centre_samples(low, 32)
+    missed = result.miss_mask.reshape(-1)[texels]
+    np.testing.assert_allclose(at(result.maps["position"], texels[missed]), points[missed], atol=1e-12)
+    np.testing.assert_allclose(at(result.maps["height"], texels[~missed])[:, 0], -0.01, atol=1e-6)
+    assert np.all(at(result.maps["height"], texels[missed]) == 0.0)
+    assert np.all(np.isnan(result.distances[result.miss_mask]))
+
+
+def test_height_file_scale_maps_the_largest_height_to_the_range(sphere_bake):
+    _, _, _, result = sphere_bake
+    largest = float(np.abs(result.maps["height"][result.padded]).max())
+    assert result.scales["height"]["H"] == pytest.approx(largest)
+    stored = result.file_image("height")
+    assert stored.min() >= 0.0 and stored.max() <= 1.0
+    assert min(stored.min(), 1.0 - stored.max()) < 1e-6  # one end of the range is reached
+    assert f"height H {largest:.4g}" in result.summary()
+
+
+def test_unknown_map_names_list_the_known_ones():
+    low = tk.plane(segments=1, rings=1)
+    with pytest.raises(tk.OptionError, match=r"unknown map 'shiny'; known maps: normal, height"):
+        tk.bake(low, low, maps=("normal", "shiny"), size=8)
+    with pytest.raises(tk.OptionError, match=r"must not repeat"):
+        tk.bake(low, low, maps=("height", "height"), size=8)
+    assert set(MAPS) >= {"normal", "height", "position"}
+
+
+# ----------------------------------------------------------------------------------------------------
+# ambient occlusion, bent normals, thickness
+
+
+def quad(corner, edge_u, edge_v, normal, cells=1):
+    """A grid over corner + s edge_u + t edge_v (s, t in [0, 1]), uvs (s, t), the given normal everywhere."""
+    s, t = np.meshgrid(np.linspace(0, 1, cells + 1), np.linspace(0, 1, cells + 1))
+    st = np.column_stack([s.ravel(), t.ravel()])
+    positions = np.asarray(corner, float) + st[:, :1] * np.asarray(edge_u, float) + st[:, 1:] * np.asarray(edge_v, float)
+    i, j = np.meshgrid(np.arange(cells), np.arange(cells), indexing="ij")
+    a = (i * (cells + 1) + j).ravel()
+    faces = np.concatenate([np.column_stack([a, a + 1, a + cells + 2]), np.column_stack([a, a + cells + 2, a + cells + 1])])
+    return tk.Mesh(positions, faces, normals=np.tile(normal, (len(st), 1)), uvs=st)
+
+
+def merged(*meshes):
+    offsets = np.cumsum([0] + [m.n_vertices for m in meshes[:-1]])
+    return tk.Mesh(
+        np.concatenate([m.positions for m in meshes]),
+        np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]),
+        normals=np.concatenate([m.normals for m in meshes]),
+    )
+
+
+def test_ao_of_a_plane_is_one():
+    low = quad([0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1])
+    high = quad([-5, -5, 0], [10, 0, 0], [0, 10, 0], [0, 0, 1], cells=4)
+    result = tk.bake(high, low, maps=("ao",), size=16, rays=64, front=0.01, rear=0.01)
+    assert np.all(result.maps["ao"][result.mask] == 1.0)
+
+
+@pytest.mark.parametrize("degrees", [60.0, 90.0, 135.0])
+def test_ao_on_a_face_of_a_wedge_is_one_minus_cos_over_two(degrees):
+    a = np.radians(degrees)
+    length = 400.0
+    # the edge is the z axis; face A is y = 0, x > 0 (normal +y), face B opens at angle a from it
+    face_a = quad([0, 0, -length], [length, 0, 0], [0, 0, 2 * length], [0, 1, 0])
+    face_b = quad([0, 0, -length], [length * np.cos(a), length * np.sin(a), 0], [0, 0, 2 * length], [np.sin(a), -np.cos(a), 0])
+    low = quad([0.5, 0, -0.5], [1, 0, 0], [0, 0, 1], [0, 1, 0])  # on face A, 0.5 to 1.5 from the edge
+    result = tk.bake(merged(face_a, face_b), low, maps=("ao",), size=16, rays=256, front=0.01, rear=0.01, padding=0)
+    values = result.maps["ao"][result.mask, 0]
+    expected = (1 - np.cos(a)) / 2
+    assert result.misses == 0
+    assert abs(values.mean() - expected) < 0.01, (values.mean(), expected)
+    assert np.abs(values - expected).max() < 0.06
+
+
+def test_ao_in_a_closed_box_is_zero_and_max_distance_opens_it():
+    faces = []
+    for axis in range(3):
+        for side in (-1.0, 1.0):
+            normal = np.zeros(3)
+            normal[axis] = -side  # facing into the box
+            u, v = np.eye(3)[(axis + 1) % 3] * 2, np.eye(3)[(axis + 2) % 3] * 2
+            corner = -np.ones(3)
+            corner[axis] = side
+            faces.append(quad(corner, u, v, normal))
+    box = merged(*faces)
+    low = quad([-0.5, -0.5, -1], [1, 0, 0], [0, 1, 0], [0, 0, 1])  # on the floor, facing up into the box
+    closed = tk.bake(box, low, maps=("ao",), size=8, rays=64, front=0.01, rear=0.01, padding=0)
+    assert np.all(closed.maps["ao"][closed.mask] == 0.0)
+    # occluders farther than 0.05 do not count: the walls are at least 0.5 away
+    near = tk.bake(box, low, maps=("ao",), size=8, rays=64, front=0.01, rear=0.01, padding=0, max_distance=0.05)
+    assert np.all(near.maps["ao"][near.mask] == 1.0)
+
+
+def test_ao_of_a_convex_sphere_is_exactly_one_despite_its_smooth_normals():
+    high = tk.uv_sphere(1.0, segments=32, rings=16)  # coarse: smooth normals lean far past the faces
+    low = tk.uv_sphere(1.0, segments=12, rings=6)
+    result = tk.bake(high, low, maps=("ao", "bent"), size=32, rays=64, space="object")
+    assert result.misses == 0
+    assert np.all(result.maps["ao"][result.mask] == 1.0)
+
+
+def test_bent_normal_of_an_open_plane_is_the_normal_and_leans_away_from_a_wall():
+    low = quad([0.5, 0, -0.5], [1, 0, 0], [0, 0, 1], [0, 1, 0])
+    floor = quad([0, 0, -400], [400, 0, 0], [0, 0, 800], [0, 1, 0])
+    open_result = tk.bake(floor, low, maps=("bent",), size=8, rays=256, front=0.01, rear=0.01, padding=0, space="object")
+    bent = 2.0 * open_result.maps["bent"][open_result.mask].astype(np.float64) - 1.0
+    assert np.abs(bent - [0, 1, 0]).max() < 0.02
+    wall = quad([0, 0, -400], [0, 400, 0], [0, 0, 800], [1, 0, 0])  # the plane x = 0, facing +x (a 90-degree wedge)
+    result = tk.bake(merged(floor, wall), low, maps=("bent",), size=8, rays=256, front=0.01, rear=0.01, padding=0, space="object")
+    bent = 2.0 * result.maps["bent"][result.mask].astype(np.float64) - 1.0
+    # the open directions are the half of the hemisphere with x > 0; their cosine-weighted (about +y) mean:
+    # x : y = (int cos(phi) dphi * int sin^2 cos dtheta) : (int dphi * int cos^2 sin dtheta) = 2 : pi
+    np.testing.assert_allclose(bent.mean(axis=0), np.array([2.0, np.pi, 0.0]) / np.hypot(2.0, np.pi), atol=0.01)
+
+
+@pytest.mark.parametrize("cone", [0.0, 60.0])
+def test_thickness_of_a_sphere_is_its_chord(cone):
+    high = tk.uv_sphere(1.0, segments=256, rings=128)
+    low = tk.uv_sphere(1.0, segments=24, rings=12)
+    result = tk.bake(high, low, maps=("thickness",), size=32, rays=64, cone=cone, padding=0)
+    a = np.radians(cone)
+    expected = 2.0 if cone == 0 else 2.0 * 2 * (1 - np.cos(a) ** 3) / (3 * np.sin(a) ** 2)
+    values = result.maps["thickness"][result.mask, 0]
+    assert result.misses == 0
+    assert abs(values.mean() - expected) < 0.005 * expected, (values.mean(), expected)
+    assert np.abs(values - expected).max() < (0.001 if cone == 0 else 0.03) * expected + 2e-4
+
+
+def test_thickness_of_a_slab_is_its_width():
+    width = 0.3
+    top = quad([-50, -50, 0], [100, 0, 0], [0, 100, 0], [0, 0, 1])
+    bottom = quad([-50, -50, -width], [100, 0, 0], [0, 100, 0], [0, 0, -1])
+    low = quad([0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1])
+    straight = tk.bake(merged(top, bottom), low, maps=("thickness",), size=8, rays=16, cone=0.0, front=0.01, rear=0.01, padding=0)
+    np.testing.assert_allclose(straight.maps["thickness"][straight.mask], width, rtol=1e-5)
+    cone = tk.bake(merged(top, bottom), low, maps=("thickness",), size=8, rays=256, cone=60.0, front=0.01, rear=0.01, padding=0)
+    assert abs(cone.maps["thickness"][cone.mask].mean() - 2 * width / (1 + np.cos(np.radians(60)))) < 0.003
+
+
+def test_ao_rays_are_reproducible():
+    high = tk.uv_sphere(1.0, segments=32, rings=16)
+    low = tk.uv_sphere(0.95, segments=12, rings=6)
+    box = merged(high, quad([-2, -2, -0.9], [4, 0, 0], [0, 4, 0], [0, 0, 1]))  # a floor through the sphere
+    a = tk.bake(box, low, maps=("ao",), size=16, rays=16, threads=1)
+    b = tk.bake(box, low, maps=("ao",), size=16, rays=16, threads=2)
+    assert np.array_equal(a.maps["ao"], b.maps["ao"])
+    assert 0.0 < a.maps["ao"][a.mask].min() < 1.0  # the floor occludes part of the sphere
+
+
+# ----------------------------------------------------------------------------------------------------
+# curvature
+
+
+def torus_mean_curvature(points, major, minor):
+    """Mean curvature of the ring torus at points on it: (R + 2 r cos v) / (2 r (R + r cos v)), convex positive."""
+    cos_v = (np.hypot(points[:, 0], points[:, 1]) - major) / minor
+    return (major + 2 * minor * cos_v) / (2 * minor * (major + minor * cos_v))
+
+
+@pytest.mark.parametrize(
+    "surface, expected, tolerance",
+    [
+        ("sphere", lambda p: np.full(len(p), 0.5), 4e-4),  # radius 2; 128 x 64 facets
+        ("cylinder", lambda p: np.full(len(p), 0.5), 1e-6),  # radius 1: 1 / (2 r)
+        ("torus", lambda p: torus_mean_curvature(p, 1.0, 0.35), 3e-3),
+    ],
+)
+def test_curvature_matches_the_closed_form(surface, expected, tolerance):
+    high, low = {
+        "sphere": (tk.uv_sphere(2.0, segments=128, rings=64), tk.uv_sphere(2.0, segments=16, rings=8)),
+        "cylinder": (tk.cylinder(1.0, 2.0, segments=128, rings=16), tk.cylinder(1.0, 2.0, segments=16, rings=2)),
+        "torus": (tk.torus(1.0, 0.35, segments=256, rings=128), tk.torus(1.0, 0.35, segments=32, rings=16)),
+    }[surface]
+    result = tk.bake(high, low, maps=("curvature", "position"), size=64, padding=0)
+    assert result.misses == 0
+    keep = result.mask.copy()
+    if surface == "cylinder":  # the open ends have no full vertex rings
+        keep &= np.abs(result.maps["position"][..., 2]) < 0.8
+    values = result.maps["curvature"][keep, 0].astype(np.float64)
+    truth = expected(result.maps["position"][keep].astype(np.float64))
+    assert np.ptp(truth) > 0 or surface != "torus"
+    assert np.abs(values - truth).max() < tolerance * np.abs(truth).max(), np.abs(values - truth).max()
+
+
+def test_curvature_sign_follows_the_normals():
+    from tangentkit.bake.curvature import mean_curvature
+
+    sphere = tk.uv_sphere(1.0, segments=32, rings=16)
+    inside_out = sphere.replace(normals=-sphere.normals)
+    assert np.all(mean_curvature(sphere) > 0.99) and np.all(mean_curvature(inside_out) < -0.99)
