@@ -213,68 +213,6 @@ def test_refined_pack_on_finer_cells_keeps_the_padding(messy_mesh, monkeypatch, 
     assert result.utilization > 0.1
 
 
-def charted_in_pieces(monkeypatch, piece_faces: int) -> None:
-    """Make the default preset chart every mesh in pieces of at most ``piece_faces`` faces (as large meshes are)."""
-    from tangentkit import unwrapping
-
-    tier = {"chart": {}, "piece_faces": piece_faces, "fill": 0.72, "search": 2}
-    monkeypatch.setitem(unwrapping.PRESETS, "balanced", ((None, tier),))
-
-
-def test_an_unwrap_in_pieces_keeps_every_guarantee(messy_mesh, monkeypatch):
-    from tangentkit import unwrapping
-
-    charted_in_pieces(monkeypatch, 300)
-    result = unwrap(messy_mesh, resolution=512, padding=3)
-    out = result.mesh
-    assert result.degenerate_faces == 0
-    np.testing.assert_array_equal(out.positions[out.faces], messy_mesh.positions[messy_mesh.faces])
-    np.testing.assert_array_equal(out.normals[out.faces], messy_mesh.normals[messy_mesh.faces])
-    np.testing.assert_array_equal(result.vertex_map[out.faces], messy_mesh.faces)
-    assert out.uvs.min() >= 0.0 and out.uvs.max() <= 1.0
-    masks = chart_coverage(out, result.face_charts, 512)
-    assert len(masks) == result.charts and shared_texels(masks, 3) == 0
-    assert result.utilization > 0.1
-    # the pieces unwrap asked xatlas for: every chart lies in one of them, so their cuts are seams
-    positions32 = unwrapping._xatlas_positions(messy_mesh.positions, messy_mesh.faces)[2]
-    pieces = unwrapping._pieces(positions32, messy_mesh.faces, 300)
-    assert len(pieces) == 5  # 1413 faces
-    piece_of_face = np.empty(messy_mesh.n_faces, dtype=np.int64)
-    for index, (_, _, rows) in enumerate(pieces):
-        piece_of_face[rows] = index
-    assert len(np.unique(np.stack([result.face_charts, piece_of_face], 1), axis=0)) == result.charts
-    assert result.charts >= len(pieces)
-
-
-def test_pieces_are_equal_compact_halves_that_cover_every_face_once():
-    from tangentkit import unwrapping
-
-    # 2000 points spread over a 4 x 1 strip: a k-d split into 4 cuts across x, three times
-    rng = np.random.default_rng(5)
-    points = np.zeros((2000, 3), dtype=np.float32)
-    points[:, 0] = rng.uniform(0, 4, 2000)
-    points[:, 1] = rng.uniform(0, 1, 2000)
-    groups = unwrapping._kd_split(points, np.arange(2000), 4)
-    assert [len(g) for g in groups] == [500] * 4
-    for left, right in zip(groups, groups[1:]):
-        assert points[left, 0].max() <= points[right, 0].min()
-    # any count: sizes differ by at most one, and together they are every index once
-    groups = unwrapping._kd_split(points, np.arange(2000), 7)
-    sizes = [len(g) for g in groups]
-    assert len(groups) == 7 and max(sizes) - min(sizes) <= 1
-    np.testing.assert_array_equal(np.sort(np.concatenate(groups)), np.arange(2000))
-    # a piece's own vertices and faces are the input faces it holds
-    mesh = blob(2)
-    positions32 = mesh.positions.astype(np.float32)
-    pieces = unwrapping._pieces(positions32, mesh.faces, 100)
-    assert len(pieces) == 4  # 320 faces
-    for vertices, local, rows in pieces:
-        assert local.dtype == np.uint32
-        np.testing.assert_array_equal(vertices[local], mesh.faces[rows])
-    np.testing.assert_array_equal(np.sort(np.concatenate([rows for _, _, rows in pieces])), np.arange(mesh.n_faces))
-    assert len(unwrapping._pieces(positions32, mesh.faces, None)) == 1
-
-
 def test_uvs_are_finite_and_inside_the_unit_square(messy_mesh):
     uvs = unwrap(messy_mesh, resolution=256, padding=2).mesh.uvs
     assert np.isfinite(uvs).all()
@@ -384,7 +322,7 @@ def test_a_mesh_far_from_the_origin_unwraps_like_the_original(blob_mesh):
     assert shared_texels(chart_coverage(far.mesh, far.face_charts, 256), 2) == 0
 
 
-def test_keep_uvs_makes_overlapping_uvs_unique(monkeypatch):
+def test_keep_uvs_makes_overlapping_uvs_unique():
     # two separate unit squares whose UVs both fill [0, 1]^2: they overlap completely
     first, faces = grid(3)
     second = first + (2.0, 0.0, 0.0)
@@ -392,9 +330,8 @@ def test_keep_uvs_makes_overlapping_uvs_unique(monkeypatch):
     mesh = Mesh(np.concatenate([first, second]), np.concatenate([faces, faces + len(first)]), uvs=uvs)
     result = unwrap(mesh, resolution=128, padding=2, keep_uvs=True)
     assert result.charts == 2
-    # the user's charts stay whole when large meshes would be charted in pieces
-    charted_in_pieces(monkeypatch, 4)
-    assert unwrap(mesh, resolution=128, padding=2, keep_uvs=True).charts == 2
+    # the user's charts stay whole with every preset (fast would otherwise chart each square by itself)
+    assert unwrap(mesh, resolution=128, padding=2, keep_uvs=True, preset="fast").charts == 2
     assert shared_texels(chart_coverage(result.mesh, result.face_charts, 128), 2) == 0
     # each chart keeps its shape: the new UVs are a similarity of the old ones, at the same scale
     scales = []
@@ -424,17 +361,15 @@ def test_frames_after_unwrap_are_finite(messy_mesh):
 # degenerate faces
 
 
-@pytest.mark.parametrize("pieces", [False, True])
-def test_degenerate_faces_are_collapsed_counted_and_warned_once(blob_mesh, monkeypatch, pieces):
-    if pieces:
-        charted_in_pieces(monkeypatch, 400)
+@pytest.mark.parametrize("preset", ["balanced", "quality"])  # tangentkit's charts, xatlas's charts
+def test_degenerate_faces_are_collapsed_counted_and_warned_once(blob_mesh, preset):
     positions = np.concatenate([blob_mesh.positions, [[5.0, 5.0, 5.0], [6.0, 5.0, 5.0], [7.0, 5.0, 5.0]]])
     n = blob_mesh.n_vertices
     extra = np.array([[0, 0, 1], [n, n + 1, n + 2], [5, 6, 5]])  # repeated vertex, collinear, repeated
     faces = np.concatenate([blob_mesh.faces, extra])
     mesh = Mesh(positions, faces)
     with pytest.warns(DegenerateGeometryWarning, match="^3 degenerate faces") as caught:
-        result = unwrap(mesh, resolution=256, padding=2)
+        result = unwrap(mesh, resolution=256, padding=2, preset=preset)
     assert len(caught) == 1
     assert result.degenerate_faces == 3
     np.testing.assert_array_equal(result.face_charts[-3:], -1)

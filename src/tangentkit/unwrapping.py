@@ -21,38 +21,24 @@ from ._progress import progress as _progress_bar
 from ._validate import warn_degenerate
 from .mesh import Mesh
 
-__all__ = ["unwrap", "UnwrapResult", "PRESETS"]
+__all__ = ["unwrap", "UnwrapResult", "PRESETS", "seam_length"]
 
-# Per preset, tiers by face count (the first tier whose bound covers the mesh; None: any): the xatlas
-# ChartOptions fields, the first density as a fraction of the density at which the surface would fill the
-# whole atlas, how many extra packs search for a larger density, and optionally the largest piece xatlas
-# charts at once (see _pieces) and a refinement on finer cells. Chosen by measurement (benchmarks/unwrap.py,
-# issue 3): computing charts costs superlinearly in the size of what xatlas charts at once, and without
-# seed relocation (max_iterations=0) a roundness weight of 2 keeps charts compact enough to pack as tightly
-# as xatlas's own; a density-search pack costs 5-10 ms on 1k faces, 15-30 ms on 10k and ~0.15 s on 100k, so
-# small meshes search little and large ones much. Utilization is about fill squared. Up to 30k faces, max_cost
-# 0.9 rather than 1 (measured with packs without the bilinear ring): torus 10k 71 -> 106 charts, utilization
-# 0.935x -> 1.00x of xatlas's defaults, time 0.48x -> 0.41x; blob 10k 1.05x -> 1.07x; Suzanne 16k 1.07x ->
-# 1.02x at 0.33x; max_cost 1.5-2 packs better still but its charts cost 0.5-0.6x. From 3k faces on, in
-# pieces: of at most 5,000 faces up to 30k (blob, torus and Suzanne at 10k-30k: 0.12-0.26x of the time at
-# 0.98-1.07x the utilization, where the whole mesh took 0.38-0.57x; pieces of 8,000 faces gave 0.90x on
-# blob 30k; but on Suzanne 63k pieces of 5,000 give 0.79x). Above 30k faces (where these options on the
-# whole mesh reach 0.45x of the time and fall to 0.83-0.89x utilization on the torus at 35k-45k), the same
-# options on pieces of at most 12,500 faces, then packs on 2- and 1-texel cells a
-# few percent denser than the coarse search found; measured on blob and torus at 30k, 35k, 40k, 45k,
-# 65k and 100k and Suzanne 63k: 0.07-0.33x of xatlas's time at 0.96-1.32x its utilization, except the
-# torus at 35k (0.89x, where xatlas's own pack is 59% against its 53% at 30k and 40k). xatlas's default
-# options on the same pieces cost 0.25-0.5x and miss on blob 30k and 35k (0.87-0.91x); pieces of 20k
-# faces miss more often. "fast": pieces of 3,000 faces (Suzanne 63k 4.9 -> 0.9 s, blob 100k 14.5 -> 2.7 s).
+# Per preset, tiers by face count (the first tier whose bound covers the mesh; None: any): how the charts are
+# made ("charts": tangentkit's own region growing, see _charts.chart_mesh, with its options; "xatlas": xatlas's
+# ChartOptions fields), the first density as a fraction of the density at which the surface would fill the
+# whole atlas, how many extra packs search for a larger density, and optionally a refinement on finer cells.
+# Chosen by measurement (benchmarks/unwrap.py, issue 13): normal cones of 66 degrees (Blender's smart UV
+# project's default angle limit) give fewer and shorter seams than xatlas's default charts on every benchmark
+# mesh (Suzanne 16k: 10.5 against 15.2, in units of sqrt(area)) for a small part of xatlas's time; with a
+# conformal relaxation per chart (balanced) the stretch is close to xatlas's, planar (fast) is a projection.
 PRESETS = {
-    "quality": ((None, {"chart": {}, "fill": 0.72, "search": 8}),),
+    "quality": ((None, {"xatlas": {}, "fill": 0.72, "search": 8}),),
     "balanced": (
-        (3_000, {"chart": {"max_iterations": 0, "max_cost": 2.0, "roundness_weight": 2.0}, "fill": 0.74, "search": 2}),
-        (30_000, {"chart": {"max_iterations": 0, "max_cost": 0.9, "roundness_weight": 2.0}, "piece_faces": 5_000, "fill": 0.72, "search": 4}),
-        (None, {"chart": {"max_iterations": 0, "max_cost": 0.9, "roundness_weight": 2.0}, "piece_faces": 12_500, "fill": 0.72, "search": 8,
+        (30_000, {"charts": {"cone_degrees": 66.0, "conformal": True, "lscm_iterations": 400}, "fill": 0.72, "search": 4}),
+        (None, {"charts": {"cone_degrees": 66.0, "conformal": True, "lscm_iterations": 400}, "fill": 0.72, "search": 8,
                 "refine": ((2, (1.01, 1.02, 1.03, 1.04)), (1, (1.02, 1.04, 1.06, 1.08)))}),
     ),
-    "fast": ((None, {"chart": {"max_cost": 0.5, "max_iterations": 0}, "piece_faces": 3_000, "fill": 0.7, "search": 1}),),
+    "fast": ((None, {"charts": {"cone_degrees": 66.0, "conformal": False}, "fill": 0.7, "search": 1}),),
 }
 
 _UNASSIGNED = 0xFFFFFFFF  # xatlas's "no atlas / no chart" marker in get_mesh_vertex_assignment
@@ -74,6 +60,10 @@ class UnwrapResult:
         Input vertex of every output vertex: ``mesh.positions == input.positions[vertex_map]``.
     charts : int
         Number of charts in the atlas.
+    seam_length : float
+        3D length of the edges whose faces have different UVs (see :func:`seam_length`), in units of the
+        square root of the surface area; lower is better (every seam is a line where filtering, mip levels
+        and compression can show).
     utilization : float
         Fraction of the atlas covered by chart triangles (total UV area; padding not counted).
     texels_per_unit : float
@@ -98,6 +88,7 @@ class UnwrapResult:
     mesh: Mesh
     vertex_map: np.ndarray
     charts: int
+    seam_length: float
     utilization: float
     texels_per_unit: float
     area_stretch: float
@@ -112,6 +103,7 @@ class UnwrapResult:
         """The quality figures on one line."""
         return (
             f"{self.mesh.n_faces} faces, {self.mesh.n_vertices} vertices, {self.charts} charts, "
+            f"seam length {self.seam_length:.2f} sqrt(area), "
             f"utilization {100 * self.utilization:.1f}% of {self.resolution}x{self.resolution} (padding {self.padding}), "
             f"{self.texels_per_unit:.4g} texels/unit, area stretch {self.area_stretch:.3f}, "
             f"angle stretch {self.angle_stretch:.3f}, {self.seconds:.2f} s"
@@ -242,34 +234,46 @@ def unwrap(
 
     with _progress_bar(3, "unwrap", enabled=progress, unit="phase") as bar:
         degenerate = _degenerate_faces(mesh.positions, mesh.faces)
-        center, scale, positions32 = _xatlas_positions(mesh.positions, mesh.faces[~degenerate])
+        # every figure below is computed in these units (centred, median edge 1), so that a mesh sized
+        # 1e300 or 1e-300 unwraps like one sized 1; only texels_per_unit is converted back
+        center, scale, unit = _unit_positions(mesh.positions, mesh.faces[~degenerate])
+        positions32 = unit.astype(np.float32)
         good = np.flatnonzero(~degenerate)
-        surface = _face_areas(positions32.astype(np.float64)[mesh.faces[good]]).sum() if good.size else 0.0
+        surface = _face_areas(unit[mesh.faces[good]]).sum() if good.size else 0.0
+        geometry = _Units(unit, scale)
         if good.size == 0 or surface <= 0.0:
             bar.update(3)
-            return _finish(mesh, np.empty(0, np.int64), np.zeros((0, 2)), np.zeros((0, 3), np.int64), good, degenerate, 0, options, started)
+            return _finish(mesh, geometry, np.empty(0, np.int64), np.zeros((0, 2)), np.zeros((0, 3), np.int64), good, degenerate, 0, options, started)
 
-        chart_options = xatlas.ChartOptions()
         tier = _tier(preset, good.size)
-        for name, value in tier["chart"].items():
+        # the user's charts (keep_uvs) and xatlas's chart limits need xatlas's charting
+        own = tier.get("charts") if not keep_uvs and max_chart_area is None and max_boundary_length is None else None
+        chart_options = xatlas.ChartOptions()
+        for name, value in ({} if own else tier.get("xatlas", {})).items():
             setattr(chart_options, name, value)
         if max_chart_area is not None:
             chart_options.max_chart_area = float(max_chart_area * surface)
         if max_boundary_length is not None:
             chart_options.max_boundary_length = float(max_boundary_length * math.sqrt(surface))
-        chart_options.use_input_mesh_uvs = bool(keep_uvs)
+        chart_options.use_input_mesh_uvs = bool(keep_uvs or own)
 
         bar.set_postfix_str("charts")
         atlas = xatlas.Atlas()
-        # the user's charts are kept whole; otherwise large meshes go to xatlas in pieces (see _pieces)
-        pieces = _pieces(positions32, mesh.faces[good], None if keep_uvs else tier.get("piece_faces"))
-        for vertices, piece_faces, _ in pieces:
-            extra = {}
+        faces = mesh.faces[good]
+        if own:
+            from . import _charts
+
+            layout = _charts.chart_mesh(unit, faces, **own)
+            vertices, piece_faces = layout.vertex_map, layout.faces
+            extra = {"uvs": np.ascontiguousarray(layout.uvs, dtype=np.float32)}
+        else:
+            vertices, piece_faces = np.unique(faces, return_inverse=True)
+            piece_faces = piece_faces.reshape(-1, 3)
+            extra = {"uvs": np.ascontiguousarray(mesh.uvs[vertices], dtype=np.float32)} if keep_uvs else {}
             if mesh.normals is not None:
                 extra["normals"] = np.ascontiguousarray(mesh.normals[vertices], dtype=np.float32)
-            if keep_uvs:
-                extra["uvs"] = np.ascontiguousarray(mesh.uvs[vertices], dtype=np.float32)
-            atlas.add_mesh(np.ascontiguousarray(positions32[vertices]), piece_faces, **extra)
+        atlas.add_mesh(np.ascontiguousarray(positions32[vertices]), np.ascontiguousarray(piece_faces, dtype=np.uint32), **extra)
+        pieces = [(vertices, None, np.arange(good.size))]
 
         user_density = None if texels_per_unit is None else float(texels_per_unit) * scale
         # without a density of the user's, the packs that search for one run on the coarse grid
@@ -292,8 +296,8 @@ def unwrap(
         uv[:, 0] = texels[:, 0] / resolution
         uv[:, 1] = 1.0 - texels[:, 1] / resolution
         if texels_per_unit is not None:
-            _check_density(mesh, corner_vertex, uv, indices, good, vertex_chart, resolution, texels_per_unit)
-        result = _finish(mesh, corner_vertex, uv, indices.astype(np.int64), good, degenerate, int(atlas.chart_count), options, started, vertex_chart)
+            _check_density(geometry, mesh.faces, corner_vertex, uv, indices, good, vertex_chart, resolution, texels_per_unit)
+        result = _finish(mesh, geometry, corner_vertex, uv, indices.astype(np.int64), good, degenerate, int(atlas.chart_count), options, started, vertex_chart)
         bar.update(1)
     return result
 
@@ -342,22 +346,40 @@ def _real(value) -> bool:
 # xatlas
 
 
-def _xatlas_positions(positions: np.ndarray, faces: np.ndarray):
-    """Positions as xatlas takes them: float32, centred, in units of the median edge length.
+def _unit_positions(positions: np.ndarray, faces: np.ndarray):
+    """(center, scale, positions in units of ``scale`` about ``center``), float64; xatlas takes them as float32.
 
-    Centring keeps float32 exact far from the origin. xatlas's tolerances are absolute, so the unit
-    matters: measured on subdivided Suzanne, a unit bounding box gives twice the charts in more time than
-    the native size; the median edge as unit makes the result the same at any size and triangle count.
+    Centred, so float32 stays exact far from the origin; in units of the median edge length, because
+    xatlas's tolerances are absolute (measured on subdivided Suzanne, a unit bounding box gives twice the
+    charts in more time than the native size) and the median edge makes the result the same at any size
+    and triangle count. The bounding box is taken out first, so that edge lengths of a mesh sized 1e300
+    (whose squares overflow) or 1e-300 (which underflow) are computed at size 1.
     """
     low, high = positions.min(axis=0), positions.max(axis=0)
-    center = (low + high) / 2
-    corners = positions[faces]
+    center = low / 2 + high / 2
+    extent = float((high / 2 - low / 2).max()) * 2
+    if not (extent > 0 and math.isfinite(extent)):
+        extent = 1.0
+    boxed = (positions - center) / extent
+    corners = boxed[faces]
     lengths = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).reshape(-1)
     lengths = lengths[lengths > 0]
-    scale = float(np.median(lengths)) if lengths.size else float((high - low).max())
-    if not scale > 0:
-        scale = 1.0
-    return center, scale, np.ascontiguousarray((positions - center) / scale, dtype=np.float32)
+    median = float(np.median(lengths)) if lengths.size else 1.0
+    return center, extent * median, boxed / median
+
+
+def _xatlas_positions(positions: np.ndarray, faces: np.ndarray):
+    """(center, scale, float32 positions) as unwrap hands them to xatlas (see _unit_positions)."""
+    center, scale, unit = _unit_positions(positions, faces)
+    return center, scale, np.ascontiguousarray(unit, dtype=np.float32)
+
+
+@dataclass(frozen=True)
+class _Units:
+    """The mesh's positions in unwrap's units (``_unit_positions``) and the length of one unit."""
+
+    positions: np.ndarray
+    scale: float
 
 
 @dataclass(frozen=True)
@@ -409,27 +431,6 @@ def _pack_options(xatlas, grid, density, rotate):
     return options
 
 
-def _pieces(positions32, faces, most):
-    """Split the faces into pieces of at most ``most`` faces (None: one piece), for xatlas to chart separately.
-
-    Returns a list of (input vertices of the piece, its faces in the piece's own vertex numbering as
-    uint32, their rows in ``faces``). xatlas grows charts in each mesh it is given as a task of its own
-    (on its worker threads), and growing costs superlinearly in the size of the mesh, so pieces are
-    cheaper in two ways. They are cut by halving the face centroids across their longest extent (a k-d
-    split into pieces of equal face counts), so that each piece is compact and its cuts are short: a cut
-    is a chart boundary, one that charts of a mesh this large mostly have anyway (measured in
-    benchmarks/unwrap.py).
-    """
-    rows = np.arange(len(faces))
-    count = 1 if most is None else -(-len(faces) // most)
-    groups = _kd_split(positions32[faces].mean(axis=1), rows, count) if count > 1 else [rows]
-    pieces = []
-    for group in groups:
-        vertices, local = np.unique(faces[group], return_inverse=True)
-        pieces.append((vertices, local.reshape(-1, 3).astype(np.uint32), group))
-    return pieces
-
-
 def _gather(atlas, pieces):
     """The charted mesh of all of ``atlas``'s meshes as one: (input vertex of every output vertex, faces in
     input order, UVs as the binding gives them (fractions of the atlas), chart of every vertex, -1 if none).
@@ -453,18 +454,6 @@ def _gather(atlas, pieces):
     order[np.concatenate(rows)] = np.arange(len(order))
     return (np.concatenate(vertex_map).astype(np.int64), np.concatenate(indices)[order],
             np.concatenate(uvs), np.concatenate(charts))
-
-
-def _kd_split(points, ids, count):
-    """``ids`` in ``count`` groups of (nearly) equal size, by median cuts across the longest extent."""
-    if count <= 1:
-        return [ids]
-    chosen = points[ids]
-    axis = int(np.argmax(chosen.max(axis=0) - chosen.min(axis=0)))
-    half = count // 2
-    cut = len(ids) * half // count
-    order = np.argpartition(chosen[:, axis], cut) if 0 < cut < len(ids) else np.arange(len(ids))
-    return _kd_split(points, ids[order[:cut]], half) + _kd_split(points, ids[order[cut:]], count - half)
 
 
 def _fit(xatlas, atlas, charted, positions32, grid, density, rotate, user_density, search, user_value, refine=None):
@@ -553,13 +542,13 @@ def _fit(xatlas, atlas, charted, positions32, grid, density, rotate, user_densit
     return final, final_charted, grid_found
 
 
-def _check_density(mesh, corner_vertex, uv, indices, good, vertex_chart, resolution, texels_per_unit) -> None:
+def _check_density(geometry, input_faces, corner_vertex, uv, indices, good, vertex_chart, resolution, texels_per_unit) -> None:
     """Raise if xatlas scaled a chart down to fit the atlas (it does so silently for a given density)."""
     chart = vertex_chart[indices[:, 0]]
     keep = chart >= 0
-    surface = np.bincount(chart[keep], _face_areas(mesh.positions[mesh.faces[good[keep]]]))
+    surface = np.bincount(chart[keep], _face_areas(geometry.positions[input_faces[good[keep]]]))
     uv_area = np.bincount(chart[keep], _face_areas(uv[indices[keep]]), minlength=len(surface))
-    measured = resolution * np.sqrt(uv_area[surface > 0] / surface[surface > 0])
+    measured = resolution * np.sqrt(uv_area[surface > 0] / surface[surface > 0]) / geometry.scale
     if measured.size and measured.min() < 0.95 * texels_per_unit:
         raise OptionError(
             f"texels_per_unit={texels_per_unit!r} does not fit: a chart would be larger than the "
@@ -583,8 +572,10 @@ def _degenerate_faces(positions, faces) -> np.ndarray:
     """Faces with a repeated vertex or an area below 1e-12 of the bounding box's largest side squared."""
     repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
     low, high = positions.min(axis=0), positions.max(axis=0)
-    extent = float((high - low).max()) or 1.0
-    area = _face_areas((positions[faces] - (low + high) / 2) / extent)
+    extent = float((high / 2 - low / 2).max()) * 2
+    if not (extent > 0 and math.isfinite(extent)):
+        extent = 1.0
+    area = _face_areas((positions[faces] - (low / 2 + high / 2)) / extent)
     return repeated | ~(area > 1e-12)
 
 
@@ -627,7 +618,60 @@ def _stretch(positions, faces, uvs) -> tuple[float, float]:
     return area_stretch, angle_stretch
 
 
-def _finish(mesh, corner_vertex, uv, indices, good, degenerate, charts, options, started, vertex_chart=None) -> UnwrapResult:
+def seam_length(positions, faces, corner_uvs) -> float:
+    """Seam length of a UV layout: the 3D length of the edges whose faces have different UVs, over sqrt(area).
+
+    Parameters
+    ----------
+    positions : (n, 3) float64
+        Vertex positions; vertices with bit-identical positions are one vertex here, so a seam already
+        split in the input counts when its two sides get different UVs.
+    faces : (m, 3) int64
+    corner_uvs : (m, 3, 2) float
+        UV of every corner (corner ``j`` of face ``i`` is ``corner_uvs[i, j]``).
+
+    Returns
+    -------
+    float
+        Sum over the edges shared by two or more faces, of the edge's length where not all of those
+        faces give both of its ends the same UVs; divided by the square root of the surface area, so it
+        does not depend on the mesh's units. Border edges are not seams.
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    corner_uvs = np.asarray(corner_uvs, dtype=np.float64)
+    if len(faces) == 0:
+        return 0.0
+    # scale first: lengths and areas of a mesh sized 1e300 or 1e-300 stay finite
+    low, high = positions.min(axis=0), positions.max(axis=0)
+    extent = float((high - low).max()) or 1.0
+    p = (positions - (low + high) / 2) / extent
+    welded, weld = np.unique(p, axis=0, return_inverse=True)
+    weld = weld.reshape(-1)[faces]
+    area = _face_areas(p[faces]).sum()
+    if not area > 0:
+        return 0.0
+    # half-edges (a, b) with a < b, and the UVs at a and at b as the face sees them
+    start, end = weld, np.roll(weld, -1, axis=1)
+    uv_start, uv_end = corner_uvs, np.roll(corner_uvs, -1, axis=1)
+    swap = start > end
+    a, b = np.where(swap, end, start).reshape(-1), np.where(swap, start, end).reshape(-1)
+    uv_a = np.where(swap[..., None], uv_end, uv_start).reshape(-1, 2)
+    uv_b = np.where(swap[..., None], uv_start, uv_end).reshape(-1, 2)
+    key = np.stack([a, b], 1)
+    edges, edge_of, count = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    edge_of = edge_of.reshape(-1)
+    one = np.empty(len(edges), dtype=np.int64)
+    one[edge_of] = np.arange(len(edge_of))  # a half-edge of every edge, to compare the others with
+    uvs = np.concatenate([uv_a, uv_b], axis=1)
+    differs = np.bincount(edge_of, weights=(uvs != uvs[one[edge_of]]).any(axis=1), minlength=len(edges)) > 0
+    seam = differs & (count >= 2)
+    ends = edges[seam]
+    length = np.linalg.norm(welded[ends[:, 1]] - welded[ends[:, 0]], axis=1).sum()
+    return float(length / math.sqrt(area))
+
+
+def _finish(mesh, geometry, corner_vertex, uv, indices, good, degenerate, charts, options, started, vertex_chart=None) -> UnwrapResult:
     """Assemble the output mesh: charted faces from xatlas, degenerate ones collapsed onto one UV point."""
     m = mesh.n_faces
     faces = np.empty((m, 3), dtype=np.int64)
@@ -676,9 +720,10 @@ def _finish(mesh, corner_vertex, uv, indices, good, degenerate, charts, options,
     out = Mesh(mesh.positions[vertex_map], faces, normals=normals, uvs=uvs, name=mesh.name)
     resolution = options["resolution"]
     kept = ~collapsed
-    surface = _face_areas(mesh.positions[mesh.faces[kept]]).sum() if kept.any() else 0.0
+    surface = _face_areas(geometry.positions[mesh.faces[kept]]).sum() if kept.any() else 0.0
     uv_area = _face_areas(uvs[faces[kept]]).sum() if kept.any() else 0.0
-    area_stretch, angle_stretch = _stretch(out.positions, faces[kept], uvs) if kept.any() else (1.0, 1.0)
+    area_stretch, angle_stretch = _stretch(geometry.positions[vertex_map], faces[kept], uvs) if kept.any() else (1.0, 1.0)
+    seams = seam_length(geometry.positions, mesh.faces[kept], uvs[faces[kept]]) if kept.any() else 0.0
     count = int(collapsed.sum())
     warn_degenerate(count, "degenerate faces (zero area or a repeated vertex)", "not parametrized, collapsed onto one UV point", stacklevel=4)
     vertex_map.setflags(write=False)
@@ -688,7 +733,8 @@ def _finish(mesh, corner_vertex, uv, indices, good, degenerate, charts, options,
         vertex_map=vertex_map,
         charts=charts,
         utilization=float(uv_area),
-        texels_per_unit=float(resolution * math.sqrt(uv_area / surface)) if surface > 0 else 0.0,
+        seam_length=seams,
+        texels_per_unit=float(resolution * math.sqrt(uv_area / surface) / geometry.scale) if surface > 0 else 0.0,
         area_stretch=area_stretch,
         angle_stretch=angle_stretch,
         face_charts=face_charts,

@@ -1,0 +1,195 @@
+"""tangentkit's own charting: normal-cone region growing, then a planar or conformal (LSCM) map per chart.
+
+Used by ``unwrap``'s ``balanced`` and ``fast`` presets; xatlas then only packs the charts. Kernels are in
+``_chart_kernels``. Positions come in already centred and scaled (``unwrapping._xatlas_positions``'s
+units), so every tolerance here is relative to the mesh.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _chart_kernels as kernels
+
+# cosine below which a face, although within its chart's cone, is too tilted for a planar map to keep it
+# far from folding over (it becomes a chart of its own)
+_MIN_PLANAR_COSINE = 0.05
+
+
+@dataclass(frozen=True)
+class ChartLayout:
+    """Charts of a mesh as a split mesh with UVs in the positions' units.
+
+    Attributes
+    ----------
+    vertex_map : (n_out,) int64
+        Input vertex of every chart vertex; chart vertices are (input vertex, chart) pairs.
+    faces : (m, 3) int64
+        The input faces, in order, on the chart vertices.
+    uvs : (n_out, 2) float64
+        Planar or conformal coordinates, in units of the positions (each chart on its own; charts overlap).
+    face_charts : (m,) int64
+        Chart of every face.
+    charts : int
+    """
+
+    vertex_map: np.ndarray
+    faces: np.ndarray
+    uvs: np.ndarray
+    face_charts: np.ndarray
+    charts: int
+
+
+def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compactness: float = 0.002,
+               smooth_passes: int = 4, lscm_iterations: int = 200) -> ChartLayout:
+    """Cut ``faces`` into charts whose face normals stay within ``cone_degrees`` of the chart's mean normal.
+
+    Steps: weld vertices by position and find each face's neighbour across each manifold edge (an edge
+    with exactly two faces, wound oppositely); grow charts from the flattest faces first, a face joining
+    the chart whose cone it fits, nearest-to-axis first with a penalty on the distance to the seed
+    (round charts); straighten the staircase boundaries; map every chart by projection onto the plane of
+    its mean normal (flip-free: every face's normal has a positive component along it), then, with
+    ``conformal``, relax each chart towards its least-squares conformal map (Lévy et al. 2002) with two
+    vertices pinned; a chart whose relaxed map folds a triangle keeps its planar map.
+
+    Parameters
+    ----------
+    positions : (n, 3) float64
+        Centred and scaled so that a typical edge is about 1 (``compactness`` is per unit).
+    faces : (m, 3) int64
+        Non-degenerate faces.
+    """
+    positions = np.ascontiguousarray(positions, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    m = len(faces)
+    weld = _weld(positions)
+    corners = positions[faces]
+    cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    doubled = np.linalg.norm(cross, axis=1)
+    normals = np.divide(cross, doubled[:, None], out=np.zeros_like(cross), where=doubled[:, None] > 0)
+    areas = 0.5 * doubled
+    centroids = corners.mean(axis=1)
+    adjacency = _adjacency(weld[faces])
+
+    # seeds: flattest faces first (largest mean cosine to their neighbours)
+    neighbour_normals = np.where((adjacency >= 0)[..., None], normals[np.maximum(adjacency, 0)], normals[:, None, :])
+    flatness = np.einsum("mkj,mj->m", neighbour_normals, normals)
+    order = np.argsort(-flatness, kind="stable").astype(np.int64)
+
+    cos_limit = math.cos(math.radians(cone_degrees))
+    chart = np.empty(m, dtype=np.int64)
+    count = kernels.grow_charts(normals, centroids, adjacency, order, cos_limit, float(compactness), chart)
+    axes = kernels.chart_axes(normals, areas, chart, count)
+    if smooth_passes:
+        kernels.smooth_boundaries(normals, adjacency, chart, axes, cos_limit, int(smooth_passes))
+        chart, count = _compact(chart)
+        axes = kernels.chart_axes(normals, areas, chart, count)
+    # a face too tilted for its chart's plane (after smoothing moved the axes) becomes a chart of its own
+    tilted = np.flatnonzero(np.einsum("mj,mj->m", normals, axes[chart]) <= _MIN_PLANAR_COSINE)
+    if tilted.size:
+        chart[tilted] = count + np.arange(tilted.size)
+        chart, count = _compact(chart)
+        axes = kernels.chart_axes(normals, areas, chart, count)
+
+    # chart vertices: (input vertex, chart) for the output; (welded vertex, chart) for the map, so that
+    # vertices the input split at one position get one UV within a chart
+    corner_chart = np.repeat(chart, 3)
+    keys = faces.reshape(-1) * count + corner_chart
+    out_keys, corner_out = np.unique(keys, return_inverse=True)
+    map_keys, corner_map = np.unique(weld[faces.reshape(-1)] * count + corner_chart, return_inverse=True)
+    map_vertex = weld_positions_index(weld, map_keys // count)
+    map_chart = map_keys % count
+    map_positions = positions[map_vertex]
+    map_faces = corner_map.reshape(m, 3)
+    uvs = _planar(map_positions, axes[map_chart])
+    if conformal:
+        uvs = _conformal(map_positions, map_faces, uvs, map_chart, chart, count, int(lscm_iterations))
+    out_map = np.empty(len(out_keys), dtype=np.int64)
+    out_map[corner_out.reshape(-1)] = corner_map.reshape(-1)
+    return ChartLayout(
+        vertex_map=(out_keys // count).astype(np.int64),
+        faces=corner_out.reshape(m, 3).astype(np.int64),
+        uvs=uvs[out_map],
+        face_charts=chart,
+        charts=int(count),
+    )
+
+
+def weld_positions_index(weld, welded_ids):
+    """An input vertex of every welded id (the first with that position)."""
+    first = np.empty(int(weld.max()) + 1, dtype=np.int64)
+    first[weld[::-1]] = np.arange(len(weld) - 1, -1, -1)
+    return first[welded_ids]
+
+
+def _weld(positions) -> np.ndarray:
+    """Welded id of every vertex: vertices with the same position share one."""
+    _, inverse = np.unique(positions, axis=0, return_inverse=True)
+    return inverse.reshape(-1).astype(np.int64)
+
+
+def _adjacency(welded_faces) -> np.ndarray:
+    """Face across each edge (m, 3); edge k runs from corner k to k + 1. -1 at borders, non-manifold
+    edges (three or more faces) and edges whose two faces are wound the same way."""
+    m = len(welded_faces)
+    start = welded_faces.reshape(-1)
+    end = np.roll(welded_faces, -1, axis=1).reshape(-1)
+    low, high = np.minimum(start, end), np.maximum(start, end)
+    key = low * (int(welded_faces.max()) + 1) + high
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    adjacency = np.full(3 * m, -1, dtype=np.int64)
+    if len(order) < 2:
+        return adjacency.reshape(m, 3)
+    same = sorted_key[1:] == sorted_key[:-1]
+    # exactly two half-edges on this edge: a pair not preceded or followed by a third
+    before = np.concatenate([[False], same[:-1]])
+    after = np.concatenate([same[1:], [False]])
+    pair = same & ~before & ~after
+    first, second = order[:-1][pair], order[1:][pair]
+    opposite = start[first] == end[second]
+    first, second = first[opposite], second[opposite]
+    adjacency[first] = second // 3
+    adjacency[second] = first // 3
+    return adjacency.reshape(m, 3)
+
+
+def _compact(chart):
+    """Chart labels renumbered 0 .. count - 1 (some charts may have lost every face)."""
+    labels, chart = np.unique(chart, return_inverse=True)
+    return chart.reshape(-1).astype(np.int64), int(len(labels))
+
+
+def _planar(positions, axes) -> np.ndarray:
+    """Every vertex projected onto the plane through the origin normal to its chart's axis (n, 2)."""
+    helper = np.where(np.abs(axes[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    first = np.cross(axes, helper)
+    first /= np.linalg.norm(first, axis=1, keepdims=True)
+    second = np.cross(axes, first)
+    return np.stack([np.einsum("ij,ij->i", positions, first), np.einsum("ij,ij->i", positions, second)], axis=1)
+
+
+def _conformal(positions, faces, planar, vertex_chart, face_chart, count, iterations) -> np.ndarray:
+    """LSCM relaxation of all charts at once (pinned: each chart's vertices of least and greatest u)."""
+    pinned = np.zeros(len(positions), dtype=bool)
+    order = np.lexsort((planar[:, 0], vertex_chart))
+    boundaries = np.flatnonzero(np.diff(vertex_chart[order])) + 1
+    starts = np.concatenate([[0], boundaries])
+    ends = np.concatenate([boundaries, [len(order)]]) - 1
+    pinned[order[starts]] = True
+    pinned[order[ends]] = True
+    uvs = planar.copy()
+    kernels.lscm(positions, faces, uvs, pinned, iterations, 1e-4)
+    # keep the planar map of every chart in which the relaxed map folds a triangle
+    t = uvs[faces]
+    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    folded = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0] <= 0
+    if folded.any():
+        bad = np.zeros(count, dtype=bool)
+        bad[face_chart[folded]] = True
+        revert = bad[vertex_chart]
+        uvs[revert] = planar[revert]
+    return uvs
