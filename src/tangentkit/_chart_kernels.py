@@ -13,12 +13,13 @@ from numba import njit
 
 
 @njit(cache=True)
-def grow_charts(normals, centroids, adjacency, order, cos_limit, compactness, chart):
+def grow_charts(normals, centroids, adjacency, order, cos_limit, compactness, max_distance, chart):
     """Grow charts from seeds in ``order``: a face joins while its normal is within the cone of the chart's mean.
 
     normals (m, 3) unit face normals (zero rows for faces without one), centroids (m, 3), adjacency (m, 3)
     face across each edge (-1: none), order (m,) seed order, cos_limit: cosine of the cone's half-angle,
-    compactness: weight of the distance to the seed (in the centroids' units) in a face's priority.
+    compactness: weight of the distance to the seed (in the centroids' units) in a face's priority;
+    max_distance: no face farther than this from the seed joins (long charts pack badly).
     ``chart`` (m,) int64 is filled; returns the number of charts. A face whose normal leaves the cone of
     its chart's final mean is taken out again and seeds or joins a later chart (seeds always stay), so
     every face ends within ``cos_limit`` of its chart's mean normal or is a seed.
@@ -56,6 +57,9 @@ def grow_charts(normals, centroids, adjacency, order, cos_limit, compactness, ch
                 ax, ay, az = sx / length, sy / length, sz / length
                 d = normals[f, 0] * ax + normals[f, 1] * ay + normals[f, 2] * az
                 if d < cos_limit:
+                    continue
+                dx, dy, dz = centroids[f, 0] - cx, centroids[f, 1] - cy, centroids[f, 2] - cz
+                if dx * dx + dy * dy + dz * dz > max_distance * max_distance:
                     continue
                 chart[f] = label
                 members[size] = f
@@ -215,9 +219,14 @@ def lscm(positions, faces, uvs, pinned, iterations, tolerance):
     p = z.copy()
     q = np.empty((n, 2))
     rz = np.sum(residual * z)
+    # a typical squared gradient: a chart that is already conformal (a flat one) stops at once
+    reference = 0.0
+    for i in range(n):
+        reference += diagonal[i] * (uvs[i, 0] ** 2 + uvs[i, 1] ** 2)
+    floor = 1e-20 * reference
     start = rz
     steps = 0
-    while steps < iterations and rz > tolerance * tolerance * start and rz > 0.0:
+    while steps < iterations and rz > tolerance * tolerance * start and rz > floor:
         _normal_product(gx, gy, faces, pinned, p, q)
         pq = np.sum(p * q)
         if pq <= 0.0:
@@ -238,3 +247,66 @@ def lscm(positions, faces, uvs, pinned, iterations, tolerance):
             p[i, 1] = z[i, 1] + beta * p[i, 1]
         steps += 1
     return steps
+
+
+@njit(cache=True)
+def merge_small(normals, adjacency, chart, count, axes, min_faces, cos_min):
+    """Merge every chart of fewer than ``min_faces`` faces into the neighbour it shares most edges with.
+
+    Only when each of its faces has a normal within ``cos_min`` of that neighbour's axis (so the
+    neighbour's planar map keeps them unfolded). Charts merged into are not merged further in this call.
+    Returns the number of charts merged away; labels are not compacted.
+    """
+    m = normals.shape[0]
+    size = np.zeros(count, dtype=np.int64)
+    for f in range(m):
+        size[chart[f]] += 1
+    start = np.zeros(count + 1, dtype=np.int64)
+    for c in range(count):
+        start[c + 1] = start[c] + size[c]
+    fill = start[:-1].copy()
+    members = np.empty(m, dtype=np.int64)
+    for f in range(m):
+        members[fill[chart[f]]] = f
+        fill[chart[f]] += 1
+    target = np.arange(count)
+    grown = np.zeros(count, dtype=np.bool_)
+    shared = np.zeros(count, dtype=np.int64)
+    merged = 0
+    for c in range(count):
+        if size[c] >= min_faces or size[c] == 0 or grown[c]:
+            continue
+        best = -1
+        touched = []
+        for i in range(start[c], start[c + 1]):
+            f = members[i]
+            for k in range(3):
+                g = adjacency[f, k]
+                if g < 0:
+                    continue
+                other = target[chart[g]]
+                if other == c:
+                    continue
+                if shared[other] == 0:
+                    touched.append(other)
+                shared[other] += 1
+                if best < 0 or shared[other] > shared[best]:
+                    best = other
+        for other in touched:
+            shared[other] = 0
+        if best < 0:
+            continue
+        fits = True
+        for i in range(start[c], start[c + 1]):
+            f = members[i]
+            d = normals[f, 0] * axes[best, 0] + normals[f, 1] * axes[best, 1] + normals[f, 2] * axes[best, 2]
+            if d <= cos_min:
+                fits = False
+                break
+        if fits:
+            target[c] = best
+            grown[best] = True
+            merged += 1
+    for f in range(m):
+        chart[f] = target[chart[f]]
+    return merged

@@ -17,6 +17,8 @@ from . import _chart_kernels as kernels
 # cosine below which a face, although within its chart's cone, is too tilted for a planar map to keep it
 # far from folding over (it becomes a chart of its own)
 _MIN_PLANAR_COSINE = 0.05
+# charts of fewer faces are merged into a neighbour when its plane takes them
+_SMALL_CHART = 8
 
 
 @dataclass(frozen=True)
@@ -44,7 +46,8 @@ class ChartLayout:
 
 
 def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compactness: float = 0.002,
-               smooth_passes: int = 4, lscm_iterations: int = 200) -> ChartLayout:
+               max_radius: float | None = None, smooth_passes: int = 4, lscm_iterations: int = 200,
+               weld=None) -> ChartLayout:
     """Cut ``faces`` into charts whose face normals stay within ``cone_degrees`` of the chart's mean normal.
 
     Steps: weld vertices by position and find each face's neighbour across each manifold edge (an edge
@@ -61,11 +64,25 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
         Centred and scaled so that a typical edge is about 1 (``compactness`` is per unit).
     faces : (m, 3) int64
         Non-degenerate faces.
+    cone_degrees : float
+        Half-angle of the normal cone of a chart.
+    conformal : bool
+        Relax the planar maps towards conformal ones.
+    compactness : float
+        Weight, per unit of distance to the seed, of the penalty that keeps charts round.
+    max_radius : float, optional
+        Largest distance of a face from its chart's seed, in units of sqrt(surface area).
+    smooth_passes : int
+        Passes of boundary straightening.
+    lscm_iterations : int
+        Most conjugate-gradient steps of the conformal relaxation.
+    weld : (n,) int64, optional
+        One id per position (the caller may have it).
     """
     positions = np.ascontiguousarray(positions, dtype=np.float64)
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     m = len(faces)
-    weld = _weld(positions)
+    weld = _weld(positions) if weld is None else np.asarray(weld, dtype=np.int64)
     corners = positions[faces]
     cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     doubled = np.linalg.norm(cross, axis=1)
@@ -74,6 +91,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
     centroids = corners.mean(axis=1)
     adjacency = _adjacency(weld[faces])
 
+    growth = _smoothed_normals(normals, areas, adjacency)
     # seeds: flattest faces first (largest mean cosine to their neighbours)
     neighbour_normals = np.where((adjacency >= 0)[..., None], normals[np.maximum(adjacency, 0)], normals[:, None, :])
     flatness = np.einsum("mkj,mj->m", neighbour_normals, normals)
@@ -81,10 +99,18 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
 
     cos_limit = math.cos(math.radians(cone_degrees))
     chart = np.empty(m, dtype=np.int64)
-    count = kernels.grow_charts(normals, centroids, adjacency, order, cos_limit, float(compactness), chart)
+    # max_radius: in units of the square root of the surface area
+    reach = math.inf if max_radius is None else float(max_radius) * math.sqrt(float(areas.sum()))
+    count = kernels.grow_charts(growth, centroids, adjacency, order, cos_limit, float(compactness), reach, chart)
     axes = kernels.chart_axes(normals, areas, chart, count)
     if smooth_passes:
-        kernels.smooth_boundaries(normals, adjacency, chart, axes, cos_limit, int(smooth_passes))
+        kernels.smooth_boundaries(growth, adjacency, chart, kernels.chart_axes(growth, areas, chart, count), cos_limit, int(smooth_passes))
+        chart, count = _compact(chart)
+        axes = kernels.chart_axes(normals, areas, chart, count)
+    # slivers that noise (a scan) or thin features leave join a neighbour whose plane takes them unfolded
+    for _ in range(2):
+        if not kernels.merge_small(normals, adjacency, chart, count, axes, _SMALL_CHART, _MIN_PLANAR_COSINE):
+            break
         chart, count = _compact(chart)
         axes = kernels.chart_axes(normals, areas, chart, count)
     # a face too tilted for its chart's plane (after smoothing moved the axes) becomes a chart of its own
@@ -116,6 +142,25 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
         face_charts=chart,
         charts=int(count),
     )
+
+
+def _smoothed_normals(normals, areas, adjacency, *, passes: int = 2, crease_degrees: float = 45.0):
+    """Face normals averaged with the neighbours across edges sharper than ``crease_degrees`` left out.
+
+    Charts grow on these: the noise of a scan no longer cuts them into slivers, and sharp features
+    (creases above the angle) keep their edges. The planar maps still use the true normals.
+    """
+    crease = math.cos(math.radians(crease_degrees))
+    present = adjacency >= 0
+    neighbour = np.maximum(adjacency, 0)
+    smooth = normals
+    for _ in range(passes):
+        around = smooth[neighbour] * (areas[neighbour] * present)[..., None]
+        across = np.einsum("mkj,mj->mk", normals[neighbour], normals) > crease
+        total = smooth * areas[:, None] + (around * across[..., None]).sum(axis=1)
+        length = np.linalg.norm(total, axis=1, keepdims=True)
+        smooth = np.divide(total, length, out=normals.copy(), where=length > 0)
+    return np.ascontiguousarray(smooth)
 
 
 def weld_positions_index(weld, welded_ids):

@@ -21,7 +21,7 @@ from ._progress import progress as _progress_bar
 from ._validate import warn_degenerate
 from .mesh import Mesh
 
-__all__ = ["unwrap", "UnwrapResult", "PRESETS", "seam_length"]
+__all__ = ["unwrap", "UnwrapResult", "PRESETS", "seam_length", "check_atlas_size", "LARGEST_RESOLUTION", "LARGEST_PADDING"]
 
 # Per preset, tiers by face count (the first tier whose bound covers the mesh; None: any): how the charts are
 # made ("charts": tangentkit's own region growing, see _charts.chart_mesh, with its options; "xatlas": xatlas's
@@ -34,13 +34,18 @@ __all__ = ["unwrap", "UnwrapResult", "PRESETS", "seam_length"]
 PRESETS = {
     "quality": ((None, {"xatlas": {}, "fill": 0.72, "search": 8}),),
     "balanced": (
-        (30_000, {"charts": {"cone_degrees": 66.0, "conformal": True, "lscm_iterations": 400}, "fill": 0.72, "search": 4}),
-        (None, {"charts": {"cone_degrees": 66.0, "conformal": True, "lscm_iterations": 400}, "fill": 0.72, "search": 8,
+        (30_000, {"charts": {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 400}, "fill": 0.72, "search": 4}),
+        (None, {"charts": {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 400}, "fill": 0.72, "search": 8,
                 "refine": ((2, (1.01, 1.02, 1.03, 1.04)), (1, (1.02, 1.04, 1.06, 1.08)))}),
     ),
-    "fast": ((None, {"charts": {"cone_degrees": 66.0, "conformal": False}, "fill": 0.7, "search": 1}),),
+    "fast": ((None, {"charts": {"cone_degrees": 60.0, "conformal": False}, "fill": 0.7, "search": 1}),),
 }
 
+# the largest atlas side: xatlas packs on bitmaps of the whole atlas and of every chart at its size, and a
+# pack on 1-texel cells (a user density, the refinement) of 16384^2 texels already takes ~1 GB and tens of
+# seconds (measured in benchmarks/results/unwrap.txt's notes); 1,000,000 crashed xatlas at 6.7 GB
+LARGEST_RESOLUTION = 16384
+LARGEST_PADDING = 256
 _UNASSIGNED = 0xFFFFFFFF  # xatlas's "no atlas / no chart" marker in get_mesh_vertex_assignment
 _MAX_SHRINKS = 40  # packs at a 10% smaller density before giving up on fitting the charts
 _STEP = 1.03  # smallest density step of the search while every pack has fit
@@ -240,7 +245,8 @@ def unwrap(
         positions32 = unit.astype(np.float32)
         good = np.flatnonzero(~degenerate)
         surface = _face_areas(unit[mesh.faces[good]]).sum() if good.size else 0.0
-        geometry = _Units(unit, scale)
+        _, weld = np.unique(unit, axis=0, return_inverse=True)  # one id per position: charts and seams
+        geometry = _Units(unit, scale, weld.reshape(-1).astype(np.int64))
         if good.size == 0 or surface <= 0.0:
             bar.update(3)
             return _finish(mesh, geometry, np.empty(0, np.int64), np.zeros((0, 2)), np.zeros((0, 3), np.int64), good, degenerate, 0, options, started)
@@ -263,7 +269,7 @@ def unwrap(
         if own:
             from . import _charts
 
-            layout = _charts.chart_mesh(unit, faces, **own)
+            layout = _charts.chart_mesh(unit, faces, weld=geometry.weld, **own)
             vertices, piece_faces = layout.vertex_map, layout.faces
             extra = {"uvs": np.ascontiguousarray(layout.uvs, dtype=np.float32)}
         else:
@@ -313,12 +319,7 @@ def _check_options(mesh, resolution, padding, texels_per_unit, max_chart_area, m
         raise MeshError("cannot unwrap a mesh with no faces")
     if keep_uvs and mesh.uvs is None:
         raise MeshError("keep_uvs=True needs a mesh with uvs, and this mesh has none")
-    for name, value, low in (("resolution", resolution, 1), ("padding", padding, 0)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-            kind = "a positive integer" if low else "a non-negative integer"
-            raise OptionError(f"{name} must be {kind}, got {value!r}")
-    if 2 * padding + 1 > resolution:
-        raise OptionError(f"padding {padding} leaves no texel for charts in a {resolution}-texel atlas: need 2 * padding + 1 <= resolution")
+    check_atlas_size(resolution, padding)
     if texels_per_unit is not None and not (_real(texels_per_unit) and 0 < texels_per_unit < math.inf):
         raise OptionError(f"texels_per_unit must be a positive number, got {texels_per_unit!r}")
     if max_chart_area is not None and not (_real(max_chart_area) and 0 < max_chart_area <= 1):
@@ -328,6 +329,20 @@ def _check_options(mesh, resolution, padding, texels_per_unit, max_chart_area, m
     if preset not in PRESETS:
         raise OptionError(f"preset must be one of {', '.join(map(repr, PRESETS))}, got {preset!r}")
     return {"resolution": int(resolution), "padding": int(padding)}
+
+
+def check_atlas_size(resolution, padding, *, what=("resolution", "padding")) -> None:
+    """Raise OptionError unless 1 <= resolution <= LARGEST_RESOLUTION and 0 <= padding <= LARGEST_PADDING,
+    with 2 * padding + 1 <= resolution. ``what``: the names the message gives them (the CLI's options)."""
+    for name, value, low, high in ((what[0], resolution, 1, LARGEST_RESOLUTION), (what[1], padding, 0, LARGEST_PADDING)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < low:
+            kind = "a positive integer" if low else "a non-negative integer"
+            raise OptionError(f"{name} must be {kind}, got {value!r}")
+        if value > high:
+            why = "the packer's bitmaps of a larger atlas need gigabytes" if name == what[0] else "wider gutters are no longer padding"
+            raise OptionError(f"{name} must be at most {high} ({why}), got {value!r}")
+    if 2 * padding + 1 > resolution:
+        raise OptionError(f"padding {padding} leaves no texel for charts in a {resolution}-texel atlas: need 2 * padding + 1 <= resolution")
 
 
 def _tier(preset: str, faces: int) -> dict:
@@ -376,10 +391,11 @@ def _xatlas_positions(positions: np.ndarray, faces: np.ndarray):
 
 @dataclass(frozen=True)
 class _Units:
-    """The mesh's positions in unwrap's units (``_unit_positions``) and the length of one unit."""
+    """The mesh's positions in unwrap's units (``_unit_positions``), the length of one unit, and one id per position."""
 
     positions: np.ndarray
     scale: float
+    weld: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -618,7 +634,7 @@ def _stretch(positions, faces, uvs) -> tuple[float, float]:
     return area_stretch, angle_stretch
 
 
-def seam_length(positions, faces, corner_uvs) -> float:
+def seam_length(positions, faces, corner_uvs, *, weld=None) -> float:
     """Seam length of a UV layout: the 3D length of the edges whose faces have different UVs, over sqrt(area).
 
     Parameters
@@ -629,6 +645,8 @@ def seam_length(positions, faces, corner_uvs) -> float:
     faces : (m, 3) int64
     corner_uvs : (m, 3, 2) float
         UV of every corner (corner ``j`` of face ``i`` is ``corner_uvs[i, j]``).
+    weld : (n,) int64, optional
+        The same id for vertices with one position (the caller may have it); computed when not given.
 
     Returns
     -------
@@ -646,28 +664,33 @@ def seam_length(positions, faces, corner_uvs) -> float:
     low, high = positions.min(axis=0), positions.max(axis=0)
     extent = float((high - low).max()) or 1.0
     p = (positions - (low + high) / 2) / extent
-    welded, weld = np.unique(p, axis=0, return_inverse=True)
-    weld = weld.reshape(-1)[faces]
+    if weld is None:
+        _, weld = np.unique(p, axis=0, return_inverse=True)
+    weld = np.asarray(weld, dtype=np.int64).reshape(-1)
+    welded = weld[faces]
     area = _face_areas(p[faces]).sum()
     if not area > 0:
         return 0.0
     # half-edges (a, b) with a < b, and the UVs at a and at b as the face sees them
-    start, end = weld, np.roll(weld, -1, axis=1)
+    start, end = welded, np.roll(welded, -1, axis=1)
     uv_start, uv_end = corner_uvs, np.roll(corner_uvs, -1, axis=1)
     swap = start > end
     a, b = np.where(swap, end, start).reshape(-1), np.where(swap, start, end).reshape(-1)
     uv_a = np.where(swap[..., None], uv_end, uv_start).reshape(-1, 2)
     uv_b = np.where(swap[..., None], uv_start, uv_end).reshape(-1, 2)
-    key = np.stack([a, b], 1)
-    edges, edge_of, count = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    stride = int(weld.max()) + 1
+    edges, edge_of, count = np.unique(a * stride + b, return_inverse=True, return_counts=True)
     edge_of = edge_of.reshape(-1)
     one = np.empty(len(edges), dtype=np.int64)
     one[edge_of] = np.arange(len(edge_of))  # a half-edge of every edge, to compare the others with
     uvs = np.concatenate([uv_a, uv_b], axis=1)
     differs = np.bincount(edge_of, weights=(uvs != uvs[one[edge_of]]).any(axis=1), minlength=len(edges)) > 0
     seam = differs & (count >= 2)
+    # an input vertex at each welded id, for the edge's end points
+    vertex = np.empty(stride, dtype=np.int64)
+    vertex[weld] = np.arange(len(weld))
     ends = edges[seam]
-    length = np.linalg.norm(welded[ends[:, 1]] - welded[ends[:, 0]], axis=1).sum()
+    length = np.linalg.norm(p[vertex[ends % stride]] - p[vertex[ends // stride]], axis=1).sum()
     return float(length / math.sqrt(area))
 
 
@@ -723,7 +746,7 @@ def _finish(mesh, geometry, corner_vertex, uv, indices, good, degenerate, charts
     surface = _face_areas(geometry.positions[mesh.faces[kept]]).sum() if kept.any() else 0.0
     uv_area = _face_areas(uvs[faces[kept]]).sum() if kept.any() else 0.0
     area_stretch, angle_stretch = _stretch(geometry.positions[vertex_map], faces[kept], uvs) if kept.any() else (1.0, 1.0)
-    seams = seam_length(geometry.positions, mesh.faces[kept], uvs[faces[kept]]) if kept.any() else 0.0
+    seams = seam_length(geometry.positions, mesh.faces[kept], uvs[faces[kept]], weld=geometry.weld) if kept.any() else 0.0
     count = int(collapsed.sum())
     warn_degenerate(count, "degenerate faces (zero area or a repeated vertex)", "not parametrized, collapsed onto one UV point", stacklevel=4)
     vertex_map.setflags(write=False)
