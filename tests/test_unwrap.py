@@ -531,3 +531,261 @@ def test_cli_refuses_an_unknown_output_format_before_working(tmp_path):
     done = run_cli(tmp_path / "in.obj", "-o", tmp_path / "out.fbx", cwd=tmp_path)
     assert done.returncode == 2 and "unsupported mesh format '.fbx'" in done.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in.obj"]
+
+
+# ----------------------------------------------------------------------------------------------------
+# seams and tangentkit's own charts
+
+
+def naive_seam_length(positions: np.ndarray, faces: np.ndarray, corner_uvs: np.ndarray) -> float:
+    """Seam length by a dictionary of edges (vertices welded by exact position), for comparison."""
+    ids: dict[tuple, int] = {}
+    weld = np.array([ids.setdefault(tuple(p), len(ids)) for p in positions.tolist()])
+    sides: dict[tuple, list] = {}
+    for face, uv in zip(faces, corner_uvs):
+        for k in range(3):
+            a, b = weld[face[k]], weld[face[(k + 1) % 3]]
+            ua, ub = tuple(uv[k]), tuple(uv[(k + 1) % 3])
+            key, value = ((a, b), (ua, ub)) if a < b else ((b, a), (ub, ua))
+            sides.setdefault(key, []).append((value, face[k], face[(k + 1) % 3]))
+    total = 0.0
+    for values in sides.values():
+        if len(values) >= 2 and len({v[0] for v in values}) > 1:
+            total += float(np.linalg.norm(positions[values[0][1]] - positions[values[0][2]]))
+    p = positions[faces]
+    area = 0.5 * np.linalg.norm(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), axis=1).sum()
+    return total / np.sqrt(area)
+
+
+def box(n: int, size=(1.0, 1.0, 1.0)) -> Mesh:
+    """A closed box, an n x n grid of quads on each side, vertices shared along its edges."""
+    sides = []
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            u, v = np.meshgrid(np.linspace(-1, 1, n + 1), np.linspace(-1, 1, n + 1), indexing="ij")
+            coords = [None, None, None]
+            coords[axis] = np.full(u.shape, sign)
+            others = [a for a in range(3) if a != axis]
+            coords[others[0]], coords[others[1]] = u, v
+            points = np.stack(coords, -1).reshape(-1, 3)
+            index = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+            a, b, c, d = index[:-1, :-1], index[1:, :-1], index[1:, 1:], index[:-1, 1:]
+            quads = np.stack([np.stack([a, b, c], -1), np.stack([a, c, d], -1)], 2).reshape(-1, 3)
+            sides.append((points, quads))
+    positions = np.concatenate([p for p, _ in sides])
+    faces = np.concatenate([q + k * (n + 1) ** 2 for k, (_, q) in enumerate(sides)])
+    _, first, inverse = np.unique(np.round(positions * n).astype(np.int64), axis=0, return_index=True, return_inverse=True)
+    positions, faces = positions[first], inverse.reshape(-1)[faces]
+    p = positions[faces]
+    inward = np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p.sum(axis=1)) < 0
+    faces[inward] = faces[inward][:, ::-1]
+    return Mesh(positions * 0.5 * np.asarray(size), faces)
+
+
+def test_seam_length_of_hand_worked_layouts():
+    from tangentkit.unwrapping import seam_length
+
+    positions = np.array([[0, 0, 0], [2, 0, 0], [2, 2, 0], [0, 2, 0]], dtype=float)
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    together = positions[faces][..., :2] / 2
+    assert seam_length(positions, faces, together) == 0.0  # border edges are never seams
+    apart = together.copy()
+    apart[1] += 5.0  # the second triangle elsewhere: the diagonal (length 2 sqrt 2) is a seam; area 4
+    assert seam_length(positions, faces, apart) == pytest.approx(np.sqrt(2.0))
+    # split vertices at one position are one vertex: the same layout on an unindexed mesh
+    flat = positions[faces].reshape(-1, 3)
+    assert seam_length(flat, np.arange(6).reshape(2, 3), apart) == pytest.approx(np.sqrt(2.0))
+    assert seam_length(flat, np.arange(6).reshape(2, 3), together) == 0.0
+    # in units of sqrt(area): any scale gives the same, also where squares over- or underflow
+    for scale in (1e-300, 1e300):
+        assert seam_length(positions * scale, faces, apart) == pytest.approx(np.sqrt(2.0))
+
+
+@pytest.mark.parametrize("preset", ["balanced", "fast", "quality"])
+def test_seam_length_of_the_result_is_that_of_its_uvs(messy_mesh, preset):
+    result = unwrap(messy_mesh, resolution=256, padding=2, preset=preset)
+    corner_uvs = result.mesh.uvs[result.mesh.faces]
+    assert result.seam_length == pytest.approx(naive_seam_length(messy_mesh.positions, messy_mesh.faces, corner_uvs), rel=1e-9)
+    assert f"seam length {result.seam_length:.2f}" in result.summary() and f"{result.charts} charts" in result.summary()
+
+
+@pytest.mark.parametrize("preset", ["balanced", "fast"])
+def test_a_box_is_cut_along_its_twelve_sharp_edges_only(preset):
+    # six flat sides meeting at 90 degrees: one chart per side, and the seams are exactly the box's edges
+    mesh = box(6, size=(1.0, 2.0, 3.0))
+    result = unwrap(mesh, resolution=256, padding=2, preset=preset)
+    assert result.charts == 6
+    edges, area = 4 * (1.0 + 2.0 + 3.0), 2 * (1 * 2 + 2 * 3 + 1 * 3)
+    assert result.seam_length == pytest.approx(edges / np.sqrt(area), rel=1e-9)
+    # a flat side is mapped without stretch, but for xatlas's packer, which scales each chart along each
+    # axis to a whole number of cells (here 46 -> 47 cells: 2%)
+    assert result.angle_stretch == pytest.approx(1.0, abs=0.03)
+    assert result.area_stretch == pytest.approx(1.0, abs=0.01)
+
+
+@pytest.mark.parametrize("preset", ["balanced", "fast"])
+def test_own_charts_fold_no_triangle(messy_mesh, preset):
+    result = unwrap(messy_mesh, resolution=512, padding=2, preset=preset)
+    t = result.mesh.uvs[result.mesh.faces]
+    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    sign = np.sign(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+    for chart in range(result.charts):
+        signs = set(sign[result.face_charts == chart].tolist()) - {0.0}
+        assert len(signs) == 1, f"chart {chart} has triangles of both orientations"
+
+
+def test_conformal_relaxation_removes_most_of_a_projections_shear():
+    from tangentkit import _chart_kernels, _charts, unwrapping
+
+    # a spherical cap up to 55 degrees from its pole: projected flat, its rim is sheared
+    positions, faces = icosphere(3)
+    keep = (positions[faces][:, :, 2] > np.cos(np.radians(55))).all(axis=1)
+    faces = faces[keep]
+    planar = _charts._planar(positions, np.tile([0.0, 0.0, 1.0], (len(positions), 1)))
+    relaxed = planar.copy()
+    pinned = np.zeros(len(positions), dtype=bool)
+    used = np.unique(faces)
+    pinned[used[np.argmin(planar[used, 0])]] = pinned[used[np.argmax(planar[used, 0])]] = True
+    steps = _chart_kernels.lscm(positions, faces, relaxed, pinned, 500, 1e-6)
+    assert 0 < steps <= 500
+    before = unwrapping._stretch(positions, faces, planar)[1]
+    after = unwrapping._stretch(positions, faces, relaxed)[1]
+    assert before > 1.1 and after - 1.0 < 0.25 * (before - 1.0)
+    np.testing.assert_array_equal(relaxed[pinned], planar[pinned])
+
+
+def test_chart_kernels_are_cached_module_level_functions():
+    # closures made in a factory compile again in every process; module-level cached kernels load
+    from tangentkit import _chart_kernels, _layout_kernels
+
+    for module in (_chart_kernels, _layout_kernels):
+        kernels = [value for value in vars(module).values() if hasattr(value, "py_func")]
+        assert kernels
+        for kernel in kernels:
+            assert kernel.py_func.__module__ == module.__name__ and "<locals>" not in kernel.py_func.__qualname__
+            assert kernel._cache.__class__.__name__ != "NullCache", kernel.py_func.__name__
+
+
+# ----------------------------------------------------------------------------------------------------
+# extreme scales and atlas sizes
+
+
+@pytest.mark.parametrize("scale", [1e300, 1e-300])
+@pytest.mark.parametrize("preset", ["balanced", "quality"])
+def test_huge_and_tiny_meshes_unwrap_like_unit_ones(blob_mesh, scale, preset):
+    unit = unwrap(blob_mesh, resolution=256, padding=2, preset=preset)
+    scaled = unwrap(blob_mesh.replace(positions=blob_mesh.positions * scale), resolution=256, padding=2, preset=preset)
+    assert scaled.degenerate_faces == 0 and scaled.charts == unit.charts
+    assert np.isfinite(scaled.mesh.uvs).all()
+    assert scaled.seam_length == pytest.approx(unit.seam_length, rel=1e-6)
+    assert scaled.utilization == pytest.approx(unit.utilization, rel=1e-6)
+    assert scaled.texels_per_unit == pytest.approx(unit.texels_per_unit / scale, rel=1e-6)
+    assert np.isfinite([scaled.area_stretch, scaled.angle_stretch]).all()
+
+
+def test_resolution_and_padding_have_an_upper_bound():
+    from tangentkit.unwrapping import LARGEST_PADDING, LARGEST_RESOLUTION
+
+    with pytest.raises(OptionError, match=f"resolution must be at most {LARGEST_RESOLUTION} .*got 1000000"):
+        unwrap(square(), resolution=1_000_000)
+    with pytest.raises(OptionError, match=f"padding must be at most {LARGEST_PADDING} .*got 300"):
+        unwrap(square(), resolution=4096, padding=300)
+
+
+def test_cli_resolution_out_of_range_is_refused_before_reading(tmp_path):
+    # the input does not even exist: the option is checked first, and nothing is written
+    done = run_cli(tmp_path / "missing.obj", "-o", tmp_path / "out.obj", "--resolution", 1_000_000, cwd=tmp_path)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1
+    assert "--resolution must be at most 16384" in done.stderr and "got 1000000" in done.stderr
+    done = run_cli(tmp_path / "missing.obj", "-o", tmp_path / "out.obj", "--padding", -1, cwd=tmp_path)
+    assert done.returncode == 2 and "--padding must be a non-negative integer, got -1" in done.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_huge_mesh_unwraps(tmp_path):
+    positions, faces = icosphere(2)
+    tangentkit.save(Mesh(positions * 1e300, faces), tmp_path / "huge.ply")
+    done = run_cli(tmp_path / "huge.ply", "-o", tmp_path / "out.ply", "--resolution", 128, "--padding", 2, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    out = tangentkit.load(tmp_path / "out.ply")
+    assert np.isfinite(out.uvs).all() and out.n_faces == len(faces)
+
+
+# ----------------------------------------------------------------------------------------------------
+# the command line: normals and the layout picture
+
+
+def test_cli_writes_smooth_position_welded_normals_for_a_mesh_without(tmp_path):
+    # an OBJ without vn lines, whose vertices are split along a line (as a UV seam splits them)
+    positions, faces = grid(6)
+    split = np.concatenate([positions, positions[:7]])
+    faces = faces.copy()
+    upper = faces < 7
+    faces[upper & (np.arange(len(faces))[:, None] % 2 == 0)] += len(positions)  # some faces use the copies
+    bumped = split.copy()
+    bumped[:, 2] = 0.3 * np.sin(3 * bumped[:, 0]) * np.cos(2 * bumped[:, 1])
+    source = Mesh(bumped, faces)
+    tangentkit.save(source, tmp_path / "in.obj")
+    assert tangentkit.load(tmp_path / "in.obj").normals is None
+    done = run_cli(tmp_path / "in.obj", "-o", tmp_path / "out.ply", "--resolution", 128, "--padding", 2, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "smooth normals computed" in done.stdout
+    out = tangentkit.load(tmp_path / "out.ply")
+    assert out.normals is not None
+    # per corner, the input's position-welded smooth normals (the same on both sides of the split)
+    expected = source.vertex_normals()[source.faces]
+    np.testing.assert_allclose(out.normals[out.faces], expected, atol=1e-6)
+    twins = source.vertex_normals()
+    np.testing.assert_array_equal(twins[:7], twins[len(positions):])
+
+
+def test_cli_layout_picture_shows_each_chart_in_its_colour(tmp_path, messy_mesh):
+    import colorsys
+
+    tangentkit.save(messy_mesh, tmp_path / "in.ply")
+    done = run_cli(tmp_path / "in.ply", "-o", tmp_path / "out.ply", "--resolution", 512, "--padding", 2,
+                   "--layout", tmp_path / "layout.png", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    picture = tangentkit.read_image(tmp_path / "layout.png")
+    assert picture.shape == (512, 512, 3)
+    out = tangentkit.load(tmp_path / "out.ply")
+    result = unwrap(messy_mesh, resolution=512, padding=2)  # the same call the command made
+    np.testing.assert_allclose(out.uvs[out.faces], result.mesh.uvs[result.mesh.faces], atol=1e-6)
+    # the pixel at the centroid of every large triangle holds its chart's colour (golden-ratio hues)
+    t = result.mesh.uvs[result.mesh.faces] * 512
+    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    large = np.flatnonzero(0.5 * np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) > 40)
+    assert large.size > 50
+    checked = set()
+    for face in large:
+        u, v = t[face].mean(axis=0)
+        pixel = picture[int(512 - v), int(u)]
+        if (pixel == 0).all():
+            continue  # on the wire of a neighbouring edge
+        chart = int(result.face_charts[face])
+        expected = colorsys.hsv_to_rgb((chart * 0.6180339887498949) % 1.0, 0.55, 0.9)
+        np.testing.assert_allclose(pixel, expected, atol=1 / 255)
+        checked.add(chart)
+    assert len(checked) >= result.charts // 2
+    # no texel outside every chart is coloured: the background is most of an atlas this sparse
+    background = np.isclose(picture, 0.08, atol=1 / 255).all(axis=2).mean()
+    assert background == pytest.approx(1.0 - result.utilization, abs=0.1)
+
+
+def test_cli_layout_must_have_a_path_and_format_of_its_own(tmp_path):
+    tangentkit.save(square(), tmp_path / "in.obj")
+    done = run_cli(tmp_path / "in.obj", "-o", tmp_path / "out.obj", "--layout", tmp_path / "layout.jpg", cwd=tmp_path)
+    assert done.returncode == 2 and "unsupported image format '.jpg'" in done.stderr
+    done = run_cli(tmp_path / "in.obj", "-o", tmp_path / "same.png", "--layout", tmp_path / "same.png", cwd=tmp_path)
+    assert done.returncode == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.obj"]
+
+
+def test_cli_help_gives_every_option_its_unit_or_default():
+    done = subprocess.run([sys.executable, "-m", "tangentkit", "unwrap", "--help"], capture_output=True, text=True,
+                          env={"PYTHONPATH": str(SRC), "PATH": "/usr/bin:/bin", "COLUMNS": "200"})
+    assert done.returncode == 0
+    text = " ".join(done.stdout.split())
+    for phrase in ("in texels, 1 to 16384", "(default: 1024)", "(default: 4)", "(default: balanced)", "texels per mesh unit",
+                   "LAYOUT.png", "(default: no picture)", "up to 4096 pixels", "(default: rotate them)", "(default: no limit)"):
+        assert phrase in text, phrase
