@@ -236,6 +236,8 @@ def main() -> None:
     parser.add_argument("--resolution", type=int, default=1024, help="atlas size, texels")
     parser.add_argument("--padding", type=int, default=4, help="chart padding, texels")
     parser.add_argument("--repeat", type=int, default=1, help="runs per row; the fastest is shown")
+    parser.add_argument("--skip", nargs="*", default=[], choices=["same-input", "quality"],
+                        help="rows to leave out (on 100k triangles each takes minutes)")
     args = parser.parse_args()
 
     makers = {"blob": _organic.blob, "torus": _organic.bumpy_torus, "scan": scan, "sharp": sharp}
@@ -266,9 +268,12 @@ def main() -> None:
     verdicts = []
     for name, mesh in meshes:
         base = best_of(args.repeat, lambda: xatlas_defaults(mesh, args.resolution, args.padding))
-        same = best_of(args.repeat, lambda: xatlas_defaults(mesh, args.resolution, args.padding, same_input=True))
-        rows = [("xatlas defaults", base), ("xatlas same input", same)]
+        rows = [("xatlas defaults", base)]
+        if "same-input" not in args.skip:
+            rows.append(("xatlas same input", best_of(args.repeat, lambda: xatlas_defaults(mesh, args.resolution, args.padding, same_input=True))))
         for preset in unwrapping.PRESETS:
+            if preset in args.skip:
+                continue
             rows.append((f"unwrap {preset}", best_of(args.repeat, lambda: preset_row(mesh, preset, args.resolution, args.padding))))
         smart = blender(mesh=mesh) if BLENDER else None
         if smart:
@@ -282,16 +287,19 @@ def main() -> None:
         table = dict(rows)
         default, fast = table["unwrap balanced"], table["unwrap fast"]
         balanced_ok = default["seam"] <= 1.1 * base["seam"] and default["utilization"] >= 0.95 * base["utilization"] and default["seconds"] <= 0.5 * base["seconds"]
+        like = table.get("unwrap quality")
+        like_ok = None if like is None else default["utilization"] >= 0.95 * like["utilization"]
         fast_ok = None
         if "Blender packed" in table:
             peer = table["Blender packed"]
             fast_ok = fast["seconds"] <= 3 * peer["seconds"] and fast["seam"] <= peer["seam"] and fast["utilization"] >= peer["utilization"]
-        verdicts.append((f"{name} {mesh.n_faces}", balanced_ok, fast_ok))
+        verdicts.append((f"{name} {mesh.n_faces}", balanced_ok, fast_ok, like_ok))
         sys.stdout.flush()
     print()
     print("targets (issue 13, unrounded):")
     for label, index in (("balanced: seam <= 1.1x, util >= 0.95x, time <= 0.5x of xatlas defaults", 1),
-                         ("fast: time <= 3x, seam <= 1x, util >= 1x of Blender smart UV packed", 2)):
+                         ("fast: time <= 3x, seam <= 1x, util >= 1x of Blender smart UV packed", 2),
+                         ("balanced: util >= 0.95x of unwrap quality (xatlas's charts in exactly resolution x resolution)", 3)):
         judged = [v for v in verdicts if v[index] is not None]
         missed = [v[0] for v in judged if not v[index]]
         print(f"  {label}: met on {len(judged) - len(missed)} of {len(judged)}" + (f"; missed: {', '.join(missed)}" if missed else ""))

@@ -1,8 +1,9 @@
 """UV unwrapping with xatlas (``tangentkit.unwrap``): one atlas of the requested size, every texel owned by at most one chart.
 
 This is the only module that imports xatlas. It is not called ``unwrap.py``: a submodule of that name would
-replace the function ``tangentkit.unwrap`` as the package's attribute once imported. xatlas computes the charts (segmentation and a conformal
-parametrization of each chart) and packs them; this module decides the chart and pack options (presets),
+replace the function ``tangentkit.unwrap`` as the package's attribute once imported. The charts come from tangentkit's own charting
+(``_charts``: normal-cone region growing, a planar or conformal map per chart) or from xatlas (segmentation
+and a conformal parametrization of each chart); xatlas packs them. This module decides the presets,
 fits the packed charts into exactly one ``resolution`` x ``resolution`` atlas, converts xatlas's texel
 coordinates (y down) to the library's UVs (v up, in [0, 1]) and carries positions and normals through the
 vertex map.
@@ -155,15 +156,13 @@ def unwrap(
         Use the mesh's UVs as the charts (each UV-connected piece is one chart, kept in shape) and only
         pack them anew: overlapping or mirrored UVs become unique.
     preset : {"balanced", "quality", "fast"}
-        Chart options and how hard the packing searches for a larger density (see ``PRESETS``).
+        How the charts are made and how hard the packing searches for a larger density (see ``PRESETS``).
+        ``"balanced"``: tangentkit's own charts (see Notes), normal cones of 60 degrees, each chart relaxed
+        to a conformal map, up to 4 extra packs (8 above 30k faces, and 8 more on 2- and 1-texel cells).
+        ``"fast"``: the same charts mapped by projection onto their plane, one extra pack.
         ``"quality"``: xatlas's default chart options on the whole mesh and up to 8 extra packs.
-        ``"balanced"``: no seed relocation (``max_iterations=0``) and a roundness weight of 2, with
-        ``max_cost=2`` up to 3k faces and 2 extra packs, ``max_cost=0.9`` above; in pieces (see Notes) of
-        at most 5,000 faces up to 30k faces with 4 extra packs, of at most 12,500 faces above with 8 extra
-        packs and 8 more on 2- and 1-texel cells. Measured: at most half the time of xatlas's defaults at
-        about their utilization or more. ``"fast"``:
-        ``max_cost=0.5``, no seed relocation, pieces of at most 3,000 faces and one extra pack; more,
-        smaller charts and a lower utilization. Measured in benchmarks/unwrap.py.
+        Measured in benchmarks/unwrap.py: balanced and fast have shorter seams than xatlas's defaults on
+        every benchmark mesh, in a fraction of their time on 10k triangles and more.
     progress : bool
         Show a phase bar on stderr.
 
@@ -198,12 +197,19 @@ def unwrap(
     that fits. Packs leave out xatlas's bilinear ring: its chart raster already holds every texel a
     triangle touches.
 
-    Large meshes are charted in pieces (the preset's ``piece_faces``; never by ``"quality"`` or with
-    ``keep_uvs``): the faces are cut into pieces of equal face counts by halving them across their longest
-    extent, again and again, and xatlas charts every piece on its own, in parallel on its worker threads.
-    A cut between pieces is always a seam. Growing charts costs superlinearly in the size of what xatlas
-    grows them on, so this is several times faster on 10k-100k faces, at about the same utilization
-    (pieces of a mesh that large are larger than most of its charts).
+    tangentkit's charts (``"balanced"``, ``"fast"``; xatlas's are used with ``keep_uvs``,
+    ``max_chart_area`` or ``max_boundary_length``, which are xatlas's options): charts grow from the
+    flattest faces, a face joining while its normal stays within the cone of the chart's mean normal
+    (normals averaged with their neighbours across edges under 45 degrees, so scan noise does not cut
+    slivers and sharp features keep their edges), round rather than long; their staircase boundaries are
+    straightened, charts of fewer than 8 faces join a neighbour whose plane takes them, and every seam
+    therefore runs where the surface turns: along sharp edges and high curvature, never across a flat or
+    smoothly curved region for any other reason. Each chart is projected onto the plane of its mean
+    normal (flip-free: every face's normal has a positive component along it; a face that would not
+    becomes a chart of its own) and, for ``"balanced"``, relaxed towards its least-squares conformal map
+    with two vertices pinned; a chart whose relaxed map would fold keeps its projection. xatlas then only
+    packs the charts (kept in shape, scaled to one density; its packer rounds each chart's extent to
+    whole cells, which can stretch a chart along one axis by a cell).
 
     Vertices are split only where a new seam runs: output vertices are (input vertex, chart) pairs.
     Tangents are dropped (they depend on the UVs); vertices not used by any face are dropped.
@@ -222,6 +228,8 @@ def unwrap(
     ----------
     .. [1] J. Young, "xatlas", https://github.com/jpcy/xatlas (chart segmentation after Sander et al.
        2002, LSCM parametrization after Lévy et al. 2002, and packing).
+    .. [3] B. Lévy, S. Petitjean, N. Ray, J. Maillot, "Least squares conformal maps for automatic texture
+       atlas generation", SIGGRAPH 2002.
     .. [2] P. V. Sander, J. Snyder, S. J. Gortler, H. Hoppe, "Texture mapping progressive meshes",
        SIGGRAPH 2001.
 
