@@ -789,3 +789,12 @@ def test_cli_help_gives_every_option_its_unit_or_default():
     for phrase in ("in texels, 1 to 16384", "(default: 1024)", "(default: 4)", "(default: balanced)", "texels per mesh unit",
                    "LAYOUT.png", "(default: no picture)", "up to 4096 pixels", "(default: rotate them)", "(default: no limit)"):
         assert phrase in text, phrase
+
+
+def test_cli_degenerate_faces_are_one_clean_warning_line(tmp_path):
+    positions = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 0, 0], [3, 0, 0]], dtype=float)
+    faces = np.array([[0, 1, 2], [0, 2, 3], [1, 4, 5]])  # the last one is collinear
+    tangentkit.save(Mesh(positions, faces), tmp_path / "in.obj")
+    done = run_cli(tmp_path / "in.obj", "-o", tmp_path / "out.obj", "--resolution", 64, "--padding", 1, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == "tangentkit unwrap: warning: 1 degenerate faces (zero area or a repeated vertex): not parametrized, collapsed onto one UV point\n"

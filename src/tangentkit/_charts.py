@@ -126,7 +126,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
     keys = faces.reshape(-1) * count + corner_chart
     out_keys, corner_out = np.unique(keys, return_inverse=True)
     map_keys, corner_map = np.unique(weld[faces.reshape(-1)] * count + corner_chart, return_inverse=True)
-    map_vertex = weld_positions_index(weld, map_keys // count)
+    map_vertex = _representatives(weld, map_keys // count)
     map_chart = map_keys % count
     map_positions = positions[map_vertex]
     map_faces = corner_map.reshape(m, 3)
@@ -163,7 +163,7 @@ def _smoothed_normals(normals, areas, adjacency, *, passes: int = 2, crease_degr
     return np.ascontiguousarray(smooth)
 
 
-def weld_positions_index(weld, welded_ids):
+def _representatives(weld, welded_ids):
     """An input vertex of every welded id (the first with that position)."""
     first = np.empty(int(weld.max()) + 1, dtype=np.int64)
     first[weld[::-1]] = np.arange(len(weld) - 1, -1, -1)
