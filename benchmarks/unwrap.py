@@ -16,7 +16,7 @@ Blender's charts come packed by Blender (margin 0.004) into its own [0, 1] squar
 "Blender packed" packs those same charts with ``tangentkit.unwrap(keep_uvs=True)`` (xatlas's packer,
 preset "quality": its longest density search) into exactly resolution x resolution at the same padding, so
 its utilization compares with the presets' like for like; its time is Blender's alone (the packing is not
-counted). The last lines say on which meshes the targets of issue 13 are met: ``balanced`` (the default)
+counted). When Blender's charts cannot fit at that padding, the row says "no fit" (utilization 0, charts -1). The last lines say on which meshes the targets of issue 13 are met: ``balanced`` (the default)
 at most 1.1x the seam length, at least 0.95x the utilization and at most 0.5x the time of xatlas's
 defaults; ``fast`` at most 3x Smart UV Project's time, no more seam length and at least its packed
 utilization.
@@ -210,15 +210,21 @@ def blender_rows(mesh, corner_uvs, seconds, resolution, padding) -> list:
     keys = np.concatenate([corners[:, None].astype(np.float64), flat], axis=1)
     unique, inverse = np.unique(keys, axis=0, return_inverse=True)
     split = tangentkit.Mesh(mesh.positions[unique[:, 0].astype(np.int64)], inverse.reshape(-1, 3), uvs=unique[:, 1:])
-    packed = tangentkit.unwrap(split, resolution=resolution, padding=padding, keep_uvs=True, preset="quality")
+    try:
+        packed = tangentkit.unwrap(split, resolution=resolution, padding=padding, keep_uvs=True, preset="quality")
+    except tangentkit.OptionError:  # too many charts for this padding: the row says so, utilization 0
+        packed = None
     own = {
         "seconds": seconds,
-        "charts": packed.charts,
+        "charts": packed.charts if packed else -1,  # counted by the pack, which did not fit
         "atlas": "1x1 square",
         "utilization": float(unwrapping._face_areas(corner_uvs).sum()),
         **figures(mesh.positions, mesh.faces, corner_uvs),
     }
-    repacked = dict(own, atlas=f"{resolution}x{resolution}", utilization=packed.utilization, seam=packed.seam_length)
+    if packed is None:
+        repacked = dict(own, atlas="no fit", utilization=0.0)
+    else:
+        repacked = dict(own, atlas=f"{resolution}x{resolution}", utilization=packed.utilization, seam=packed.seam_length)
     return [("Blender smart UV", own), ("Blender packed", repacked)]
 
 
