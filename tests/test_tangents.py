@@ -18,8 +18,14 @@ import tangentkit as tk
 from conftest import DATA, load_reference
 
 REFERENCES = sorted(path.stem for path in DATA.glob("*.npz"))
-# meshes whose reference output involves degenerate triangles (the call warns once)
-DEGENERATE_REFERENCES = {"uv_sphere", "degenerate", "npm_shared_positions"}
+# meshes whose reference output involves degenerate geometry, and what the call's one warning says
+DEGENERATE_REFERENCES = {
+    "uv_sphere": "zero area, zero UV area or repeated corners",
+    "degenerate": "zero area, zero UV area or repeated corners",
+    "npm_shared_positions": "zero area, zero UV area or repeated corners",
+    "npm_zero_normals": "^209 corners with a zero normal: nothing is projected",
+    "blender_suzanne_fin": "; 2 corners with a zero normal: nothing is projected",
+}
 METHODS = ("mikktspace", "lengyel", "analytic")
 
 
@@ -33,7 +39,7 @@ def tangents(positions, normals, uvs, faces=None, **options):
 def reference_tangents(name):
     data = load_reference(name)
     if name in DEGENERATE_REFERENCES:
-        with pytest.warns(tk.DegenerateGeometryWarning, match="zero area, zero UV area or repeated corners"):
+        with pytest.warns(tk.DegenerateGeometryWarning, match=DEGENERATE_REFERENCES[name]):
             out = tk.corner_tangents(data["positions"], data["normals"], data["uvs"])
     else:
         out = tk.corner_tangents(data["positions"], data["normals"], data["uvs"])
@@ -223,6 +229,68 @@ def test_tangent_parallel_to_the_normal_gets_a_perpendicular_fallback():
     assert np.allclose(out[:, 0], 0.0)  # perpendicular to the normal (1, 0, 0)
 
 
+# zero normals (issue 10): the reference projects nothing out of the tangent where the normal is zero
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_zero_normals_project_nothing_and_are_counted(method):
+    """dP/du = (1, 0, 1) / sqrt 2 in the triangle's own plane; with a zero normal nothing is removed from it."""
+    positions, uvs = [[0, 0, 0], [1, 0, 1], [0, 1, 0]], [[0, 0], [1, 0], [0, 1]]
+    surface = tk.Plane() if method == "analytic" else None  # the plane's dP/du is (1, 0, 0)
+    expected = [1, 0, 0, 1] if method == "analytic" else [2**-0.5, 0, 2**-0.5, 1]
+    with pytest.warns(tk.DegenerateGeometryWarning, match=r"^3 corners with a zero normal"):
+        out = tk.corner_tangents(positions, np.zeros((3, 3)), uvs, method=method, surface=surface)
+    assert np.allclose(out, [expected] * 3, atol=1e-7)
+    # one zero normal among unit ones: only its corner is unprojected, and only it is counted
+    normals = [[0, 0, 0], [0, 0, 1], [0, 0, 1]]
+    with pytest.warns(tk.DegenerateGeometryWarning, match=r"^1 corners with a zero normal"):
+        out = tk.corner_tangents([[0, 0, 0], [1, 0, 0], [0, 1, 0]], normals, uvs, method=method, surface=surface)
+    assert np.allclose(out, [[1, 0, 0, 1]] * 3)
+
+
+def test_blender_suzanne_with_zero_normal_corners_gets_blenders_tangents():
+    """Blender's Suzanne with a fin (two triangles back to back): Blender's corner normals are exactly zero at
+    two corners and Blender's calc_tangents still gives every corner a frame (tests/data/make_blender_suzanne.py)."""
+    data = load_reference("blender_suzanne_fin")
+    zero = ~data["normals"].any(axis=1)
+    assert zero.sum() == 2
+    with pytest.warns(tk.DegenerateGeometryWarning, match="2 corners with a zero normal"):
+        out = tk.corner_tangents(data["positions"], data["normals"], data["uvs"])
+    assert np.abs(out[:, :3] - data["tangents"][:, :3]).max() <= 1e-4
+    assert np.array_equal(out[:, 3], data["tangents"][:, 3])
+    assert np.abs(out[zero, :3] - data["tangents"][zero, :3]).max() <= 1e-4
+
+
+# tiny and huge magnitudes (issue 15): every method scales before normalizing
+
+MAGNITUDES = [1e-300, 1e-200, 1e200, 1e300]
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("what", ["positions", "normals", "uvs"])
+@pytest.mark.parametrize("magnitude", MAGNITUDES)
+def test_tiny_and_huge_magnitudes_give_the_same_frames(method, what, magnitude):
+    # analytic reads dP/du from the surface at each UV: UV magnitudes are meaningful only for the plane
+    surface, mesh = surface_and_mesh(method, "plane" if what == "uvs" else "torus")
+    arrays = {"positions": mesh.positions, "normals": mesh.normals, "uvs": mesh.uvs}
+    base = tangents(*arrays.values(), mesh.faces, method=method, surface=surface)
+    arrays[what] = arrays[what] * magnitude
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # nothing degenerate: the same healthy mesh
+        scaled = tk.corner_tangents(*arrays.values(), mesh.faces, method=method, surface=surface)
+    assert np.isfinite(scaled).all()
+    assert np.abs(scaled[:, :3] - base[:, :3]).max() <= 1e-6
+    assert np.array_equal(scaled[:, 3], base[:, 3])
+
+
+@pytest.mark.parametrize("method", ["mikktspace", "lengyel"])
+@pytest.mark.parametrize("length", [1e-200, 1e-300, 1e300])
+def test_a_tiny_or_huge_normal_is_a_direction(method, length):
+    """The reproducer of issue 15: a normal 1e-200 long gave NaN tangents with lengyel."""
+    out = tk.corner_tangents([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 0, length]] * 3, [[0, 0], [1, 0], [0, 1]], method=method)
+    assert np.array_equal(out, [[1.0, 0.0, 0.0, 1.0]] * 3)
+
+
 def test_analytic_is_defined_at_the_sphere_poles():
     mesh = tk.uv_sphere(segments=8, rings=4)
     out = frames_of(mesh, "analytic", tk.UVSphere())
@@ -368,6 +436,30 @@ def test_vertex_tangents_shares_vertices_where_everything_agrees():
     assert np.allclose(result.tangents, [[1, 0, 0, 1]] * 16)
 
 
+def test_vertex_tangents_equals_welding_the_unwelded_corners():
+    """The re-weld keys on the input vertex's weld class; welding every corner's full attributes is the definition."""
+    data = load_reference("npm_mirrored_torus")
+    corners = data["positions"].shape[0]
+    unwelded = tk.Mesh(data["positions"], np.arange(corners).reshape(-1, 3), normals=data["normals"], uvs=data["uvs"])
+    mesh = tk.weld(unwelded)
+    copied = np.unique(mesh.faces[:4])  # the vertices of four faces again, bit for bit, used by the last faces
+    remap = np.full(mesh.n_vertices, -1)
+    remap[copied] = mesh.n_vertices + np.arange(copied.size)
+    mesh = mesh.replace(
+        positions=np.vstack([mesh.positions, mesh.positions[copied]]),
+        normals=np.vstack([mesh.normals, mesh.normals[copied]]),
+        uvs=np.vstack([mesh.uvs, mesh.uvs[copied]]),
+        faces=np.vstack([mesh.faces, remap[mesh.faces[:4]]]),
+    )
+    result = tk.vertex_tangents(mesh)
+    frames = tk.corner_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.faces)
+    by_definition = tk.weld(tk.Mesh(mesh.corners("positions"), np.arange(3 * mesh.n_faces).reshape(-1, 3), normals=mesh.corners("normals"),
+                                    uvs=mesh.corners("uvs"), tangents=frames))
+    for name in ("positions", "faces", "normals", "uvs", "tangents"):
+        assert np.array_equal(getattr(result, name), getattr(by_definition, name)), name
+    assert result.n_vertices > mesh.n_vertices - copied.size  # the copies merged, the mirror seam split vertices
+
+
 def test_weld_merges_only_bit_identical_vertices():
     positions = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [-0.0, 0, 0], [1, 0, 0], [0, 1, 0], [9, 9, 9]]
     uvs = [[0, 0], [1, 0], [0, 1], [0, 0], [1, 0], [0, 1.0 + 2**-40], [0, 0]]
@@ -398,7 +490,8 @@ GOOD = {"positions": np.eye(3), "normals": [[0, 0, 1]] * 3, "uvs": [[0, 0], [1, 
         ({"uvs": [[0, 0], [1, np.inf], [0, 1]]}, tk.MeshError, r"uvs contain Inf at rows \[1\]"),
         ({"normals": None}, tk.MeshError, "normals are missing"),
         ({"uvs": None}, tk.MeshError, "uvs are missing"),
-        ({"normals": [[0, 0, 1], [0, 0, 0], [0, 0, 1]]}, tk.MeshError, r"normals have zero length at rows \[1\]"),
+        ({"normals": [[0, 0, 1], [np.nan, 0, 0], [0, 0, 1]]}, tk.MeshError, r"normals contain NaN at rows \[1\]"),
+        ({"normals": [[0, 0, 1], [0, 0, 1], [0, -np.inf, 0]]}, tk.MeshError, r"normals contain Inf at rows \[2\]"),
         ({"faces": None, "positions": np.eye(4, 3), "normals": [[0, 0, 1]] * 4, "uvs": np.zeros((4, 2))}, tk.MeshError, "3 rows per triangle, got 4"),
         ({"method": "mikk"}, tk.OptionError, "method must be one of mikktspace, lengyel, analytic, got 'mikk'"),
         ({"method": "analytic"}, tk.OptionError, "method 'analytic' needs surface="),

@@ -107,6 +107,39 @@ def weld_rows(a, b, c, d):
     return first
 
 
+@njit(cache=True, parallel=True)
+def weld_corners(vertex_class, classes, frames):
+    """Index of the first corner with the same vertex class and bit-identical frame, for each corner.
+
+    ``vertex_class``: (k,) int64 class of each corner's vertex, in ``0 .. classes - 1``; ``frames``: a
+    (k, 4) uint64 view of the float64 frames. Corners are bucketed by class (a counting sort, so each
+    bucket lists its corners in order) and each bucket compares its few distinct frames, in parallel.
+    """
+    k = vertex_class.shape[0]
+    start = np.zeros(classes + 1, np.int64)
+    for c in range(k):
+        start[vertex_class[c] + 1] += 1
+    for v in range(classes):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    order = np.empty(k, np.int64)
+    for c in range(k):
+        order[fill[vertex_class[c]]] = c
+        fill[vertex_class[c]] += 1
+    first = np.empty(k, np.int64)
+    for v in prange(classes):
+        lo, hi = start[v], start[v + 1]
+        for q in range(lo, hi):
+            c = order[q]
+            first[c] = c
+            for q2 in range(lo, q):
+                other = order[q2]
+                if first[other] == other and _same(frames, c, other):
+                    first[c] = other
+                    break
+    return first
+
+
 @njit(inline="always")
 def normalize_or_zero(x, y, z, tiny_squared):
     """The unit vector along (x, y, z), or zero (and False) when its squared length is <= ``tiny_squared``."""
@@ -180,9 +213,22 @@ def flood(seed, lab, slot_corner, slot_of, out_nb, in_nb, slot_label, orient, wi
         top = _push_neighbours(k, out_nb, in_nb, stack, top)
 
 
+@njit(inline="always")
+def unit_or_zero(x, y, z):
+    """(x, y, z) / its length, computed after an exact power-of-two scaling (so 1e-300 and 1e300 long
+    vectors normalize as well as unit ones, and bit for bit alike); the zero vector stays zero."""
+    largest = max(abs(x), abs(y), abs(z))
+    if largest == 0.0:
+        return 0.0, 0.0, 0.0
+    scale = math.ldexp(1.0, -math.frexp(largest)[1])
+    x, y, z = x * scale, y * scale, z * scale
+    length = math.sqrt(x * x + y * y + z * z)
+    return x / length, y / length, z / length
+
+
 @njit(parallel=True)
-def _prepare(raw, raw_normals, uvs, centre, extent):
-    """Positions near the unit box (float32), unit normals, float32 UVs."""
+def _prepare(raw, raw_normals, uvs, centre, extent, uv_centre, uv_extent):
+    """Positions and UVs near the unit box (float32), unit normals (zero normals stay zero)."""
     n = raw.shape[0]
     p32 = np.empty((n, 3), np.float32)
     normals = np.empty((n, 3))
@@ -190,26 +236,75 @@ def _prepare(raw, raw_normals, uvs, centre, extent):
     for v in prange(n):
         for c in range(3):
             p32[v, c] = np.float32((raw[v, c] - centre[c]) / extent)
-        x, y, z = raw_normals[v, 0], raw_normals[v, 1], raw_normals[v, 2]
-        length = math.sqrt(x * x + y * y + z * z)
-        if length > 0.0:
-            x, y, z = x / length, y / length, z / length
-        normals[v, 0], normals[v, 1], normals[v, 2] = x, y, z
-        uv32[v, 0], uv32[v, 1] = np.float32(uvs[v, 0]), np.float32(uvs[v, 1])
+        normals[v, 0], normals[v, 1], normals[v, 2] = unit_or_zero(raw_normals[v, 0], raw_normals[v, 1], raw_normals[v, 2])
+        for c in range(2):
+            uv32[v, c] = np.float32((uvs[v, c] - uv_centre[c]) / uv_extent)
     return p32, normals, uv32
 
 
+@njit(inline="always")
+def _corner_terms(t, v, prev, nxt, tan_s, tan_t, normals, p32, out, j):
+    """Fill ``out[j]`` for the corner of good triangle ``t`` at vertex ``v`` (its previous and next
+    vertices ``prev``, ``nxt``): dP/du projected into the plane of the normal and normalized (0:3),
+    dP/dv projected (3:6) and its squared length (6), the corner angle measured in that plane (7).
+
+    A zero normal projects nothing (the reference subtracts ``dot(n, t) n``, zero for n = 0).
+    """
+    nx, ny, nz = normals[v, 0], normals[v, 1], normals[v, 2]
+    sx, sy, sz = np.float64(tan_s[t, 0]), np.float64(tan_s[t, 1]), np.float64(tan_s[t, 2])
+    d = nx * sx + ny * sy + nz * sz
+    out[j, 0], out[j, 1], out[j, 2], _ = normalize_or_zero(sx - d * nx, sy - d * ny, sz - d * nz, _TINY2)
+    sx, sy, sz = np.float64(tan_t[t, 0]), np.float64(tan_t[t, 1]), np.float64(tan_t[t, 2])
+    d = nx * sx + ny * sy + nz * sz
+    # dP/dv only takes part in the antiparallel test: kept unnormalized, with its squared length
+    x, y, z = sx - d * nx, sy - d * ny, sz - d * nz
+    out[j, 3], out[j, 4], out[j, 5], out[j, 6] = x, y, z, x * x + y * y + z * z
+    # the edges to the previous and the next corner, in float32 as the reference
+    ax = np.float64(p32[prev, 0] - p32[v, 0])
+    ay = np.float64(p32[prev, 1] - p32[v, 1])
+    az = np.float64(p32[prev, 2] - p32[v, 2])
+    bx = np.float64(p32[nxt, 0] - p32[v, 0])
+    by = np.float64(p32[nxt, 1] - p32[v, 1])
+    bz = np.float64(p32[nxt, 2] - p32[v, 2])
+    la = ax * ax + ay * ay + az * az
+    lb = bx * bx + by * by + bz * bz
+    d = nx * ax + ny * ay + nz * az
+    ax, ay, az, _ = normalize_or_zero(ax - d * nx, ay - d * ny, az - d * nz, _TINY2 * la)
+    d = nx * bx + ny * by + nz * bz
+    bx, by, bz, _ = normalize_or_zero(bx - d * nx, by - d * ny, bz - d * nz, _TINY2 * lb)
+    out[j, 7] = math.acos(min(1.0, max(-1.0, ax * bx + ay * by + az * bz)))
+
+
+@njit(inline="always")
+def _antiparallel_pair(terms, j, j2):
+    """Whether two corners of a fan (rows of ``terms``) have antiparallel dP/du or dP/dv (the split test)."""
+    cs = terms[j, 0] * terms[j2, 0] + terms[j, 1] * terms[j2, 1] + terms[j, 2] * terms[j2, 2]
+    ct = terms[j, 3] * terms[j2, 3] + terms[j, 4] * terms[j2, 4] + terms[j, 5] * terms[j2, 5]
+    return not cs > _ANTIPARALLEL or antiparallel(ct, terms[j, 6], terms[j2, 6])
+
+
+@njit(inline="always")
+def _chunk(index, chunks, total):
+    """The rows ``[lo, hi)`` of chunk ``index`` of ``chunks`` near-equal chunks of ``total`` rows."""
+    return index * total // chunks, (index + 1) * total // chunks
+
+
 @njit(cache=True, parallel=True)
-def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
+def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, uv_centre, uv_extent, out):
     """MikkTSpace on welded vertices. Fills ``out`` (3m, 4); returns (degenerate, fallback) counts.
 
     ``raw``: the caller's positions (the bit-exact "repeated corner" test uses them); ``centre`` and
-    ``extent`` map them into the unit box; normals are normalized (never zero: checked before);
+    ``extent`` map them into the unit box, ``uv_centre`` and ``uv_extent`` the UVs; normals are
+    normalized (zero normals stay zero: nothing is projected, as in the reference);
     ``weld_id``: per vertex, the first vertex bit-identical in position, normal and UV.
+
+    Per-corner terms (projected derivatives, corner angles) are computed fan by fan into a small
+    scratch per chunk of vertices instead of arrays over all corners: the same arithmetic, a fraction
+    of the memory (each call used to touch some 300 MB of fresh pages on 1M triangles).
     """
     m = faces.shape[0]
     n = raw.shape[0]
-    p32, normals, uv32 = _prepare(raw, raw_normals, uvs, centre, extent)
+    p32, normals, uv32 = _prepare(raw, raw_normals, uvs, centre, extent, uv_centre, uv_extent)
     zero32, one32, tiny32 = np.float32(0.0), np.float32(1.0), np.float32(1.1754944e-38)  # FLT_MIN
     # 1. triangles with two bit-identical corner positions are degenerate: set aside, fixed at the end
     good = np.empty(m, np.bool_)
@@ -229,9 +324,6 @@ def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
     tan_t = np.zeros((g, 3), np.float32)
     orient = np.zeros(g, np.bool_)
     with_any = np.ones(g, np.bool_)
-    proj_s = np.empty((3 * g, 3))
-    proj_t = np.empty((3 * g, 4))
-    angle = np.empty(3 * g)
     for t in prange(g):
         f = order[t]
         i0, i1, i2 = weld_id[faces[f, 0]], weld_id[faces[f, 1]], weld_id[faces[f, 2]]
@@ -255,47 +347,15 @@ def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
                 scale = sign / lt
                 tan_t[t, 0], tan_t[t, 1], tan_t[t, 2] = scale * ux, scale * uy, scale * uz
             with_any[t] = not (ls / abs(area) > tiny32 and lt / abs(area) > tiny32)
-        # per corner: both derivatives projected into the plane of the corner's normal, and the
-        # corner angle measured in that plane (its weight); -1 marks a triangle that contributes nothing
-        for i in range(3):
-            c = 3 * t + i
-            if with_any[t]:
-                angle[c] = -1.0
-                proj_s[c, 0], proj_s[c, 1], proj_s[c, 2] = 0.0, 0.0, 0.0
-                proj_t[c, 0], proj_t[c, 1], proj_t[c, 2], proj_t[c, 3] = 0.0, 0.0, 0.0, 0.0
-                continue
-            v = verts[t, i]
-            nx, ny, nz = normals[v, 0], normals[v, 1], normals[v, 2]
-            sx, sy, sz = np.float64(tan_s[t, 0]), np.float64(tan_s[t, 1]), np.float64(tan_s[t, 2])
-            d = nx * sx + ny * sy + nz * sz
-            proj_s[c, 0], proj_s[c, 1], proj_s[c, 2], _ = normalize_or_zero(sx - d * nx, sy - d * ny, sz - d * nz, _TINY2)
-            sx, sy, sz = np.float64(tan_t[t, 0]), np.float64(tan_t[t, 1]), np.float64(tan_t[t, 2])
-            d = nx * sx + ny * sy + nz * sz
-            # dP/dv only takes part in the antiparallel test: kept unnormalized, with its squared length
-            x, y, z = sx - d * nx, sy - d * ny, sz - d * nz
-            proj_t[c, 0], proj_t[c, 1], proj_t[c, 2], proj_t[c, 3] = x, y, z, x * x + y * y + z * z
-            # the edges to the previous and the next corner, in float32 as the reference
-            prev, nxt = verts[t, (i + 2) % 3], verts[t, (i + 1) % 3]
-            ax = np.float64(p32[prev, 0] - p32[v, 0])
-            ay = np.float64(p32[prev, 1] - p32[v, 1])
-            az = np.float64(p32[prev, 2] - p32[v, 2])
-            bx = np.float64(p32[nxt, 0] - p32[v, 0])
-            by = np.float64(p32[nxt, 1] - p32[v, 1])
-            bz = np.float64(p32[nxt, 2] - p32[v, 2])
-            la = ax * ax + ay * ay + az * az
-            lb = bx * bx + by * by + bz * bz
-            d = nx * ax + ny * ay + nz * az
-            ax, ay, az, _ = normalize_or_zero(ax - d * nx, ay - d * ny, az - d * nz, _TINY2 * la)
-            d = nx * bx + ny * by + nz * bz
-            bx, by, bz, _ = normalize_or_zero(bx - d * nx, by - d * ny, bz - d * nz, _TINY2 * lb)
-            angle[c] = math.acos(min(1.0, max(-1.0, ax * bx + ay * by + az * bz)))
     # 3. the fan of every welded vertex: its corners ("slots"), in triangle order (a counting sort),
     #    each with the triangle's next and previous vertex
     start = np.zeros(n + 1, np.int64)
     for t in range(g):
         for i in range(3):
             start[verts[t, i] + 1] += 1
+    widest = 0
     for v in range(n):
+        widest = max(widest, start[v + 1])
         start[v + 1] += start[v]
     fill = start[:-1].copy()
     slot_corner = np.empty(3 * g, np.int32)  # 3 t + i
@@ -360,8 +420,9 @@ def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
                 break
     # 5. the 4-rule groups: around each vertex, flood the fan through edge neighbours whose UV
     #    orientation agrees. Fans without "group with any" triangles are independent of each other
-    #    (in parallel); in the others, where the first group to reach such a triangle fixes its
-    #    orientation, groups grow in the reference's order (triangle, then corner)
+    #    (in parallel, by chunks of vertices, each with its own stack); in the others, where the first
+    #    group to reach such a triangle fixes its orientation, groups grow in the reference's order
+    #    (triangle, then corner)
     slot_label = np.full(3 * g, -1, np.int32)
     labels = np.zeros(n, np.int32)
     mixed = np.zeros(n, np.bool_)
@@ -370,15 +431,19 @@ def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
             mixed[verts[t, 0]] = True
             mixed[verts[t, 1]] = True
             mixed[verts[t, 2]] = True
-    stack = np.empty(6 * g + 2 * n, np.int32)
-    for v in prange(n):
-        if mixed[v]:
-            continue
-        base = 2 * start[v] + 2 * v
-        for k in range(start[v], start[v + 1]):
-            if slot_label[k] < 0:
-                flood(k, labels[v], slot_corner, slot_of, out_nb, in_nb, slot_label, orient, with_any, stack, base)
-                labels[v] += 1
+    # chunks of vertices, each with its own scratch (fewer when some fan is wide: the scratch grows with it)
+    chunks = max(1, min(n, 256 if widest <= 4096 else 16))
+    for chunk in prange(chunks):
+        stack = np.empty(2 * widest + 2, np.int32)
+        lo_v, hi_v = _chunk(chunk, chunks, n)
+        for v in range(lo_v, hi_v):
+            if mixed[v]:
+                continue
+            for k in range(start[v], start[v + 1]):
+                if slot_label[k] < 0:
+                    flood(k, labels[v], slot_corner, slot_of, out_nb, in_nb, slot_label, orient, with_any, stack, 0)
+                    labels[v] += 1
+    stack = np.empty(2 * widest + 2, np.int32)
     for t in range(g):
         if with_any[t]:
             continue
@@ -386,69 +451,69 @@ def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
             v = verts[t, i]
             k = slot_of[3 * t + i]
             if mixed[v] and slot_label[k] < 0:
-                flood(k, labels[v], slot_corner, slot_of, out_nb, in_nb, slot_label, orient, with_any, stack, 2 * start[v] + 2 * v)
+                flood(k, labels[v], slot_corner, slot_of, out_nb, in_nb, slot_label, orient, with_any, stack, 0)
                 labels[v] += 1
     # 6. one tangent per group (or per member when some tangents in the fan are antiparallel): the
     #    members' projected tangents weighted by their corner angles; corners of no group get the
-    #    reference's default (1, 0, 0, -1)
+    #    reference's default (1, 0, 0, -1). The fan's per-corner terms go to a scratch per chunk
     fallback = np.zeros(n, np.int64)
-    for v in prange(n):
-        lo, hi = start[v], start[v + 1]
-        if lo == hi:
-            continue
-        for k in range(lo, hi):
-            if slot_label[k] < 0:
+    for chunk in prange(chunks):
+        terms = np.empty((max(widest, 1), 8))
+        lo_v, hi_v = _chunk(chunk, chunks, n)
+        for v in range(lo_v, hi_v):
+            lo, hi = start[v], start[v + 1]
+            if lo == hi:
+                continue
+            for k in range(lo, hi):
                 corner = slot_corner[k]
-                row = 3 * order[corner // 3] + corner % 3
-                out[row, 0], out[row, 1], out[row, 2], out[row, 3] = 1.0, 0.0, 0.0, -1.0
-        for lab in range(labels[v]):
-            split = False
-            for k in range(lo, hi):
-                c = slot_corner[k]
-                if slot_label[k] != lab or angle[c] < 0.0:
-                    continue
-                for k2 in range(k + 1, hi):
-                    c2 = slot_corner[k2]
-                    if slot_label[k2] != lab or angle[c2] < 0.0:
+                t = corner // 3
+                if with_any[t]:
+                    terms[k - lo, 7] = -1.0  # contributes nothing
+                else:
+                    _corner_terms(t, v, slot_prev[k], slot_next[k], tan_s, tan_t, normals, p32, terms, k - lo)
+                if slot_label[k] < 0:
+                    row = 3 * order[t] + corner % 3
+                    out[row, 0], out[row, 1], out[row, 2], out[row, 3] = 1.0, 0.0, 0.0, -1.0
+            for lab in range(labels[v]):
+                split = False
+                for k in range(lo, hi):
+                    if slot_label[k] != lab or terms[k - lo, 7] < 0.0:
                         continue
-                    cs = proj_s[c, 0] * proj_s[c2, 0] + proj_s[c, 1] * proj_s[c2, 1] + proj_s[c, 2] * proj_s[c2, 2]
-                    ct = proj_t[c, 0] * proj_t[c2, 0] + proj_t[c, 1] * proj_t[c2, 1] + proj_t[c, 2] * proj_t[c2, 2]
-                    if not cs > _ANTIPARALLEL or antiparallel(ct, proj_t[c, 3], proj_t[c2, 3]):
-                        split = True
-            for k in range(lo, hi):
-                if slot_label[k] != lab:
-                    continue
-                c = slot_corner[k]
-                own = angle[c] < 0.0
-                sx, sy, sz = 0.0, 0.0, 0.0
-                for k2 in range(lo, hi):
-                    c2 = slot_corner[k2]
-                    if slot_label[k2] != lab or angle[c2] < 0.0:
+                    for k2 in range(k + 1, hi):
+                        if slot_label[k2] != lab or terms[k2 - lo, 7] < 0.0:
+                            continue
+                        if _antiparallel_pair(terms, k - lo, k2 - lo):
+                            split = True
+                for k in range(lo, hi):
+                    if slot_label[k] != lab:
                         continue
-                    take = True
-                    if split and not own and k2 != k:
-                        cs = proj_s[c, 0] * proj_s[c2, 0] + proj_s[c, 1] * proj_s[c2, 1] + proj_s[c, 2] * proj_s[c2, 2]
-                        ct = proj_t[c, 0] * proj_t[c2, 0] + proj_t[c, 1] * proj_t[c2, 1] + proj_t[c, 2] * proj_t[c2, 2]
-                        take = cs > _ANTIPARALLEL and not antiparallel(ct, proj_t[c, 3], proj_t[c2, 3])
-                    if take:
-                        sx += angle[c2] * proj_s[c2, 0]
-                        sy += angle[c2] * proj_s[c2, 1]
-                        sz += angle[c2] * proj_s[c2, 2]
-                sx, sy, sz, ok = normalize_or_zero(sx, sy, sz, 0.0)
-                if not ok:
-                    sx, sy, sz = fallback_axis(normals[v, 0], normals[v, 1], normals[v, 2])
-                w = 1.0 if orient[c // 3] else -1.0
-                # without a split every member of the group has this frame: write them all, once
-                for k2 in range(k, hi if not split else k + 1):
-                    if slot_label[k2] != lab:
-                        continue
-                    corner = slot_corner[k2]
-                    row = 3 * order[corner // 3] + corner % 3
-                    out[row, 0], out[row, 1], out[row, 2], out[row, 3] = sx, sy, sz, w
+                    c = slot_corner[k]
+                    own = terms[k - lo, 7] < 0.0
+                    sx, sy, sz = 0.0, 0.0, 0.0
+                    for k2 in range(lo, hi):
+                        weight = terms[k2 - lo, 7]
+                        if slot_label[k2] != lab or weight < 0.0:
+                            continue
+                        if split and not own and k2 != k and _antiparallel_pair(terms, k - lo, k2 - lo):
+                            continue
+                        sx += weight * terms[k2 - lo, 0]
+                        sy += weight * terms[k2 - lo, 1]
+                        sz += weight * terms[k2 - lo, 2]
+                    sx, sy, sz, ok = normalize_or_zero(sx, sy, sz, 0.0)
                     if not ok:
-                        fallback[v] += 1
-                if not split:
-                    break
+                        sx, sy, sz = fallback_axis(normals[v, 0], normals[v, 1], normals[v, 2])
+                    w = 1.0 if orient[c // 3] else -1.0
+                    # without a split every member of the group has this frame: write them all, once
+                    for k2 in range(k, hi if not split else k + 1):
+                        if slot_label[k2] != lab:
+                            continue
+                        corner = slot_corner[k2]
+                        row = 3 * order[corner // 3] + corner % 3
+                        out[row, 0], out[row, 1], out[row, 2], out[row, 3] = sx, sy, sz, w
+                        if not ok:
+                            fallback[v] += 1
+                    if not split:
+                        break
     # 7. degenerate triangles copy, per corner, the first good corner at the same welded vertex
     for f in prange(m):
         if good[f]:
@@ -467,11 +532,12 @@ def mikktspace(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
 
 
 @njit(cache=True, parallel=True)
-def lengyel(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
+def lengyel(raw, raw_normals, uvs, faces, weld_id, centre, extent, uv_centre, uv_extent, out):
     """Lengyel's per-vertex sums. Fills ``out`` (3m, 4); returns (zero UV area, fallback) counts.
 
-    Edges are scaled by ``extent`` (a power of two; ``centre`` is unused: edges do not depend on it);
-    normals are normalized. Each triangle adds ``|det| dP/du`` (its dP/du weighted by its UV area) to an accumulator per welded vertex and UV orientation; a corner's
+    Edges are scaled by ``extent`` and UV differences by ``uv_extent`` (powers of two; ``centre`` and
+    ``uv_centre`` are unused: differences do not depend on them); normals are normalized (a zero
+    normal projects nothing, as in MikkTSpace). Each triangle adds ``|det| dP/du`` (its dP/du weighted by its UV area) to an accumulator per welded vertex and UV orientation; a corner's
     tangent is its accumulator made perpendicular to the normal; ``w`` is the triangle's UV orientation.
     A zero-UV-area triangle adds nothing, counts as ``w = +1`` and reads the other orientation's
     accumulator when its own is empty.
@@ -483,8 +549,8 @@ def lengyel(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
     flat = np.zeros(m, np.bool_)
     for f in prange(m):
         i0, i1, i2 = weld_id[faces[f, 0]], weld_id[faces[f, 1]], weld_id[faces[f, 2]]
-        d1u, d1v = uvs[i1, 0] - uvs[i0, 0], uvs[i1, 1] - uvs[i0, 1]
-        d2u, d2v = uvs[i2, 0] - uvs[i0, 0], uvs[i2, 1] - uvs[i0, 1]
+        d1u, d1v = (uvs[i1, 0] - uvs[i0, 0]) / uv_extent, (uvs[i1, 1] - uvs[i0, 1]) / uv_extent
+        d2u, d2v = (uvs[i2, 0] - uvs[i0, 0]) / uv_extent, (uvs[i2, 1] - uvs[i0, 1]) / uv_extent
         det = d1u * d2v - d2u * d1v
         if abs(det) <= _PARALLEL * math.hypot(d1u, d1v) * math.hypot(d2u, d2v):
             flat[f] = True
@@ -510,9 +576,7 @@ def lengyel(raw, raw_normals, uvs, faces, weld_id, centre, extent, out):
         w = -1.0 if negative[f] else 1.0
         for i in range(3):
             v = weld_id[faces[f, i]]
-            nx, ny, nz = raw_normals[v, 0], raw_normals[v, 1], raw_normals[v, 2]
-            length = math.sqrt(nx * nx + ny * ny + nz * nz)  # never zero: checked before
-            nx, ny, nz = nx / length, ny / length, nz / length
+            nx, ny, nz = unit_or_zero(raw_normals[v, 0], raw_normals[v, 1], raw_normals[v, 2])
             ok = False
             for attempt in range(2 if flat[f] else 1):
                 slot = 2 * v + (side if attempt == 0 else 1 - side)

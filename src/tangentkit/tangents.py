@@ -84,9 +84,24 @@ def _threads(work: int):
         numba.set_num_threads(previous)
 
 
+def _uv_box(uvs: np.ndarray):
+    """The UV anchor (always zero) and a power-of-two scale for the float32 steps: 1 for UVs within
+    ``2**-30 .. 2**30`` of magnitude (the reference's own arithmetic, bit for bit), else the power of
+    two that brings the largest magnitude near 1, so tiny and huge UVs keep their float32 resolution."""
+    largest = float(np.abs(uvs).max()) if uvs.size else 0.0
+    scale = 1.0
+    if largest > 0.0 and not 2.0**-30 <= largest <= 2.0**30:
+        scale = 2.0 ** math.ceil(math.log2(largest))
+    return np.zeros(2), scale
+
+
 def _unit(vectors: np.ndarray) -> np.ndarray:
-    length = np.linalg.norm(vectors, axis=1, keepdims=True)
-    return np.divide(vectors, length, out=np.zeros_like(vectors), where=length > 0)
+    """Rows divided by their length after an exact power-of-two scaling per row (so 1e-300 and 1e300
+    long rows normalize like unit ones); zero rows stay zero."""
+    largest = np.abs(vectors).max(axis=1, keepdims=True)
+    scaled = np.ldexp(vectors, -np.frexp(largest)[1])
+    length = np.linalg.norm(scaled, axis=1, keepdims=True)
+    return np.divide(scaled, length, out=np.zeros_like(vectors), where=length > 0)
 
 
 def _weld_first(*columns: np.ndarray) -> np.ndarray:
@@ -118,15 +133,8 @@ def _inputs(positions, normals, uvs, faces):
     else:
         faces = index_array("faces", faces, 3, n)
     zero = ~(normals.any(axis=1))
-    if zero.any():
-        used = np.zeros(n, bool)
-        used[faces.reshape(-1)] = True
-        zero &= used
-    if zero.any():
-        rows = np.flatnonzero(zero)
-        shown = ", ".join(str(r) for r in rows[:8]) + (f", ... ({rows.size} rows)" if rows.size > 8 else "")
-        raise MeshError(f"normals have zero length at rows [{shown}]")
-    return positions, normals, uvs, faces
+    zero_corners = int(np.count_nonzero(zero[faces.reshape(-1)])) if zero.any() else 0
+    return positions, normals, uvs, faces, zero_corners
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -137,8 +145,8 @@ def _mikktspace(positions, normals, uvs, faces):
     weld_id = _weld_first(positions, normals, uvs)
     out = np.empty((faces.size, 4))
     frozen = [_frozen(a) for a in (positions, normals, uvs, faces)]
-    degenerate, fallback = _kernels().mikktspace(*frozen, weld_id, *_box(positions), out)
-    return out, int(degenerate), int(fallback)
+    degenerate, fallback = _kernels().mikktspace(*frozen, weld_id, *_box(positions), *_uv_box(uvs), out)
+    return out, int(degenerate), int(fallback), weld_id
 
 
 def _lengyel(positions, normals, uvs, faces):
@@ -146,8 +154,8 @@ def _lengyel(positions, normals, uvs, faces):
     weld_id = _weld_first(positions, normals, uvs)
     out = np.empty((faces.size, 4))
     frozen = [_frozen(a) for a in (positions, normals, uvs, faces)]
-    flat, missing = _kernels().lengyel(*frozen, weld_id, *_box(positions), out)
-    return out, int(flat), int(missing)
+    flat, missing = _kernels().lengyel(*frozen, weld_id, *_box(positions), *_uv_box(uvs), out)
+    return out, int(flat), int(missing), weld_id
 
 
 def _project(vectors, normals):
@@ -182,6 +190,22 @@ def _analytic(positions, normals, uvs, faces, surface):
 # public API
 
 
+def _warn(degenerate: int, fallback: int, zero_normals: int) -> None:
+    """One DegenerateGeometryWarning for everything a call met (nothing when it met nothing)."""
+    parts = []
+    if degenerate:
+        extra = f" and {fallback} corners with no tangent of their own" if fallback else ""
+        parts.append((degenerate, f"triangles with zero area, zero UV area or repeated corners{extra}", "they take their neighbours' frames (see corner_tangents Notes)"))
+    elif fallback:
+        parts.append((fallback, "corners with no tangent of their own (tangents parallel to the normal)", "they get the axis least aligned with the normal, made perpendicular to it"))
+    if zero_normals:
+        parts.append((zero_normals, "corners with a zero normal", "nothing is projected out of their tangents, as in the MikkTSpace reference"))
+    if parts:
+        count, what, first = parts[0]
+        rest = "".join(f"; {c} {w}: {f}" for c, w, f in parts[1:])
+        warn_degenerate(count, what, first + rest, stacklevel=5)
+
+
 def corner_tangents(positions, normals, uvs, faces=None, *, method="mikktspace", surface=None) -> np.ndarray:
     """Tangent frames per triangle corner.
 
@@ -190,7 +214,8 @@ def corner_tangents(positions, normals, uvs, faces=None, *, method="mikktspace",
     positions : (n, 3) float array
         Vertex positions (any real dtype; computed in float64).
     normals : (n, 3) float array
-        Vertex normals, need not be unit (they are normalized; zero-length normals are an error).
+        Vertex normals, need not be unit (they are normalized, after an exact power-of-two scaling, so
+        any finite length works). A zero normal is degenerate geometry, not an error: see Notes.
     uvs : (n, 2) float array
         Texture coordinates, origin bottom-left, v up.
     faces : (m, 3) int array, optional
@@ -213,7 +238,7 @@ def corner_tangents(positions, normals, uvs, faces=None, *, method="mikktspace",
     Raises
     ------
     MeshError
-        Wrong shapes, indices out of range, NaN or Inf, missing or zero-length normals, missing UVs.
+        Wrong shapes, indices out of range, NaN or Inf, missing normals or UVs.
     OptionError
         Unknown method, or ``analytic`` without a surface.
 
@@ -221,7 +246,7 @@ def corner_tangents(positions, normals, uvs, faces=None, *, method="mikktspace",
     -----
     DegenerateGeometryWarning
         Once per call, with the count of triangles that contribute nothing (zero area, zero UV area,
-        repeated corners) and of corners given a fallback frame.
+        repeated corners), of corners given a fallback frame and of corners whose normal is zero.
 
     Notes
     -----
@@ -237,6 +262,16 @@ def corner_tangents(positions, normals, uvs, faces=None, *, method="mikktspace",
     Where the reference would return a zero vector (every tangent of a group parallel to the normal or
     cancelling out), this returns the coordinate axis least aligned with the normal, Gram-Schmidt'ed.
     Only triangles are accepted (split quads before).
+
+    A corner whose normal is exactly zero (Blender writes such normals where two faces coincide back
+    to back) is treated as the reference treats it: the reference removes ``dot(n, t) n`` from each
+    tangent and edge, which is nothing for ``n = 0``, so the corner's tangent is its triangles'
+    unprojected dP/du, angle-weighted over the unprojected edges (every method: ``lengyel`` and
+    ``analytic`` skip their Gram-Schmidt step there). Such corners are counted in the warning.
+
+    Magnitudes: normals are scaled by a power of two before they are normalized, positions are
+    brought near the unit box and UVs whose magnitude is outside ``2**-30 .. 2**30`` are scaled by a
+    power of two, so tiny (1e-300) and huge (1e300) coordinates give the frames of unit ones.
 
     Precision: positions are first scaled by a power of two near the mesh's size and moved by a
     coarse anchor near its centre (a mesh near the origin is not moved), and all tolerances are
@@ -263,27 +298,29 @@ def corner_tangents(positions, normals, uvs, faces=None, *, method="mikktspace",
     >>> corner_tangents(positions, [[0, 0, 1]] * 3, [[0, 0], [1, 0], [0, 1]])[0]
     array([1., 0., 0., 1.])
     """
+    return _corner_tangents(positions, normals, uvs, faces, method=method, surface=surface)[0]
+
+
+def _corner_tangents(positions, normals, uvs, faces, *, method, surface):
+    """corner_tangents, and the weld class of each vertex where the method computed one (else None)."""
     if method not in METHODS:
         raise OptionError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if surface is not None and method != "analytic":
         raise OptionError(f"surface is only used by method 'analytic', got method {method!r}")
-    positions, normals, uvs, faces = _inputs(positions, normals, uvs, faces)
+    positions, normals, uvs, faces, zero_normals = _inputs(positions, normals, uvs, faces)
     if faces.shape[0] == 0:
-        return np.empty((0, 4))
+        return np.empty((0, 4)), None
+    weld_id = None
     if method == "mikktspace":
         with _threads(faces.shape[0]):
-            out, degenerate, fallback = _mikktspace(positions, normals, uvs, faces)
+            out, degenerate, fallback, weld_id = _mikktspace(positions, normals, uvs, faces)
     elif method == "lengyel":
         with _threads(faces.shape[0]):
-            out, degenerate, fallback = _lengyel(positions, normals, uvs, faces)
+            out, degenerate, fallback, weld_id = _lengyel(positions, normals, uvs, faces)
     else:
         out, degenerate, fallback = _analytic(positions, normals, uvs, faces, surface)
-    if degenerate:
-        extra = f" and {fallback} corners with no tangent of their own" if fallback else ""
-        warn_degenerate(degenerate, f"triangles with zero area, zero UV area or repeated corners{extra}", "they take their neighbours' frames (see corner_tangents Notes)")
-    elif fallback:
-        warn_degenerate(fallback, "corners with no tangent of their own (tangents parallel to the normal)", "they get the axis least aligned with the normal, made perpendicular to it")
-    return out
+    _warn(degenerate, fallback, zero_normals)
+    return out, weld_id
 
 
 def weld(mesh: Mesh) -> Mesh:
@@ -335,14 +372,25 @@ def vertex_tangents(mesh: Mesh, *, method="mikktspace", surface=None) -> Mesh:
     for attribute in ("normals", "uvs"):
         if getattr(mesh, attribute) is None:
             raise MeshError(f"mesh {mesh.name!r} has no {attribute}" if mesh.name else f"mesh has no {attribute}")
-    tangents = corner_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.faces, method=method, surface=surface)
+    tangents, weld_id = _corner_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.faces, method=method, surface=surface)
     corners = mesh.faces.reshape(-1)
-    unwelded = Mesh(
-        mesh.positions[corners],
-        np.arange(corners.size).reshape(-1, 3),
-        normals=mesh.normals[corners],
-        uvs=mesh.uvs[corners],
-        tangents=tangents,
+    if weld_id is None:  # analytic: no weld of its own
+        weld_id = _weld_first(mesh.positions, mesh.normals, mesh.uvs)
+    # Two corners share an output vertex when their input vertices are bit-identical (the weld class of
+    # position, normal and UV) and their frames are: the same classes as welding the unwelded corners
+    # on position, normal, UV and tangent, without gathering and hashing 12 columns for every corner.
+    frames = _frozen(np.ascontiguousarray(tangents).view(np.uint64))
+    with _threads(corners.size):
+        first = _kernels().weld_corners(_frozen(weld_id[corners]), mesh.n_vertices, frames)
+    keep = first == np.arange(first.size)
+    kept = np.flatnonzero(keep)  # the first corner of each class, in order of first appearance
+    new_index = np.cumsum(keep) - 1
+    source = corners[kept]
+    return Mesh(
+        mesh.positions[source],
+        new_index[first].reshape(-1, 3),
+        normals=mesh.normals[source],
+        uvs=mesh.uvs[source],
+        tangents=tangents[kept],
         name=mesh.name,
     )
-    return weld(unwelded)

@@ -1,6 +1,6 @@
 """Make extra MikkTSpace reference meshes with the npm package ``mikktspace`` 1.1.1 (offline, once).
 
-Run: ``python tests/data/make_npm_references.py`` (needs node and the package; the folder holding
+Run: ``python tests/data/make_npm_references.py [NAME ...]`` (needs node and the package; the folder holding
 ``node_modules/mikktspace`` is ``$TANGENTKIT_NPM_MODULES``, default ``/tmp/npmtools/node_modules``).
 Writes ``npm_<name>.npz`` beside this script in the format of the shared reference data: float32
 ``positions (3m, 3)``, ``normals (3m, 3)``, ``uvs (3m, 2)``, ``tangents (3m, 4)``, unindexed (face k is
@@ -113,14 +113,28 @@ def shared_positions():
     return positions[corners], normals[corners], corner_uvs
 
 
-def main():
-    cases = {"mirrored_torus": mirrored_torus(), "split_quads": split_quads()}
+def zero_normals():
+    """The mirrored torus with the normals of some vertices exactly zero (the reference projects nothing
+    out of their tangents): whole fans, vertices on the mirror seam and on the UV border among them."""
+    positions, normals, uvs, faces = mirrored_torus()
+    rng = np.random.default_rng(5)
+    zero = rng.random(positions.shape[0]) < 0.08
+    zero[[0, 12, 30, 37, 162]] = True  # a UV-border corner, the mirror seam (u = 1), interior vertices
+    normals = normals.copy()
+    normals[zero] = 0.0
+    return positions, normals, uvs, faces
+
+
+def main(names=None):
+    cases = {"mirrored_torus": mirrored_torus(), "split_quads": split_quads(), "zero_normals": zero_normals()}
     made = {}
     for name, (positions, normals, uvs, faces) in cases.items():
         corners = faces.reshape(-1)
         made[name] = positions[corners], normals[corners], uvs[corners]
     made["shared_positions"] = shared_positions()
     for name, (positions, normals, uvs) in made.items():
+        if names and name not in names:
+            continue
         positions, normals, uvs = (np.asarray(a, dtype=np.float32) for a in (positions, normals, uvs))
         tangents = npm_tangents(positions, normals, uvs)
         np.savez_compressed(HERE / f"npm_{name}.npz", positions=positions, normals=normals, uvs=uvs, tangents=tangents)
@@ -129,4 +143,6 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+
+    main(sys.argv[1:])  # names of the cases to make (default: all)
