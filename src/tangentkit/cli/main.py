@@ -55,13 +55,49 @@ def build_parser() -> argparse.ArgumentParser:
 _COMPILING = {"demo", "bake", "tangents", "check", "render", "bump"}
 
 
-def _first_run_notice(command: str) -> None:
-    """Say once, before a long silent wait, that numba is compiling (when its disk cache has no entry yet)."""
-    try:
-        from .. import _raster_kernels, _tangent_kernels
+def _first_run_notice(command: str, args=None) -> None:
+    """Say once, before a long silent wait, that numba is compiling: when numba's disk cache has no entry
+    yet for some kernel that ``command`` (with these ``args``) will run.
 
+    The tangents and rasterizer kernels are named one by one (a command compiles only the tangent method
+    it uses); every other kernel module the command runs is scanned for its cached module-level kernels.
+    """
+    tangent_method = getattr(args, "method", None) if command == "tangents" else getattr(args, "tangents", None)
+    if tangent_method in (None, "auto"):
+        tangent_method = "mikktspace"  # what the library computes when the mesh brings no tangents
+    tangents = ["_tangent_kernels.weld_rows", f"_tangent_kernels.{tangent_method}"]  # weld_rows: also the vertex normals
+    shading = [*tangents, "_raster_kernels.rasterize", "tangentspace", "shading"]
+    kernels = {
+        "tangents": [*tangents, "_tangent_kernels.weld_corners"],
+        "unwrap": ["_tangent_kernels.weld_rows"],
+        "bake": [*shading, "bake", "_bake_kernels"],
+        "check": [*shading, "bake", "_bake_kernels", "check"],
+        "render": shading,
+        "bump": [*shading, "bump"],
+    }
+    kernels["demo"] = [*kernels["check"], "bump"]
+    try:
+        import importlib.util
+
+        from numba.core.dispatcher import Dispatcher
+
+        dispatchers = []
+        for entry in kernels.get(command, ()):
+            module_name, _, name = entry.partition(".")
+            qualified = f"tangentkit.{module_name}"
+            if importlib.util.find_spec(qualified) is None:
+                continue  # a kernel module that does not exist (yet)
+            module = importlib.import_module(qualified)
+            if name:
+                dispatchers.append(getattr(module, name))
+            else:
+                dispatchers += [
+                    value
+                    for value in vars(module).values()
+                    if isinstance(value, Dispatcher) and value.__module__ == qualified and value.targetoptions.get("inline") != "always"
+                ]  # inlined helpers are compiled into their callers, never on their own
         # numba's own cache files (private API, so any surprise means: say nothing)
-        cached = all(kernel._cache._cache_file._load_index() for kernel in (_tangent_kernels.mikktspace, _raster_kernels.rasterize))
+        cached = all(kernel._cache._cache_file._load_index() for kernel in dispatchers if kernel._cache.__class__.__name__ != "NullCache")
     except Exception:
         return
     if not cached:
@@ -78,7 +114,7 @@ def main(argv=None) -> int:
         return 2
     try:
         if args.command in _COMPILING:
-            _first_run_notice(args.command)
+            _first_run_notice(args.command, args)
         return int(args.run(args) or 0)
     except TangentkitError as exc:
         sys.stderr.write(f"tangentkit {args.command}: error: {exc}\n")
