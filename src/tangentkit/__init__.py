@@ -1,23 +1,27 @@
 """tangentkit: tangent frames (MikkTSpace, exactly) and normal-map baking with Embree.
 
 Conventions (coordinate systems, UV origin, tangent sign, image rows) are in the README's table.
-Heavy dependencies (embreex, xatlas, OpenImageIO, numba) load when a function needs them, so
-``import tangentkit`` stays fast.
+Heavy dependencies (embreex, xatlas, OpenImageIO, numba, trimesh) load when a function needs them, and
+``__version__`` (importlib.metadata) when it is asked for, so ``import tangentkit`` stays fast.
 """
 
 from __future__ import annotations
 
 import importlib
-from importlib.metadata import PackageNotFoundError, version
 
 from ._errors import FileFormatError, MeshError, OptionError, TangentkitError
 from ._validate import DegenerateGeometryWarning
 from .mesh import Mesh
 
-try:
-    __version__ = version("tangentkit")
-except PackageNotFoundError:  # running from a source tree
-    __version__ = "0.0.0"
+
+def _version() -> str:
+    # importlib.metadata costs 0.1-0.2 s to import: only when someone asks for the version
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("tangentkit")
+    except PackageNotFoundError:  # running from a source tree
+        return "0.0.0"
 
 # public name -> implementation module (loaded on first use)
 _LAZY = {
@@ -76,6 +80,9 @@ __all__ = [
 
 
 def __getattr__(name: str):
+    if name == "__version__":
+        globals()[name] = value = _version()
+        return value
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'tangentkit' has no attribute {name!r}")
