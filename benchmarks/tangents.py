@@ -8,8 +8,10 @@ triangulates it, shades it smooth, times ``calc_tangents()`` alone and exports t
 normals, UVs and its tangents. tangentkit then runs on exactly those arrays: ``mikktspace`` and
 ``lengyel`` on the indexed mesh (corners welded where position, normal and UV are identical, as an
 engine's index buffer has them; the welding is not timed) and ``mikktspace`` on the unindexed corners.
-Every time is the best of ``--repeats`` runs of the public call, validation included. Without Blender
-the Blender columns are left empty, with a note. "max |diff|" compares our mikktspace with Blender's
+Every time is the best of ``--repeats`` runs of the public call, validation included, interleaved
+with as many Blender processes (each times one ``calc_tangents()`` call on a freshly made mesh), so both
+sides see the same machine; "faults" are the minor page faults of one indexed mikktspace call (fresh
+memory the call touches). "max |diff|" compares our mikktspace with Blender's
 tangents per component; "w differ" counts corners whose sign differs.
 """
 
@@ -50,10 +52,18 @@ def suzanne(level, repeats, folder):
         return {key: data[key] for key in data.files}
 
 
+def faults_of(function, *args):
+    import resource
+
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    function(*args)
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--levels", default="0,2,3,5", help="Suzanne subdivision levels (968 triangles times 4 per level)")
-    parser.add_argument("--repeats", type=int, default=3, help="runs per timing; the best is reported")
+    parser.add_argument("--repeats", type=int, default=5, help="runs per timing, interleaved with Blender's; the best is reported")
     args = parser.parse_args(argv)
     if not Path(BLENDER).exists():
         sys.exit(f"Blender's Python not found at {BLENDER} (set TANGENTKIT_BLENDER_PYTHON): this benchmark needs it to make Suzanne")
@@ -62,23 +72,29 @@ def main(argv=None):
     tk.corner_tangents(np.eye(3), [[0, 0, 1]] * 3, [[0, 0], [1, 0], [0, 1]], method="lengyel")
     print(f"tangentkit {tk.__version__}, {platform.processor() or platform.machine()}, {os.cpu_count()} cores, {time.strftime('%Y-%m-%d %H:%M')}")
     print()
-    print("| triangles | Blender calc_tangents | mikktspace indexed | mikktspace unindexed | lengyel indexed | max \\|diff\\| vs Blender | w differ |")
-    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    print("| triangles | Blender calc_tangents | mikktspace indexed | ratio | mikktspace unindexed | lengyel indexed | faults | max \\|diff\\| vs Blender | w differ |")
+    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     with tempfile.TemporaryDirectory() as folder:
         for level in (int(level) for level in args.levels.split(",")):
-            data = suzanne(level, args.repeats, folder)
+            data = suzanne(level, 1, folder)
             positions, normals, uvs = (data[key].astype(np.float64) for key in ("positions", "normals", "uvs"))
             corners = positions.shape[0]
             unwelded = tk.Mesh(positions, np.arange(corners).reshape(-1, 3), normals=normals, uvs=uvs)
             mesh = tk.weld(unwelded)
-            indexed, ours = best_of(args.repeats, tk.corner_tangents, mesh.positions, mesh.normals, mesh.uvs, mesh.faces)
-            unindexed, _ = best_of(args.repeats, tk.corner_tangents, positions, normals, uvs)
-            lengyel, _ = best_of(args.repeats, tk.corner_tangents, mesh.positions, mesh.normals, mesh.uvs, mesh.faces, method="lengyel")
-            blender = data["tangents"].astype(np.float64)
-            diff = np.abs(ours[:, :3] - blender[:, :3]).max()
-            w_differ = int((ours[:, 3] != blender[:, 3]).sum())
+            indexed_args = (mesh.positions, mesh.normals, mesh.uvs, mesh.faces)
+            blender = indexed = unindexed = lengyel = float("inf")
+            for _ in range(args.repeats):  # interleaved: a Blender process, then our calls
+                blender = min(blender, float(suzanne(level, 1, folder)["seconds"]))
+                seconds, ours = best_of(1, tk.corner_tangents, *indexed_args)
+                indexed = min(indexed, seconds)
+                unindexed = min(unindexed, best_of(1, tk.corner_tangents, positions, normals, uvs)[0])
+                lengyel = min(lengyel, best_of(1, tk.corner_tangents, *indexed_args, method="lengyel")[0])
+            faults = faults_of(tk.corner_tangents, *indexed_args)
+            reference = data["tangents"].astype(np.float64)
+            diff = np.abs(ours[:, :3] - reference[:, :3]).max()
+            w_differ = int((ours[:, 3] != reference[:, 3]).sum())
             print(
-                f"| {corners // 3:,} | {float(data['seconds']):.3f} s | {indexed:.3f} s | {unindexed:.3f} s | {lengyel:.3f} s | {diff:.1e} | {w_differ} |",
+                f"| {corners // 3:,} | {blender:.3f} s | {indexed:.3f} s | {indexed / blender:.2f} | {unindexed:.3f} s | {lengyel:.3f} s | {faults:,} | {diff:.1e} | {w_differ} |",
                 flush=True,
             )
 
