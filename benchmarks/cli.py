@@ -183,8 +183,9 @@ def main(argv=None):
         lines.append(line)
         print(line, flush=True)
     if args.breakdown:
-        lines += [""] + breakdown(args.cache, out, args.runs)
-        print("\n".join(lines[-(len(BREAKDOWN) + 5):]))
+        steps = breakdown(args.cache, out, args.runs)
+        lines += [""] + steps
+        print("\n" + "\n".join(steps))
     return lines
 
 
