@@ -430,9 +430,9 @@ def test_cli_bake_exr_and_8_bit(scene_files, tmp_path):
     [
         (("bare.obj",), r"has no UVs; unwrap it first \(tangentkit unwrap"),
         (("far.ply", "low.obj"), r"100\.0% of the .* texels missed far\.ply: do the meshes overlap in space\?"),
-        (("missing.ply", "low.obj"), r"missing\.ply: no such file"),
-        (("low.obj", "low.obj", "--size", "0"), r"argument --size: must be a positive integer, got '0'"),
-        (("low.obj", "low.obj", "--size", "abc"), r"argument --size: must be a positive integer, got 'abc'"),
+        (("missing.ply", "low.obj"), r"argument high: .*missing\.ply: no such file"),
+        (("low.obj", "low.obj", "--size", "0"), r"argument --size: must be an integer from 1 to 16384, got '0'"),
+        (("low.obj", "low.obj", "--size", "abc"), r"argument --size: must be an integer from 1 to 16384, got 'abc'"),
         (("low.obj", "low.obj", "--space", "object", "--glb", "x.glb"), r"--glb needs a tangent-space map"),
         (("low.obj", "low.obj", "--maps", "normal,shiny"), r"argument --maps: unknown map 'shiny'; known maps: normal, height, position, ao"),
         (("low.obj", "low.obj", "--maps", "ao", "--glb", "x.glb"), r"--glb needs the normal map among --maps, got ao"),
@@ -448,7 +448,7 @@ def test_cli_bake_bad_input_exits_2_without_output(scene_files, tmp_path, capsys
     if "--size" not in arguments:
         files += ["--size", "16"]
     files = [tmp_path / a if isinstance(a, str) and a.endswith(".png") else a for a in files]
-    with pytest.raises(SystemExit) if "argument --" in message else _no_raise() as caught:
+    with pytest.raises(SystemExit) if message.startswith("argument ") else _no_raise() as caught:
         code = cli("bake", *files, "-o", tmp_path / "map.png")
     code = caught.value.code if caught is not None and hasattr(caught, "value") else code
     assert code == 2

@@ -8,34 +8,13 @@ import sys
 import warnings
 from pathlib import Path
 
+from ._types import MAX_IMAGE_SIZE, count, distance, input_file, number
 
-def _integer_at_least(minimum: int, kind: str):
-    """An argparse type: an integer >= minimum, with a one-line message naming what was given."""
-
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            value = None
-        if value is None or value < minimum:
-            raise argparse.ArgumentTypeError(f"must be {kind}, got {text!r}")
-        return value
-
-    return parse
-
-
-positive_int = _integer_at_least(1, "a positive integer")
-non_negative_int = _integer_at_least(0, "an integer >= 0")
-
-
-def distance(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a distance >= 0, got {text!r}") from None
-    if not value >= 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a finite distance >= 0, got {text!r}")
-    return value
+# upper bounds of the counts (each stated in its help)
+MAX_SAMPLES = 16  # per texel and axis: 256 rays a texel
+MAX_RAYS = 4096  # further rays per sample of ao, bent and thickness
+MAX_PADDING = 1024  # texels
+MAX_THREADS = 1024
 
 
 def map_names(text: str) -> tuple[str, ...]:
@@ -71,31 +50,46 @@ def register(subparsers) -> None:
             f"{', '.join(MAPS)}. Rays start FRONT outside the low surface and run back "
             "through it for at most FRONT + REAR; the first high-poly hit is taken."
         ),
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("high", type=Path, help="high-poly mesh (OBJ, PLY, glTF, GLB)")
-    parser.add_argument("low", type=Path, help="low-poly mesh with UVs (OBJ, PLY, glTF, GLB)")
+    gap = (
+        "default: 1.5 x the 99th percentile of how far HIGH lies {side} LOW along the rays, probed within 10%% of "
+        "LOW's bounding-box diagonal, at least 0.5%% of that diagonal"
+    )
+    parser.add_argument("high", type=input_file, help="high-poly mesh (OBJ, PLY, glTF, GLB)")
+    parser.add_argument("low", type=input_file, help="low-poly mesh with UVs (OBJ, PLY, glTF, GLB)")
     parser.add_argument(
         "-o", "--output", type=Path, required=True,
         help="map to write: .png, .tif (8/16 bit) or .exr (float); with several --maps, {map} in it is replaced by each "
-        "map's name, else maps after the first are written as <stem>_<map><ext>",
+        "map's name, else maps after the first are written as <stem>_<map><ext> (required)",
     )
-    parser.add_argument("--maps", type=map_names, default=("normal",), help=f"comma-separated maps to bake, of {', '.join(MAPS)}")
-    parser.add_argument("--size", type=positive_int, required=True, help="map size in texels (N x N)")
-    parser.add_argument("--samples", type=positive_int, default=1, help="samples per texel and axis (S x S rays per texel)")
-    parser.add_argument("--front", type=distance, default=None, help="ray start outside the low surface, in mesh units; None: 1.5x the measured high-low gap")
-    parser.add_argument("--rear", type=distance, default=None, help="ray reach inside the low surface, in mesh units; None: 1.5x the measured high-low gap")
-    parser.add_argument("--cage", type=Path, default=None, help="cage mesh with LOW's topology: rays run from the cage through the low surface")
-    parser.add_argument("--space", choices=("tangent", "object"), default="tangent", help="tangent-space (MikkTSpace) or object-space map")
-    parser.add_argument("--y", choices=("+", "-"), default="+", help="green channel: + is OpenGL/glTF/Blender, - is DirectX")
-    parser.add_argument("--padding", type=non_negative_int, default=DEFAULT_PADDING, help="texels to grow each chart by (enough for mip level 3)")
-    parser.add_argument("--bits", type=int, choices=(8, 16), default=16, help="bit depth of PNG and TIFF maps")
-    parser.add_argument("--glb", type=Path, default=None, help="also write LOW with its tangents and the map as normal texture (.glb)")
-    parser.add_argument("--miss-map", type=Path, default=None, help="also write a mask image: 1 where a texel's rays all missed")
-    parser.add_argument("--rays", type=positive_int, default=64, help="further rays per sample of ao, bent and thickness")
-    parser.add_argument("--max-distance", type=distance, default=None, help="longest occluder distance of ao and bent, in mesh units; None: unlimited")
-    parser.add_argument("--cone", type=float, default=90.0, help="half-angle (degrees) of thickness's cone about the inward normal")
-    parser.add_argument("--threads", type=positive_int, default=None, help="threads to cast with; None: all cores")
+    parser.add_argument("--maps", type=map_names, default=("normal",), help=f"comma-separated maps to bake, of {', '.join(MAPS)} (default: normal)")
+    parser.add_argument("--size", type=count(1, MAX_IMAGE_SIZE), required=True, help=f"map width and height, texels (1 to {MAX_IMAGE_SIZE}; required)")
+    parser.add_argument(
+        "--samples", type=count(1, MAX_SAMPLES), default=1,
+        help=f"samples per texel and axis, samples^2 rays per texel (1 to {MAX_SAMPLES}; default: 1)",
+    )
+    parser.add_argument("--front", type=distance, default=None, help="ray start outside the low surface, mesh units, >= 0 (" + gap.format(side="outside") + ")")
+    parser.add_argument("--rear", type=distance, default=None, help="ray reach inside the low surface, mesh units, >= 0 (" + gap.format(side="inside") + ")")
+    parser.add_argument(
+        "--cage", type=input_file, default=None,
+        help="cage mesh with LOW's topology: rays run from the cage through the low surface (default: none, rays start FRONT outside LOW)",
+    )
+    parser.add_argument("--space", choices=("tangent", "object"), default="tangent", help="tangent-space (MikkTSpace) or object-space map (default: tangent)")
+    parser.add_argument("--y", choices=("+", "-"), default="+", help="green channel: + is OpenGL/glTF/Blender, - is DirectX (default: +)")
+    parser.add_argument(
+        "--padding", type=count(0, MAX_PADDING), default=DEFAULT_PADDING,
+        help=f"texels to grow each UV chart by (0 to {MAX_PADDING}; default: {DEFAULT_PADDING}, enough for mip level 3)",
+    )
+    parser.add_argument("--bits", type=int, choices=(8, 16), default=16, help="bit depth of PNG and TIFF maps, bits per channel (default: 16; EXR is float)")
+    parser.add_argument("--glb", type=Path, default=None, help="also write LOW with its tangents and the map as normal texture (.glb; default: not written)")
+    parser.add_argument("--miss-map", type=Path, default=None, help="also write a mask image: 1 where a texel's rays all missed (default: not written)")
+    parser.add_argument(
+        "--rays", type=count(1, MAX_RAYS), default=64,
+        help=f"further rays per sample of ao, bent and thickness (1 to {MAX_RAYS}; default: 64)",
+    )
+    parser.add_argument("--max-distance", type=distance, default=None, help="longest occluder distance of ao and bent, mesh units, >= 0 (default: unlimited)")
+    parser.add_argument("--cone", type=number(0.0, 90.0), default=90.0, help="half-angle of thickness's cone about the inward normal, degrees, 0 to 90 (default: 90, the hemisphere)")
+    parser.add_argument("--threads", type=count(1, MAX_THREADS), default=None, help=f"threads to cast with (1 to {MAX_THREADS}; default: all cores)")
     parser.set_defaults(run=run)
 
 
@@ -105,6 +99,7 @@ def run(args) -> int:
     import numpy as np
 
     from .._errors import FileFormatError, OptionError
+    from .. import _progress
     from ..bake import BakeWarning, bake, corner_mesh
     from ..io import IMAGE_FORMATS, _suffix, atomic_path, load, save, write_image
 
@@ -160,7 +155,7 @@ def run(args) -> int:
             max_distance=args.max_distance,
             cone=args.cone,
             threads=args.threads,
-            progress=True,
+            progress=_progress.wanted(),
         )
     for warning in caught:
         if issubclass(warning.category, BakeWarning) and "missed" in str(warning.message):
