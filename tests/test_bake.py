@@ -396,6 +396,41 @@ def test_cli_bake_writes_map_glb_and_miss_map(scene_files, tmp_path, capsys):
     assert back.tangents is not None and back.n_faces == 2 * 16 * 8
 
 
+def _glb_document_and_images(path, folder):
+    """The GLB's JSON and each of its embedded images, decoded (written out as PNG files to read them)."""
+    import json
+    import struct
+
+    data = path.read_bytes()
+    json_length = struct.unpack_from("<I", data, 12)[0]
+    document = json.loads(data[20 : 20 + json_length])
+    binary = data[20 + json_length + 8 :]
+    images = []
+    for i, image in enumerate(document["images"]):
+        view = document["bufferViews"][image["bufferView"]]
+        start = view.get("byteOffset", 0)
+        png = folder / f"embedded_{i}.png"
+        png.write_bytes(binary[start : start + view["byteLength"]])
+        images.append(tk.read_image(png))
+    return document, images
+
+
+def test_cli_bake_glb_carries_ao_as_occlusion_texture(scene_files, tmp_path):
+    out, glb = tmp_path / "map.png", tmp_path / "low.glb"
+    assert cli("bake", scene_files / "high.ply", scene_files / "low.obj", "-o", out, "--size", 32, "--maps", "normal,ao", "--rays", 8, "--glb", glb) == 0
+    normal, ao = tk.read_image(out), tk.read_image(tmp_path / "map_ao.png")  # 16-bit files
+    document, images = _glb_document_and_images(glb, tmp_path)
+    (material,) = document["materials"]
+    image_of = lambda texture: images[document["textures"][texture["index"]]["source"]]  # noqa: E731
+    occlusion, normal_texture = image_of(material["occlusionTexture"]), image_of(material["normalTexture"])
+    assert material["occlusionTexture"]["index"] != material["normalTexture"]["index"]
+    # glTF reads occlusion from R; the embedded PNG is 8-bit, the map file 16-bit
+    assert ao.shape == (32, 32, 1) and occlusion.shape[:2] == (32, 32)
+    assert ao.min() < 0.9  # the bumps occlude: not a constant image
+    assert np.abs(occlusion[..., 0] - ao[..., 0]).max() <= 0.5 / 255 + 0.5 / 65535 + 1e-6
+    assert np.abs(normal_texture - normal).max() <= 0.5 / 255 + 0.5 / 65535 + 1e-6
+
+
 def test_cli_bake_several_maps_by_suffix_and_by_pattern(scene_files, tmp_path, capsys):
     import json
 

@@ -81,7 +81,7 @@ def register(subparsers) -> None:
         help=f"texels to grow each UV chart by (0 to {MAX_PADDING}; default: {DEFAULT_PADDING}, enough for mip level 3)",
     )
     parser.add_argument("--bits", type=int, choices=(8, 16), default=16, help="bit depth of PNG and TIFF maps, bits per channel (default: 16; EXR is float)")
-    parser.add_argument("--glb", type=Path, default=None, help="also write LOW with its tangents and the map as normal texture (.glb; default: not written)")
+    parser.add_argument("--glb", type=Path, default=None, help="also write LOW with its tangents, the normal map as normalTexture and, with ao among --maps, the AO map as occlusionTexture (.glb; default: not written)")
     parser.add_argument("--miss-map", type=Path, default=None, help="also write a mask image: 1 where a texel's rays all missed (default: not written)")
     parser.add_argument(
         "--rays", type=count(1, MAX_RAYS), default=64,
@@ -183,7 +183,8 @@ def run(args) -> int:
             if args.y == "-":  # glTF normal textures are +Y
                 texture[..., 1] = 1.0 - texture[..., 1]
             temporary = stack.enter_context(atomic_path(args.glb))
-            save(corner_mesh(low, result.tangents), temporary, normal_map=texture)
+            occlusion = result.maps["ao"] if "ao" in maps else None  # glTF's occlusionTexture: 1 = open, as the ao map
+            save(corner_mesh(low, result.tangents), temporary, normal_map=texture, occlusion=occlusion)
     written = ", ".join(str(p) for p in outputs)
     print(f"{result.summary()} -> {written}")
     return 0

@@ -84,7 +84,7 @@ def load(path) -> Mesh:
     return mesh
 
 
-def save(mesh: Mesh, path, *, normal_map=None, base_color=None) -> None:
+def save(mesh: Mesh, path, *, normal_map=None, base_color=None, occlusion=None) -> None:
     """Write ``mesh`` to OBJ, PLY, STL, glTF or GLB, atomically.
 
     Parameters
@@ -97,6 +97,10 @@ def save(mesh: Mesh, path, *, normal_map=None, base_color=None) -> None:
         material's ``normalTexture``.
     base_color : (h, w, 3 or 4) float array or str or Path, optional
         glTF only: the material's base colour texture.
+    occlusion : (h, w), (h, w, 1) or (h, w, 3) float array or str or Path, optional
+        glTF only: ambient occlusion in [0, 1] (1 = open, as ``bake``'s ``ao`` map), embedded as the
+        material's ``occlusionTexture``. glTF reads occlusion from the R channel: a one-channel map is
+        written as grey RGB (R = G = B = the value); an RGB image or a file is written as it is.
 
     Raises
     ------
@@ -122,7 +126,7 @@ def save(mesh: Mesh, path, *, normal_map=None, base_color=None) -> None:
         raise MeshError(f"save needs a tangentkit.Mesh, got {type(mesh).__name__}")
     suffix = _suffix(path, MESH_FORMATS, "mesh")
     path = as_path(path)
-    if (normal_map is not None or base_color is not None) and suffix not in (".glb", ".gltf"):
+    if (normal_map is not None or base_color is not None or occlusion is not None) and suffix not in (".glb", ".gltf"):
         raise FileFormatError(f"{path}: textures can only be embedded in glTF/GLB files")
     if path.is_dir():
         raise FileFormatError(f"{path}: is a directory")
@@ -135,7 +139,13 @@ def save(mesh: Mesh, path, *, normal_map=None, base_color=None) -> None:
             if zero.any():
                 normals[zero] = mesh.vertex_normals()[zero]
                 warn_degenerate(int(zero.sum()), "normals have zero length", "written as smooth vertex normals (glTF needs unit normals)", stacklevel=2)
-        textures = [(key, png_bytes(image)) for key, image in (("normalTexture", normal_map), ("baseColorTexture", base_color)) if image is not None]
+        if occlusion is not None and not isinstance(occlusion, (str, Path)):
+            occlusion = _grey_rgb(occlusion)
+        textures = [
+            (key, png_bytes(image))
+            for key, image in (("normalTexture", normal_map), ("baseColorTexture", base_color), ("occlusionTexture", occlusion))
+            if image is not None
+        ]
         try:
             with atomic_path(path) as temporary:
                 _gltf.write(mesh, temporary, binary=suffix == ".glb", normals=normals, textures=textures)
@@ -156,3 +166,13 @@ def save(mesh: Mesh, path, *, normal_map=None, base_color=None) -> None:
 
     with atomic_path(path) as temporary:
         (_obj.write if suffix == ".obj" else _ply.write)(temporary, mesh)
+
+
+def _grey_rgb(image) -> np.ndarray:
+    """An (h, w) or (h, w, 1) map as (h, w, 3) with R = G = B; (h, w, 3) as it is."""
+    array = np.asarray(image)
+    if array.ndim == 2:
+        array = array[..., None]
+    if array.ndim != 3 or array.shape[2] not in (1, 3):
+        raise FileFormatError(f"occlusion must be an (h, w), (h, w, 1) or (h, w, 3) image, got shape {array.shape}")
+    return np.repeat(array, 3, axis=2) if array.shape[2] == 1 else array

@@ -393,8 +393,8 @@ def write(mesh, path: Path, *, binary: bool, normals=None, textures=()) -> None:
         document["textures"] = [{"source": i, "sampler": 0} for i in range(len(textures))]
         material: dict = {"pbrMetallicRoughness": {"metallicFactor": 0.0, "roughnessFactor": 0.5}, "name": "baked"}
         for i, (key, _) in enumerate(textures):
-            if key == "normalTexture":
-                material["normalTexture"] = {"index": i}
+            if key in ("normalTexture", "occlusionTexture"):  # occlusion is read from the R channel
+                material[key] = {"index": i}
             else:
                 material["pbrMetallicRoughness"]["baseColorTexture"] = {"index": i}
         document["materials"] = [material]
