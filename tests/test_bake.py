@@ -356,6 +356,15 @@ def test_fused_encoding_equals_the_two_step_reference(rng):
         got, singular = encode_at(targets, tangents, corner_normals, triangles, barycentrics, y=y)
         assert expected_singular[:9].all() and np.array_equal(singular, expected_singular)
         assert np.abs(got - expected).max() < 1e-9
+    # writable, read-only and int32 / non-contiguous inputs all reach the one compiled signature
+    from tangentkit._tangentspace_kernels import encode
+
+    frozen = [a.copy() for a in (targets, tangents, corner_normals)]
+    for a in frozen:
+        a.flags.writeable = False
+    got, _ = encode_at(*frozen, triangles.astype(np.int32), np.asfortranarray(barycentrics))
+    assert np.abs(got - encode_at(targets, tangents, corner_normals, triangles, barycentrics)[0]).max() == 0
+    assert len(encode.signatures) == 1, encode.signatures
 
 
 # ----------------------------------------------------------------------------------------------------

@@ -188,88 +188,25 @@ def encode_at(normals, tangents, corner_normals, triangles, barycentrics, *, y: 
     coefficients : (k, 3) float64
     singular : (k,) bool
     """
+    from ._tangentspace_kernels import encode
+
     sign_y = _sign_y(y)
-    kernel = _encode_kernel()
-    return kernel(
-        np.ascontiguousarray(normals, dtype=np.float64),
-        np.ascontiguousarray(tangents, dtype=np.float64),
-        np.ascontiguousarray(corner_normals, dtype=np.float64),
-        np.ascontiguousarray(triangles, dtype=np.int64),
-        np.ascontiguousarray(barycentrics, dtype=np.float64),
-        sign_y,
-        _SINGULAR,
+    # read-only C-contiguous views (no copy where the dtype and layout fit): one kernel signature,
+    # whether the caller's arrays are writable or frozen Mesh arrays
+    return encode(
+        _frozen(normals, np.float64),
+        _frozen(tangents, np.float64),
+        _frozen(corner_normals, np.float64),
+        _frozen(triangles, np.int64),
+        _frozen(barycentrics, np.float64),
+        float(sign_y),
+        float(_SINGULAR),
     )
 
 
-_ENCODE = None
+def _frozen(values, dtype) -> np.ndarray:
+    """``values`` as a read-only C-contiguous array of ``dtype`` (a view when it already is one)."""
+    view = np.ascontiguousarray(values, dtype=dtype).view()
+    view.flags.writeable = False
+    return view
 
-
-def _encode_kernel():
-    global _ENCODE
-    if _ENCODE is not None:
-        return _ENCODE
-    import numba
-
-    @numba.njit(nogil=True, cache=True)
-    def encode(targets, tangents, corner_normals, triangles, barycentrics, sign_y, threshold):
-        k = triangles.shape[0]
-        out = np.empty((k, 3))
-        singular = np.zeros(k, dtype=np.bool_)
-        for i in range(k):
-            f = triangles[i]
-            tx = ty = tz = nx = ny = nz = w = 0.0
-            for c in range(3):
-                corner = 3 * f + c
-                weight = barycentrics[i, c]
-                tx += weight * tangents[corner, 0]
-                ty += weight * tangents[corner, 1]
-                tz += weight * tangents[corner, 2]
-                w += weight * tangents[corner, 3]
-                ax, ay, az = corner_normals[corner, 0], corner_normals[corner, 1], corner_normals[corner, 2]
-                length = np.sqrt(ax * ax + ay * ay + az * az)
-                if length > 0:
-                    nx += weight * ax / length
-                    ny += weight * ay / length
-                    nz += weight * az / length
-            s = -1.0 if w < 0 else 1.0
-            bx, by, bz = s * (ny * tz - nz * ty), s * (nz * tx - nx * tz), s * (nx * ty - ny * tx)
-            # rows of the adjugate of [t b n]
-            r0x, r0y, r0z = by * nz - bz * ny, bz * nx - bx * nz, bx * ny - by * nx
-            r1x, r1y, r1z = ny * tz - nz * ty, nz * tx - nx * tz, nx * ty - ny * tx
-            r2x, r2y, r2z = ty * bz - tz * by, tz * bx - tx * bz, tx * by - ty * bx
-            det = tx * r0x + ty * r0y + tz * r0z
-            size = np.sqrt(tx * tx + ty * ty + tz * tz) * np.sqrt(bx * bx + by * by + bz * bz) * np.sqrt(nx * nx + ny * ny + nz * nz)
-            px, py, pz = targets[i, 0], targets[i, 1], targets[i, 2]
-            if abs(det) > threshold * size:
-                d = -1.0 if det < 0 else 1.0
-                cx = d * (r0x * px + r0y * py + r0z * pz)
-                cy = d * (r1x * px + r1y * py + r1z * pz)
-                cz = d * (r2x * px + r2y * py + r2z * pz)
-            else:
-                singular[i] = True
-                length = np.sqrt(nx * nx + ny * ny + nz * nz)
-                if length > 0:
-                    ux, uy, uz = nx / length, ny / length, nz / length
-                else:
-                    ux, uy, uz = 0.0, 0.0, 1.0
-                if abs(ux) < 0.9:
-                    hx, hy, hz = 1.0, 0.0, 0.0
-                else:
-                    hx, hy, hz = 0.0, 1.0, 0.0
-                dot = hx * ux + hy * uy + hz * uz
-                ex, ey, ez = hx - ux * dot, hy - uy * dot, hz - uz * dot
-                length = np.sqrt(ex * ex + ey * ey + ez * ez)
-                ex, ey, ez = ex / length, ey / length, ez / length
-                fx, fy, fz = uy * ez - uz * ey, uz * ex - ux * ez, ux * ey - uy * ex
-                cx = ex * px + ey * py + ez * pz
-                cy = fx * px + fy * py + fz * pz
-                cz = ux * px + uy * py + uz * pz
-            length = np.sqrt(cx * cx + cy * cy + cz * cz)
-            if length > 0:
-                out[i, 0], out[i, 1], out[i, 2] = cx / length, sign_y * cy / length, cz / length
-            else:
-                out[i, 0], out[i, 1], out[i, 2] = 0.0, 0.0, 1.0
-        return out, singular
-
-    _ENCODE = encode
-    return encode
