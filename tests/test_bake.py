@@ -509,10 +509,10 @@ class _no_raise:
         return False
 
 
-def test_cli_demo_writes_map_glb_and_picture(tmp_path, capsys):
-    assert cli("demo", "-o", tmp_path / "demo", "--size", 64) == 0
-    assert sorted(p.name for p in (tmp_path / "demo").iterdir()) == ["normal_map.png", "preview.png", "torus.glb"]
-    assert "decoded error" in capsys.readouterr().out
+def test_cli_demo_writes_map_glb_and_picture(demo_run):
+    assert demo_run.argv[0] == "demo" and demo_run.code == 0
+    assert sorted(p.name for p in demo_run.folder.iterdir()) == ["normal_map.png", "preview.png", "torus.glb"]
+    assert "decoded error" in demo_run.stdout
 
 
 def test_smooth_ray_directions_average_hard_edges():

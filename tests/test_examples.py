@@ -13,14 +13,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_demo_bake_example_writes_a_map_that_decodes_to_the_analytic_normals(tmp_path):
     run = subprocess.run(
-        [sys.executable, str(ROOT / "examples" / "demo_bake.py"), str(tmp_path), "64"],
+        [sys.executable, str(ROOT / "examples" / "demo_bake.py"), str(tmp_path), "32"],
         capture_output=True,
         text=True,
         timeout=600,
     )
     assert run.returncode == 0, run.stderr
     image = tk.read_image(tmp_path / "normal_map.png")
-    assert image.shape == (64, 64, 3)
+    assert image.shape == (32, 32, 3)
     covered = tk.read_image(tmp_path / "miss_mask.png")[..., 0] == 0
     # a tangent-space map of bumps on a torus: blue-dominant, unit vectors once decoded
     decoded = 2.0 * image[covered] - 1.0

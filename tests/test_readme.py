@@ -9,41 +9,15 @@ fast. Each command must exit as the README says (0; ``check``: 0 or 1) and write
 from __future__ import annotations
 
 import re
-import shlex
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import tangentkit as tk
+from readme_commands import README, SMALL, commands_block, opening_commands
 from tangentkit.cli.main import build_parser, main
 from tangentkit.scenes import bumped_torus
-
-README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-SMALL = "64"
-
-
-def _blocks_after(heading: str) -> list[str]:
-    at = README.index(heading)
-    return re.findall(r"```bash\n(.*?)```", README[at:], flags=re.S)
-
-
-def opening_commands() -> list[list[str]]:
-    first = _blocks_after("On a fresh machine")[0]
-    parts = [part.strip() for part in first.replace("\n", " ").split("&&")]
-    return [shlex.split(part)[1:] for part in parts if part.startswith("tangentkit ")]
-
-
-def commands_block() -> list[list[str]]:
-    lines = _blocks_after("## Commands\n")[0].strip().splitlines()
-    out = []
-    for line in lines:
-        line = line.split("  #", 1)[0].replace("[", " ").replace("]", " ")
-        words = shlex.split(line)
-        assert words[0] == "tangentkit", line
-        out.append(words[1:])
-    return out
-
 
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
@@ -101,16 +75,16 @@ def test_each_readme_command_runs_on_generated_files(files, tmp_path, index):
             assert Path(word).exists(), (argv, word)
 
 
-def test_the_opening_demo_command_writes_the_files_the_readme_names(tmp_path, monkeypatch):
+def test_the_opening_demo_command_writes_the_files_the_readme_names(demo_run):
     """The opening's ``tangentkit demo -o tangentkit-demo`` and the Commands block's demo line are one command
-    (the block only spells out the default size); it is run once, small, in a scratch folder."""
+    (the block only spells out the default size); it is run once, small, in a scratch folder (``demo_run``)."""
     opening = opening_commands()[0]
     block = commands_block()[0]
     parser = build_parser()
     assert vars(parser.parse_args(opening)) == vars(parser.parse_args([w if w != "DIR" else "tangentkit-demo" for w in block]))
-    monkeypatch.chdir(tmp_path)
-    assert main(opening + ["--size", SMALL]) == 0
-    folder = tmp_path / "tangentkit-demo"
+    assert demo_run.argv[: len(opening)] == opening and demo_run.code == 0
+    folder = demo_run.folder
+    assert folder.name == "tangentkit-demo"
     opening_text = README[README.index("The first generates") : README.index("![demo preview")]
     named = set(re.findall(r"`([a-z_]+\.(?:png|glb))`", opening_text))
     assert named == {"normal_map.png", "torus.glb", "preview.png"}
