@@ -356,6 +356,15 @@ def test_fused_encoding_equals_the_two_step_reference(rng):
         got, singular = encode_at(targets, tangents, corner_normals, triangles, barycentrics, y=y)
         assert expected_singular[:9].all() and np.array_equal(singular, expected_singular)
         assert np.abs(got - expected).max() < 1e-9
+    # writable, read-only and int32 / non-contiguous inputs all reach the one compiled signature
+    from tangentkit._tangentspace_kernels import encode
+
+    frozen = [a.copy() for a in (targets, tangents, corner_normals)]
+    for a in frozen:
+        a.flags.writeable = False
+    got, _ = encode_at(*frozen, triangles.astype(np.int32), np.asfortranarray(barycentrics))
+    assert np.abs(got - encode_at(targets, tangents, corner_normals, triangles, barycentrics)[0]).max() == 0
+    assert len(encode.signatures) == 1, encode.signatures
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -396,6 +405,41 @@ def test_cli_bake_writes_map_glb_and_miss_map(scene_files, tmp_path, capsys):
     assert back.tangents is not None and back.n_faces == 2 * 16 * 8
 
 
+def _glb_document_and_images(path, folder):
+    """The GLB's JSON and each of its embedded images, decoded (written out as PNG files to read them)."""
+    import json
+    import struct
+
+    data = path.read_bytes()
+    json_length = struct.unpack_from("<I", data, 12)[0]
+    document = json.loads(data[20 : 20 + json_length])
+    binary = data[20 + json_length + 8 :]
+    images = []
+    for i, image in enumerate(document["images"]):
+        view = document["bufferViews"][image["bufferView"]]
+        start = view.get("byteOffset", 0)
+        png = folder / f"embedded_{i}.png"
+        png.write_bytes(binary[start : start + view["byteLength"]])
+        images.append(tk.read_image(png))
+    return document, images
+
+
+def test_cli_bake_glb_carries_ao_as_occlusion_texture(scene_files, tmp_path):
+    out, glb = tmp_path / "map.png", tmp_path / "low.glb"
+    assert cli("bake", scene_files / "high.ply", scene_files / "low.obj", "-o", out, "--size", 32, "--maps", "normal,ao", "--rays", 8, "--glb", glb) == 0
+    normal, ao = tk.read_image(out), tk.read_image(tmp_path / "map_ao.png")  # 16-bit files
+    document, images = _glb_document_and_images(glb, tmp_path)
+    (material,) = document["materials"]
+    image_of = lambda texture: images[document["textures"][texture["index"]]["source"]]  # noqa: E731
+    occlusion, normal_texture = image_of(material["occlusionTexture"]), image_of(material["normalTexture"])
+    assert material["occlusionTexture"]["index"] != material["normalTexture"]["index"]
+    # glTF reads occlusion from R; the embedded PNG is 8-bit, the map file 16-bit
+    assert ao.shape == (32, 32, 1) and occlusion.shape[:2] == (32, 32)
+    assert ao.min() < 0.9  # the bumps occlude: not a constant image
+    assert np.abs(occlusion[..., 0] - ao[..., 0]).max() <= 0.5 / 255 + 0.5 / 65535 + 1e-6
+    assert np.abs(normal_texture - normal).max() <= 0.5 / 255 + 0.5 / 65535 + 1e-6
+
+
 def test_cli_bake_several_maps_by_suffix_and_by_pattern(scene_files, tmp_path, capsys):
     import json
 
@@ -430,9 +474,9 @@ def test_cli_bake_exr_and_8_bit(scene_files, tmp_path):
     [
         (("bare.obj",), r"has no UVs; unwrap it first \(tangentkit unwrap"),
         (("far.ply", "low.obj"), r"100\.0% of the .* texels missed far\.ply: do the meshes overlap in space\?"),
-        (("missing.ply", "low.obj"), r"missing\.ply: no such file"),
-        (("low.obj", "low.obj", "--size", "0"), r"argument --size: must be a positive integer, got '0'"),
-        (("low.obj", "low.obj", "--size", "abc"), r"argument --size: must be a positive integer, got 'abc'"),
+        (("missing.ply", "low.obj"), r"argument high: .*missing\.ply: no such file"),
+        (("low.obj", "low.obj", "--size", "0"), r"argument --size: must be an integer from 1 to 16384, got '0'"),
+        (("low.obj", "low.obj", "--size", "abc"), r"argument --size: must be an integer from 1 to 16384, got 'abc'"),
         (("low.obj", "low.obj", "--space", "object", "--glb", "x.glb"), r"--glb needs a tangent-space map"),
         (("low.obj", "low.obj", "--maps", "normal,shiny"), r"argument --maps: unknown map 'shiny'; known maps: normal, height, position, ao"),
         (("low.obj", "low.obj", "--maps", "ao", "--glb", "x.glb"), r"--glb needs the normal map among --maps, got ao"),
@@ -448,7 +492,7 @@ def test_cli_bake_bad_input_exits_2_without_output(scene_files, tmp_path, capsys
     if "--size" not in arguments:
         files += ["--size", "16"]
     files = [tmp_path / a if isinstance(a, str) and a.endswith(".png") else a for a in files]
-    with pytest.raises(SystemExit) if "argument --" in message else _no_raise() as caught:
+    with pytest.raises(SystemExit) if message.startswith("argument ") else _no_raise() as caught:
         code = cli("bake", *files, "-o", tmp_path / "map.png")
     code = caught.value.code if caught is not None and hasattr(caught, "value") else code
     assert code == 2
@@ -465,10 +509,10 @@ class _no_raise:
         return False
 
 
-def test_cli_demo_writes_map_glb_and_picture(tmp_path, capsys):
-    assert cli("demo", "-o", tmp_path / "demo", "--size", 64) == 0
-    assert sorted(p.name for p in (tmp_path / "demo").iterdir()) == ["normal_map.png", "preview.png", "torus.glb"]
-    assert "decoded error" in capsys.readouterr().out
+def test_cli_demo_writes_map_glb_and_picture(demo_run):
+    assert demo_run.argv[0] == "demo" and demo_run.code == 0
+    assert sorted(p.name for p in demo_run.folder.iterdir()) == ["normal_map.png", "preview.png", "torus.glb"]
+    assert "decoded error" in demo_run.stdout
 
 
 def test_smooth_ray_directions_average_hard_edges():
