@@ -75,7 +75,7 @@ def test_check_refuses_out_of_range_thresholds(torus, tmp_path, capsys):
 
 def test_two_outputs_of_bake_at_one_path_are_refused_and_nothing_is_written(torus, tmp_path, capsys):
     out = tmp_path / "same.png"
-    _one_error(capsys, ["bake", str(torus / "high.ply"), str(torus / "low.obj"), "-o", str(out), "--size", "16", "--miss-map", str(out)], f"would be written to {out}")
+    _one_error(capsys, ["bake", str(torus / "high.ply"), str(torus / "low.obj"), "-o", str(out), "--size", "16", "--miss-map", str(out)], f"the normal map and --miss-map would both write {out}")
     assert list(tmp_path.iterdir()) == []
 
 
