@@ -89,11 +89,11 @@ def test_degenerate_geometry_warnings_are_one_clean_line_in_unwrap_and_bump(tmp_
     )
     tk.save(degenerate, tmp_path / "degenerate.obj")
     assert main(["unwrap", str(tmp_path / "degenerate.obj"), "-o", str(tmp_path / "unwrapped.obj"), "--resolution", "64"]) == 0
-    err = capsys.readouterr().err.splitlines()
+    err = [line for line in capsys.readouterr().err.splitlines() if "first run: compiling" not in line]
     assert len(err) == 1 and err[0].startswith("tangentkit unwrap: warning: 1 degenerate faces"), err
     assert ".py:" not in err[0] and "DegenerateGeometryWarning" not in err[0]
     assert main(["bump", str(tmp_path / "unwrapped.obj"), "-o", str(tmp_path / "bump.png"), "--size", "16", "--samples", "1"]) == 0
-    err = capsys.readouterr().err.splitlines()
+    err = [line for line in capsys.readouterr().err.splitlines() if "first run: compiling" not in line]
     assert all(line.startswith("tangentkit bump: warning: ") for line in err), err
 
 

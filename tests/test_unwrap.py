@@ -491,6 +491,11 @@ def test_chart_limits_make_more_charts(blob_mesh):
 # the command line
 
 
+def messages(stderr):
+    """stderr's lines less the documented first-run notice (printed once, while numba's cache is empty)."""
+    return [line for line in stderr.splitlines() if "first run: compiling" not in line]
+
+
 def run_cli(*args, cwd):
     return subprocess.run(
         [sys.executable, "-m", "tangentkit", "unwrap", *map(str, args)],
@@ -514,7 +519,7 @@ def test_cli_nan_file_is_a_clear_error_and_writes_nothing(tmp_path):
     (tmp_path / "bad.obj").write_text("v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n")
     done = run_cli(tmp_path / "bad.obj", "-o", tmp_path / "out.obj", cwd=tmp_path)
     assert done.returncode == 2
-    assert "NaN" in done.stderr and done.stderr.count("\n") == 1
+    assert "NaN" in done.stderr and len(messages(done.stderr)) == 1
     assert list(tmp_path.iterdir()) == [tmp_path / "bad.obj"]
 
 
@@ -695,7 +700,7 @@ def test_resolution_and_padding_have_an_upper_bound():
 def test_cli_resolution_out_of_range_is_refused_before_reading(tmp_path):
     # the input does not even exist: the option is checked first, and nothing is written
     done = run_cli(tmp_path / "missing.obj", "-o", tmp_path / "out.obj", "--resolution", 1_000_000, cwd=tmp_path)
-    assert done.returncode == 2 and done.stderr.count("\n") == 1
+    assert done.returncode == 2 and len(messages(done.stderr)) == 1
     assert "--resolution must be at most 16384" in done.stderr and "got 1000000" in done.stderr
     done = run_cli(tmp_path / "missing.obj", "-o", tmp_path / "out.obj", "--padding", -1, cwd=tmp_path)
     assert done.returncode == 2 and "--padding must be a non-negative integer, got -1" in done.stderr
@@ -774,8 +779,8 @@ def test_cli_layout_picture_shows_each_chart_in_its_colour(tmp_path, messy_mesh)
 
 def test_cli_layout_must_have_a_path_and_format_of_its_own(tmp_path):
     tangentkit.save(square(), tmp_path / "in.obj")
-    done = run_cli(tmp_path / "in.obj", "-o", tmp_path / "out.obj", "--layout", tmp_path / "layout.jpg", cwd=tmp_path)
-    assert done.returncode == 2 and "unsupported image format '.jpg'" in done.stderr
+    done = run_cli(tmp_path / "in.obj", "-o", tmp_path / "out.obj", "--layout", tmp_path / "layout.bmp", cwd=tmp_path)
+    assert done.returncode == 2 and "unsupported image format '.bmp'" in done.stderr
     done = run_cli(tmp_path / "in.obj", "-o", tmp_path / "same.png", "--layout", tmp_path / "same.png", cwd=tmp_path)
     assert done.returncode == 2
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in.obj"]

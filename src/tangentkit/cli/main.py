@@ -68,17 +68,18 @@ def _first_run_notice(command: str, args=None) -> None:
     tangent_method = getattr(args, "method", None) if command == "tangents" else getattr(args, "tangents", None)
     if tangent_method in (None, "auto"):
         tangent_method = "mikktspace"  # what the library computes when the mesh brings no tangents
-    # "module:kernel" names one kernel; a bare module name means every cached kernel defined in it
-    reading = ["io._obj_kernels", "io._ply_kernels", "_mesh_kernels"]  # the mesh readers and vertex normals
-    tangents = [*reading, "_tangent_kernels:weld_rows", f"_tangent_kernels:{tangent_method}"]
-    shading = [*tangents, "_raster_kernels:rasterize", "tangentspace", "shading"]
+    # "module:kernel" names a kernel the command always runs: each must be cached. A bare module name
+    # stands for kernels of which a run uses some (maps, presets): one of them cached means not a first run,
+    # so a kernel that a user's runs never reach cannot make the notice appear on every run.
+    tangents = ["_tangent_kernels:weld_rows", f"_tangent_kernels:{tangent_method}"]  # weld_rows: also the vertex normals
+    shading = [*tangents, "_raster_kernels:rasterize", "_tangentspace_kernels:encode"]
     kernels = {
         "tangents": [*tangents, "_tangent_kernels:weld_corners"],
-        "unwrap": [*reading, "_tangent_kernels:weld_rows", "_chart_kernels", "_layout_kernels"],
+        "unwrap": ["_tangent_kernels:weld_rows", "_chart_kernels"],
         "bake": [*shading, "bake._kernels"],
-        "check": [*shading, "bake._kernels", "check"],
+        "check": [*shading, "bake._kernels"],
         "render": shading,
-        "bump": [*shading, "bake._kernels", "bump"],
+        "bump": [*shading, "bake._kernels"],
     }
     kernels["demo"] = [*kernels["check"], "bump"]
     try:
@@ -86,7 +87,7 @@ def _first_run_notice(command: str, args=None) -> None:
 
         from numba.core.dispatcher import Dispatcher
 
-        dispatchers = []
+        named, scanned = [], []
         for entry in kernels.get(command, ()):
             module_name, _, name = entry.partition(":")
             qualified = f"tangentkit.{module_name}"
@@ -94,15 +95,19 @@ def _first_run_notice(command: str, args=None) -> None:
                 continue  # a kernel module that does not exist (yet)
             module = importlib.import_module(qualified)
             if name:
-                dispatchers.append(getattr(module, name))
+                named.append(getattr(module, name))
             else:
-                dispatchers += [
+                scanned += [
                     value
                     for value in vars(module).values()
                     if isinstance(value, Dispatcher) and value.__module__ == qualified and value.targetoptions.get("inline") != "always"
                 ]  # inlined helpers are compiled into their callers, never on their own
+
         # numba's own cache files (private API, so any surprise means: say nothing)
-        cached = all(kernel._cache._cache_file._load_index() for kernel in dispatchers if kernel._cache.__class__.__name__ != "NullCache")
+        def has_cache(kernel):
+            return kernel._cache.__class__.__name__ == "NullCache" or bool(kernel._cache._cache_file._load_index())
+
+        cached = all(has_cache(kernel) for kernel in named) and (not scanned or any(has_cache(kernel) for kernel in scanned))
     except Exception:
         return
     if not cached:
