@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import importlib
 
-from ._errors import FileFormatError, MeshError, OptionError, TangentkitError
-from ._validate import DegenerateGeometryWarning
-from .mesh import Mesh
+# nothing here imports numpy: the command line installs its signal handling before the first heavy import
+from ._errors import DegenerateGeometryWarning, FileFormatError, MeshError, OptionError, TangentkitError
 
 
 def _version() -> str:
@@ -25,6 +24,7 @@ def _version() -> str:
 
 # public name -> implementation module (loaded on first use)
 _LAZY = {
+    "Mesh": "mesh",
     "load": "io",
     "save": "io",
     "read_image": "io",
@@ -71,7 +71,6 @@ _LAZY = {
 
 __all__ = [
     "__version__",
-    "Mesh",
     "TangentkitError",
     "MeshError",
     "FileFormatError",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["TangentkitError", "MeshError", "FileFormatError", "OptionError"]
+__all__ = ["TangentkitError", "MeshError", "FileFormatError", "OptionError", "DegenerateGeometryWarning"]
 
 
 class TangentkitError(ValueError):
@@ -19,3 +19,7 @@ class FileFormatError(TangentkitError):
 
 class OptionError(TangentkitError):
     """An option has a value outside what it accepts (a size that is not positive, say)."""
+
+
+class DegenerateGeometryWarning(UserWarning):
+    """Degenerate geometry met a documented fallback; issued once per call with the count."""

@@ -9,13 +9,9 @@ import warnings
 
 import numpy as np
 
-from ._errors import MeshError, OptionError
+from ._errors import DegenerateGeometryWarning, MeshError, OptionError
 
 __all__ = ["float_array", "index_array", "count", "image_size", "DegenerateGeometryWarning", "warn_degenerate"]
-
-
-class DegenerateGeometryWarning(UserWarning):
-    """Degenerate geometry met a documented fallback; issued once per call with the count."""
 
 
 def _rows(mask: np.ndarray, limit: int = 8) -> str:
