@@ -117,7 +117,7 @@ BREAKDOWN = [
     ("+ import numba", "import numba"),
     ("+ numba's first dispatch: rasterize_uv (cache load)", "import tangentkit as tk; tk.rasterize_uv([[0,0],[1,0],[1,1],[0,1]], [[0,1,2],[0,2,3]], 64, 64)"),
     ("+ corner_tangents (weld_rows, mikktspace cache loads)", "tk.corner_tangents([[0,0,0],[1,0,0],[1,1,0],[0,1,0]], [[0,0,1]]*4, [[0,0],[1,0],[1,1],[0,1]], [[0,1,2],[0,2,3]])"),
-    ("+ tk.load(pair.obj) (trimesh)", "mesh = tk.load(PAIR)"),
+    ("+ tk.load(pair.obj) (its own OBJ reader)", "mesh = tk.load(PAIR)"),
     ("+ RayCaster(mesh) (embreex)", "tk.RayCaster(mesh)"),
     ("+ write_image 64x64 16-bit PNG (OpenImageIO)", "import numpy as np; tk.write_image(OUT, np.zeros((64, 64, 3), np.float32))"),
     ("+ bake_normal_map (bake's own kernels)", "tk.bake_normal_map(mesh, mesh, size=64)"),
