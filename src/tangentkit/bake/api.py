@@ -55,8 +55,26 @@ def _map_classes(maps) -> list:
     return classes
 
 
+class _Coverage:
+    """The counts both bake results read off their ``mask`` and ``miss_mask``."""
+
+    @property
+    def texels(self) -> int:
+        """Covered texels."""
+        return int(self.mask.sum())
+
+    @property
+    def misses(self) -> int:
+        """Covered texels without a hit."""
+        return int(self.miss_mask.sum())
+
+    @property
+    def miss_ratio(self) -> float:
+        return self.misses / self.texels if self.texels else 0.0
+
+
 @dataclass(frozen=True, eq=False)
-class BakedMaps:
+class BakedMaps(_Coverage):
     """What :func:`bake` produces: one float32 image per map and the masks they share.
 
     Attributes
@@ -106,20 +124,6 @@ class BakedMaps:
     rays: int
     scales: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
-
-    @property
-    def texels(self) -> int:
-        """Covered texels."""
-        return int(self.mask.sum())
-
-    @property
-    def misses(self) -> int:
-        """Covered texels without a hit."""
-        return int(self.miss_mask.sum())
-
-    @property
-    def miss_ratio(self) -> float:
-        return self.misses / self.texels if self.texels else 0.0
 
     def summary(self) -> str:
         """One line: size, maps, covered texels, misses, scales, time."""
@@ -339,7 +343,7 @@ def _warn(lay, result) -> None:
 
 
 @dataclass(frozen=True, eq=False)
-class BakeResult:
+class BakeResult(_Coverage):
     """What :func:`bake_normal_map` produces.
 
     Attributes
@@ -391,20 +395,6 @@ class BakeResult:
     rays: int
     timings: dict = field(default_factory=dict)
     fallbacks: int = 0
-
-    @property
-    def texels(self) -> int:
-        """Covered texels."""
-        return int(self.mask.sum())
-
-    @property
-    def misses(self) -> int:
-        """Covered texels without a hit."""
-        return int(self.miss_mask.sum())
-
-    @property
-    def miss_ratio(self) -> float:
-        return self.misses / self.texels if self.texels else 0.0
 
     def summary(self) -> str:
         """One line: size, covered texels, misses, time."""
