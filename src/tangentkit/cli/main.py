@@ -54,10 +54,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-# commands whose first run compiles the MikkTSpace and rasterizer kernels (tens of seconds, silently)
-_COMPILING = {"demo", "bake", "tangents", "check", "render", "bump", "unwrap"}
-
-
 def _first_run_notice(command: str, args=None) -> None:
     """Say once, before a long silent wait, that numba is compiling: when numba's disk cache has no entry
     yet for some kernel that ``command`` (with these ``args``) will run.
@@ -82,6 +78,8 @@ def _first_run_notice(command: str, args=None) -> None:
         "bump": [*shading, "bake._kernels"],
     }
     kernels["demo"] = [*kernels["check"], "bump"]
+    if command not in kernels:
+        return  # height2normal and the like compile nothing: no numba import for them
     try:
         import importlib.util
 
@@ -208,8 +206,7 @@ def main(argv=None, *, standalone: bool | None = None) -> int:
     native = _native_messages_as_lines(args.command, outcome) if standalone else contextlib.nullcontext()
     try:
         with native:
-            if args.command in _COMPILING:
-                _first_run_notice(args.command, args)
+            _first_run_notice(args.command, args)
             try:
                 with _warnings_as_lines(args.command), _atomic.transaction():
                     outcome.append(int(args.run(args) or 0))
