@@ -298,6 +298,13 @@ def hemisphere_rays(positions, faces, hits, barycentrics, normals, seeds, count,
     above it (the shading normal may lean past the face): the ray cannot hit its own face. ``lift``
     gets each ray's cosine to the face normal (to measure distances from the hit, not the origin).
     """
+    # the stratum of ray j before the per-hit rotation: its azimuth's cosine and sine (the rotation by
+    # 2 pi r2 is then one complex product, so no ray needs trigonometry of its own)
+    strata_cos, strata_sin = np.empty(count), np.empty(count)
+    for j in range(count):
+        phi = 2.0 * np.pi * _radical_inverse(j)
+        strata_cos[j], strata_sin[j] = np.cos(phi), np.sin(phi)
+    spread = 1.0 - cos_max * cos_max
     for i in range(hits.shape[0]):
         t = hits[i]
         a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
@@ -317,19 +324,19 @@ def hemisphere_rays(positions, faces, hits, barycentrics, normals, seeds, count,
         h = _mix(np.uint64(seeds[i]) + np.uint64(0x9E3779B97F4A7C15))
         r1 = np.float64(h >> np.uint64(11)) * 1.1102230246251565e-16
         r2 = np.float64(_mix(h) >> np.uint64(11)) * 1.1102230246251565e-16
+        turn_cos, turn_sin = np.cos(2.0 * np.pi * r2), np.sin(2.0 * np.pi * r2)
         ox = (px + offset / scale * gx - centre[0]) * scale
         oy = (py + offset / scale * gy - centre[1]) * scale
         oz = (pz + offset / scale * gz - centre[2]) * scale
         for j in range(count):
             u1 = (j + 0.5) / count + r1
             u1 -= np.floor(u1)
-            u2 = _radical_inverse(j) + r2
-            u2 -= np.floor(u2)
-            cos2 = 1.0 - u1 * (1.0 - cos_max * cos_max)  # cos^2 uniform: cosine-weighted in the cone
+            cos2 = 1.0 - u1 * spread  # cos^2 uniform: cosine-weighted in the cone
             cos_t = np.sqrt(cos2)
             sin_t = np.sqrt(max(0.0, 1.0 - cos2))
-            phi = 2.0 * np.pi * u2
-            lx, ly = sin_t * np.cos(phi), sin_t * np.sin(phi)
+            # azimuth 2 pi (radical_inverse(j) + r2)
+            lx = sin_t * (strata_cos[j] * turn_cos - strata_sin[j] * turn_sin)
+            ly = sin_t * (strata_sin[j] * turn_cos + strata_cos[j] * turn_sin)
             dx = lx * ex + ly * fx + cos_t * nx
             dy = lx * ey + ly * fy + cos_t * ny
             dz = lx * ez + ly * fz + cos_t * nz
