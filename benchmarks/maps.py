@@ -13,6 +13,9 @@ It prints:
   Blender's process (``bpy.ops.object.bake(type="AO")``, selected to active, ``R`` samples, the world's
   AO distance set beyond the scene), process wall times at ``--size``; the AO rays' rate in our bake
   against embreex's raw occlusion rate on the same rays;
+* **where the AO ray stage's time goes**: the same in-process AO bake with the embreex occlusion calls,
+  the AO ray generation kernel and the open-fraction kernel timed (thread-seconds, summed over the
+  bake's threads), beside the primary rays' cast and the stage's wall time times its threads;
 * **noise**: at ``--noise-size``, each baker's RMS difference against its own converged bake (1024 rays
   or samples) at 16, 64 and 256, over the covered texels.
 
@@ -139,6 +142,43 @@ def raw_occlusion_rate(high, low, size, rays, threads):
     return k / (time.perf_counter() - begin)
 
 
+def ao_breakdown(high, low, size, rays, caster):
+    """Thread-seconds of an in-process AO bake's parts (see the module notes), and the bake's timings."""
+    import threading
+
+    from tangentkit.bake import _kernels
+
+    spent = {"occlusion (embreex)": 0.0, "ray generation": 0.0, "open fraction": 0.0}
+    lock = threading.Lock()
+    originals = []
+
+    def timed(owner, name, key):
+        original = getattr(owner, name)
+        originals.append((owner, name, original))
+
+        def call(*args, **kwargs):
+            begin = time.perf_counter()
+            out = original(*args, **kwargs)
+            with lock:
+                spent[key] += time.perf_counter() - begin
+            return out
+
+        setattr(owner, name, call)
+
+    timed(caster, "occluded_unit_box", "occlusion (embreex)")
+    timed(_kernels, "hemisphere_rays", "ray generation")
+    timed(_kernels, "open_fraction", "open fraction")
+    try:
+        result = tk.bake(high, low, maps=("ao",), size=size, rays=rays, caster=caster)
+    finally:
+        for owner, name, original in originals:
+            if owner is caster:
+                delattr(caster, name)
+            else:
+                setattr(owner, name, original)
+    return spent, result
+
+
 def rms(a, b, mask):
     return float(np.sqrt(np.mean((a[mask].astype(np.float64) - b[mask]) ** 2)))
 
@@ -196,6 +236,23 @@ def main() -> None:
     b = lambda key: f"{row[key]:.2f}" if key in row else "-"  # noqa: E731
     ratio = f"{row['ours'] / row['blender']:.3f} (1/{row['blender'] / row['ours']:.1f})" if "blender" in row else "-"
     print(f"| {hits} texels hit | {row['ours']:.2f} | {b('blender')} | {b('blender_bake')} | {ratio} | {rate / 1e6:.2f} | {raw / 1e6:.2f} |")
+
+    # where the AO ray stage's time goes
+    spent, timed_result = ao_breakdown(high, low, args.size, args.rays, caster)
+    wall = timed_result.timings["rays_wall"]
+    budget = wall * threads
+    ao_rays = timed_result.rays * args.rays
+    print()
+    print(f"| AO ray stage at {args.size}, {args.rays} rays, {threads} threads (in process) | thread-s | share of wall x threads |")
+    print("|---|---|---|")
+    print(f"| wall x threads | {budget:.2f} | 1.00 |")
+    print(f"| primary rays (cast, incl. their embreex calls) | {timed_result.timings['cast']:.2f} | {timed_result.timings['cast'] / budget:.2f} |")
+    for key, value in spent.items():
+        print(f"| {key} | {value:.2f} | {value / budget:.2f} |")
+    rest = budget - timed_result.timings["cast"] - sum(spent.values())
+    print(f"| rest (Python per chunk, scatter, waiting) | {rest:.2f} | {rest / budget:.2f} |")
+    print(f"\n# AO rays {ao_rays / 1e6:.1f} M: {ao_rays / wall / 1e6:.2f} Mrays/s over the stage's wall time; "
+          f"{ao_rays / spent['occlusion (embreex)'] * threads / 1e6:.2f} Mrays/s inside the embreex calls (x {threads} threads); raw {raw / 1e6:.2f}")
 
     # noise against each baker's own converged bake
     size = args.noise_size
