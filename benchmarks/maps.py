@@ -112,7 +112,7 @@ def ours_process(high, low, size, rays, output):
 
 
 def raw_occlusion_rate(high, low, size, rays, threads):
-    """Occlusion rays/s of embreex alone on the AO rays of a bake (made by the baker's own kernels)."""
+    """Occlusion rays/s of embreex alone on about 1M AO rays of a bake (made by the baker's own kernels)."""
     from tangentkit.bake import _kernels
     from tangentkit.bake.hemisphere import OFFSET
     from tangentkit.bake.rays import HighSurface, RayModel, cast_samples
@@ -121,9 +121,11 @@ def raw_occlusion_rate(high, low, size, rays, threads):
     raster = tk.rasterize_uv(low.uvs, low.faces, size, size, samples=1)
     model = RayModel.of(low, low.normals, caster=caster)
     surface = HighSurface.of(high)
-    triangles = np.ascontiguousarray(raster.triangles, dtype=np.int64)[: 1 << 16]
-    hits = cast_samples(model, caster, surface, triangles, np.ascontiguousarray(raster.barycentrics, dtype=np.float64)[: 1 << 16])
-    rows = np.flatnonzero(hits.found)[: (1 << 16) // rays * 16]
+    # samples spread over the whole layout (every s-th), so the rays see every part of the mesh as the bake's do
+    stride = max(1, raster.triangles.shape[0] // ((1 << 20) // rays))
+    triangles = np.ascontiguousarray(raster.triangles[::stride], dtype=np.int64)
+    hits = cast_samples(model, caster, surface, triangles, np.ascontiguousarray(raster.barycentrics[::stride], dtype=np.float64))
+    rows = np.flatnonzero(hits.found)
     centre, scale = caster.unit_box
     k = rows.size * rays
     origins, directions, lift = np.empty((k, 3), np.float32), np.empty((k, 3), np.float32), np.empty(k)
