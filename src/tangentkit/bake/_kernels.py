@@ -48,6 +48,18 @@ def lerp(values, faces, triangles, barycentrics):
 
 
 @njit(cache=True, nogil=True)
+def lerp_found(values, faces, triangles, barycentrics, found):
+    """(k, 1) barycentric interpolation of the per-vertex scalars ``values`` (n,) at each found hit; 0 elsewhere."""
+    k = triangles.shape[0]
+    out = np.zeros((k, 1))
+    for i in range(k):
+        if found[i]:
+            t = triangles[i]
+            out[i, 0] = barycentrics[i, 0] * values[faces[t, 0]] + barycentrics[i, 1] * values[faces[t, 1]] + barycentrics[i, 2] * values[faces[t, 2]]
+    return out
+
+
+@njit(cache=True, nogil=True)
 def ray_setup(positions, faces, directions, cage, use_cage, triangles, weights, front, rear, centre, scale, origins, rays, limits, lead):
     """The ray of each low sample (see :mod:`tangentkit.bake.rays`), written straight into embreex's float32
     unit-box arrays; ``lead`` gets the distance from the ray's origin to the low surface. Where the smooth
@@ -165,64 +177,76 @@ def scatter(texels, values, hit, extension, unit, image, hits):
 
 
 @njit(cache=True, nogil=True)
-def dilate_rings(image, filled, rings):
-    """Grow ``image`` (h, w, c) float32 from the texels under ``filled`` by ``rings`` rings, in place (see
-    :func:`tangentkit.bake.dilate`); returns the texels holding data afterwards."""
-    h, w, channels = image.shape
-    state = np.zeros((h, w), np.uint8)  # 0 empty, 1 filled, 2 filled in this ring
+def ring_levels(filled, rings):
+    """The rings of a dilation (see :func:`tangentkit.bake.dilate`) of the texels under ``filled`` (h, w),
+    computed once for any number of images: ``level`` (h, w) int32, 0 under ``filled``, r for the texels
+    ring r reaches (8-neighbourhood), -1 beyond; ``order`` the flat texels of rings 1, 2, ... in turn and
+    ``bounds`` (rings + 1,) where each ring starts in ``order``."""
+    h, w = filled.shape
+    level = np.full((h, w), -1, np.int32)
+    order = np.empty(h * w, np.int32)
+    bounds = np.zeros(rings + 1, np.int64)
     frontier = np.empty(h * w, np.int32)
     count = 0
     for i in range(h):
         for j in range(w):
             if filled[i, j]:
-                state[i, j] = 1
+                level[i, j] = 0
     for i in range(h):
         for j in range(w):
-            if state[i, j] == 1:
+            if level[i, j] == 0:
                 edge = False
                 for di in range(-1, 2):
                     for dj in range(-1, 2):
                         a, b = i + di, j + dj
-                        if 0 <= a < h and 0 <= b < w and state[a, b] == 0:
+                        if 0 <= a < h and 0 <= b < w and level[a, b] < 0:
                             edge = True
                 if edge:
                     frontier[count] = i * w + j
                     count += 1
-    following = np.empty(h * w, np.int32)
-    total = np.zeros(channels)
-    for _ in range(rings):
-        new = 0
+    total = 0
+    for r in range(1, rings + 1):
+        start = total
         for f in range(count):
             i, j = frontier[f] // w, frontier[f] % w
             for di in range(-1, 2):
                 for dj in range(-1, 2):
                     a, b = i + di, j + dj
-                    if 0 <= a < h and 0 <= b < w and state[a, b] == 0:
-                        state[a, b] = 2
-                        following[new] = a * w + b
-                        new += 1
-        if new == 0:
+                    if 0 <= a < h and 0 <= b < w and level[a, b] < 0:
+                        level[a, b] = r
+                        order[total] = a * w + b
+                        total += 1
+        bounds[r] = total
+        if total == start:
+            for q in range(r + 1, rings + 1):
+                bounds[q] = total
             break
-        for f in range(new):
-            i, j = following[f] // w, following[f] % w
+        frontier[: total - start] = order[start:total]
+        count = total - start
+    return level, order[:total].copy(), bounds
+
+
+@njit(cache=True, nogil=True)
+def dilate_levels(image, level, order, bounds):
+    """Fill the texels of ``order`` in ``image`` (h, w, c) float32, ring by ring, each with the weighted mean
+    of its neighbours of a lower ring (orthogonal weight 1, diagonal 1/2); see :func:`ring_levels`."""
+    h, w, channels = image.shape
+    total = np.zeros(channels)
+    for r in range(1, bounds.shape[0]):
+        for f in range(bounds[r - 1] if r > 1 else 0, bounds[r]):
+            i, j = order[f] // w, order[f] % w
             total[:] = 0.0
             weight = 0.0
             for di in range(-1, 2):
                 for dj in range(-1, 2):
                     a, b = i + di, j + dj
-                    if 0 <= a < h and 0 <= b < w and state[a, b] == 1:
-                        # orthogonal neighbours count twice as much as diagonal ones
+                    if 0 <= a < h and 0 <= b < w and 0 <= level[a, b] < r:
                         s = 1.0 if (di == 0 or dj == 0) else 0.5
                         for c in range(channels):
                             total[c] += s * image[a, b, c]
                         weight += s
             for c in range(channels):
                 image[i, j, c] = total[c] / weight
-        for f in range(new):
-            state[following[f] // w, following[f] % w] = 1
-        frontier, following = following, frontier
-        count = new
-    return state == 1
 
 
 @njit(cache=True, nogil=True)

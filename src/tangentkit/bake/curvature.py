@@ -63,17 +63,20 @@ class CurvatureMap:
     def __init__(self, ctx) -> None:
         self.ctx = ctx
         high = ctx.high
-        self.vertex_curvature = mean_curvature(Mesh(high.positions, high.faces), high.normals)
+        from .rays import frozen
+
+        self.vertex_curvature = frozen(mean_curvature(Mesh(high.positions, high.faces), high.normals))
 
     def values(self, chunk) -> tuple[np.ndarray, int]:
+        from ._kernels import lerp_found
+
         hits = chunk.hits
-        tri = np.where(hits.found, hits.triangles, 0)
-        values = np.einsum("kc,kc->k", hits.barycentrics, self.vertex_curvature[self.ctx.high.faces[tri]])
-        return np.where(hits.found, values, 0.0)[:, None], 0
+        return lerp_found(self.vertex_curvature, self.ctx.high.faces, hits.triangles, hits.barycentrics, hits.found), 0
 
     @staticmethod
     def file_scale(image: np.ndarray, padded: np.ndarray) -> dict:
-        largest = float(np.percentile(np.abs(image[padded]), 99)) if padded.any() else 0.0
+        values = image[..., 0][padded]  # a copy: made absolute and partitioned in place
+        largest = float(np.percentile(np.abs(values, out=values), 99, overwrite_input=True)) if values.size else 0.0
         return {"C": largest if largest > 0 else 1.0}
 
     @staticmethod

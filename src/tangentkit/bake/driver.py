@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .padding import EXTEND_RINGS, dilate_in_place, extend
+from .padding import EXTEND_RINGS, Rings, extend
 from .rays import SampleHits
 
 CHUNK = 1 << 16  # samples per work item: one embreex call, and small enough arrays to stay in cache
@@ -199,12 +199,14 @@ def finish(lay: Layout, acc: Accumulated, maps: list, *, padding: int) -> Finish
     missed = covered & (acc.hits == 0)
     baked = (covered | (acc.hits > 0)).reshape(h, w)
     images = {}
-    padded = baked.copy()
+    # every texel within `padding` rings of a covered one gets data: the extension rings, then dilation
+    # (the rings found once, every map grown along them)
+    rings = Rings.of(baked, padding - min(EXTEND_RINGS, padding))
+    padded = rings.filled
+    grown = padded & ~baked
     for m in maps:
         image = acc.images[m.name].reshape(h, w, m.channels)
-        # every texel within `padding` rings of a covered one gets data: the extension rings, then dilation
-        padded = dilate_in_place(image, baked, padding - min(EXTEND_RINGS, padding))
-        grown = padded & ~baked
+        rings.apply(image)
         if m.unit and grown.any():  # means of unit vectors are shorter than 1: make the padding unit again
             vectors = 2.0 * image[grown].astype(np.float64) - 1.0
             length = np.linalg.norm(vectors, axis=1, keepdims=True)

@@ -29,7 +29,7 @@ class HeightMap:
 
     @staticmethod
     def file_scale(image: np.ndarray, padded: np.ndarray) -> dict:
-        largest = float(np.abs(image[padded]).max()) if padded.any() else 0.0
+        largest = float(np.max(np.abs(image[..., 0]), where=padded, initial=0.0))  # no gather of the texels
         return {"H": largest if largest > 0 else 1.0}
 
     @staticmethod

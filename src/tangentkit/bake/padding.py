@@ -62,11 +62,33 @@ def dilate(image, mask, *, padding: int = DEFAULT_PADDING) -> tuple[np.ndarray, 
 
 def dilate_in_place(image: np.ndarray, mask: np.ndarray, padding: int) -> np.ndarray:
     """:func:`dilate` on a C-contiguous (h, w, c) float32 image, in place; returns the filled texels."""
-    if padding == 0 or not mask.any():
-        return mask.copy()
-    from ._kernels import dilate_rings
+    rings = Rings.of(mask, padding)
+    rings.apply(image)
+    return rings.filled
 
-    return dilate_rings(image, np.ascontiguousarray(mask), int(padding))
+
+class Rings:
+    """The rings of one dilation, found once and applied to any number of images (the bake's maps share
+    their masks, so they share the rings)."""
+
+    def __init__(self, filled: np.ndarray, level=None, order=None, bounds=None) -> None:
+        self.filled, self._level, self._order, self._bounds = filled, level, order, bounds
+
+    @classmethod
+    def of(cls, mask: np.ndarray, padding: int) -> "Rings":
+        if padding == 0 or not mask.any():
+            return cls(mask.copy())
+        from ._kernels import ring_levels
+
+        level, order, bounds = ring_levels(np.ascontiguousarray(mask), int(padding))
+        return cls(level >= 0, level, order, bounds)
+
+    def apply(self, image: np.ndarray) -> None:
+        """Dilate a C-contiguous (h, w, c) float32 image in place."""
+        if self._level is not None:
+            from ._kernels import dilate_levels
+
+            dilate_levels(image, self._level, self._order, self._bounds)
 
 
 def _unclamped_barycentrics(uvs, faces, triangles, texels, height, width):

@@ -34,7 +34,7 @@ class ThicknessMap:
 
     @staticmethod
     def file_scale(image: np.ndarray, padded: np.ndarray) -> dict:
-        largest = float(image[padded].max()) if padded.any() else 0.0
+        largest = float(np.max(image[..., 0], where=padded, initial=0.0))  # no gather of the texels
         return {"T": largest if largest > 0 else 1.0}
 
     @staticmethod
