@@ -7,7 +7,7 @@ side, so AO is not trivially 1.
 It prints:
 
 * **maps from one pass**: a warm in-process ``tangentkit.bake`` of ``normal`` alone and of ``normal,
-  height, position, curvature`` together at ``--size``, best of ``--repeat`` (the issue's bar: at most
+  height, position, curvature`` together at ``--size``, alternating, best of ``--repeat`` (the issue's bar: at most
   1.2x the normal map alone);
 * **AO**: ``tangentkit bake --maps ao --rays R`` as a fresh process (load, bake, write EXR) and
   Blender's process (``bpy.ops.object.bake(type="AO")``, selected to active, ``R`` samples, the world's
@@ -21,7 +21,7 @@ It prints:
 
 Usage::
 
-    PYTHONPATH=src python benchmarks/maps.py [--size 2048] [--high 570 285] [--rays 64] [--noise-size 256]
+    PYTHONPATH=src python benchmarks/maps.py [--size 2048] [--high 570 285] [--rays 64] [--noise-size 256] [--skip-ao]
 """
 
 from __future__ import annotations
@@ -192,6 +192,7 @@ def main() -> None:
     parser.add_argument("--rays", type=int, default=64)
     parser.add_argument("--noise-size", type=int, default=256)
     parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--skip-ao", action="store_true", help="print only the maps-from-one-pass table")
     args = parser.parse_args()
     threads = os.cpu_count() or 1
     blender = blender_python()
@@ -208,18 +209,18 @@ def main() -> None:
 
     # maps from one pass
     costs = {}
-    for label, maps in (("normal", ("normal",)), ("normal+height+position+curvature", ("normal", "height", "position", "curvature"))):
-        times = []
-        for _ in range(args.repeat):
+    for _ in range(args.repeat):  # alternating, so both see the same (shared, noisy) machine
+        for label, maps in (("normal", ("normal",)), ("normal+height+position+curvature", ("normal", "height", "position", "curvature"))):
             begin = time.perf_counter()
             tk.bake(high, low, maps=maps, size=args.size, caster=caster)
-            times.append(time.perf_counter() - begin)
-        costs[label] = min(times)
+            costs[label] = min(costs.get(label, np.inf), time.perf_counter() - begin)
     print()
     print(f"| maps at {args.size} (warm, scene built, best of {args.repeat}) | s | x normal alone |")
     print("|---|---|---|")
     for label, value in costs.items():
         print(f"| {label} | {value:.2f} | {value / costs['normal']:.2f} |")
+    if args.skip_ao:
+        return
 
     # AO, process against process
     result = tk.bake(high, low, maps=("ao",), size=args.size, rays=args.rays, caster=caster)
