@@ -199,3 +199,26 @@ def test_a_libraries_own_message_on_stderr_is_not_a_second_line(tmp_path):
     assert run.returncode == 2
     assert len(lines) == 1 and lines[0].startswith("tangentkit height2normal: error: ") and "cut.png" in lines[0], lines
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cut.png", "h.png"]
+
+
+def test_a_command_process_skips_numbas_blas_probe_and_leaves_scipy_importable(tmp_path):
+    """numba's first kernel call imports ``scipy.linalg`` (0.4 s) whenever SciPy is installed; a tangentkit
+    process must not, and a later ``import scipy.linalg.cython_blas`` must still work. A stand-in SciPy
+    package (first on the path) records each import of its linalg modules."""
+    fake = tmp_path / "site" / "scipy"
+    (fake / "linalg").mkdir(parents=True)
+    (fake / "__init__.py").write_text('__version__ = "1.17.0"\n')
+    record = 'import os\nwith open(os.environ["PROBE_LOG"], "a") as log:\n    log.write(__name__ + "\\n")\n'
+    (fake / "linalg" / "__init__.py").write_text(record)
+    (fake / "linalg" / "cython_blas.py").write_text(record)
+    pair = flat_quad()
+    tk.save(pair, tmp_path / "pair.obj")
+    log = tmp_path / "probe.log"
+    env = {**os.environ, "PYTHONPATH": str(tmp_path / "site"), "PROBE_LOG": str(log)}
+    after = "import sys, runpy; sys.argv = ['tangentkit', *sys.argv[1:]]\ntry:\n    runpy.run_module('tangentkit', run_name='__main__')\nexcept SystemExit as exit_:\n    assert exit_.code == 0, exit_.code\nimport os\nwith open(os.environ['PROBE_LOG'], 'a') as log:\n    log.write('baked\\n')\nimport scipy.linalg.cython_blas"
+    args = ["bake", str(tmp_path / "pair.obj"), str(tmp_path / "pair.obj"), "-o", str(tmp_path / "map.png"), "--size", "8"]
+    done = subprocess.run([sys.executable, "-c", after, *args], env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "map.png").is_file()
+    # the bake imported neither; the import after it did, both modules, once
+    assert log.read_text().split() == ["baked", "scipy.linalg", "scipy.linalg.cython_blas"]

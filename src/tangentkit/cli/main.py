@@ -33,7 +33,10 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The ``tangentkit`` parser; with ``only`` (a name in COMMANDS), just that subcommand's parser, so a
+    process imports the one subcommand module it runs (``tangentkit --help`` and a mistyped command still
+    get the full list)."""
     from .. import __version__
 
     parser = _Parser(
@@ -43,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"tangentkit {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for name in COMMANDS:
+    for name in (only,) if only in COMMANDS else COMMANDS:
         try:
             module = importlib.import_module(f".{name}", __package__)
         except ModuleNotFoundError as exc:
@@ -54,9 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _first_run_notice(command: str, args=None) -> None:
+def _first_run_notice(command: str, args=None, *, standalone: bool = False) -> None:
     """Say once, before a long silent wait, that numba is compiling: when numba's disk cache has no entry
-    yet for some kernel that ``command`` (with these ``args``) will run.
+    yet for some kernel that ``command`` (with these ``args``) will run. In a ``standalone`` process of a
+    command that runs kernels, first :func:`_numba_without_blas`.
 
     The tangents and rasterizer kernels are named one by one (a command compiles only the tangent method
     it uses); every other kernel module the command runs is scanned for its cached module-level kernels.
@@ -80,6 +84,8 @@ def _first_run_notice(command: str, args=None) -> None:
     kernels["demo"] = [*kernels["check"], "bump"]
     if command not in kernels:
         return  # height2normal and the like compile nothing: no numba import for them
+    if standalone:
+        _numba_without_blas()
     try:
         import importlib.util
 
@@ -110,6 +116,30 @@ def _first_run_notice(command: str, args=None) -> None:
         return
     if not cached:
         sys.stderr.write(f"tangentkit {command}: first run: compiling the numba kernels (about half a minute, once; cached afterwards)\n")
+
+
+def _numba_without_blas() -> None:
+    """Spare a command process numba's BLAS probe: the first call of any numba kernel imports
+    ``numba.np.arraymath``, which imports ``scipy.linalg`` whenever SciPy is installed (0.4 s here), to
+    find a BLAS for ``np.dot`` and ``np.linalg``. No tangentkit kernel uses either, so while that module is
+    imported, ``scipy.linalg.cython_blas`` reads as absent; SciPy itself stays importable afterwards.
+    Library callers (who may compile their own kernels that need BLAS) never go through this."""
+    import importlib.util
+
+    if "numba.np.arraymath" in sys.modules or importlib.util.find_spec("scipy") is None:
+        return
+    probe = "scipy.linalg.cython_blas"
+    saved = sys.modules.get(probe)
+    sys.modules[probe] = None  # an import of it raises ImportError: numba records "no BLAS"
+    try:
+        importlib.import_module("numba.np.arraymath")
+    except Exception:
+        pass  # numba's own import errors surface at the first kernel call, with its message
+    finally:
+        if saved is None:
+            del sys.modules[probe]
+        else:
+            sys.modules[probe] = saved
 
 
 def _one_line(command: str):
@@ -195,7 +225,7 @@ def main(argv=None, *, standalone: bool | None = None) -> int:
         from . import _signals
 
         _signals.install(command or "tangentkit")
-    parser = build_parser()
+    parser = build_parser(command)
     args = parser.parse_args(argv)  # a usage error: one line and SystemExit(2), as argparse does
     if not getattr(args, "run", None):
         parser.print_help(sys.stderr)
@@ -206,7 +236,7 @@ def main(argv=None, *, standalone: bool | None = None) -> int:
     native = _native_messages_as_lines(args.command, outcome) if standalone else contextlib.nullcontext()
     try:
         with native:
-            _first_run_notice(args.command, args)
+            _first_run_notice(args.command, args, standalone=standalone)
             try:
                 with _warnings_as_lines(args.command), _atomic.transaction():
                     outcome.append(int(args.run(args) or 0))
