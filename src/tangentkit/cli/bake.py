@@ -95,6 +95,8 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     import json
+    import os
+    from concurrent.futures import ThreadPoolExecutor
 
     import numpy as np
 
@@ -167,24 +169,29 @@ def run(args) -> int:
             f"(front {result.front:.4g}, rear {result.rear:.4g}; try larger --front/--rear); nothing written"
         )
 
+    writes = []  # (temporary path -> None): run together, since OpenImageIO encodes without holding the GIL
+    for name, path in paths.items():
+        exr = path.suffix.lower() == ".exr"
+        image = result.maps[name] if exr else result.file_image(name)
+        writes.append((path, lambda target, image=image, exr=exr: write_image(target, image, bits=None if exr else args.bits)))
+        if name in scaled:  # what an 8/16-bit file's values mean
+            text = json.dumps({"map": name, "image": path.name, "scale": result.scales[name]}, indent=2) + "\n"
+            writes.append((scaled[name], lambda target, text=text: target.write_text(text)))
+    if args.miss_map is not None:
+        bits = None if args.miss_map.suffix.lower() == ".exr" else 8
+        writes.append((args.miss_map, lambda target: write_image(target, result.miss_mask.astype(np.float32), bits=bits)))
+    if args.glb is not None:
+        texture = result.maps["normal"].copy()
+        if args.y == "-":  # glTF normal textures are +Y
+            texture[..., 1] = 1.0 - texture[..., 1]
+        occlusion = result.maps["ao"] if "ao" in maps else None  # glTF's occlusionTexture: 1 = open, as the ao map
+        writes.append((args.glb, lambda target: save(corner_mesh(low, result.tangents), target, normal_map=texture, occlusion=occlusion)))
     with contextlib.ExitStack() as stack:  # every output appears together, or none
-        for name, path in paths.items():
-            exr = path.suffix.lower() == ".exr"
-            temporary = stack.enter_context(atomic_path(path))
-            write_image(temporary, result.maps[name] if exr else result.file_image(name), bits=None if exr else args.bits)
-            if name in scaled:  # what an 8/16-bit file's values mean
-                temporary = stack.enter_context(atomic_path(scaled[name]))
-                temporary.write_text(json.dumps({"map": name, "image": path.name, "scale": result.scales[name]}, indent=2) + "\n")
-        if args.miss_map is not None:
-            temporary = stack.enter_context(atomic_path(args.miss_map))
-            write_image(temporary, result.miss_mask.astype(np.float32), bits=None if args.miss_map.suffix.lower() == ".exr" else 8)
-        if args.glb is not None:
-            texture = result.maps["normal"].copy()
-            if args.y == "-":  # glTF normal textures are +Y
-                texture[..., 1] = 1.0 - texture[..., 1]
-            temporary = stack.enter_context(atomic_path(args.glb))
-            occlusion = result.maps["ao"] if "ao" in maps else None  # glTF's occlusionTexture: 1 = open, as the ao map
-            save(corner_mesh(low, result.tangents), temporary, normal_map=texture, occlusion=occlusion)
+        targets = [stack.enter_context(atomic_path(path)) for path, _ in writes]
+        with ThreadPoolExecutor(max_workers=min(len(writes), os.cpu_count() or 1)) as pool:
+            futures = [pool.submit(write, target) for target, (_, write) in zip(targets, writes)]
+        for future in futures:
+            future.result()  # the first failure, after every write has stopped; the stack removes the temporaries
     written = ", ".join(str(p) for p in outputs)
     print(f"{result.summary()} -> {written}")
     return 0
