@@ -48,8 +48,10 @@ def load(path) -> Mesh:
     -----
     No vertex is merged: OBJ corners with different ``v/vt/vn`` triplets become different vertices.
     Quads are split as Blender's OBJ and PLY exporters split them (along corners 0-2 when that
-    diagonal is strictly shorter, else along 1-3); larger polygons as a fan from their first corner
-    (Blender's exporters fill n-gons differently, "beauty"; the surface is the same for convex ones).
+    diagonal is strictly shorter, else along 1-3); larger convex polygons as a fan from their first
+    corner, concave ones by ear clipping in their plane, so that no triangle leaves the polygon
+    (:mod:`tangentkit.io._polygons`; Blender's exporters fill n-gons by "beauty", a different set of
+    triangles over the same polygon).
     glTF UVs are stored v-down and are flipped to the library's v-up on read; node transforms are
     applied (a singular one too; normals are unit again afterwards, and a mirror flips the winding and
     TANGENT's w). Several objects in one file become one mesh.

@@ -9,8 +9,8 @@ Reading rules
   position index, then UV index, then normal index. A file written by tangentkit (``a/a/a``) loads
   with the same vertex order.
 - Negative indices count back from the elements read so far.
-- Polygons: quads are split as Blender's exporters split them (along 0-2 when that diagonal is the
-  shorter, else along 1-3), larger polygons as a fan from their first corner.
+- Polygons: as :mod:`._polygons` fills them (quads split as Blender's exporters split them, larger
+  polygons inside their outline).
 - UVs (normals) are kept only when every corner has one; otherwise the mesh has none.
 """
 
