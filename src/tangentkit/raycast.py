@@ -64,7 +64,7 @@ class RayCaster:
     >>> import numpy as np, tangentkit as tk
     >>> caster = tk.RayCaster(tk.Mesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]))
     >>> hits = caster.first_hit([[0.25, 0.25, 1.0]], [[0.0, 0.0, -1.0]])
-    >>> int(hits.triangles[0]), float(hits.distances[0])
+    >>> int(hits.triangles[0]), round(float(hits.distances[0]), 6)  # Embree works in float32
     (0, 1.0)
     """
 
