@@ -62,9 +62,11 @@ def _sample_weights(tri, f, px, py, out):
 
 
 @njit(cache=True, nogil=True)
-def sample_pass(tri, height, width, samples, owner):
+def sample_pass(tri, height, width, samples, texel_samples, owner):
     """Assign every sample point inside a triangle to the first such triangle; return the overlap count.
 
+    Texel ``t`` has ``texel_samples[t] <= samples`` stratified samples per axis; its slots in ``owner``
+    are the first ``texel_samples[t] ** 2`` of its ``samples ** 2``, the rest stay -1.
     Only the owner is stored: full-size weight arrays cost more in page faults than recomputing the
     weights of the covered samples (compact does, with the same arithmetic).
     """
@@ -86,12 +88,13 @@ def sample_pass(tri, height, width, samples, owner):
         for r in range(r0, r1 + 1):
             for c in range(c0, c1 + 1):
                 base = (r * width + c) * sub
-                for b in range(samples):
-                    py = r + (b + 0.5) / samples
-                    for a in range(samples):
-                        px = c + (a + 0.5) / samples
+                n = texel_samples[r * width + c]
+                for b in range(n):
+                    py = r + (b + 0.5) / n
+                    for a in range(n):
+                        px = c + (a + 0.5) / n
                         if _inside(x0, y0, x1, y1, x2, y2, sign, px, py, scratch):
-                            index = base + b * samples + a
+                            index = base + b * n + a
                             if owner[index] >= 0:
                                 overlaps += 1
                             else:
@@ -183,7 +186,7 @@ def conservative_pass(tri, height, width, sub, owner, extra_owner, distance):
 
 
 @njit(cache=True, nogil=True)
-def compact(tri, owner, samples, width, extra_owner):
+def compact(tri, owner, samples, texel_samples, width, extra_owner):
     """Covered samples and conservative entries as flat arrays in texel order, and counts per texel.
 
     Weights are computed here, for the entries only, with the arithmetic of the passes that chose them.
@@ -211,12 +214,13 @@ def compact(tri, owner, samples, width, extra_owner):
         if counts[t] == 0:
             continue
         r, c = t // width, t % width
+        n = texel_samples[t]
         found = False
-        for s in range(t * sub, (t + 1) * sub):
+        for s in range(t * sub, t * sub + n * n):
             f = owner[s]
             if f >= 0:
-                b, a = (s - t * sub) // samples, (s - t * sub) % samples
-                _sample_weights(tri, f, c + (a + 0.5) / samples, r + (b + 0.5) / samples, scratch)
+                b, a = (s - t * sub) // n, (s - t * sub) % n
+                _sample_weights(tri, f, c + (a + 0.5) / n, r + (b + 0.5) / n, scratch)
                 texels[k] = t
                 triangles[k] = f
                 barycentrics[k, :] = scratch
@@ -233,10 +237,10 @@ def compact(tri, owner, samples, width, extra_owner):
 
 
 @njit(cache=True, nogil=True)
-def rasterize(tri, height, width, samples, owner, extra_owner, distance):
+def rasterize(tri, height, width, samples, texel_samples, owner, extra_owner, distance):
     """The three passes in one call: the GIL is taken once at the end, not between passes (a concurrent
     thread holding it, like embreex copying a mesh, would stall the passes' hand-offs otherwise)."""
-    overlaps = sample_pass(tri, height, width, samples, owner)
+    overlaps = sample_pass(tri, height, width, samples, texel_samples, owner)
     conservative_pass(tri, height, width, samples * samples, owner, extra_owner, distance)
-    texels, triangles, barycentrics, conservative, counts = compact(tri, owner, samples, width, extra_owner)
+    texels, triangles, barycentrics, conservative, counts = compact(tri, owner, samples, texel_samples, width, extra_owner)
     return texels, triangles, barycentrics, conservative, counts, overlaps

@@ -28,7 +28,7 @@ class UVRaster:
     ----------
     height, width : int
     samples : int
-        Stratified samples per axis and texel (``samples ** 2`` per texel).
+        Stratified samples per axis and texel (``samples ** 2`` per texel); with per-texel counts, the largest.
     texels : (k,) int64
         Flat texel index ``row * width + col`` of each entry.
     triangles : (k,) int64
@@ -41,6 +41,8 @@ class UVRaster:
         Entries per texel (0 where uncovered).
     overlaps : int
         Samples that lay inside more than one triangle (overlapping UVs); the first face in order wins.
+    texel_samples : (h * w,) int32 or None
+        Samples per axis of each texel when they were given per texel (None: ``samples`` everywhere).
     """
 
     height: int
@@ -52,6 +54,7 @@ class UVRaster:
     conservative: np.ndarray
     counts: np.ndarray
     overlaps: int
+    texel_samples: np.ndarray | None = None
 
     @property
     def mask(self) -> np.ndarray:
@@ -69,8 +72,10 @@ def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1) -> UV
     faces : (m, 3) int
     height, width : int
         Texel grid size.
-    samples : int
-        Stratified sample points per axis inside each texel (1 = the texel centre only).
+    samples : int or (height, width) int
+        Stratified sample points per axis inside each texel (1 = the texel centre only), one count for
+        every texel or one per texel (row 0 = top): a texel with ``s`` gets the ``s x s`` grid of points
+        ``((col + (a + 0.5) / s), (row + (b + 0.5) / s))`` in texel units, so counts of 1 are texel centres.
 
     Returns
     -------
@@ -90,7 +95,13 @@ def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1) -> UV
     """
     uvs = float_array("uvs", uvs, 2)
     faces = index_array("faces", faces, 3, uvs.shape[0])
-    height, width, samples = count("height", height), count("width", width), count("samples", samples)
+    height, width = count("height", height), count("width", width)
+    per_texel = None
+    if np.ndim(samples) == 0:
+        samples = count("samples", samples)
+    else:
+        per_texel = texel_samples(samples, height, width)
+        samples = int(per_texel.max())
     if height * width * samples * samples > 2**31 - 1:
         raise OptionError(f"{height}x{width} texels with {samples}x{samples} samples is too many (over 2^31)")
     from ._raster_kernels import rasterize
@@ -101,7 +112,8 @@ def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1) -> UV
     owner = np.full(height * width * samples * samples, -1, dtype=np.int32 if faces.shape[0] < 2**31 else np.int64)
     extra_owner = np.full(height * width, -1, dtype=owner.dtype)
     extra_distance = np.empty(height * width)  # written before it is read (see conservative_pass)
-    texels, triangles, barycentrics, conservative, counts, overlaps = rasterize(tri, height, width, samples, owner, extra_owner, extra_distance)
+    per_axis = np.full(height * width, samples, dtype=np.int32) if per_texel is None else per_texel
+    texels, triangles, barycentrics, conservative, counts, overlaps = rasterize(tri, height, width, samples, per_axis, owner, extra_owner, extra_distance)
     return UVRaster(
         height=height,
         width=width,
@@ -112,4 +124,21 @@ def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1) -> UV
         conservative=conservative,
         counts=counts,
         overlaps=int(overlaps),
+        texel_samples=per_texel,
     )
+
+
+def texel_samples(samples, height: int, width: int) -> np.ndarray:
+    """Per-texel sample counts ``(height, width)`` as a flat ``(h * w,)`` int32 array, or raise OptionError.
+
+    Each count must be an integer >= 1 (samples per axis of that texel).
+    """
+    array = np.asarray(samples)
+    if array.shape != (height, width):
+        raise OptionError(f"per-texel samples must have shape ({height}, {width}), got {array.shape}")
+    if array.dtype.kind not in "iu":
+        raise OptionError(f"per-texel samples must be integers, got dtype {array.dtype}")
+    bad = np.flatnonzero(array.reshape(-1) < 1)
+    if bad.size:
+        raise OptionError(f"per-texel samples must be >= 1, got {int(array.reshape(-1)[bad[0]])} at texel {int(bad[0])}")
+    return np.ascontiguousarray(array.reshape(-1), dtype=np.int32)
