@@ -225,7 +225,12 @@ def bake(
     if not isinstance(high, Mesh) or not isinstance(low, Mesh):
         raise MeshError(f"high and low must be tangentkit.Mesh, got {type(high).__name__} and {type(low).__name__}")
     height, width = image_size(size)
-    samples = _count("samples", samples)
+    if np.ndim(samples) == 0:
+        samples = _count("samples", samples)
+    else:  # per-texel counts, checked by the rasterizer
+        from ..raster import texel_samples
+
+        samples = texel_samples(samples, height, width).reshape(height, width)
     rays = _count("rays", rays)
     from .rays import _distance
 
@@ -439,8 +444,9 @@ def bake_normal_map(
         shading normals N of the tangent frames.
     size : int or (int, int)
         Map size in texels: ``N`` for N x N, or ``(height, width)``.
-    samples : int
-        Stratified samples per texel and axis (``samples ** 2`` rays per texel). The unit tangent-space
+    samples : int or (h, w) int
+        Stratified samples per texel and axis (``samples ** 2`` rays per texel), or one count per texel
+        (row 0 = top; see :func:`tangentkit.rasterize_uv`). The unit tangent-space
         coefficients of a texel's samples are averaged and renormalized (see Notes).
     front, rear : float, optional
         Ray extent outside and inside the low surface, in the meshes' units. Default
