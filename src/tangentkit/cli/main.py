@@ -9,7 +9,7 @@ import sys
 import warnings
 
 # subcommand modules of tangentkit.cli; each has register(subparsers) that sets ``run`` on its parser
-COMMANDS = ("demo", "tangents", "unwrap", "bake", "check", "render", "height2normal", "bump")
+COMMANDS = ("demo", "tangents", "unwrap", "bake", "check", "render", "height2normal", "bump", "bench")
 
 
 class _Help(argparse.ArgumentDefaultsHelpFormatter):
