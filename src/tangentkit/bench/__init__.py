@@ -11,7 +11,9 @@ Without meshes it runs each stage over its settings on generated scenes with clo
   build included) is spent outside Embree, from embreex's raw time on the same rays;
 * ``bake_samples``: the normal map of a plane whose high mesh has detail finer than a texel in its left
   half (:mod:`tangentkit.bench.scenes`), uniform supersampling and ``--auto``
-  (:mod:`tangentkit.bake.adaptive`) against a converged bake (16 x 16 samples per texel);
+  (:mod:`tangentkit.bake.adaptive`) against a converged bake (16 x 16 samples per texel, at least twice
+  the samples per axis of any setting measured: the error of ``n x n`` falls as about ``1 / n^2``, so a
+  reference with twice as many per axis has a quarter of the error of the finest setting it judges);
 * ``ao``: ambient occlusion on a face of a 90-degree wedge, RMS against the closed form ``1/2``.
 
 With HIGH and LOW it runs the bake's settings on that asset (sizes and samples, uniform and ``--auto``)
@@ -68,14 +70,14 @@ class Settings:
 
 QUICK = Settings(
     tangent_grids=((96, 48), (192, 96), (384, 192), (768, 384)), torus_high=(480, 240), bake_sizes=(128, 256, 512, 1024),
-    detail_size=128, detail_waves=96, detail_resolution=512, sample_counts=(1, 2, 3, 4, 6, 8), auto_counts=(2, 4, 8),
+    detail_size=128, detail_waves=96, detail_resolution=512, sample_counts=(1, 2, 3, 4, 5, 6, 7, 8), auto_counts=(2, 4, 8),
     reference_samples=16, ao_size=32, ao_rays=(16, 64, 256), unwrap_grid=(64, 32), points=50_000, repeat=2,
     blender_size=256, asset_size=256, asset_reference=8,
 )
 FULL = Settings(
     tangent_grids=((64, 32), (128, 64), (256, 128), (512, 256), (1024, 512)), torus_high=(1140, 570),
     bake_sizes=(256, 512, 1024, 2048), detail_size=256, detail_waves=192, detail_resolution=1024,
-    sample_counts=(1, 2, 3, 4, 6, 8, 10, 12), auto_counts=(2, 4, 8, 10, 12), reference_samples=16, ao_size=64,
+    sample_counts=(1, 2, 3, 4, 5, 6, 7, 8), auto_counts=(2, 4, 6, 7, 8), reference_samples=16, ao_size=64,
     ao_rays=(16, 64, 256, 1024), unwrap_grid=(128, 64), points=200_000, repeat=3, blender_size=1024,
     asset_size=1024, asset_reference=16,
 )
@@ -375,7 +377,10 @@ def task_asset(s: Settings, ctx: dict, high, low, size: int):
     caster = RayCaster(high, threads=threads)
     probe = bake(high, low, size=16, caster=caster, padding=0)
     extents = (probe.front, probe.rear)
-    rows = list(_sample_rows("bake_samples", high, low, size, s, ctx, counts=(1, 2, 4, 8), autos=(4, 8), extents=extents,
+    counts = tuple(n for n in (1, 2, 4, 8) if 2 * n <= s.asset_reference)  # the reference has twice the samples per axis
+    autos = tuple(n for n in (4, 8) if 2 * n <= s.asset_reference)
+    ctx["asset_runs"] = len(counts) + len(autos)
+    rows = list(_sample_rows("bake_samples", high, low, size, s, ctx, counts=counts, autos=autos, extents=extents,
                              reference_samples=s.asset_reference))
     yield from rows
     # sizes: one sample per texel against the converged bake box-filtered down to each size
@@ -541,7 +546,8 @@ def machine() -> str:
 
 def _count_runs(s: Settings, asset: bool, blender: bool) -> int:
     if asset:
-        return 1 + 4 + 2 + 3
+        counts = sum(1 for n in (1, 2, 4, 8) if 2 * n <= s.asset_reference) + sum(1 for n in (4, 8) if 2 * n <= s.asset_reference)
+        return 1 + counts + 3
     runs = 2 * len(s.tangent_grids) + 4 + 1 + 2 * len(s.bake_sizes) - 1 + 2 + 1 + len(s.sample_counts) + len(s.auto_counts) + len(s.ao_rays)
     return runs + (3 if blender else 0)
 

@@ -16,6 +16,29 @@ MAX_RAYS = 4096  # further rays per sample of ao, bent and thickness
 MAX_PADDING = 1024  # texels
 MAX_THREADS = 1024
 
+# --preset: samples per axis and --auto, from the front `tangentkit bench` measured (README, "Results"): the
+# cheapest setting within 2x (preview), 1.2x (production) and 1.0x (hero) of the best error it measured
+PRESETS = {
+    "preview": {"samples": 7, "auto": True},
+    "production": {"samples": 8, "auto": True},
+    "hero": {"samples": 8, "auto": False},
+}
+AUTO_SAMPLES = 4  # --auto without --samples
+
+
+def sampling(args) -> tuple[int, bool]:
+    """(samples per axis, adaptive) from --samples, --auto and --preset; a preset excludes the other two."""
+    from .._errors import OptionError
+
+    if args.preset is not None:
+        given = [option for option, value in (("--samples", args.samples), ("--auto", args.auto or None)) if value is not None]
+        if given:
+            raise OptionError(f"--preset {args.preset} sets the samples and --auto itself; drop {' and '.join(given)} or the preset")
+        return PRESETS[args.preset]["samples"], PRESETS[args.preset]["auto"]
+    if args.auto:
+        return args.samples or AUTO_SAMPLES, True
+    return args.samples or 1, False
+
 
 def map_names(text: str) -> tuple[str, ...]:
     """``--maps``: comma-separated names of known maps."""
@@ -65,8 +88,20 @@ def register(subparsers) -> None:
     parser.add_argument("--maps", type=map_names, default=("normal",), help=f"comma-separated maps to bake, of {', '.join(MAPS)} (default: normal)")
     parser.add_argument("--size", type=count(1, MAX_IMAGE_SIZE), required=True, help=f"map width and height, texels (1 to {MAX_IMAGE_SIZE}; required)")
     parser.add_argument(
-        "--samples", type=count(1, MAX_SAMPLES), default=1,
-        help=f"samples per texel and axis, samples^2 rays per texel (1 to {MAX_SAMPLES}; default: 1)",
+        "--samples", type=count(1, MAX_SAMPLES), default=None,
+        help=f"samples per texel and axis, samples^2 rays per texel (1 to {MAX_SAMPLES}; default: 1, with --auto {AUTO_SAMPLES})",
+    )
+    parser.add_argument(
+        "--auto", action="store_true",
+        help="supersample only the texels with detail finer than a texel: a one-sample pass, then --samples^2 rays where it aliases "
+        "(a texel's normal bends from its neighbours' mean by over 1 degree and over half the slope around it; and one texel "
+        "around those), one ray elsewhere (default: off)",
+    )
+    parser.add_argument(
+        "--preset", choices=tuple(PRESETS), default=None,
+        help="samples and --auto from the front `tangentkit bench` measured: "
+        + ", ".join(f"{name} = {p['samples']}x{p['samples']}{' --auto' if p['auto'] else ''}" for name, p in PRESETS.items())
+        + " (default: none; excludes --samples and --auto)",
     )
     parser.add_argument("--front", type=distance, default=None, help="ray start outside the low surface, mesh units, >= 0 (" + gap.format(side="outside") + ")")
     parser.add_argument("--rear", type=distance, default=None, help="ray reach inside the low surface, mesh units, >= 0 (" + gap.format(side="inside") + ")")
@@ -104,6 +139,7 @@ def run(args) -> int:
     from ..io import IMAGE_FORMATS, _suffix, atomic_path, load, save, write_image
 
     # check every output before the (long) bake
+    samples, adaptive = sampling(args)
     maps = tuple(args.maps)
     paths = output_paths(args.output, maps)
     for path in paths.values():
@@ -139,12 +175,18 @@ def run(args) -> int:
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        result = bake(
+        if adaptive:
+            from ..bake.adaptive import bake_adaptive
+
+            baker = bake_adaptive
+        else:
+            baker = bake
+        baked = baker(
             high,
             low,
             maps=maps,
             size=args.size,
-            samples=args.samples,
+            samples=samples,
             front=args.front,
             rear=args.rear,
             cage=cage,
@@ -157,6 +199,7 @@ def run(args) -> int:
             threads=args.threads,
             progress=_progress.wanted(),
         )
+    result = baked.result if adaptive else baked
     for warning in caught:
         if issubclass(warning.category, BakeWarning) and "missed" in str(warning.message):
             continue  # reported as the error below
@@ -186,7 +229,7 @@ def run(args) -> int:
             occlusion = result.maps["ao"] if "ao" in maps else None  # glTF's occlusionTexture: 1 = open, as the ao map
             save(corner_mesh(low, result.tangents), temporary, normal_map=texture, occlusion=occlusion)
     written = ", ".join(str(p) for p in outputs)
-    print(f"{result.summary()} -> {written}")
+    print(f"{baked.summary()} -> {written}")
     return 0
 
 
