@@ -227,7 +227,7 @@ def bake(
     height, width = image_size(size)
     if np.ndim(samples) == 0:
         samples = _count("samples", samples)
-    else:  # per-texel counts, checked by the rasterizer
+    else:  # one count per texel, checked by tangentkit.raster.texel_samples
         from ..raster import texel_samples
 
         samples = texel_samples(samples, height, width).reshape(height, width)

@@ -21,7 +21,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument("meshes", nargs="*", type=input_file, metavar="HIGH LOW", help="high-poly mesh and low-poly mesh with UVs (default: generated scenes)")
     parser.add_argument("--quick", action="store_true", help="small settings: under two minutes on 2 cores (default: the full run, several minutes)")
-    parser.add_argument("--out", type=Path, default=Path("bench"), help="folder to write the results into, made when missing (default: bench)")
+    parser.add_argument("--out", type=Path, default=Path("bench"), metavar="DIR", help="folder to write the results into, made when missing (default: bench)")
     parser.add_argument(
         "--size", type=count(8, MAX_IMAGE_SIZE), default=None,
         help=f"with HIGH and LOW: map size of the converged reference and the largest bake, texels (8 to {MAX_IMAGE_SIZE}; default: 256 with --quick, else 1024)",
