@@ -82,6 +82,7 @@ def _first_run_notice(command: str, args=None, *, standalone: bool = False) -> N
         "bump": [*shading, "bake._kernels"],
     }
     kernels["demo"] = [*kernels["check"], "bump"]
+    kernels["bench"] = [*kernels["check"], "_tangent_kernels:lengyel", "_chart_kernels"]  # every stage, both tangent methods
     if command not in kernels:
         return  # height2normal and the like compile nothing: no numba import for them
     if standalone:
