@@ -457,9 +457,15 @@ def test_texels_per_unit_of_a_chart_larger_than_the_atlas_is_refused():
         unwrap(square(), resolution=64, padding=1, texels_per_unit=1000.0)
 
 
-def test_texels_per_unit_of_charts_that_need_two_atlases_is_refused(blob_mesh):
-    with pytest.raises(OptionError, match=r"texels_per_unit=100.0 does not fit: the charts need \d+ atlases of 128x128"):
-        unwrap(blob_mesh, resolution=128, padding=1, texels_per_unit=100.0)
+@pytest.mark.parametrize("preset", ["balanced", "quality"])
+def test_texels_per_unit_of_charts_that_need_two_atlases_is_refused(preset):
+    # 16 separate unit squares of 40 x 40 texels each: every one fits alone, together they need
+    # 16 * 42^2 texels (with padding 1) of a 128^2 atlas's 16384
+    pieces = [grid(1, offset=(2.0 * (k % 4), 2.0 * (k // 4), 0.0)) for k in range(16)]
+    positions = np.concatenate([p for p, _ in pieces])
+    faces = np.concatenate([f + 4 * k for k, (_, f) in enumerate(pieces)])
+    with pytest.raises(OptionError, match=r"texels_per_unit=40.0 does not fit: the charts need \d+ atlases of 128x128"):
+        unwrap(Mesh(positions, faces), resolution=128, padding=1, texels_per_unit=40.0, preset=preset)
 
 
 @pytest.mark.parametrize("value", [0.0, 1.5])

@@ -243,7 +243,6 @@ def unwrap(
     """
     started = time.perf_counter()
     options = _check_options(mesh, resolution, padding, texels_per_unit, max_chart_area, max_boundary_length, preset, keep_uvs)
-    import xatlas
 
     with _progress_bar(3, "unwrap", enabled=progress, unit="phase") as bar:
         degenerate = _degenerate_faces(mesh.positions, mesh.faces)
@@ -262,34 +261,46 @@ def unwrap(
         tier = _tier(preset, good.size)
         # the user's charts (keep_uvs) and xatlas's chart limits need xatlas's charting
         own = tier.get("charts") if not keep_uvs and max_chart_area is None and max_boundary_length is None else None
+        bar.set_postfix_str("charts")
+        faces = mesh.faces[good]
+        user_density = None if texels_per_unit is None else float(texels_per_unit) * scale
+        if own:
+            from . import _charts
+
+            layout = _charts.chart_mesh(unit, faces, weld=geometry.weld, **own)
+            bar.update(1)
+            bar.set_postfix_str("pack")
+            texels = _pack_own(layout, unit[faces], resolution, padding, rotate, user_density, tier, texels_per_unit)
+            bar.update(1)
+            bar.set_postfix_str("attributes")
+            uv = texels / resolution
+            vertex_chart = np.zeros(len(layout.vertex_map), dtype=np.int64)
+            vertex_chart[layout.faces.reshape(-1)] = np.repeat(layout.face_charts, 3)
+            if texels_per_unit is not None:
+                _check_density(geometry, mesh.faces, layout.vertex_map, uv, layout.faces, good, vertex_chart, resolution, texels_per_unit)
+            result = _finish(mesh, geometry, layout.vertex_map, uv, layout.faces, good, degenerate, layout.charts, options, started, vertex_chart)
+            bar.update(1)
+            return result
+
+        import xatlas
+
         chart_options = xatlas.ChartOptions()
-        for name, value in ({} if own else tier.get("xatlas", {})).items():
+        for name, value in tier.get("xatlas", {}).items():
             setattr(chart_options, name, value)
         if max_chart_area is not None:
             chart_options.max_chart_area = float(max_chart_area * surface)
         if max_boundary_length is not None:
             chart_options.max_boundary_length = float(max_boundary_length * math.sqrt(surface))
-        chart_options.use_input_mesh_uvs = bool(keep_uvs or own)
-
-        bar.set_postfix_str("charts")
+        chart_options.use_input_mesh_uvs = bool(keep_uvs)
         atlas = xatlas.Atlas()
-        faces = mesh.faces[good]
-        if own:
-            from . import _charts
-
-            layout = _charts.chart_mesh(unit, faces, weld=geometry.weld, **own)
-            vertices, piece_faces = layout.vertex_map, layout.faces
-            extra = {"uvs": np.ascontiguousarray(layout.uvs, dtype=np.float32)}
-        else:
-            vertices, piece_faces = np.unique(faces, return_inverse=True)
-            piece_faces = piece_faces.reshape(-1, 3)
-            extra = {"uvs": np.ascontiguousarray(mesh.uvs[vertices], dtype=np.float32)} if keep_uvs else {}
-            if mesh.normals is not None:
-                extra["normals"] = np.ascontiguousarray(mesh.normals[vertices], dtype=np.float32)
+        vertices, piece_faces = np.unique(faces, return_inverse=True)
+        piece_faces = piece_faces.reshape(-1, 3)
+        extra = {"uvs": np.ascontiguousarray(mesh.uvs[vertices], dtype=np.float32)} if keep_uvs else {}
+        if mesh.normals is not None:
+            extra["normals"] = np.ascontiguousarray(mesh.normals[vertices], dtype=np.float32)
         atlas.add_mesh(np.ascontiguousarray(positions32[vertices]), np.ascontiguousarray(piece_faces, dtype=np.uint32), **extra)
         pieces = [(vertices, None, np.arange(good.size))]
 
-        user_density = None if texels_per_unit is None else float(texels_per_unit) * scale
         # without a density of the user's, the packs that search for one run on the coarse grid
         grid = _Grid(resolution, padding, 1 if user_density is not None else _coarse_factor(resolution))
         fill = tier["fill"]
@@ -564,6 +575,43 @@ def _fit(xatlas, atlas, charted, positions32, grid, density, rotate, user_densit
             if packed.atlas_count == 1:
                 final, final_charted, chosen, grid_found = packed, result(packed), found * step, finer
     return final, final_charted, grid_found
+
+
+def _pack_own(layout, corners, resolution, padding, rotate, user_density, tier, user_value):
+    """Atlas texels (x right, y up) of tangentkit's charts packed by ``_pack`` into exactly resolution^2.
+
+    Each chart is first scaled so that its UV area is its surface area (``corners``: the faces' positions
+    in unwrap's units), so one density in texels per unit holds for every chart.
+    """
+    from . import _pack
+
+    uv = layout.uvs[layout.faces]
+    uv_area = np.bincount(layout.face_charts, _face_areas(uv), minlength=layout.charts)
+    surface = np.bincount(layout.face_charts, _face_areas(corners), minlength=layout.charts)
+    factor = np.sqrt(np.divide(surface, uv_area, out=np.ones_like(surface), where=uv_area > 0))
+    vertex_chart = np.zeros(len(layout.uvs), dtype=np.int64)
+    vertex_chart[layout.faces.reshape(-1)] = np.repeat(layout.face_charts, 3)
+    # rounded to float32: the packer's choices are discrete (which texels a chart touches), and the last
+    # bits of unwrap's units differ between a mesh and the same mesh scaled by 1e300; float32 hides them
+    uvs = (layout.uvs * factor[vertex_chart, None]).astype(np.float32).astype(np.float64)
+    packed = _pack.pack(uvs, layout.faces, layout.face_charts, layout.charts, resolution, padding, rotate=rotate,
+                        density=user_density, fill=tier["fill"], search=tier["search"])
+    if packed.fits:
+        return packed.texels
+    if user_density is None:
+        raise OptionError(
+            f"the {layout.charts} charts do not fit into a {resolution}x{resolution} atlas with padding {padding}; "
+            f"raise resolution or lower padding"
+        )
+    if packed.largest > resolution:
+        raise OptionError(
+            f"texels_per_unit={user_value!r} does not fit: a chart would be larger than the {resolution}x{resolution} "
+            f"atlas (it fits at {user_value * resolution / packed.largest:.4g}); lower texels_per_unit or raise resolution"
+        )
+    raise OptionError(
+        f"texels_per_unit={user_value!r} does not fit: the charts need {packed.pages} atlases of "
+        f"{resolution}x{resolution}; lower texels_per_unit or raise resolution"
+    )
 
 
 def _check_density(geometry, input_faces, corner_vertex, uv, indices, good, vertex_chart, resolution, texels_per_unit) -> None:

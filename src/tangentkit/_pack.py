@@ -1,0 +1,186 @@
+"""tangentkit's chart packer: charts turned to their smallest box, placed on a skyline, texel-exact padding.
+
+Used by ``unwrap``'s ``balanced`` and ``fast`` presets on tangentkit's own charts (xatlas still packs
+``quality`` and ``keep_uvs``). Every chart is turned so that its convex hull's minimum-area box lies on
+the axes; at a given density, every texel column of the chart gets the range of rows its triangles touch
+(and every row the range of columns), grown by the padding in the 8 directions; charts, tallest first,
+go on a skyline as wide as the atlas (plus the padding on each side, which may hang over the border), each
+where its top ends lowest, in whichever of the four quarter turns is best. A grown column is a solid
+range, so two charts' grown texels never meet: the padding holds texel by texel, on the atlas's own
+texels. The density search packs again at other densities (each pack costs about a millisecond on a few
+dozen charts) and keeps the densest that fits exactly ``resolution`` x ``resolution``. Kernels are in
+``_pack_kernels``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _pack_kernels as kernels
+
+
+@dataclass(frozen=True)
+class Packed:
+    """Charts placed in the atlas.
+
+    Attributes
+    ----------
+    texels : (n, 2) float64
+        Every chart vertex in atlas texels: x from the left, y from the bottom (v up), in [0, resolution].
+    density : float
+        Texels per unit of the input UVs.
+    fits : bool
+        Whether the charts fit at ``density``.
+    largest : float
+        The longest side of the largest chart's box at ``density`` (its shorter one when charts may turn), texels.
+    pages : int
+        How many atlases the skyline's height would fill (1 when the charts fit).
+    """
+
+    texels: np.ndarray
+    density: float
+    fits: bool
+    largest: float
+    pages: int
+
+
+class _Charts:
+    """The charts of a layout, turned to their smallest boxes, ready to be packed at any density."""
+
+    def __init__(self, uvs, faces, face_charts, count, rotate):
+        self.faces = np.ascontiguousarray(faces, dtype=np.int64)
+        self.face_charts = np.ascontiguousarray(face_charts, dtype=np.int64)
+        self.count = int(count)
+        self.rotate = bool(rotate)
+        vertex_chart = np.zeros(len(uvs), dtype=np.int64)
+        vertex_chart[self.faces.reshape(-1)] = np.repeat(self.face_charts, 3)
+        self.vertex_chart = vertex_chart
+        uvs = np.asarray(uvs, dtype=np.float64)
+        order = np.lexsort((uvs[:, 1], uvs[:, 0], vertex_chart))
+        self.order = order
+        self.starts = np.searchsorted(vertex_chart[order], np.arange(self.count + 1)).astype(np.int64)
+        if rotate:
+            angles = kernels.box_angles(uvs, order, self.starts)
+            cos, sin = np.cos(angles)[vertex_chart], np.sin(angles)[vertex_chart]
+            uvs = np.stack([cos * uvs[:, 0] - sin * uvs[:, 1], sin * uvs[:, 0] + cos * uvs[:, 1]], axis=1)
+        self.uvs = np.ascontiguousarray(uvs)
+        t = self.uvs[self.faces]
+        d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+        signed = 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+        self.area = float(np.abs(signed).sum())
+        # a chart's extent in any texel column is reached on its outline: the edges of one face only (each
+        # interior edge has a face on either side), and every edge of a face that is flat or turned over in
+        # UV (where the rule that the neighbours cover both sides would not hold)
+        edges = np.stack([self.faces, np.roll(self.faces, -1, axis=1)], axis=2).reshape(-1, 2)
+        keys = np.sort(edges, axis=1)
+        _, inverse, counts = np.unique(keys[:, 0] * len(uvs) + keys[:, 1], return_inverse=True, return_counts=True)
+        keep = (counts[inverse.reshape(-1)] != 2) | np.repeat(~(signed > 1e-12 * max(self.area, 1e-300)), 3)
+        self.edges = np.ascontiguousarray(edges[keep])
+        self.edge_charts = np.ascontiguousarray(np.repeat(self.face_charts, 3)[keep])
+        sorted_uvs = self.uvs[order]
+        cut = self.starts[:-1]
+        self.low = np.minimum.reduceat(sorted_uvs, cut, axis=0) if len(order) else np.zeros((0, 2))
+        self.high = np.maximum.reduceat(sorted_uvs, cut, axis=0) if len(order) else np.zeros((0, 2))
+
+    def pack(self, density, resolution, padding, order=0):
+        """(height of the packed skyline, placement) at ``density``: fits when height <= resolution + 2 * padding."""
+        texels = self.uvs * density
+        origin = np.floor(self.low * density - kernels._EPS).astype(np.int64)
+        size = (np.floor(self.high * density + kernels._EPS).astype(np.int64) - origin + 1).clip(1)
+        widths, heights = np.ascontiguousarray(size[:, 0]), np.ascontiguousarray(size[:, 1])
+        col_start = np.concatenate([[0], np.cumsum(widths)]).astype(np.int64)
+        row_start = np.concatenate([[0], np.cumsum(heights)]).astype(np.int64)
+        large = np.int64(1) << 40
+        col_lo, col_hi = np.full(col_start[-1], large), np.full(col_start[-1], -1, dtype=np.int64)
+        row_lo, row_hi = np.full(row_start[-1], large), np.full(row_start[-1], -1, dtype=np.int64)
+        kernels.profiles(texels, self.edges, self.edge_charts, origin, col_start, row_start, col_lo, col_hi, row_lo, row_hi)
+        # tallest first (the longer side, as any chart may be turned), then the wider
+        if order == 0:
+            sequence = np.lexsort((-np.minimum(widths, heights), -np.maximum(widths, heights))).astype(np.int64)
+        elif order == 1:
+            sequence = np.argsort(-(widths * heights), kind="stable").astype(np.int64)
+        else:
+            sequence = np.lexsort((-np.maximum(widths, heights), -np.minimum(widths, heights))).astype(np.int64)
+        placed = np.zeros((self.count, 3), dtype=np.int64)
+        span = resolution + 2 * padding
+        height = kernels.skyline(sequence, widths, heights, col_start, row_start, col_lo, col_hi, row_lo, row_hi,
+                                 int(padding), int(span), 4 if self.rotate else 1, placed)
+        return height, (texels, origin, widths, heights, placed)
+
+    def place(self, placement):
+        """Atlas texel coordinates of every vertex for a pack's placement."""
+        texels, origin, widths, heights, placed = placement
+        c = self.vertex_chart
+        local = texels - origin[c]
+        x, y = local[:, 0], local[:, 1]
+        w, h = widths[c].astype(np.float64), heights[c].astype(np.float64)
+        turn = placed[c, 2]
+        out = np.empty_like(local)
+        out[:, 0] = np.select([turn == 0, turn == 1, turn == 2], [x, h - y, w - x], y)
+        out[:, 1] = np.select([turn == 0, turn == 1, turn == 2], [y, x, h - y], w - x)
+        out += placed[c, :2]
+        return out
+
+
+def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, density=None, fill=0.6, search=8,
+         orders=(0, 2)) -> Packed:
+    """Pack charts (UVs in any units, each chart on its own) into one ``resolution`` x ``resolution`` atlas.
+
+    ``density``: texels per UV unit to pack at (``fits`` says whether they fit); without it, the densest
+    found by up to ``search`` packs after the first fit: the first at ``fill`` of the whole atlas, then
+    scaled by the skyline's height and bisected. At each density the charts are placed in each of
+    ``orders`` (see _Charts.pack) until one fits: a fit is not monotone in the density, so more orders
+    find denser fits.
+    """
+    charts = _Charts(uvs, faces, face_charts, count, rotate)
+    span = resolution + 2 * padding
+
+    def attempt(value):
+        lowest = None
+        for order in orders:
+            height, placement = charts.pack(value, resolution, padding, order)
+            if lowest is None or height < lowest[0]:
+                lowest = (height, placement)
+            if height <= span:
+                break
+        return lowest
+
+    def largest(value):
+        # the longest chart side at this density, in texels (turned to its best side when rotate)
+        size = np.floor(charts.high * value + kernels._EPS) - np.floor(charts.low * value - kernels._EPS) + 1
+        return float((size.min(axis=1) if rotate else size.max(axis=1)).max())
+
+    if density is not None:
+        height, placement = attempt(float(density))
+        fits = height <= span
+        pages = int(-(-height // span)) if height < (1 << 40) else 0
+        return Packed(charts.place(placement) if fits else np.zeros_like(charts.uvs), float(density), fits,
+                      largest(float(density)), pages)
+    value = math.sqrt(fill * resolution * resolution / charts.area) if charts.area > 0 else 1.0
+    best = None
+    too_large = None
+    for _ in range(80):  # shrink until one fits
+        height, placement = attempt(value)
+        if height <= span:
+            best = (value, placement, height)
+            break
+        too_large = value
+        value *= max(min(math.sqrt(span / height), 0.97), 0.5) if height < (1 << 40) else 0.7
+    if best is None:
+        return Packed(np.zeros_like(charts.uvs), value, False, largest(value), 0)
+    for _ in range(search):
+        if too_large is None:
+            value = best[0] * max(min(math.sqrt(span / max(best[2], 1)), 1.5), 1.01)
+        else:
+            if too_large / best[0] < 1.002:
+                break
+            value = 0.5 * (best[0] + too_large)
+        height, placement = attempt(value)
+        if height <= span:
+            best = (value, placement, height)
+        else:
+            too_large = value if too_large is None else min(too_large, value)
+    return Packed(charts.place(best[1]), best[0], True, largest(best[0]), 1)

@@ -1,0 +1,253 @@
+"""numba kernels of tangentkit's chart packer (see _pack.py): hulls, texel profiles, skyline placement.
+
+Every kernel is a module-level function with one signature, so numba's disk cache serves every process.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# texels closer than this to a chart's triangle count as touched (UVs are rebuilt as texel / resolution
+# and multiplied back by whoever checks them: a few ulps either way must not uncover a texel)
+_EPS = 1e-4
+
+
+@njit(cache=True)
+def _cross(ox, oy, ax, ay, bx, by):
+    return (ax - ox) * (by - oy) - (ay - oy) * (bx - ox)
+
+
+@njit(cache=True)
+def box_angles(uv, order, starts):
+    """Per chart, the rotation (radians) that turns its convex hull's minimum-area bounding box to the axes.
+
+    uv (n, 2); order (n,) vertices sorted by (chart, u, v); starts (count + 1,) each chart's slice of ``order``.
+    Monotone-chain hull, then every hull edge's direction is tried (the minimum-area box has a side on one).
+    """
+    count = starts.shape[0] - 1
+    angles = np.zeros(count)
+    hull = np.empty((order.shape[0] + 2, 2))
+    for c in range(count):
+        lo, hi = starts[c], starts[c + 1]
+        if hi - lo < 3:
+            continue
+        k = 0
+        for i in range(lo, hi):  # lower hull
+            x, y = uv[order[i], 0], uv[order[i], 1]
+            while k >= 2 and _cross(hull[k - 2, 0], hull[k - 2, 1], hull[k - 1, 0], hull[k - 1, 1], x, y) <= 0.0:
+                k -= 1
+            hull[k, 0], hull[k, 1] = x, y
+            k += 1
+        lower = k + 1
+        for i in range(hi - 2, lo - 1, -1):  # upper hull
+            x, y = uv[order[i], 0], uv[order[i], 1]
+            while k >= lower and _cross(hull[k - 2, 0], hull[k - 2, 1], hull[k - 1, 0], hull[k - 1, 1], x, y) <= 0.0:
+                k -= 1
+            hull[k, 0], hull[k, 1] = x, y
+            k += 1
+        k -= 1  # the last point repeats the first
+        best = math.inf
+        best_angle = 0.0
+        for e in range(k):
+            dx = hull[e + 1, 0] - hull[e, 0]
+            dy = hull[e + 1, 1] - hull[e, 1]
+            length = math.sqrt(dx * dx + dy * dy)
+            if length == 0.0:
+                continue
+            cx, cy = dx / length, dy / length
+            u0, u1, v0, v1 = math.inf, -math.inf, math.inf, -math.inf
+            for i in range(k):
+                pu = hull[i, 0] * cx + hull[i, 1] * cy
+                pv = -hull[i, 0] * cy + hull[i, 1] * cx
+                u0, u1, v0, v1 = min(u0, pu), max(u1, pu), min(v0, pv), max(v1, pv)
+            area = (u1 - u0) * (v1 - v0)
+            if area < best:
+                best = area
+                # rotating by -atan2(dy, dx) lays this edge along +u; keep the box's longer side along u
+                best_angle = -math.atan2(dy, dx)
+                if v1 - v0 > u1 - u0:
+                    best_angle += 0.5 * math.pi
+        angles[c] = best_angle
+    return angles
+
+
+@njit(cache=True)
+def _edge_profile(px, py, qx, qy, base, size, lo_out, hi_out):
+    """Narrow the ranges of the columns an edge crosses (x across columns, y along them) to include it."""
+    if qx < px:
+        px, py, qx, qy = qx, qy, px, py
+    first = max(int(math.floor(px - _EPS)), 0)
+    last = min(int(math.floor(qx + _EPS)), size - 1)
+    run = qx - px
+    for i in range(first, last + 1):
+        if run > 0.0:
+            a = max(i - _EPS, px)
+            b = min(i + 1.0 + _EPS, qx)
+            ya = py + (a - px) / run * (qy - py)
+            yb = py + (b - px) / run * (qy - py)
+        else:
+            ya, yb = py, qy
+        j0 = int(math.floor(min(ya, yb) - _EPS))
+        j1 = int(math.floor(max(ya, yb) + _EPS))
+        s = base + i
+        if j0 < lo_out[s]:
+            lo_out[s] = j0
+        if j1 > hi_out[s]:
+            hi_out[s] = j1
+
+
+@njit(cache=True)
+def profiles(texels, edges, edge_chart, origin, col_start, row_start, col_lo, col_hi, row_lo, row_hi):
+    """Per chart, the rows each texel column touches and the columns each row touches (inclusive ranges).
+
+    texels (n, 2): chart vertices in texel units; edges (k, 2): the charts' outlines (a chart's extent in a
+    column is reached on them), each in chart ``edge_chart``; ``origin`` (count, 2) int64: each chart's
+    lowest column and row (local index 0); col_start / row_start (count + 1,): each chart's slice of the
+    flat profile arrays, which come filled with (large, -1) and are narrowed here. A texel counts as
+    touched when a triangle, grown by _EPS, meets its closed square: every texel an exact test (open
+    square against open triangle) finds, and a few more.
+    """
+    for i in range(edges.shape[0]):
+        c = edge_chart[i]
+        ox, oy = origin[c, 0], origin[c, 1]
+        a, b = edges[i, 0], edges[i, 1]
+        ax, ay = texels[a, 0] - ox, texels[a, 1] - oy
+        bx, by = texels[b, 0] - ox, texels[b, 1] - oy
+        _edge_profile(ax, ay, bx, by, col_start[c], col_start[c + 1] - col_start[c], col_lo, col_hi)
+        _edge_profile(ay, ax, by, bx, row_start[c], row_start[c + 1] - row_start[c], row_lo, row_hi)
+
+
+@njit(cache=True)
+def _oriented(lo, hi, start, size, other, reverse, flip, padding, bottom, top):
+    """The profile of one orientation, grown by ``padding`` in the 8 directions, into bottom / top.
+
+    lo, hi: the raw profile (columns or rows, per ``start``, ``size`` entries); ``other``: the extent
+    across (rows for a column profile); ``reverse``: walk the entries backwards; ``flip``: mirror the
+    extent across (other - 1 - value). Entry e of the result covers raw entries e - 2p .. e (the grown
+    chart is 2p wider); its range is raised by p so that it starts at 0.
+    """
+    width = size + 2 * padding
+    for e in range(width):
+        b = 1 << 30
+        t = -(1 << 30)
+        for r in range(max(e - 2 * padding, 0), min(e, size - 1) + 1):
+            i = start + (size - 1 - r if reverse else r)
+            if hi[i] < lo[i]:
+                continue
+            if flip:
+                vb, vt = other - 1 - hi[i], other - 1 - lo[i]
+            else:
+                vb, vt = lo[i], hi[i]
+            b = min(b, vb)
+            t = max(t, vt)
+        bottom[e] = b
+        top[e] = t + 2 * padding
+
+
+@njit(cache=True)
+def _window_max(values, width, out):
+    """out[x] = max(values[x : x + width]) for every x with a whole window (a monotone queue)."""
+    n = values.shape[0]
+    queue = np.empty(n, dtype=np.int64)
+    head, tail = 0, 0
+    for i in range(n):
+        while tail > head and values[queue[tail - 1]] <= values[i]:
+            tail -= 1
+        queue[tail] = i
+        tail += 1
+        if queue[head] <= i - width:
+            head += 1
+        if i >= width - 1:
+            out[i - width + 1] = values[queue[head]]
+
+
+@njit(cache=True)
+def skyline(sequence, widths, heights, col_start, row_start, col_lo, col_hi, row_lo, row_hi, padding, span,
+            orientations, placed):
+    """Place the charts in ``sequence`` order on a skyline ``span`` texels wide (the atlas plus padding each side).
+
+    widths, heights (count,): each chart's columns and rows; the profiles as ``profiles`` made them.
+    ``orientations``: 1 (as it is) or 4 (also turned by 90, 180, 270 degrees). Each chart, grown by
+    ``padding``, goes where its top ends lowest (ties: leftmost), resting on the skyline column by column.
+    ``placed`` (count, 3) int64 gets (x, y, orientation) of the chart's raw local origin in the atlas
+    (texel (0, 0) of the atlas is skyline (padding, padding)). Returns the skyline's height.
+    """
+    sky = np.zeros(span, dtype=np.int64)
+    window = np.empty(span, dtype=np.int64)
+    most = 0
+    for s in range(sequence.shape[0]):
+        c = sequence[s]
+        longest = max(widths[c], heights[c]) + 2 * padding
+        bottom = np.empty(longest, dtype=np.int64)
+        top = np.empty(longest, dtype=np.int64)
+        best_peak = 1 << 62
+        best_x, best_y, best_o = 0, 0, 0
+        for o in range(orientations):
+            # 0: columns as they are; 1: turned 90 degrees counterclockwise, (x, y) -> (h - y, x);
+            # 2: 180 degrees, (x, y) -> (w - x, h - y); 3: 270 degrees, (x, y) -> (y, w - x)
+            if o == 0:
+                size = widths[c]
+                _oriented(col_lo, col_hi, col_start[c], size, heights[c], False, False, padding, bottom, top)
+            elif o == 1:
+                size = heights[c]
+                _oriented(row_lo, row_hi, row_start[c], size, widths[c], True, False, padding, bottom, top)
+            elif o == 2:
+                size = widths[c]
+                _oriented(col_lo, col_hi, col_start[c], size, heights[c], True, True, padding, bottom, top)
+            else:
+                size = heights[c]
+                _oriented(row_lo, row_hi, row_start[c], size, widths[c], False, True, padding, bottom, top)
+            width = size + 2 * padding
+            if width > span:
+                continue
+            peak_top = 0
+            low_bottom = 1 << 30
+            for e in range(width):
+                peak_top = max(peak_top, top[e])
+                low_bottom = min(low_bottom, bottom[e])
+            # the chart cannot rest lower than the window's highest sky minus its deepest bottom: try
+            # the places in order of that bound, so that a low top is found early and the rest is skipped
+            positions = span - width + 1
+            _window_max(sky, width, window)
+            bound = window[:positions] - (bottom[:width].max())
+            for i in np.argsort(bound, kind="mergesort"):
+                if max(bound[i], 0) + peak_top >= best_peak:
+                    break
+                x = i
+                y = 0
+                stop = False
+                for e in range(width):
+                    need = sky[x + e] - bottom[e]
+                    if need > y:
+                        y = need
+                        if y + peak_top >= best_peak:
+                            stop = True
+                            break
+                if stop:
+                    continue
+                best_peak = y + peak_top
+                best_x, best_y, best_o = x, y, o
+        if best_peak == 1 << 62:
+            return 1 << 62  # wider than the atlas in every orientation
+        if best_o == 0:
+            _oriented(col_lo, col_hi, col_start[c], widths[c], heights[c], False, False, padding, bottom, top)
+            size = widths[c]
+        elif best_o == 1:
+            _oriented(row_lo, row_hi, row_start[c], heights[c], widths[c], True, False, padding, bottom, top)
+            size = heights[c]
+        elif best_o == 2:
+            _oriented(col_lo, col_hi, col_start[c], widths[c], heights[c], True, True, padding, bottom, top)
+            size = widths[c]
+        else:
+            _oriented(row_lo, row_hi, row_start[c], heights[c], widths[c], False, True, padding, bottom, top)
+            size = heights[c]
+        for e in range(size + 2 * padding):
+            sky[best_x + e] = best_y + top[e] + 1
+        most = max(most, best_peak + 1)
+        placed[c, 0] = best_x
+        placed[c, 1] = best_y
+        placed[c, 2] = best_o
+    return most
