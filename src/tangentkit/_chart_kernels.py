@@ -310,3 +310,137 @@ def merge_small(normals, adjacency, chart, count, axes, min_faces, cos_min):
     for f in range(m):
         chart[f] = target[chart[f]]
     return merged
+
+
+@njit(cache=True)
+def smoothed_normals(normals, areas, adjacency, passes, crease):
+    """Face normals averaged (area-weighted) with the neighbours across edges whose normals' cosine is above ``crease``."""
+    m = normals.shape[0]
+    smooth = normals.copy()
+    total = np.empty((m, 3))
+    for _ in range(passes):
+        for f in range(m):
+            tx, ty, tz = smooth[f, 0] * areas[f], smooth[f, 1] * areas[f], smooth[f, 2] * areas[f]
+            for k in range(3):
+                g = adjacency[f, k]
+                if g < 0:
+                    continue
+                if normals[g, 0] * normals[f, 0] + normals[g, 1] * normals[f, 1] + normals[g, 2] * normals[f, 2] > crease:
+                    tx += smooth[g, 0] * areas[g]
+                    ty += smooth[g, 1] * areas[g]
+                    tz += smooth[g, 2] * areas[g]
+            total[f, 0], total[f, 1], total[f, 2] = tx, ty, tz
+        for f in range(m):
+            length = math.sqrt(total[f, 0] ** 2 + total[f, 1] ** 2 + total[f, 2] ** 2)
+            for k in range(3):
+                smooth[f, k] = total[f, k] / length if length > 0.0 else normals[f, k]
+    return smooth
+
+
+@njit(cache=True)
+def seam_sum(points, welded, corner_uvs):
+    """Sum of the lengths of the edges (shared by two or more faces) whose faces do not all give both ends the same UVs.
+
+    points (n, 3) by welded id, welded (m, 3) welded ids of the corners, corner_uvs (m, 3, 2).
+    """
+    m = welded.shape[0]
+    stride = points.shape[0]
+    keys = np.empty(3 * m, dtype=np.int64)
+    for f in range(m):
+        for k in range(3):
+            a, b = welded[f, k], welded[f, (k + 1) % 3]
+            keys[3 * f + k] = min(a, b) * stride + max(a, b)
+    order = np.argsort(keys)
+    total = 0.0
+    i = 0
+    while i < 3 * m:
+        j = i + 1
+        while j < 3 * m and keys[order[j]] == keys[order[i]]:
+            j += 1
+        if j - i >= 2:
+            # the UVs at the lower and at the higher end, as the first half-edge's face gives them
+            h = order[i]
+            f, k = h // 3, h % 3
+            swap = welded[f, k] > welded[f, (k + 1) % 3]
+            lo_u, lo_v = corner_uvs[f, (k + 1) % 3 if swap else k, 0], corner_uvs[f, (k + 1) % 3 if swap else k, 1]
+            hi_u, hi_v = corner_uvs[f, k if swap else (k + 1) % 3, 0], corner_uvs[f, k if swap else (k + 1) % 3, 1]
+            differs = False
+            for r in range(i + 1, j):
+                h = order[r]
+                f, k = h // 3, h % 3
+                swap = welded[f, k] > welded[f, (k + 1) % 3]
+                a = (k + 1) % 3 if swap else k
+                b = k if swap else (k + 1) % 3
+                if corner_uvs[f, a, 0] != lo_u or corner_uvs[f, a, 1] != lo_v or corner_uvs[f, b, 0] != hi_u or corner_uvs[f, b, 1] != hi_v:
+                    differs = True
+                    break
+            if differs:
+                key = keys[order[i]]
+                a, b = key // stride, key % stride
+                total += math.sqrt((points[a, 0] - points[b, 0]) ** 2 + (points[a, 1] - points[b, 1]) ** 2 + (points[a, 2] - points[b, 2]) ** 2)
+        i = j
+    return total
+
+
+@njit(cache=True)
+def stretch(positions, faces, uvs):
+    """(area stretch, angle stretch, faces counted) as unwrapping._stretch defines them (see UnwrapResult)."""
+    m = faces.shape[0]
+    area3 = np.zeros(m)
+    uv_area = np.zeros(m)
+    angle = np.zeros(m)
+    ok = np.zeros(m, dtype=np.bool_)
+    total3 = 0.0
+    total_uv = 0.0
+    for f in range(m):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        e1 = positions[b] - positions[a]
+        e2 = positions[c] - positions[a]
+        length = math.sqrt(e1[0] ** 2 + e1[1] ** 2 + e1[2] ** 2)
+        nx = e1[1] * e2[2] - e1[2] * e2[1]
+        ny = e1[2] * e2[0] - e1[0] * e2[2]
+        nz = e1[0] * e2[1] - e1[1] * e2[0]
+        n = math.sqrt(nx * nx + ny * ny + nz * nz)
+        d1u, d1v = uvs[b, 0] - uvs[a, 0], uvs[b, 1] - uvs[a, 1]
+        d2u, d2v = uvs[c, 0] - uvs[a, 0], uvs[c, 1] - uvs[a, 1]
+        det = d1u * d2v - d1v * d2u
+        if not (n > 0.0 and det != 0.0 and length > 0.0):
+            continue
+        xx, xy, xz = e1[0] / length, e1[1] / length, e1[2] / length
+        yx, yy, yz = ny * xz - nz * xy, nz * xx - nx * xz, nx * xy - ny * xx
+        yl = math.sqrt(yx * yx + yy * yy + yz * yz)
+        yx, yy, yz = yx / yl, yy / yl, yz / yl
+        q2x = e2[0] * xx + e2[1] * xy + e2[2] * xz
+        q2y = e2[0] * yx + e2[1] * yy + e2[2] * yz
+        ja = d1u / length
+        jc = d1v / length
+        jb = (d2u - ja * q2x) / q2y
+        jd = (d2v - jc * q2x) / q2y
+        frobenius = ja * ja + jb * jb + jc * jc + jd * jd
+        jdet = abs(ja * jd - jb * jc)
+        root = math.sqrt(max(frobenius * frobenius - 4.0 * jdet * jdet, 0.0))
+        s1 = math.sqrt((frobenius + root) / 2.0)
+        s2 = math.sqrt(max((frobenius - root) / 2.0, 0.0))
+        ok[f] = True
+        area3[f] = 0.5 * n
+        uv_area[f] = 0.5 * abs(det)
+        angle[f] = s1 / s2 if s2 > 0.0 else math.inf
+        total3 += area3[f]
+        total_uv += uv_area[f]
+    if total3 == 0.0:
+        return 1.0, 1.0, 0
+    area_sum = 0.0
+    angle_sum = 0.0
+    angle_weight = 0.0
+    counted = 0
+    for f in range(m):
+        if not ok[f]:
+            continue
+        counted += 1
+        weight = area3[f] / total3
+        ratio = (uv_area[f] / area3[f]) / (total_uv / total3)
+        area_sum += weight * max(ratio, 1.0 / ratio)
+        if math.isfinite(angle[f]):
+            angle_sum += weight * angle[f]
+            angle_weight += weight
+    return area_sum, (angle_sum / angle_weight if angle_weight > 0.0 else 1.0), counted

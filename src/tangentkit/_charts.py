@@ -151,16 +151,7 @@ def _smoothed_normals(normals, areas, adjacency, *, passes: int = 2, crease_degr
     (creases above the angle) keep their edges. The planar maps still use the true normals.
     """
     crease = math.cos(math.radians(crease_degrees))
-    present = adjacency >= 0
-    neighbour = np.maximum(adjacency, 0)
-    smooth = normals
-    for _ in range(passes):
-        around = smooth[neighbour] * (areas[neighbour] * present)[..., None]
-        across = np.einsum("mkj,mj->mk", normals[neighbour], normals) > crease
-        total = smooth * areas[:, None] + (around * across[..., None]).sum(axis=1)
-        length = np.linalg.norm(total, axis=1, keepdims=True)
-        smooth = np.divide(total, length, out=normals.copy(), where=length > 0)
-    return np.ascontiguousarray(smooth)
+    return kernels.smoothed_normals(np.ascontiguousarray(normals), np.ascontiguousarray(areas), adjacency, int(passes), crease)
 
 
 def _representatives(weld, welded_ids):

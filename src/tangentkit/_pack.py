@@ -85,11 +85,19 @@ class _Charts:
         self.low = np.minimum.reduceat(sorted_uvs, cut, axis=0) if len(order) else np.zeros((0, 2))
         self.high = np.maximum.reduceat(sorted_uvs, cut, axis=0) if len(order) else np.zeros((0, 2))
 
-    def pack(self, density, resolution, padding, order=0):
-        """(height of the packed skyline, placement) at ``density``: fits when height <= resolution + 2 * padding."""
-        texels = self.uvs * density
-        origin = np.floor(self.low * density - kernels._EPS).astype(np.int64)
-        size = (np.floor(self.high * density + kernels._EPS).astype(np.int64) - origin + 1).clip(1)
+    def pack(self, density, resolution, padding, order=0, factor=1):
+        """(skyline height over the room, placement) at ``density`` texels per unit, on cells of ``factor`` texels.
+
+        The charts fit when the ratio is at most 1. On cells, a chart takes every cell that holds a texel it
+        touches and is padded by ``ceil(padding / factor)`` cells, so the padding still holds texel by texel;
+        the atlas's last ``resolution % factor`` texels stay empty.
+        """
+        cells = resolution // factor
+        cell_padding = -(-padding // factor)
+        value = density / factor
+        texels = self.uvs * value
+        origin = np.floor(self.low * value - kernels._EPS).astype(np.int64)
+        size = (np.floor(self.high * value + kernels._EPS).astype(np.int64) - origin + 1).clip(1)
         widths, heights = np.ascontiguousarray(size[:, 0]), np.ascontiguousarray(size[:, 1])
         col_start = np.concatenate([[0], np.cumsum(widths)]).astype(np.int64)
         row_start = np.concatenate([[0], np.cumsum(heights)]).astype(np.int64)
@@ -97,22 +105,22 @@ class _Charts:
         col_lo, col_hi = np.full(col_start[-1], large), np.full(col_start[-1], -1, dtype=np.int64)
         row_lo, row_hi = np.full(row_start[-1], large), np.full(row_start[-1], -1, dtype=np.int64)
         kernels.profiles(texels, self.edges, self.edge_charts, origin, col_start, row_start, col_lo, col_hi, row_lo, row_hi)
-        # tallest first (the longer side, as any chart may be turned), then the wider
-        if order == 0:
-            sequence = np.lexsort((-np.minimum(widths, heights), -np.maximum(widths, heights))).astype(np.int64)
-        elif order == 1:
-            sequence = np.argsort(-(widths * heights), kind="stable").astype(np.int64)
-        else:
-            sequence = np.lexsort((-np.maximum(widths, heights), -np.minimum(widths, heights))).astype(np.int64)
+        longer, shorter = np.maximum(widths, heights), np.minimum(widths, heights)
+        if order == 0:  # the longer side first (any chart may be turned), then the shorter
+            sequence = np.lexsort((-shorter, -longer))
+        elif order == 1:  # the larger box first
+            sequence = np.argsort(-(widths * heights), kind="stable")
+        else:  # the shorter side first, then the longer
+            sequence = np.lexsort((-longer, -shorter))
         placed = np.zeros((self.count, 3), dtype=np.int64)
-        span = resolution + 2 * padding
-        height = kernels.skyline(sequence, widths, heights, col_start, row_start, col_lo, col_hi, row_lo, row_hi,
-                                 int(padding), int(span), 4 if self.rotate else 1, placed)
-        return height, (texels, origin, widths, heights, placed)
+        span = cells + 2 * cell_padding
+        height = kernels.skyline(sequence.astype(np.int64), widths, heights, col_start, row_start, col_lo, col_hi, row_lo, row_hi,
+                                 int(cell_padding), int(span), 4 if self.rotate else 1, placed)
+        return height / span, (texels, origin, widths, heights, placed, factor)
 
     def place(self, placement):
         """Atlas texel coordinates of every vertex for a pack's placement."""
-        texels, origin, widths, heights, placed = placement
+        texels, origin, widths, heights, placed, factor = placement
         c = self.vertex_chart
         local = texels - origin[c]
         x, y = local[:, 0], local[:, 1]
@@ -122,65 +130,76 @@ class _Charts:
         out[:, 0] = np.select([turn == 0, turn == 1, turn == 2], [x, h - y, w - x], y)
         out[:, 1] = np.select([turn == 0, turn == 1, turn == 2], [y, x, h - y], w - x)
         out += placed[c, :2]
-        return out
+        return out * factor
 
 
 def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, density=None, fill=0.6, search=8,
-         orders=(0, 2)) -> Packed:
+         factor=1, refine=(), orders=(0, 2)) -> Packed:
     """Pack charts (UVs in any units, each chart on its own) into one ``resolution`` x ``resolution`` atlas.
 
-    ``density``: texels per UV unit to pack at (``fits`` says whether they fit); without it, the densest
-    found by up to ``search`` packs after the first fit: the first at ``fill`` of the whole atlas, then
-    scaled by the skyline's height and bisected. At each density the charts are placed in each of
-    ``orders`` (see _Charts.pack) until one fits: a fit is not monotone in the density, so more orders
-    find denser fits.
+    ``density``: texels per UV unit to pack at, on texels (``fits`` says whether they fit). Without it, the
+    densest found on cells of ``factor`` texels by up to ``search`` packs after the first fit (the first at
+    ``fill`` of the whole atlas, then scaled by the skyline's height and bisected), then by ``refine``:
+    passes of (factor, steps), each packing on cells of that many texels at the found density times each
+    step, keeping the densest that fits. At each density the charts are placed in each of ``orders``
+    (see _Charts.pack) until one fits: a fit is not monotone in the density, so more orders find denser fits.
     """
     charts = _Charts(uvs, faces, face_charts, count, rotate)
-    span = resolution + 2 * padding
 
-    def attempt(value):
+    def attempt(value, on):
         lowest = None
         for order in orders:
-            height, placement = charts.pack(value, resolution, padding, order)
-            if lowest is None or height < lowest[0]:
-                lowest = (height, placement)
-            if height <= span:
+            ratio, placement = charts.pack(value, resolution, padding, order, on)
+            if lowest is None or ratio < lowest[0]:
+                lowest = (ratio, placement)
+            if ratio <= 1.0:
                 break
         return lowest
 
     def largest(value):
-        # the longest chart side at this density, in texels (turned to its best side when rotate)
+        # the longest chart side at this density, in texels (its best side when charts may turn)
         size = np.floor(charts.high * value + kernels._EPS) - np.floor(charts.low * value - kernels._EPS) + 1
-        return float((size.min(axis=1) if rotate else size.max(axis=1)).max())
+        return float((size.min(axis=1) if rotate else size.max(axis=1)).max()) if len(size) else 0.0
 
     if density is not None:
-        height, placement = attempt(float(density))
-        fits = height <= span
-        pages = int(-(-height // span)) if height < (1 << 40) else 0
+        ratio, placement = attempt(float(density), 1)
+        fits = ratio <= 1.0
+        pages = int(math.ceil(ratio)) if ratio < (1 << 30) else 0
         return Packed(charts.place(placement) if fits else np.zeros_like(charts.uvs), float(density), fits,
                       largest(float(density)), pages)
     value = math.sqrt(fill * resolution * resolution / charts.area) if charts.area > 0 else 1.0
     best = None
     too_large = None
     for _ in range(80):  # shrink until one fits
-        height, placement = attempt(value)
-        if height <= span:
-            best = (value, placement, height)
+        ratio, placement = attempt(value, factor)
+        if ratio <= 1.0:
+            best = (value, placement, ratio)
             break
         too_large = value
-        value *= max(min(math.sqrt(span / height), 0.97), 0.5) if height < (1 << 40) else 0.7
+        value *= max(min(math.sqrt(1.0 / ratio), 0.97), 0.5) if ratio < (1 << 30) else 0.7
     if best is None:
         return Packed(np.zeros_like(charts.uvs), value, False, largest(value), 0)
     for _ in range(search):
         if too_large is None:
-            value = best[0] * max(min(math.sqrt(span / max(best[2], 1)), 1.5), 1.01)
+            value = best[0] * max(min(math.sqrt(1.0 / max(best[2], 1e-9)), 1.5), 1.01)
         else:
             if too_large / best[0] < 1.002:
                 break
             value = 0.5 * (best[0] + too_large)
-        height, placement = attempt(value)
-        if height <= span:
-            best = (value, placement, height)
+        ratio, placement = attempt(value, factor)
+        if ratio <= 1.0:
+            best = (value, placement, ratio)
         else:
             too_large = value if too_large is None else min(too_large, value)
-    return Packed(charts.place(best[1]), best[0], True, largest(best[0]), 1)
+    found, final = best[0], best[1]
+    chosen = found
+    for on, steps in refine:
+        if on >= factor:
+            continue
+        for step in steps:
+            if found * step <= chosen:
+                continue  # a denser pack already fits
+            ratio, placement = attempt(found * step, on)
+            if ratio <= 1.0:
+                chosen, final = found * step, placement
+    return Packed(charts.place(final), chosen, True, largest(chosen), 1)

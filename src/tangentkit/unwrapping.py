@@ -34,12 +34,8 @@ __all__ = ["unwrap", "UnwrapResult", "PRESETS", "seam_length", "check_atlas_size
 # conformal relaxation per chart (balanced) the stretch is close to xatlas's, planar (fast) is a projection.
 PRESETS = {
     "quality": ((None, {"xatlas": {}, "fill": 0.72, "search": 8}),),
-    "balanced": (
-        (30_000, {"charts": {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 400}, "fill": 0.72, "search": 4}),
-        (None, {"charts": {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 400}, "fill": 0.72, "search": 8,
-                "refine": ((2, (1.01, 1.02, 1.03, 1.04)), (1, (1.02, 1.04, 1.06, 1.08)))}),
-    ),
-    "fast": ((None, {"charts": {"cone_degrees": 60.0, "conformal": False}, "fill": 0.7, "search": 1}),),
+    "balanced": ((None, {"charts": {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 400}, "fill": 0.6, "search": 8}),),
+    "fast": ((None, {"charts": {"cone_degrees": 60.0, "conformal": False}, "fill": 0.6, "search": 6, "cells": 4}),),
 }
 
 # the largest atlas side: xatlas packs on bitmaps of the whole atlas and of every chart at its size, and a
@@ -595,7 +591,8 @@ def _pack_own(layout, corners, resolution, padding, rotate, user_density, tier, 
     # bits of unwrap's units differ between a mesh and the same mesh scaled by 1e300; float32 hides them
     uvs = (layout.uvs * factor[vertex_chart, None]).astype(np.float32).astype(np.float64)
     packed = _pack.pack(uvs, layout.faces, layout.face_charts, layout.charts, resolution, padding, rotate=rotate,
-                        density=user_density, fill=tier["fill"], search=tier["search"])
+                        density=user_density, fill=tier["fill"], search=tier["search"],
+                        factor=min(tier.get("cells", 1), _coarse_factor(resolution)), refine=tier.get("refine", ()))
     if packed.fits:
         return packed.texels
     if user_density is None:
@@ -653,41 +650,11 @@ def _degenerate_faces(positions, faces) -> np.ndarray:
 
 def _stretch(positions, faces, uvs) -> tuple[float, float]:
     """Area and angle stretch (see UnwrapResult) of the faces with positive surface and UV area."""
-    p = positions[faces]
-    t = uvs[faces]
-    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-    length = np.linalg.norm(e1, axis=1)
-    normal = np.cross(e1, e2)
-    area3 = 0.5 * np.linalg.norm(normal, axis=1)
-    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
-    det = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
-    ok = (area3 > 0) & (det != 0) & (length > 0)
-    if not ok.any():
-        return 1.0, 1.0
-    e1, e2, length, normal, area3, d1, d2, det = (x[ok] for x in (e1, e2, length, normal, area3, d1, d2, det))
-    # the surface triangle in its own plane: q1 = (|e1|, 0), q2 = (e2.x, e2.y)
-    x_axis = e1 / length[:, None]
-    y_axis = np.cross(normal, x_axis)
-    y_axis /= np.linalg.norm(y_axis, axis=1, keepdims=True)
-    q2x, q2y = np.einsum("ij,ij->i", e2, x_axis), np.einsum("ij,ij->i", e2, y_axis)
-    # J maps the surface to UV: J [q1 q2] = [d1 d2]  =>  J = D Q^-1, Q = [[|e1|, q2x], [0, q2y]]
-    a = d1[:, 0] / length
-    c = d1[:, 1] / length
-    b = (d2[:, 0] - a * q2x) / q2y
-    d = (d2[:, 1] - c * q2x) / q2y
-    frobenius = a * a + b * b + c * c + d * d
-    jdet = np.abs(a * d - b * c)
-    root = np.sqrt(np.maximum(frobenius * frobenius - 4 * jdet * jdet, 0.0))
-    s1 = np.sqrt((frobenius + root) / 2)
-    s2 = np.sqrt(np.maximum((frobenius - root) / 2, 0.0))
-    weight = area3 / area3.sum()
-    uv_area = 0.5 * np.abs(det)
-    ratio = (uv_area / area3) / (uv_area.sum() / area3.sum())
-    area_stretch = float(np.sum(weight * np.maximum(ratio, 1.0 / ratio)))
-    angle = np.where(s2 > 0, s1 / np.where(s2 > 0, s2, 1.0), np.inf)
-    finite = np.isfinite(angle)
-    angle_stretch = float(np.sum(weight[finite] * angle[finite]) / weight[finite].sum()) if finite.any() else 1.0
-    return area_stretch, angle_stretch
+    from . import _chart_kernels
+
+    area, angle, counted = _chart_kernels.stretch(np.ascontiguousarray(positions, dtype=np.float64), np.ascontiguousarray(faces, dtype=np.int64),
+                                                  np.ascontiguousarray(uvs, dtype=np.float64))
+    return (float(area), float(angle)) if counted else (1.0, 1.0)
 
 
 def seam_length(positions, faces, corner_uvs, *, weld=None) -> float:
@@ -727,26 +694,12 @@ def seam_length(positions, faces, corner_uvs, *, weld=None) -> float:
     area = _face_areas(p[faces]).sum()
     if not area > 0:
         return 0.0
-    # half-edges (a, b) with a < b, and the UVs at a and at b as the face sees them
-    start, end = welded, np.roll(welded, -1, axis=1)
-    uv_start, uv_end = corner_uvs, np.roll(corner_uvs, -1, axis=1)
-    swap = start > end
-    a, b = np.where(swap, end, start).reshape(-1), np.where(swap, start, end).reshape(-1)
-    uv_a = np.where(swap[..., None], uv_end, uv_start).reshape(-1, 2)
-    uv_b = np.where(swap[..., None], uv_start, uv_end).reshape(-1, 2)
-    stride = int(weld.max()) + 1
-    edges, edge_of, count = np.unique(a * stride + b, return_inverse=True, return_counts=True)
-    edge_of = edge_of.reshape(-1)
-    one = np.empty(len(edges), dtype=np.int64)
-    one[edge_of] = np.arange(len(edge_of))  # a half-edge of every edge, to compare the others with
-    uvs = np.concatenate([uv_a, uv_b], axis=1)
-    differs = np.bincount(edge_of, weights=(uvs != uvs[one[edge_of]]).any(axis=1), minlength=len(edges)) > 0
-    seam = differs & (count >= 2)
-    # an input vertex at each welded id, for the edge's end points
-    vertex = np.empty(stride, dtype=np.int64)
-    vertex[weld] = np.arange(len(weld))
-    ends = edges[seam]
-    length = np.linalg.norm(p[vertex[ends % stride]] - p[vertex[ends // stride]], axis=1).sum()
+    from . import _chart_kernels
+
+    # one point per welded id, and the edges' UVs compared as the faces see them
+    points = np.empty((int(weld.max()) + 1, 3))
+    points[weld] = p
+    length = _chart_kernels.seam_sum(points, np.ascontiguousarray(welded), np.ascontiguousarray(corner_uvs))
     return float(length / math.sqrt(area))
 
 
