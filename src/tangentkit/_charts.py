@@ -17,6 +17,9 @@ from . import _chart_kernels as kernels
 # cosine below which a face, although within its chart's cone, is too tilted for a planar map to keep it
 # far from folding over (it becomes a chart of its own)
 _MIN_PLANAR_COSINE = 0.05
+# a chart whose every face normal is this close to its axis (0.8 degrees) is flat: its projection is its
+# conformal map, and the relaxation leaves it out
+_FLAT_COSINE = 0.9999
 # charts of fewer faces are merged into a neighbour when its plane takes them
 _SMALL_CHART = 8
 
@@ -36,6 +39,9 @@ class ChartLayout:
     face_charts : (m,) int64
         Chart of every face.
     charts : int
+    outline : (m, 3) bool
+        Edge k of each face (corner k to k + 1) lies on its chart's outline: no face of the same chart
+        across it (a border, a seam, a non-manifold or misoriented edge).
     """
 
     vertex_map: np.ndarray
@@ -43,6 +49,7 @@ class ChartLayout:
     uvs: np.ndarray
     face_charts: np.ndarray
     charts: int
+    outline: np.ndarray
 
 
 def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compactness: float = 0.002,
@@ -132,7 +139,15 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
     map_faces = corner_map.reshape(m, 3)
     uvs = _planar(map_positions, axes[map_chart])
     if conformal:
-        uvs = _conformal(map_positions, map_faces, uvs, map_chart, chart, count, int(lscm_iterations))
+        # a flat chart's projection is already conformal: relax only the charts with a face off their plane
+        curved = np.zeros(count, dtype=bool)
+        curved[chart[np.einsum("mj,mj->m", normals, axes[chart]) < _FLAT_COSINE]] = True
+        if curved.any():
+            faces_in = np.flatnonzero(curved[chart])
+            used, local = np.unique(map_faces[faces_in], return_inverse=True)
+            relaxed = _conformal(map_positions[used], local.reshape(-1, 3), uvs[used], map_chart[used], chart[faces_in], count,
+                                 int(lscm_iterations))
+            uvs[used] = relaxed
     out_map = np.empty(len(out_keys), dtype=np.int64)
     out_map[corner_out.reshape(-1)] = corner_map.reshape(-1)
     return ChartLayout(
@@ -141,6 +156,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
         uvs=uvs[out_map],
         face_charts=chart,
         charts=int(count),
+        outline=(adjacency < 0) | (chart[np.maximum(adjacency, 0)] != chart[:, None]),
     )
 
 
@@ -163,8 +179,14 @@ def _representatives(weld, welded_ids):
 
 def _weld(positions) -> np.ndarray:
     """Welded id of every vertex: vertices with the same position share one."""
-    _, inverse = np.unique(positions, axis=0, return_inverse=True)
-    return inverse.reshape(-1).astype(np.int64)
+    # rows sorted lexicographically and numbered by run: what np.unique(axis=0) gives, several times faster
+    positions = np.asarray(positions)
+    weld = np.zeros(len(positions), dtype=np.int64)
+    if len(positions):
+        order = np.lexsort(positions.T[::-1])
+        ordered = positions[order]
+        weld[order] = np.concatenate([[0], np.cumsum((ordered[1:] != ordered[:-1]).any(axis=1))])
+    return weld
 
 
 def _adjacency(welded_faces) -> np.ndarray:

@@ -50,38 +50,43 @@ class Packed:
 class _Charts:
     """The charts of a layout, turned to their smallest boxes, ready to be packed at any density."""
 
-    def __init__(self, uvs, faces, face_charts, count, rotate):
+    def __init__(self, uvs, faces, face_charts, count, rotate, outline=None):
         self.faces = np.ascontiguousarray(faces, dtype=np.int64)
         self.face_charts = np.ascontiguousarray(face_charts, dtype=np.int64)
         self.count = int(count)
         self.rotate = bool(rotate)
+        uvs = np.asarray(uvs, dtype=np.float64)
         vertex_chart = np.zeros(len(uvs), dtype=np.int64)
         vertex_chart[self.faces.reshape(-1)] = np.repeat(self.face_charts, 3)
         self.vertex_chart = vertex_chart
-        uvs = np.asarray(uvs, dtype=np.float64)
-        order = np.lexsort((uvs[:, 1], uvs[:, 0], vertex_chart))
-        self.order = order
-        self.starts = np.searchsorted(vertex_chart[order], np.arange(self.count + 1)).astype(np.int64)
-        if rotate:
-            angles = kernels.box_angles(uvs, order, self.starts)
-            cos, sin = np.cos(angles)[vertex_chart], np.sin(angles)[vertex_chart]
-            uvs = np.stack([cos * uvs[:, 0] - sin * uvs[:, 1], sin * uvs[:, 0] + cos * uvs[:, 1]], axis=1)
-        self.uvs = np.ascontiguousarray(uvs)
-        t = self.uvs[self.faces]
+        t = uvs[self.faces]
         d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
         signed = 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
         self.area = float(np.abs(signed).sum())
-        # a chart's extent in any texel column is reached on its outline: the edges of one face only (each
-        # interior edge has a face on either side), and every edge of a face that is flat or turned over in
-        # UV (where the rule that the neighbours cover both sides would not hold)
-        edges = np.stack([self.faces, np.roll(self.faces, -1, axis=1)], axis=2).reshape(-1, 2)
-        keys = np.sort(edges, axis=1)
-        _, inverse, counts = np.unique(keys[:, 0] * len(uvs) + keys[:, 1], return_inverse=True, return_counts=True)
-        keep = (counts[inverse.reshape(-1)] != 2) | np.repeat(~(signed > 1e-12 * max(self.area, 1e-300)), 3)
-        self.edges = np.ascontiguousarray(edges[keep])
+        # a chart's extent in any texel column, and its convex hull, are reached on its outline: the edges
+        # with no face of the chart across (``outline``, else the edges of one face only), and every edge of
+        # a face that is flat or turned over in UV (where neighbours need not cover both sides)
+        if outline is None:
+            edges = np.stack([self.faces, np.roll(self.faces, -1, axis=1)], axis=2).reshape(-1, 2)
+            keys = np.sort(edges, axis=1)
+            _, inverse, counts = np.unique(keys[:, 0] * len(uvs) + keys[:, 1], return_inverse=True, return_counts=True)
+            outline = (counts[inverse.reshape(-1)] != 2).reshape(-1, 3)
+        keep = (np.asarray(outline, dtype=bool) | ~(signed > 1e-12 * max(self.area, 1e-300))[:, None]).reshape(-1)
+        starts = self.faces.reshape(-1)[keep]
+        ends = np.roll(self.faces, -1, axis=1).reshape(-1)[keep]
+        self.edges = np.ascontiguousarray(np.stack([starts, ends], axis=1))
         self.edge_charts = np.ascontiguousarray(np.repeat(self.face_charts, 3)[keep])
+        rim = np.unique(starts)  # every vertex of the outline: the hull's and the box's candidates
+        rim_chart = vertex_chart[rim]
+        order = rim[np.lexsort((uvs[rim, 1], uvs[rim, 0], rim_chart))]
+        bounds = np.searchsorted(vertex_chart[order], np.arange(self.count + 1)).astype(np.int64)
+        if rotate:
+            angles = kernels.box_angles(uvs, order, bounds)
+            cos, sin = np.cos(angles)[vertex_chart], np.sin(angles)[vertex_chart]
+            uvs = np.stack([cos * uvs[:, 0] - sin * uvs[:, 1], sin * uvs[:, 0] + cos * uvs[:, 1]], axis=1)
+        self.uvs = np.ascontiguousarray(uvs)
         sorted_uvs = self.uvs[order]
-        cut = self.starts[:-1]
+        cut = bounds[:-1]
         self.low = np.minimum.reduceat(sorted_uvs, cut, axis=0) if len(order) else np.zeros((0, 2))
         self.high = np.maximum.reduceat(sorted_uvs, cut, axis=0) if len(order) else np.zeros((0, 2))
 
@@ -134,7 +139,7 @@ class _Charts:
 
 
 def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, density=None, fill=0.6, search=8,
-         factor=1, refine=(), orders=(0, 2)) -> Packed:
+         factor=1, refine=(), orders=(0, 2), outline=None) -> Packed:
     """Pack charts (UVs in any units, each chart on its own) into one ``resolution`` x ``resolution`` atlas.
 
     ``density``: texels per UV unit to pack at, on texels (``fits`` says whether they fit). Without it, the
@@ -143,8 +148,9 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
     passes of (factor, steps), each packing on cells of that many texels at the found density times each
     step, keeping the densest that fits. At each density the charts are placed in each of ``orders``
     (see _Charts.pack) until one fits: a fit is not monotone in the density, so more orders find denser fits.
+    ``outline`` (m, 3) bool: the edges on a chart's outline, when the caller knows them (see ChartLayout).
     """
-    charts = _Charts(uvs, faces, face_charts, count, rotate)
+    charts = _Charts(uvs, faces, face_charts, count, rotate, outline)
 
     def attempt(value, on):
         lowest = None

@@ -34,8 +34,12 @@ __all__ = ["unwrap", "UnwrapResult", "PRESETS", "seam_length", "check_atlas_size
 # conformal relaxation per chart (balanced) the stretch is close to xatlas's, planar (fast) is a projection.
 PRESETS = {
     "quality": ((None, {"xatlas": {}, "fill": 0.72, "search": 8}),),
-    "balanced": ((None, {"charts": {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 400}, "fill": 0.6, "search": 8}),),
-    "fast": ((None, {"charts": {"cone_degrees": 60.0, "conformal": False}, "fill": 0.6, "search": 6, "cells": 4}),),
+    "balanced": (
+        (30_000, {"charts": {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 400}, "fill": 0.6, "search": 6, "cells": 4}),
+        (None, {"charts": {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 400}, "fill": 0.6, "search": 6, "cells": 4,
+                "refine": ((2, (1.0, 1.02, 1.04)), (1, (1.02, 1.04)))}),
+    ),
+    "fast": ((None, {"charts": {"cone_degrees": 60.0, "conformal": False}, "fill": 0.6, "search": 4, "cells": 4}),),
 }
 
 # the largest atlas side: xatlas packs on bitmaps of the whole atlas and of every chart at its size, and a
@@ -248,8 +252,9 @@ def unwrap(
         positions32 = unit.astype(np.float32)
         good = np.flatnonzero(~degenerate)
         surface = _face_areas(unit[mesh.faces[good]]).sum() if good.size else 0.0
-        _, weld = np.unique(unit, axis=0, return_inverse=True)  # one id per position: charts and seams
-        geometry = _Units(unit, scale, weld.reshape(-1).astype(np.int64))
+        from ._charts import _weld
+
+        geometry = _Units(unit, scale, _weld(unit))  # one id per position: charts and seams
         if good.size == 0 or surface <= 0.0:
             bar.update(3)
             return _finish(mesh, geometry, np.empty(0, np.int64), np.zeros((0, 2)), np.zeros((0, 3), np.int64), good, degenerate, 0, options, started)
@@ -592,7 +597,8 @@ def _pack_own(layout, corners, resolution, padding, rotate, user_density, tier, 
     uvs = (layout.uvs * factor[vertex_chart, None]).astype(np.float32).astype(np.float64)
     packed = _pack.pack(uvs, layout.faces, layout.face_charts, layout.charts, resolution, padding, rotate=rotate,
                         density=user_density, fill=tier["fill"], search=tier["search"],
-                        factor=min(tier.get("cells", 1), _coarse_factor(resolution)), refine=tier.get("refine", ()))
+                        factor=min(tier.get("cells", 1), _coarse_factor(resolution)), refine=tier.get("refine", ()),
+                        outline=layout.outline)
     if packed.fits:
         return packed.texels
     if user_density is None:
@@ -688,7 +694,9 @@ def seam_length(positions, faces, corner_uvs, *, weld=None) -> float:
     extent = float((high - low).max()) or 1.0
     p = (positions - (low + high) / 2) / extent
     if weld is None:
-        _, weld = np.unique(p, axis=0, return_inverse=True)
+        from ._charts import _weld
+
+        weld = _weld(p)
     weld = np.asarray(weld, dtype=np.int64).reshape(-1)
     welded = weld[faces]
     area = _face_areas(p[faces]).sum()
