@@ -809,3 +809,75 @@ def test_cli_degenerate_faces_are_one_clean_warning_line(tmp_path):
     done = run_cli(tmp_path / "in.obj", "-o", tmp_path / "out.obj", "--resolution", 64, "--padding", 1, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert done.stderr == "tangentkit unwrap: warning: 1 degenerate faces (zero area or a repeated vertex): not parametrized, collapsed onto one UV point\n"
+
+
+# ----------------------------------------------------------------------------------------------------
+# tangentkit's packer (balanced and fast)
+
+
+def _own_layout(mesh, conformal=False):
+    from tangentkit import _charts, unwrapping
+
+    _, _, unit = unwrapping._unit_positions(mesh.positions, mesh.faces)
+    return _charts.chart_mesh(unit, mesh.faces, cone_degrees=60.0, conformal=conformal)
+
+
+@pytest.mark.parametrize(("resolution", "padding", "factor", "rotate"), [(256, 2, 1, True), (301, 3, 1, False), (1030, 4, 4, True), (600, 3, 2, True), (128, 0, 1, True)])
+def test_packer_keeps_the_padding_texel_by_texel_on_cells_too(messy_mesh, resolution, padding, factor, rotate):
+    from tangentkit import _pack
+
+    layout = _own_layout(messy_mesh)
+    packed = _pack.pack(layout.uvs, layout.faces, layout.face_charts, layout.charts, resolution, padding, rotate=rotate,
+                        factor=factor, search=3, outline=layout.outline)
+    assert packed.fits
+    uvs = packed.texels / resolution
+    packed_mesh = Mesh(messy_mesh.positions[layout.vertex_map], layout.faces, uvs=uvs)
+    assert packed_mesh.uvs.min() >= 0.0 and packed_mesh.uvs.max() <= 1.0
+    masks = chart_coverage(packed_mesh, layout.face_charts, resolution)
+    assert len(masks) == layout.charts
+    # the charts' grown texels never meet, and the pack is tight enough that one more texel would
+    assert shared_texels(masks, padding) == 0
+    assert shared_texels(masks, padding + 1 + factor) > 0
+
+
+def test_packer_moves_charts_rigidly_at_one_density(blob_mesh):
+    from tangentkit import _pack
+
+    layout = _own_layout(blob_mesh, conformal=True)
+    packed = _pack.pack(layout.uvs, layout.faces, layout.face_charts, layout.charts, 512, 2, search=3, outline=layout.outline)
+    # every edge keeps its length times the density (turns and quarter turns are isometries), and no
+    # triangle is mirrored (the signed UV areas keep their sign)
+    edges = np.stack([layout.faces, np.roll(layout.faces, -1, axis=1)], axis=2).reshape(-1, 2)
+    before = np.linalg.norm(layout.uvs[edges[:, 0]] - layout.uvs[edges[:, 1]], axis=1)
+    after = np.linalg.norm(packed.texels[edges[:, 0]] - packed.texels[edges[:, 1]], axis=1)
+    np.testing.assert_allclose(after, before * packed.density, rtol=1e-9, atol=1e-9)
+
+    def signed(uv):
+        t = uv[layout.faces]
+        d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+        return d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+
+    assert (np.sign(signed(layout.uvs)) == np.sign(signed(packed.texels))).all()
+
+
+def test_packer_turns_a_chart_to_its_smallest_box_and_puts_four_squares_in_two_rows():
+    from tangentkit import _pack
+
+    # four unit squares, each tilted by its own angle in UV: turned back to the axes, they tile 2 x 2
+    faces, uvs, charts = [], [], []
+    for k, angle in enumerate((0.0, 0.3, 0.7, 1.2)):
+        c, s = np.cos(angle), np.sin(angle)
+        corners = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]) @ np.array([[c, s], [-s, c]]) + 5.0 * k
+        uvs.append(corners)
+        faces += [[4 * k, 4 * k + 1, 4 * k + 2], [4 * k, 4 * k + 2, 4 * k + 3]]
+        charts += [k, k]
+    uvs, faces, charts = np.concatenate(uvs), np.array(faces), np.array(charts)
+    packed = _pack.pack(uvs, faces, charts, 4, 256, 2, search=12)
+    t = packed.texels[faces] / 256
+    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    utilization = 0.5 * np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]).sum()
+    # in two rows of two each square can be nearly half the atlas wide: (256 - 2 * 2 - a few) / 2 / 256 each side
+    assert utilization > 0.9
+    # and every square's sides lie on the axes
+    sides = packed.texels[faces[::2, 1]] - packed.texels[faces[::2, 0]]
+    assert np.all(np.min(np.abs(sides), axis=1) < 1e-9 * np.max(np.abs(sides), axis=1) + 1e-9)

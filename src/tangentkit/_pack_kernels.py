@@ -208,15 +208,16 @@ def skyline(sequence, widths, heights, col_start, row_start, col_lo, col_hi, row
             for e in range(width):
                 peak_top = max(peak_top, top[e])
                 low_bottom = min(low_bottom, bottom[e])
-            # the chart cannot rest lower than the window's highest sky minus its deepest bottom: try
-            # the places in order of that bound, so that a low top is found early and the rest is skipped
+            # the chart cannot rest lower than the window's highest sky minus its deepest bottom: places
+            # whose bound already ends higher than the best so far are skipped
             positions = span - width + 1
             _window_max(sky, width, window)
-            bound = window[:positions] - (bottom[:width].max())
-            for i in np.argsort(bound, kind="mergesort"):
-                if max(bound[i], 0) + peak_top >= best_peak:
-                    break
-                x = i
+            deepest = 0
+            for e in range(width):
+                deepest = max(deepest, bottom[e])
+            for x in range(positions):
+                if max(window[x] - deepest, 0) + peak_top >= best_peak:
+                    continue
                 y = 0
                 stop = False
                 for e in range(width):
