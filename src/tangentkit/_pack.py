@@ -63,6 +63,7 @@ class _Charts:
         d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
         signed = 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
         self.area = float(np.abs(signed).sum())
+        self.chart_area = np.bincount(self.face_charts, np.abs(signed), minlength=self.count)
         # a chart's extent in any texel column, and its convex hull, are reached on its outline: the edges
         # with no face of the chart across (``outline``, else the edges of one face only), and every edge of
         # a face that is flat or turned over in UV (where neighbours need not cover both sides)
@@ -115,8 +116,10 @@ class _Charts:
             sequence = np.lexsort((-shorter, -longer))
         elif order == 1:  # the larger box first
             sequence = np.argsort(-(widths * heights), kind="stable")
-        else:  # the shorter side first, then the longer
+        elif order == 2:  # the shorter side first, then the longer
             sequence = np.lexsort((-longer, -shorter))
+        else:  # the larger chart (its own area) first
+            sequence = np.argsort(-self.chart_area, kind="stable")
         placed = np.zeros((self.count, 3), dtype=np.int64)
         span = cells + 2 * cell_padding
         height = kernels.skyline(sequence.astype(np.int64), widths, heights, col_start, row_start, col_lo, col_hi, row_lo, row_hi,
@@ -139,7 +142,7 @@ class _Charts:
 
 
 def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, density=None, fill=0.6, search=8,
-         factor=1, refine=(), orders=(0, 2), outline=None) -> Packed:
+         factor=1, refine=(), orders=(0, 2), polish=(), outline=None) -> Packed:
     """Pack charts (UVs in any units, each chart on its own) into one ``resolution`` x ``resolution`` atlas.
 
     ``density``: texels per UV unit to pack at, on texels (``fits`` says whether they fit). Without it, the
@@ -148,7 +151,8 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
     passes of (factor, steps), each packing on cells of that many texels at the found density times each
     step, keeping the densest that fits. At each density the charts are placed in each of ``orders``
     (see _Charts.pack) until one fits: a fit is not monotone in the density, so more orders find denser fits.
-    ``outline`` (m, 3) bool: the edges on a chart's outline, when the caller knows them (see ChartLayout).
+    ``polish``: after the search, factors of the found density tried once more (with every order of
+    0-3), since a denser fit can follow a failed one. ``outline`` (m, 3) bool: the edges on a chart's outline, when the caller knows them (see ChartLayout).
     """
     charts = _Charts(uvs, faces, face_charts, count, rotate, outline)
 
@@ -197,6 +201,15 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
             best = (value, placement, ratio)
         else:
             too_large = value if too_large is None else min(too_large, value)
+    for step in polish:
+        value = best[0] * step
+        if too_large is not None and value >= too_large * 1.04:
+            break
+        for order in (0, 1, 2, 3):
+            ratio, placement = charts.pack(value, resolution, padding, order, factor)
+            if ratio <= 1.0:
+                best = (value, placement, ratio)
+                break
     found, final = best[0], best[1]
     chosen = found
     for on, steps in refine:

@@ -25,21 +25,25 @@ from .mesh import Mesh
 __all__ = ["unwrap", "UnwrapResult", "PRESETS", "seam_length", "check_atlas_size", "LARGEST_RESOLUTION", "LARGEST_PADDING"]
 
 # Per preset, tiers by face count (the first tier whose bound covers the mesh; None: any): how the charts are
-# made ("charts": tangentkit's own region growing, see _charts.chart_mesh, with its options; "xatlas": xatlas's
-# ChartOptions fields), the first density as a fraction of the density at which the surface would fill the
-# whole atlas, how many extra packs search for a larger density, and optionally a refinement on finer cells.
-# Chosen by measurement (benchmarks/unwrap.py, issue 13): normal cones of 66 degrees (Blender's smart UV
-# project's default angle limit) give fewer and shorter seams than xatlas's default charts on every benchmark
-# mesh (Suzanne 16k: 10.5 against 15.2, in units of sqrt(area)) for a small part of xatlas's time; with a
-# conformal relaxation per chart (balanced) the stretch is close to xatlas's, planar (fast) is a projection.
+# made ("charts": tangentkit's own region growing, see _charts.chart_mesh, with its options, packed by
+# _pack; "xatlas": xatlas's ChartOptions fields, packed by xatlas), the first density as a fraction of the
+# density at which the surface would fill the whole atlas, how many extra packs search for a larger density,
+# and for _pack: the cell size of the search ("cells", texels), the chart orders tried at each density,
+# the densities tried after the search ("polish", factors of the found one) and optionally a refinement on
+# finer cells. Chosen by measurement (benchmarks/unwrap.py, issue 13): normal cones of 60 degrees give
+# fewer and shorter seams than xatlas's default charts on every benchmark mesh for a small part of its time;
+# with a conformal relaxation per chart (balanced) the stretch is close to xatlas's, planar (fast) is a
+# projection.
+_BALANCED_CHARTS = {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 400}
+_BALANCED_PACK = {"fill": 0.6, "search": 6, "cells": 4, "orders": (0, 2, 1, 3), "polish": (1.01, 1.02, 1.03, 1.05)}
 PRESETS = {
     "quality": ((None, {"xatlas": {}, "fill": 0.72, "search": 8}),),
     "balanced": (
-        (30_000, {"charts": {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 400}, "fill": 0.6, "search": 6, "cells": 4}),
-        (None, {"charts": {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 400}, "fill": 0.6, "search": 6, "cells": 4,
-                "refine": ((2, (1.0, 1.02, 1.04)), (1, (1.02, 1.04)))}),
+        (30_000, {"charts": _BALANCED_CHARTS, **_BALANCED_PACK}),
+        (None, {"charts": _BALANCED_CHARTS, **_BALANCED_PACK, "refine": ((2, (1.0, 1.02, 1.04)), (1, (1.02, 1.04)))}),
     ),
-    "fast": ((None, {"charts": {"cone_degrees": 60.0, "conformal": False}, "fill": 0.6, "search": 4, "cells": 4}),),
+    "fast": ((None, {"charts": {"cone_degrees": 60.0, "conformal": False}, "fill": 0.6, "search": 4, "cells": 4, "orders": (0, 2),
+                     "polish": (1.02, 1.04)}),),
 }
 
 # the largest atlas side: xatlas packs on bitmaps of the whole atlas and of every chart at its size, and a
@@ -144,25 +148,27 @@ def unwrap(
     texels_per_unit : float, optional
         Texel density in texels per mesh unit of length. Default: the largest density (within a few
         percent) at which all charts fit into the atlas. A density that does not fit is an error.
-        The result's average density can differ by a few percent (xatlas rounds charts to texels).
+        The result's average density can differ by a few percent (xatlas rounds charts to texels; tangentkit's
+        packer keeps it exactly).
     max_chart_area : float, optional
         Largest chart, as a fraction of the mesh's surface area (0, 1]. Default: the preset's (no limit).
     max_boundary_length : float, optional
         Longest chart boundary, in units of the square root of the mesh's surface area. Default: the
         preset's (no limit).
     rotate : bool
-        Let xatlas rotate charts, to their convex hull's axis and for a tighter pack.
+        Let the packer turn charts: tangentkit's to their smallest box and by quarter turns, xatlas's to
+        their convex hull's axis and for a tighter pack.
     keep_uvs : bool
         Use the mesh's UVs as the charts (each UV-connected piece is one chart, kept in shape) and only
         pack them anew: overlapping or mirrored UVs become unique.
     preset : {"balanced", "quality", "fast"}
-        How the charts are made and how hard the packing searches for a larger density (see ``PRESETS``).
-        ``"balanced"``: tangentkit's own charts (see Notes), normal cones of 60 degrees, each chart relaxed
-        to a conformal map, up to 4 extra packs (8 above 30k faces, and 8 more on 2- and 1-texel cells).
-        ``"fast"``: the same charts mapped by projection onto their plane, one extra pack.
-        ``"quality"``: xatlas's default chart options on the whole mesh and up to 8 extra packs.
+        How the charts are made and packed (see ``PRESETS``). ``"balanced"``: tangentkit's own charts (see
+        Notes), normal cones of 60 degrees, each curved chart relaxed to a conformal map, packed by
+        tangentkit's packer (see Notes) with a search of about 20 packs. ``"fast"``: the same charts mapped
+        by projection onto their plane, a search of about 10 packs. ``"quality"``: xatlas's default chart
+        options on the whole mesh, packed by xatlas with up to 8 extra packs.
         Measured in benchmarks/unwrap.py: balanced and fast have shorter seams than xatlas's defaults on
-        every benchmark mesh, in a fraction of their time on 10k triangles and more.
+        every benchmark mesh, in a fraction of their time.
     progress : bool
         Show a phase bar on stderr.
 
@@ -186,16 +192,23 @@ def unwrap(
     Given a resolution but no density, xatlas estimates a density and lets its atlas grow past the
     resolution (padding then shrinks when it is scaled down). ``unwrap`` always packs into exactly
     ``resolution`` x ``resolution``: it packs the charts once at a density estimated from the surface area
-    (the preset's ``fill * resolution / sqrt(area)``), packs them again (charts kept, which is cheap next
-    to computing them) smaller until they fit and, per the preset, larger while they still fit.
-    Utilization is therefore about the square of the final fill and is limited by the longest chart,
-    which must fit across the atlas. Without ``texels_per_unit`` these packs run on cells of 4 (or 2)
-    texels when that leaves at least 256 cells per side, with ``ceil(padding / cell)`` cells of padding:
-    a chart touching a texel touches its cell, so the padding holds texel by texel, and a pack costs ~10x
-    less; charts then sit on whole cells, and the padding is rounded up to whole cells. Above 30k faces,
-    ``balanced`` then tries a few slightly denser packs on 2-texel and 1-texel cells and keeps the densest
-    that fits. Packs leave out xatlas's bilinear ring: its chart raster already holds every texel a
-    triangle touches.
+    (the preset's ``fill * resolution / sqrt(area)``), packs them again (charts kept) smaller until they fit
+    and, per the preset, larger while they still fit. Utilization is therefore about the square of the
+    final fill and is limited by the longest chart, which must fit across the atlas.
+
+    tangentkit's packer (``"balanced"``, ``"fast"``): every chart is scaled so that its UV area is its
+    surface area (one density for all), turned so that its convex hull's smallest box lies on the axes,
+    and described per texel column by the range of rows its triangles touch (and per row by the range of
+    columns), grown by ``padding`` in the 8 directions. Charts, longest first, go on a skyline as wide as the
+    atlas (the padding may hang over its border), each in the quarter turn and place where its top ends
+    lowest. A grown column is one solid range, so no two charts' grown texels meet: the padding holds texel
+    by texel. Without ``texels_per_unit`` the search packs on cells of 4 texels (every cell holding a
+    touched texel is taken; ``ceil(padding / 4)`` cells of padding), which costs ~16x less; above 30k
+    faces ``balanced`` then tries slightly denser packs on 2- and 1-texel cells. A chart's holes and the
+    room under another chart's overhang stay empty (xatlas's packer, on bitmaps, fills them), which costs
+    utilization on ring-shaped charts. xatlas packs ``quality`` and ``keep_uvs``: without a density, its
+    packs run on cells of 4 (or 2) texels when that leaves at least 256 cells per side; packs leave out
+    xatlas's bilinear ring: its chart raster already holds every texel a triangle touches.
 
     tangentkit's charts (``"balanced"``, ``"fast"``; xatlas's are used with ``keep_uvs``,
     ``max_chart_area`` or ``max_boundary_length``, which are xatlas's options): charts grow from the
@@ -206,14 +219,14 @@ def unwrap(
     therefore runs where the surface turns: along sharp edges and high curvature, never across a flat or
     smoothly curved region for any other reason. Each chart is projected onto the plane of its mean
     normal (flip-free: every face's normal has a positive component along it; a face that would not
-    becomes a chart of its own) and, for ``"balanced"``, relaxed towards its least-squares conformal map
-    with two vertices pinned; a chart whose relaxed map would fold keeps its projection. xatlas then only
-    packs the charts (kept in shape, scaled to one density; its packer rounds each chart's extent to
-    whole cells, which can stretch a chart along one axis by a cell).
+    becomes a chart of its own) and, for ``"balanced"``, unless flat (every normal within 0.8 degrees of its
+    axis), relaxed towards its least-squares conformal map with two vertices pinned; a chart whose relaxed
+    map would fold keeps its projection.
 
     Vertices are split only where a new seam runs: output vertices are (input vertex, chart) pairs.
     Tangents are dropped (they depend on the UVs); vertices not used by any face are dropped.
-    xatlas does not orient charts consistently: some charts are mirrored (MikkTSpace gives w = -1 there).
+    xatlas does not orient charts consistently: some of its charts are mirrored (MikkTSpace gives w = -1
+    there); tangentkit's charts are never mirrored.
 
     Degenerate faces (a repeated vertex, or zero area relative to the mesh's size) are not parametrized:
     each of their corners becomes its own vertex and all three sit on one UV point, the UV of a chart
@@ -268,10 +281,13 @@ def unwrap(
         if own:
             from . import _charts
 
-            layout = _charts.chart_mesh(unit, faces, weld=geometry.weld, **own)
+            # on float32-rounded positions, as xatlas gets them: the last bits of unwrap's units differ between
+            # a mesh and the same mesh scaled by 1e300, and the conformal relaxation's stopping test (and so the
+            # packer's discrete choices) would amplify them
+            layout = _charts.chart_mesh(positions32.astype(np.float64), faces, weld=geometry.weld, **own)
             bar.update(1)
             bar.set_postfix_str("pack")
-            texels = _pack_own(layout, unit[faces], resolution, padding, rotate, user_density, tier, texels_per_unit)
+            texels = _pack_own(layout, positions32.astype(np.float64)[faces], resolution, padding, rotate, user_density, tier, texels_per_unit)
             bar.update(1)
             bar.set_postfix_str("attributes")
             uv = texels / resolution
@@ -598,7 +614,7 @@ def _pack_own(layout, corners, resolution, padding, rotate, user_density, tier, 
     packed = _pack.pack(uvs, layout.faces, layout.face_charts, layout.charts, resolution, padding, rotate=rotate,
                         density=user_density, fill=tier["fill"], search=tier["search"],
                         factor=min(tier.get("cells", 1), _coarse_factor(resolution)), refine=tier.get("refine", ()),
-                        outline=layout.outline)
+                        orders=tier.get("orders", (0, 2)), polish=tier.get("polish", ()), outline=layout.outline)
     if packed.fits:
         return packed.texels
     if user_density is None:
