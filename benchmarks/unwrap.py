@@ -292,17 +292,18 @@ def main() -> None:
             )
         table = dict(rows)
         default, fast = table["unwrap balanced"], table["unwrap fast"]
-        balanced_ok = default["seam"] <= 1.1 * base["seam"] and default["utilization"] >= 0.95 * base["utilization"] and default["seconds"] <= 0.5 * base["seconds"]
+        # the same seam edges summed over other vertex splits differ in the last bits: 1e-9 relative is equal
+        balanced_ok = default["seam"] <= 1.1 * base["seam"] * (1 + 1e-9) and default["utilization"] >= 0.95 * base["utilization"] and default["seconds"] <= 0.5 * base["seconds"]
         like = table.get("unwrap quality")
         like_ok = None if like is None else default["utilization"] >= 0.95 * like["utilization"]
         fast_ok = None
         if "Blender packed" in table:
             peer = table["Blender packed"]
-            fast_ok = fast["seconds"] <= 3 * peer["seconds"] and fast["seam"] <= peer["seam"] and fast["utilization"] >= peer["utilization"]
+            fast_ok = fast["seconds"] <= 3 * peer["seconds"] and fast["seam"] <= peer["seam"] * (1 + 1e-9) and fast["utilization"] >= peer["utilization"]
         verdicts.append((f"{name} {mesh.n_faces}", balanced_ok, fast_ok, like_ok))
         sys.stdout.flush()
     print()
-    print("targets (issue 13, unrounded):")
+    print("targets (issue 13, unrounded; seams equal to 1e-9 relative count as equal):")
     for label, index in (("balanced: seam <= 1.1x, util >= 0.95x, time <= 0.5x of xatlas defaults", 1),
                          ("fast: time <= 3x, seam <= 1x, util >= 1x of Blender smart UV packed", 2),
                          ("balanced: util >= 0.95x of unwrap quality (xatlas's charts in exactly resolution x resolution)", 3)):
