@@ -25,21 +25,25 @@ from .mesh import Mesh
 __all__ = ["unwrap", "UnwrapResult", "PRESETS", "seam_length", "check_atlas_size", "LARGEST_RESOLUTION", "LARGEST_PADDING"]
 
 # Per preset, tiers by face count (the first tier whose bound covers the mesh; None: any): how the charts are
-# made ("charts": tangentkit's own region growing, see _charts.chart_mesh, with its options; "xatlas": xatlas's
-# ChartOptions fields), the first density as a fraction of the density at which the surface would fill the
-# whole atlas, how many extra packs search for a larger density, and optionally a refinement on finer cells.
-# Chosen by measurement (benchmarks/unwrap.py, issue 13): normal cones of 66 degrees (Blender's smart UV
-# project's default angle limit) give fewer and shorter seams than xatlas's default charts on every benchmark
-# mesh (Suzanne 16k: 10.5 against 15.2, in units of sqrt(area)) for a small part of xatlas's time; with a
-# conformal relaxation per chart (balanced) the stretch is close to xatlas's, planar (fast) is a projection.
+# made ("charts": tangentkit's own region growing, see _charts.chart_mesh, with its options, packed by
+# _pack; "xatlas": xatlas's ChartOptions fields, packed by xatlas), the first density as a fraction of the
+# density at which the surface would fill the whole atlas, how many extra packs search for a larger density,
+# and for _pack: the cell size of the search ("cells", texels), the chart orders tried at each density,
+# the densities tried after the search ("polish", factors of the found one) and optionally a refinement on
+# finer cells. Chosen by measurement (benchmarks/unwrap.py, issue 13): normal cones of 60 degrees give
+# fewer and shorter seams than xatlas's default charts on every benchmark mesh for a small part of its time;
+# with a conformal relaxation per chart (balanced) the stretch is close to xatlas's, planar (fast) is a
+# projection.
+_BALANCED_CHARTS = {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 400}
+_BALANCED_PACK = {"fill": 0.6, "search": 6, "cells": 4, "orders": (0, 2, 1, 3), "polish": (1.01, 1.02, 1.03, 1.05)}
 PRESETS = {
     "quality": ((None, {"xatlas": {}, "fill": 0.72, "search": 8}),),
     "balanced": (
-        (30_000, {"charts": {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 400}, "fill": 0.72, "search": 4}),
-        (None, {"charts": {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 400}, "fill": 0.72, "search": 8,
-                "refine": ((2, (1.01, 1.02, 1.03, 1.04)), (1, (1.02, 1.04, 1.06, 1.08)))}),
+        (30_000, {"charts": _BALANCED_CHARTS, **_BALANCED_PACK}),
+        (None, {"charts": _BALANCED_CHARTS, **_BALANCED_PACK, "refine": ((2, (1.0, 1.02, 1.04)), (1, (1.02, 1.04)))}),
     ),
-    "fast": ((None, {"charts": {"cone_degrees": 60.0, "conformal": False}, "fill": 0.7, "search": 1}),),
+    "fast": ((None, {"charts": {"cone_degrees": 60.0, "conformal": False}, "fill": 0.6, "search": 4, "cells": 4, "orders": (0, 2),
+                     "polish": (1.02, 1.04)}),),
 }
 
 # the largest atlas side: xatlas packs on bitmaps of the whole atlas and of every chart at its size, and a
@@ -144,25 +148,27 @@ def unwrap(
     texels_per_unit : float, optional
         Texel density in texels per mesh unit of length. Default: the largest density (within a few
         percent) at which all charts fit into the atlas. A density that does not fit is an error.
-        The result's average density can differ by a few percent (xatlas rounds charts to texels).
+        The result's average density can differ by a few percent (xatlas rounds charts to texels; tangentkit's
+        packer keeps it exactly).
     max_chart_area : float, optional
         Largest chart, as a fraction of the mesh's surface area (0, 1]. Default: the preset's (no limit).
     max_boundary_length : float, optional
         Longest chart boundary, in units of the square root of the mesh's surface area. Default: the
         preset's (no limit).
     rotate : bool
-        Let xatlas rotate charts, to their convex hull's axis and for a tighter pack.
+        Let the packer turn charts: tangentkit's to their smallest box and by quarter turns, xatlas's to
+        their convex hull's axis and for a tighter pack.
     keep_uvs : bool
         Use the mesh's UVs as the charts (each UV-connected piece is one chart, kept in shape) and only
         pack them anew: overlapping or mirrored UVs become unique.
     preset : {"balanced", "quality", "fast"}
-        How the charts are made and how hard the packing searches for a larger density (see ``PRESETS``).
-        ``"balanced"``: tangentkit's own charts (see Notes), normal cones of 60 degrees, each chart relaxed
-        to a conformal map, up to 4 extra packs (8 above 30k faces, and 8 more on 2- and 1-texel cells).
-        ``"fast"``: the same charts mapped by projection onto their plane, one extra pack.
-        ``"quality"``: xatlas's default chart options on the whole mesh and up to 8 extra packs.
+        How the charts are made and packed (see ``PRESETS``). ``"balanced"``: tangentkit's own charts (see
+        Notes), normal cones of 60 degrees, each curved chart relaxed to a conformal map, packed by
+        tangentkit's packer (see Notes) with a search of about 20 packs. ``"fast"``: the same charts mapped
+        by projection onto their plane, a search of about 10 packs. ``"quality"``: xatlas's default chart
+        options on the whole mesh, packed by xatlas with up to 8 extra packs.
         Measured in benchmarks/unwrap.py: balanced and fast have shorter seams than xatlas's defaults on
-        every benchmark mesh, in a fraction of their time on 10k triangles and more.
+        every benchmark mesh, in a fraction of their time.
     progress : bool
         Show a phase bar on stderr.
 
@@ -186,16 +192,23 @@ def unwrap(
     Given a resolution but no density, xatlas estimates a density and lets its atlas grow past the
     resolution (padding then shrinks when it is scaled down). ``unwrap`` always packs into exactly
     ``resolution`` x ``resolution``: it packs the charts once at a density estimated from the surface area
-    (the preset's ``fill * resolution / sqrt(area)``), packs them again (charts kept, which is cheap next
-    to computing them) smaller until they fit and, per the preset, larger while they still fit.
-    Utilization is therefore about the square of the final fill and is limited by the longest chart,
-    which must fit across the atlas. Without ``texels_per_unit`` these packs run on cells of 4 (or 2)
-    texels when that leaves at least 256 cells per side, with ``ceil(padding / cell)`` cells of padding:
-    a chart touching a texel touches its cell, so the padding holds texel by texel, and a pack costs ~10x
-    less; charts then sit on whole cells, and the padding is rounded up to whole cells. Above 30k faces,
-    ``balanced`` then tries a few slightly denser packs on 2-texel and 1-texel cells and keeps the densest
-    that fits. Packs leave out xatlas's bilinear ring: its chart raster already holds every texel a
-    triangle touches.
+    (the preset's ``fill * resolution / sqrt(area)``), packs them again (charts kept) smaller until they fit
+    and, per the preset, larger while they still fit. Utilization is therefore about the square of the
+    final fill and is limited by the longest chart, which must fit across the atlas.
+
+    tangentkit's packer (``"balanced"``, ``"fast"``): every chart is scaled so that its UV area is its
+    surface area (one density for all), turned so that its convex hull's smallest box lies on the axes,
+    and described per texel column by the range of rows its triangles touch (and per row by the range of
+    columns), grown by ``padding`` in the 8 directions. Charts, longest first, go on a skyline as wide as the
+    atlas (the padding may hang over its border), each in the quarter turn and place where its top ends
+    lowest. A grown column is one solid range, so no two charts' grown texels meet: the padding holds texel
+    by texel. Without ``texels_per_unit`` the search packs on cells of 4 texels (every cell holding a
+    touched texel is taken; ``ceil(padding / 4)`` cells of padding), which costs ~16x less; above 30k
+    faces ``balanced`` then tries slightly denser packs on 2- and 1-texel cells. A chart's holes and the
+    room under another chart's overhang stay empty (xatlas's packer, on bitmaps, fills them), which costs
+    utilization on ring-shaped charts. xatlas packs ``quality`` and ``keep_uvs``: without a density, its
+    packs run on cells of 4 (or 2) texels when that leaves at least 256 cells per side; packs leave out
+    xatlas's bilinear ring: its chart raster already holds every texel a triangle touches.
 
     tangentkit's charts (``"balanced"``, ``"fast"``; xatlas's are used with ``keep_uvs``,
     ``max_chart_area`` or ``max_boundary_length``, which are xatlas's options): charts grow from the
@@ -206,14 +219,14 @@ def unwrap(
     therefore runs where the surface turns: along sharp edges and high curvature, never across a flat or
     smoothly curved region for any other reason. Each chart is projected onto the plane of its mean
     normal (flip-free: every face's normal has a positive component along it; a face that would not
-    becomes a chart of its own) and, for ``"balanced"``, relaxed towards its least-squares conformal map
-    with two vertices pinned; a chart whose relaxed map would fold keeps its projection. xatlas then only
-    packs the charts (kept in shape, scaled to one density; its packer rounds each chart's extent to
-    whole cells, which can stretch a chart along one axis by a cell).
+    becomes a chart of its own) and, for ``"balanced"``, unless flat (every normal within 0.8 degrees of its
+    axis), relaxed towards its least-squares conformal map with two vertices pinned; a chart whose relaxed
+    map would fold keeps its projection.
 
     Vertices are split only where a new seam runs: output vertices are (input vertex, chart) pairs.
     Tangents are dropped (they depend on the UVs); vertices not used by any face are dropped.
-    xatlas does not orient charts consistently: some charts are mirrored (MikkTSpace gives w = -1 there).
+    xatlas does not orient charts consistently: some of its charts are mirrored (MikkTSpace gives w = -1
+    there); tangentkit's charts are never mirrored.
 
     Degenerate faces (a repeated vertex, or zero area relative to the mesh's size) are not parametrized:
     each of their corners becomes its own vertex and all three sit on one UV point, the UV of a chart
@@ -243,7 +256,6 @@ def unwrap(
     """
     started = time.perf_counter()
     options = _check_options(mesh, resolution, padding, texels_per_unit, max_chart_area, max_boundary_length, preset, keep_uvs)
-    import xatlas
 
     with _progress_bar(3, "unwrap", enabled=progress, unit="phase") as bar:
         degenerate = _degenerate_faces(mesh.positions, mesh.faces)
@@ -253,8 +265,9 @@ def unwrap(
         positions32 = unit.astype(np.float32)
         good = np.flatnonzero(~degenerate)
         surface = _face_areas(unit[mesh.faces[good]]).sum() if good.size else 0.0
-        _, weld = np.unique(unit, axis=0, return_inverse=True)  # one id per position: charts and seams
-        geometry = _Units(unit, scale, weld.reshape(-1).astype(np.int64))
+        from ._charts import _weld
+
+        geometry = _Units(unit, scale, _weld(unit))  # one id per position: charts and seams
         if good.size == 0 or surface <= 0.0:
             bar.update(3)
             return _finish(mesh, geometry, np.empty(0, np.int64), np.zeros((0, 2)), np.zeros((0, 3), np.int64), good, degenerate, 0, options, started)
@@ -262,34 +275,49 @@ def unwrap(
         tier = _tier(preset, good.size)
         # the user's charts (keep_uvs) and xatlas's chart limits need xatlas's charting
         own = tier.get("charts") if not keep_uvs and max_chart_area is None and max_boundary_length is None else None
+        bar.set_postfix_str("charts")
+        faces = mesh.faces[good]
+        user_density = None if texels_per_unit is None else float(texels_per_unit) * scale
+        if own:
+            from . import _charts
+
+            # on float32-rounded positions, as xatlas gets them: the last bits of unwrap's units differ between
+            # a mesh and the same mesh scaled by 1e300, and the conformal relaxation's stopping test (and so the
+            # packer's discrete choices) would amplify them
+            layout = _charts.chart_mesh(positions32.astype(np.float64), faces, weld=geometry.weld, **own)
+            bar.update(1)
+            bar.set_postfix_str("pack")
+            texels = _pack_own(layout, positions32.astype(np.float64)[faces], resolution, padding, rotate, user_density, tier, texels_per_unit)
+            bar.update(1)
+            bar.set_postfix_str("attributes")
+            uv = texels / resolution
+            vertex_chart = np.zeros(len(layout.vertex_map), dtype=np.int64)
+            vertex_chart[layout.faces.reshape(-1)] = np.repeat(layout.face_charts, 3)
+            if texels_per_unit is not None:
+                _check_density(geometry, mesh.faces, layout.vertex_map, uv, layout.faces, good, vertex_chart, resolution, texels_per_unit)
+            result = _finish(mesh, geometry, layout.vertex_map, uv, layout.faces, good, degenerate, layout.charts, options, started, vertex_chart)
+            bar.update(1)
+            return result
+
+        import xatlas
+
         chart_options = xatlas.ChartOptions()
-        for name, value in ({} if own else tier.get("xatlas", {})).items():
+        for name, value in tier.get("xatlas", {}).items():
             setattr(chart_options, name, value)
         if max_chart_area is not None:
             chart_options.max_chart_area = float(max_chart_area * surface)
         if max_boundary_length is not None:
             chart_options.max_boundary_length = float(max_boundary_length * math.sqrt(surface))
-        chart_options.use_input_mesh_uvs = bool(keep_uvs or own)
-
-        bar.set_postfix_str("charts")
+        chart_options.use_input_mesh_uvs = bool(keep_uvs)
         atlas = xatlas.Atlas()
-        faces = mesh.faces[good]
-        if own:
-            from . import _charts
-
-            layout = _charts.chart_mesh(unit, faces, weld=geometry.weld, **own)
-            vertices, piece_faces = layout.vertex_map, layout.faces
-            extra = {"uvs": np.ascontiguousarray(layout.uvs, dtype=np.float32)}
-        else:
-            vertices, piece_faces = np.unique(faces, return_inverse=True)
-            piece_faces = piece_faces.reshape(-1, 3)
-            extra = {"uvs": np.ascontiguousarray(mesh.uvs[vertices], dtype=np.float32)} if keep_uvs else {}
-            if mesh.normals is not None:
-                extra["normals"] = np.ascontiguousarray(mesh.normals[vertices], dtype=np.float32)
+        vertices, piece_faces = np.unique(faces, return_inverse=True)
+        piece_faces = piece_faces.reshape(-1, 3)
+        extra = {"uvs": np.ascontiguousarray(mesh.uvs[vertices], dtype=np.float32)} if keep_uvs else {}
+        if mesh.normals is not None:
+            extra["normals"] = np.ascontiguousarray(mesh.normals[vertices], dtype=np.float32)
         atlas.add_mesh(np.ascontiguousarray(positions32[vertices]), np.ascontiguousarray(piece_faces, dtype=np.uint32), **extra)
         pieces = [(vertices, None, np.arange(good.size))]
 
-        user_density = None if texels_per_unit is None else float(texels_per_unit) * scale
         # without a density of the user's, the packs that search for one run on the coarse grid
         grid = _Grid(resolution, padding, 1 if user_density is not None else _coarse_factor(resolution))
         fill = tier["fill"]
@@ -566,6 +594,45 @@ def _fit(xatlas, atlas, charted, positions32, grid, density, rotate, user_densit
     return final, final_charted, grid_found
 
 
+def _pack_own(layout, corners, resolution, padding, rotate, user_density, tier, user_value):
+    """Atlas texels (x right, y up) of tangentkit's charts packed by ``_pack`` into exactly resolution^2.
+
+    Each chart is first scaled so that its UV area is its surface area (``corners``: the faces' positions
+    in unwrap's units), so one density in texels per unit holds for every chart.
+    """
+    from . import _pack
+
+    uv = layout.uvs[layout.faces]
+    uv_area = np.bincount(layout.face_charts, _face_areas(uv), minlength=layout.charts)
+    surface = np.bincount(layout.face_charts, _face_areas(corners), minlength=layout.charts)
+    factor = np.sqrt(np.divide(surface, uv_area, out=np.ones_like(surface), where=uv_area > 0))
+    vertex_chart = np.zeros(len(layout.uvs), dtype=np.int64)
+    vertex_chart[layout.faces.reshape(-1)] = np.repeat(layout.face_charts, 3)
+    # rounded to float32: the packer's choices are discrete (which texels a chart touches), and the last
+    # bits of unwrap's units differ between a mesh and the same mesh scaled by 1e300; float32 hides them
+    uvs = (layout.uvs * factor[vertex_chart, None]).astype(np.float32).astype(np.float64)
+    packed = _pack.pack(uvs, layout.faces, layout.face_charts, layout.charts, resolution, padding, rotate=rotate,
+                        density=user_density, fill=tier["fill"], search=tier["search"],
+                        factor=min(tier.get("cells", 1), _coarse_factor(resolution)), refine=tier.get("refine", ()),
+                        orders=tier.get("orders", (0, 2)), polish=tier.get("polish", ()), outline=layout.outline)
+    if packed.fits:
+        return packed.texels
+    if user_density is None:
+        raise OptionError(
+            f"the {layout.charts} charts do not fit into a {resolution}x{resolution} atlas with padding {padding}; "
+            f"raise resolution or lower padding"
+        )
+    if packed.largest > resolution:
+        raise OptionError(
+            f"texels_per_unit={user_value!r} does not fit: a chart would be larger than the {resolution}x{resolution} "
+            f"atlas (it fits at {user_value * resolution / packed.largest:.4g}); lower texels_per_unit or raise resolution"
+        )
+    raise OptionError(
+        f"texels_per_unit={user_value!r} does not fit: the charts need {packed.pages} atlases of "
+        f"{resolution}x{resolution}; lower texels_per_unit or raise resolution"
+    )
+
+
 def _check_density(geometry, input_faces, corner_vertex, uv, indices, good, vertex_chart, resolution, texels_per_unit) -> None:
     """Raise if xatlas scaled a chart down to fit the atlas (it does so silently for a given density)."""
     chart = vertex_chart[indices[:, 0]]
@@ -605,41 +672,11 @@ def _degenerate_faces(positions, faces) -> np.ndarray:
 
 def _stretch(positions, faces, uvs) -> tuple[float, float]:
     """Area and angle stretch (see UnwrapResult) of the faces with positive surface and UV area."""
-    p = positions[faces]
-    t = uvs[faces]
-    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-    length = np.linalg.norm(e1, axis=1)
-    normal = np.cross(e1, e2)
-    area3 = 0.5 * np.linalg.norm(normal, axis=1)
-    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
-    det = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
-    ok = (area3 > 0) & (det != 0) & (length > 0)
-    if not ok.any():
-        return 1.0, 1.0
-    e1, e2, length, normal, area3, d1, d2, det = (x[ok] for x in (e1, e2, length, normal, area3, d1, d2, det))
-    # the surface triangle in its own plane: q1 = (|e1|, 0), q2 = (e2.x, e2.y)
-    x_axis = e1 / length[:, None]
-    y_axis = np.cross(normal, x_axis)
-    y_axis /= np.linalg.norm(y_axis, axis=1, keepdims=True)
-    q2x, q2y = np.einsum("ij,ij->i", e2, x_axis), np.einsum("ij,ij->i", e2, y_axis)
-    # J maps the surface to UV: J [q1 q2] = [d1 d2]  =>  J = D Q^-1, Q = [[|e1|, q2x], [0, q2y]]
-    a = d1[:, 0] / length
-    c = d1[:, 1] / length
-    b = (d2[:, 0] - a * q2x) / q2y
-    d = (d2[:, 1] - c * q2x) / q2y
-    frobenius = a * a + b * b + c * c + d * d
-    jdet = np.abs(a * d - b * c)
-    root = np.sqrt(np.maximum(frobenius * frobenius - 4 * jdet * jdet, 0.0))
-    s1 = np.sqrt((frobenius + root) / 2)
-    s2 = np.sqrt(np.maximum((frobenius - root) / 2, 0.0))
-    weight = area3 / area3.sum()
-    uv_area = 0.5 * np.abs(det)
-    ratio = (uv_area / area3) / (uv_area.sum() / area3.sum())
-    area_stretch = float(np.sum(weight * np.maximum(ratio, 1.0 / ratio)))
-    angle = np.where(s2 > 0, s1 / np.where(s2 > 0, s2, 1.0), np.inf)
-    finite = np.isfinite(angle)
-    angle_stretch = float(np.sum(weight[finite] * angle[finite]) / weight[finite].sum()) if finite.any() else 1.0
-    return area_stretch, angle_stretch
+    from . import _chart_kernels
+
+    area, angle, counted = _chart_kernels.stretch(np.ascontiguousarray(positions, dtype=np.float64), np.ascontiguousarray(faces, dtype=np.int64),
+                                                  np.ascontiguousarray(uvs, dtype=np.float64))
+    return (float(area), float(angle)) if counted else (1.0, 1.0)
 
 
 def seam_length(positions, faces, corner_uvs, *, weld=None) -> float:
@@ -673,32 +710,20 @@ def seam_length(positions, faces, corner_uvs, *, weld=None) -> float:
     extent = float((high - low).max()) or 1.0
     p = (positions - (low + high) / 2) / extent
     if weld is None:
-        _, weld = np.unique(p, axis=0, return_inverse=True)
+        from ._charts import _weld
+
+        weld = _weld(p)
     weld = np.asarray(weld, dtype=np.int64).reshape(-1)
     welded = weld[faces]
     area = _face_areas(p[faces]).sum()
     if not area > 0:
         return 0.0
-    # half-edges (a, b) with a < b, and the UVs at a and at b as the face sees them
-    start, end = welded, np.roll(welded, -1, axis=1)
-    uv_start, uv_end = corner_uvs, np.roll(corner_uvs, -1, axis=1)
-    swap = start > end
-    a, b = np.where(swap, end, start).reshape(-1), np.where(swap, start, end).reshape(-1)
-    uv_a = np.where(swap[..., None], uv_end, uv_start).reshape(-1, 2)
-    uv_b = np.where(swap[..., None], uv_start, uv_end).reshape(-1, 2)
-    stride = int(weld.max()) + 1
-    edges, edge_of, count = np.unique(a * stride + b, return_inverse=True, return_counts=True)
-    edge_of = edge_of.reshape(-1)
-    one = np.empty(len(edges), dtype=np.int64)
-    one[edge_of] = np.arange(len(edge_of))  # a half-edge of every edge, to compare the others with
-    uvs = np.concatenate([uv_a, uv_b], axis=1)
-    differs = np.bincount(edge_of, weights=(uvs != uvs[one[edge_of]]).any(axis=1), minlength=len(edges)) > 0
-    seam = differs & (count >= 2)
-    # an input vertex at each welded id, for the edge's end points
-    vertex = np.empty(stride, dtype=np.int64)
-    vertex[weld] = np.arange(len(weld))
-    ends = edges[seam]
-    length = np.linalg.norm(p[vertex[ends % stride]] - p[vertex[ends // stride]], axis=1).sum()
+    from . import _chart_kernels
+
+    # one point per welded id, and the edges' UVs compared as the faces see them
+    points = np.empty((int(weld.max()) + 1, 3))
+    points[weld] = p
+    length = _chart_kernels.seam_sum(points, np.ascontiguousarray(welded), np.ascontiguousarray(corner_uvs))
     return float(length / math.sqrt(area))
 
 
