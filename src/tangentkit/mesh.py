@@ -9,7 +9,50 @@ import numpy as np
 from ._errors import MeshError
 from ._validate import float_array, index_array
 
-__all__ = ["Mesh"]
+__all__ = ["Mesh", "Texture"]
+
+COLOR_SPACES = ("sRGB", "linear")
+
+
+@dataclass(frozen=True, eq=False)
+class Texture:
+    """A reference to a base-colour image, read through OpenImageIO when a map needs it.
+
+    Parameters
+    ----------
+    path : str
+        The image file (for an image embedded in a GLB: the GLB, with ``data`` holding the bytes).
+    color_space : {'sRGB', 'linear'} or None
+        How the stored values are encoded; a bake's ``color`` map keeps them in this space. None: what
+        the image file says when it is read (sRGB unless it says linear; OBJ's ``map_Kd``). glTF's
+        ``baseColorTexture`` is sRGB (the glTF rule).
+    data : bytes, optional
+        The encoded image (PNG, JPEG) when it is embedded in the mesh file.
+    mime_type : str
+        For embedded images: ``image/png`` or ``image/jpeg``.
+
+    Notes
+    -----
+    Only the reference is kept: nothing is decoded until :func:`tangentkit.io.read_texture` (the ``color``
+    map) asks, so a mesh with a texture is as cheap to load as one without.
+    """
+
+    path: str
+    color_space: str | None = None
+    data: bytes | None = field(default=None, repr=False)
+    mime_type: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.path, str) or not self.path:
+            raise MeshError(f"a texture's path must be a non-empty str, got {self.path!r:.80}")
+        if self.color_space is not None and self.color_space not in COLOR_SPACES:
+            raise MeshError(f"a texture's color_space must be one of {', '.join(COLOR_SPACES)}, got {self.color_space!r}")
+        if self.data is not None and not isinstance(self.data, bytes):
+            raise MeshError(f"a texture's data must be bytes, got {type(self.data).__name__}")
+
+    def __repr__(self) -> str:
+        where = f"embedded in {self.path}" if self.data is not None else self.path
+        return f"Texture({where!r}, {self.color_space or 'color space of the file'})"
 
 
 @dataclass(frozen=True, eq=False)
@@ -28,6 +71,17 @@ class Mesh:
         Texture coordinates, origin bottom-left, v up (see the README's conventions).
     tangents : (n, 4) float64, optional
         Vertex tangents: xyz and the bitangent sign w = +-1.
+    colors : (n, 4) float64, optional
+        Vertex colours, RGBA in [0, 1] as stored (encoded in ``color_space``); RGB input gets alpha 1.
+    color_space : {'sRGB', 'linear'}
+        The encoding of ``colors`` (PLY and OBJ colours are sRGB, glTF's COLOR_0 linear).
+    parts : (m,) int64, optional
+        Per face, the index of its part in ``part_names`` (OBJ ``o``/``g``/``usemtl``, glTF node and
+        primitive). None: the whole mesh is one part, named ``name``.
+    part_names : tuple of str
+        One name per part; required (and only allowed) with ``parts``, distinct.
+    texture : Texture, optional
+        The base-colour texture, sampled through ``uvs`` (OBJ ``map_Kd``, glTF ``baseColorTexture``).
 
     Notes
     -----
@@ -48,6 +102,11 @@ class Mesh:
     uvs: np.ndarray | None = None
     tangents: np.ndarray | None = None
     name: str = field(default="", compare=False)
+    colors: np.ndarray | None = None
+    color_space: str = "sRGB"
+    parts: np.ndarray | None = None
+    part_names: tuple = ()
+    texture: Texture | None = None
 
     def __post_init__(self) -> None:
         positions = float_array("positions", self.positions, 3)
@@ -63,14 +122,35 @@ class Mesh:
             if not np.all(np.abs(w) == 1.0):
                 bad = np.flatnonzero(np.abs(w) != 1.0)[:8].tolist()
                 raise MeshError(f"tangents w must be +1 or -1, got other values at rows {bad}")
+        if self.colors is not None:
+            values["colors"] = _colors(self.colors, n)
+        if self.color_space not in COLOR_SPACES:
+            raise MeshError(f"color_space must be one of {', '.join(COLOR_SPACES)}, got {self.color_space!r}")
+        if self.parts is not None:
+            values["parts"] = _parts(self.parts, self.part_names, faces.shape[0])
+            object.__setattr__(self, "part_names", tuple(self.part_names))
+        elif len(self.part_names):
+            raise MeshError(f"part_names need parts (one part index per face), got {len(self.part_names)} names and no parts")
+        if self.texture is not None and not isinstance(self.texture, Texture):
+            raise MeshError(f"texture must be a tangentkit.mesh.Texture, got {type(self.texture).__name__}")
         for attribute, value in values.items():
             value.setflags(write=False)
             object.__setattr__(self, attribute, value)
 
     def __repr__(self) -> str:
-        present = [name for name in ("normals", "uvs", "tangents") if getattr(self, name) is not None]
+        present = [name for name in ("normals", "uvs", "tangents", "colors") if getattr(self, name) is not None]
+        if self.parts is not None:
+            present.append(f"{len(self.part_names)} parts")
+        if self.texture is not None:
+            present.append("texture")
         name = f"{self.name!r}, " if self.name else ""
         return f"Mesh({name}{self.n_vertices} vertices, {self.n_faces} faces, {', '.join(present) or 'no normals, uvs or tangents'})"
+
+    def face_parts(self) -> tuple[np.ndarray, tuple]:
+        """Per face its part index ``(m,)`` int64 and the part names; one part named ``name`` when the mesh has no parts."""
+        if self.parts is not None:
+            return self.parts, self.part_names
+        return np.zeros(self.n_faces, dtype=np.int64), (self.name,)
 
     @property
     def n_vertices(self) -> int:
@@ -116,3 +196,36 @@ class Mesh:
     def with_normals(self) -> "Mesh":
         """This mesh if it has normals, else a copy with :meth:`vertex_normals` (the one meaning of missing normals)."""
         return self if self.normals is not None else self.replace(normals=self.vertex_normals())
+
+
+def _colors(value, n: int) -> np.ndarray:
+    """Vertex colours as (n, 4) float64 in [0, 1]; RGB gets alpha 1."""
+    array = np.asarray(value)
+    if array.ndim != 2 or array.shape[1] not in (3, 4):
+        raise MeshError(f"colors must have shape (n, 3) or (n, 4), got {array.shape}")
+    array = float_array("colors", array, array.shape[1], rows=n)
+    if array.size and (array.min() < 0.0 or array.max() > 1.0):
+        bad = np.flatnonzero(((array < 0.0) | (array > 1.0)).any(axis=1))[:8].tolist()
+        raise MeshError(f"colors must lie in [0, 1], got values outside at rows {bad}")
+    if array.shape[1] == 3:
+        array = np.column_stack([array, np.ones(n)])
+    return array
+
+
+def _parts(value, names, m: int) -> np.ndarray:
+    """Per-face part indices (m,) int64 into ``names`` (distinct strings)."""
+    if isinstance(names, str) or not all(isinstance(name, str) for name in names):
+        raise MeshError(f"part_names must be a sequence of str, got {names!r:.80}")
+    if len(set(names)) != len(names):
+        repeated = sorted({name for name in names if list(names).count(name) > 1})
+        raise MeshError(f"part_names must be distinct, got {repeated[0]!r} more than once")
+    array = np.asarray(value)
+    if array.shape != (m,):
+        raise MeshError(f"parts must have shape ({m},) (one per face), got {array.shape}")
+    if m and array.dtype.kind not in "iu":
+        raise MeshError(f"parts must be integer part indices, got {array.dtype}")
+    parts = np.ascontiguousarray(array, dtype=np.int64)
+    if m and (parts.min() < 0 or parts.max() >= len(names)):
+        bad = int(parts.min()) if parts.min() < 0 else int(parts.max())
+        raise MeshError(f"parts refer to part {bad} but there are {len(names)} part names")
+    return parts

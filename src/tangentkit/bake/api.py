@@ -29,6 +29,8 @@ MAPS = {
     "bent": "bent.BentMap",
     "thickness": "thickness.ThicknessMap",
     "curvature": "curvature.CurvatureMap",
+    "id": "id.IdMap",
+    "color": "color.ColorMap",
 }
 
 
@@ -94,7 +96,7 @@ class BakedMaps(_Coverage):
     tangents : (3m, 4) float64 or None
         The low mesh's per-corner tangents the normal-like maps were encoded with.
     front, rear : float
-        The ray extents used, in the meshes' units.
+        The ray extents used, in the meshes' units (with bake groups: the largest of the groups').
     space, y : str
     singular : int
         Samples whose tangent frame was singular.
@@ -105,6 +107,11 @@ class BakedMaps(_Coverage):
     scales : dict of str to dict
         Per map with one, the scale its 8/16-bit file uses (see :meth:`file_image`), e.g.
         ``{"height": {"H": 0.05}}``.
+    color_spaces : dict of str to str
+        Per map, ``"linear"`` or ``"sRGB"`` (the ``color`` map of an sRGB source); what its file says.
+    groups : dict of str to (float, float)
+        With bake groups, each group's ray extents (front, rear); ``"*"`` the low faces in no group.
+        Empty without groups.
     timings : dict of str to float
         Wall-clock seconds of each stage.
     """
@@ -124,15 +131,20 @@ class BakedMaps(_Coverage):
     rays: int
     scales: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    color_spaces: dict = field(default_factory=dict)
+    groups: dict = field(default_factory=dict)
 
     def summary(self) -> str:
-        """One line: size, maps, covered texels, misses, scales, time."""
+        """One line: size, maps, covered texels, misses, scales, groups, time."""
         h, w = self.mask.shape
         scales = "".join(f", {name} {key} {_number(value)}" for name, scale in self.scales.items() for key, value in scale.items())
         names = [f"{self.space}-space {name}" if name in ("normal", "bent") else name for name in self.maps]
+        names = [f"{name} ({self.color_spaces[name]})" if self.color_spaces.get(name) == "sRGB" else name for name in names]
+        grouped = [name for name in self.groups if name != "*"]
+        groups = f", {len(grouped)} bake group{'s' * (len(grouped) != 1)} ({', '.join(grouped[:6])}{', ...' * (len(grouped) > 6)})" if grouped else ""
         line = (
             f"baked {w}x{h} {', '.join(names)}: {self.texels} texels, {self.misses} missed "
-            f"({100 * self.miss_ratio:.3g}%), {self.rays} rays{scales}, {self.timings.get('total', 0.0):.2f} s"
+            f"({100 * self.miss_ratio:.3g}%), {self.rays} rays{scales}{groups}, {self.timings.get('total', 0.0):.2f} s"
         )
         if self.miss_ratio > 0.5:
             line += f"; most texels missed ({100 * self.miss_ratio:.1f}%): meshes do not overlap in space?"
@@ -170,6 +182,7 @@ def bake(
     rays: int = 64,
     max_distance: float | None = None,
     cone: float = 90.0,
+    groups: Literal["on", "off"] = "on",
     caster=None,
     threads: int | None = None,
     progress: bool = False,
@@ -188,6 +201,12 @@ def bake(
         Longest occluder distance of ``ao`` and ``bent``, in mesh units (default: unlimited).
     cone : float
         Half-angle in degrees of the cone about ``-n`` that ``thickness`` casts into (90: the hemisphere).
+    groups : {'on', 'off'}
+        Bake groups (:func:`tangentkit.bake.rays.match_groups`): low parts named ``X_low`` bake only
+        against high parts named ``X_high`` (also ``X_high_1``, ...), each group with its own Embree scene
+        and its own ray extents, the other low faces against the whole high mesh. ``'off'``: every low
+        face against the whole high mesh. Meshes without such names bake the same either way. The
+        further rays of ``ao``, ``bent`` and ``thickness`` meet the whole high mesh in both cases.
 
     Returns
     -------
@@ -214,7 +233,7 @@ def bake(
     ([0.5, 0.5, 1.0], 0.01)
     """
     from .driver import finish, layout, run
-    from .rays import HighSurface, RayModel, cast_samples, frozen
+    from .rays import GroupedRays, HighSurface, RayModel, cast_samples, frozen, match_groups
     from ..raycast import RayCaster
     from ..tangentspace import _sign_y
     from ._context import Context
@@ -240,7 +259,12 @@ def bake(
     padding = _count("padding", padding, minimum=0)
     if space not in ("tangent", "object"):
         raise OptionError(f"space must be 'tangent' or 'object', got {space!r}")
+    if groups not in ("on", "off"):
+        raise OptionError(f"groups must be 'on' or 'off', got {groups!r}")
     _sign_y(y)
+    for cls in classes:
+        if hasattr(cls, "check"):
+            cls.check(high)
     if low.uvs is None:
         raise MeshError(f"the low mesh {low.name!r} has no UVs; unwrap it first (tangentkit unwrap)".replace(" '' ", " "))
     if cage is not None:
@@ -269,6 +293,7 @@ def bake(
             tangents = corner_tangents(low.positions, low_normals, low.uvs, low.faces)
         tangents = float_array("tangents", tangents, 4, rows=3 * low.n_faces)
     surface = HighSurface.of(high)
+    matched = match_groups(high, low) if groups == "on" else None
     timings["prepare"] = time.perf_counter() - start
 
     builder = None
@@ -293,18 +318,24 @@ def bake(
     else:
         timings["build"] = 0.0
 
-    mark = time.perf_counter()
-    model = RayModel.of(low, low_normals, caster=caster, front=front, rear=rear, cage=cage)
-    timings["extents"] = time.perf_counter() - mark
-
     ctx = Context(
         low.positions, low.faces, unit_low_normals, frozen(unit_low_normals[low.faces.reshape(-1)]), tangents, caster, surface,
         space=space, y=y, options={"rays": rays, "max_distance": limit, "cone": cone},
     )
-    instances = [c(ctx) for c in classes]
+    instances = [c(ctx) for c in classes]  # before any ray: a map refuses its input here (color without colours)
 
-    def source(triangles, weights):
-        return cast_samples(model, caster, surface, triangles, weights)
+    mark = time.perf_counter()
+    if matched is None:
+        model = RayModel.of(low, low_normals, caster=caster, front=front, rear=rear, cage=cage)
+        extents, group_extents = (model.front, model.rear), {}
+
+        def source(triangles, weights):
+            return cast_samples(model, caster, surface, triangles, weights)
+    else:
+        source = GroupedRays(low, low_normals, high, surface, matched, caster=caster, front=front, rear=rear, cage=cage, threads=threads)
+        group_extents = source.extents
+        extents = tuple(max(pair[i] for pair in group_extents.values()) for i in (0, 1))
+    timings["extents"] = time.perf_counter() - mark
 
     mark = time.perf_counter()
     acc = run(lay, source, instances, threads=threads, progress=progress)
@@ -318,8 +349,9 @@ def bake(
     scales = {m.name: m.file_scale(done.images[m.name], done.padded) for m in instances if hasattr(m, "file_scale")}
     result = BakedMaps(
         maps=done.images, mask=done.mask, miss_mask=done.miss_mask, padded=done.padded, distances=done.distances,
-        tangents=tangents, front=model.front, rear=model.rear, space=space, y=y, singular=acc.singular,
+        tangents=tangents, front=extents[0], rear=extents[1], space=space, y=y, singular=acc.singular,
         fallbacks=acc.fallbacks, rays=lay.samples, scales=scales, timings=timings,
+        color_spaces={m.name: getattr(m, "color_space", "linear") for m in instances}, groups=group_extents,
     )
     _warn(lay, result)
     return result

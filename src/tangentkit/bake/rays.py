@@ -14,6 +14,7 @@ face's geometric normal is taken. Both are counted (:attr:`SampleHits.fallbacks`
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +22,7 @@ import numpy as np
 from .._errors import OptionError
 from ..mesh import Mesh
 
-__all__ = ["ray_directions", "default_ray_extents", "RayModel", "HighSurface", "SampleHits", "cast_samples"]
+__all__ = ["ray_directions", "default_ray_extents", "RayModel", "HighSurface", "SampleHits", "cast_samples", "Groups", "match_groups", "GroupedRays"]
 
 
 def _unit(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -130,18 +131,21 @@ class HighSurface:
     faces : (m, 3) int64
     normals : (n, 3) float64
         Unit vertex normals (zero rows where the mesh's normal has zero length).
+    mesh : Mesh or None
+        The high mesh itself, for maps that read more of it (parts, colours, UVs, texture).
     """
 
     positions: np.ndarray
     faces: np.ndarray
     normals: np.ndarray
+    mesh: Mesh | None = None
 
     @classmethod
     def of(cls, high: Mesh) -> "HighSurface":
         """The high mesh's surface; normals: its own, else :meth:`Mesh.vertex_normals`."""
         normals = high.normals if high.normals is not None else high.vertex_normals()
         # a Mesh's arrays are read-only float64 / int64: passed as they are (one kernel signature)
-        return cls(high.positions, high.faces, frozen(_unit(np.asarray(normals, dtype=np.float64))[0]))
+        return cls(high.positions, high.faces, frozen(_unit(np.asarray(normals, dtype=np.float64))[0]), high)
 
 
 @dataclass(frozen=True, eq=False)
@@ -240,3 +244,152 @@ def cast_samples(model: RayModel, caster, high: HighSurface, triangles: np.ndarr
         high.positions, high.normals, high.faces, lead, float(scale), hit_triangles, barycentrics, normals, found, offsets,
     )
     return SampleHits(found, hit_triangles, barycentrics, normals, offsets, rays.astype(np.float64), int(fallbacks))
+
+
+# bake groups ------------------------------------------------------------------------------------------
+
+_GROUP_NAME = re.compile(r"^(?P<group>.+)_(?P<side>high|low)(?:_\d+)?$")
+
+
+@dataclass(frozen=True, eq=False)
+class Groups:
+    """Which low faces bake against which high faces (see :func:`match_groups`).
+
+    Attributes
+    ----------
+    names : tuple of str
+        The groups ``X`` that have both ``X_high`` and ``X_low`` parts.
+    low : (m_low,) int64
+        Per low face its group's index in ``names``, -1 for faces that bake against everything.
+    high : (m_high,) int64
+        Per high face its group's index, -1 for faces outside every matched group.
+    """
+
+    names: tuple
+    low: np.ndarray
+    high: np.ndarray
+
+
+def _side_groups(mesh: Mesh, side: str) -> tuple[np.ndarray, dict]:
+    """Per face the group name of its part when the part is named ``X_<side>`` (or ``X_<side>_N``)."""
+    parts, names = mesh.face_parts()
+    keys = {}
+    for index, name in enumerate(names):
+        found = _GROUP_NAME.match(name.rsplit("/", 1)[0])  # an OBJ/glTF "object/material" part: the object
+        if found and found["side"] == side:
+            keys[index] = found["group"]
+    return parts, keys
+
+
+def match_groups(high: Mesh, low: Mesh) -> Groups | None:
+    """The bake groups of a high and a low mesh, from their part names.
+
+    A high part named ``X_high`` (or ``X_high_1``, ...) and a low part named ``X_low`` (``X_low_1``, ...)
+    form group ``X``: the low faces of group ``X`` bake against the high faces of group ``X`` only. Low
+    faces in no group bake against the whole high mesh. For an OBJ or glTF part named ``object/material``
+    the object's name is matched.
+
+    Returns
+    -------
+    Groups or None
+        None unless both meshes have parts named so (``*_high`` in the high mesh, ``*_low`` in the low):
+        then everything bakes against everything.
+
+    Raises
+    ------
+    OptionError
+        Both meshes have such names but no group has both sides, or a low group has no high part; the
+        message lists the part names seen.
+
+    Examples
+    --------
+    >>> import numpy as np, tangentkit as tk
+    >>> from tangentkit.bake.rays import match_groups
+    >>> tri = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]]
+    >>> high = tk.Mesh(tri, [[0, 1, 2], [0, 2, 3]], parts=[0, 1], part_names=("bolt_high", "nut_high_1"))
+    >>> low = tk.Mesh(tri, [[0, 1, 2], [0, 2, 3]], parts=[0, 1], part_names=("bolt_low", "plate"))
+    >>> groups = match_groups(high, low)
+    >>> groups.names, groups.low.tolist(), groups.high.tolist()
+    (('bolt',), [0, -1], [0, -1])
+    """
+    high_parts, high_keys = _side_groups(high, "high")
+    low_parts, low_keys = _side_groups(low, "low")
+    if not high_keys or not low_keys:
+        return None
+    seen = f"high parts {list(high.face_parts()[1])[:12]}, low parts {list(low.face_parts()[1])[:12]}"
+    names = tuple(sorted(set(high_keys.values()) & set(low_keys.values())))
+    if not names:
+        raise OptionError(f"bake groups match nothing: no X_high part has an X_low part ({seen}); name them so, or turn groups off")
+    lonely = sorted(set(low_keys.values()) - set(names))
+    if lonely:
+        raise OptionError(f"bake group {lonely[0]!r} has a low part but no {lonely[0]}_high part to bake from ({seen})")
+    index = {name: i for i, name in enumerate(names)}
+
+    def per_face(parts, keys):
+        table = np.full(int(parts.max()) + 1 if parts.size else 0, -1, dtype=np.int64)
+        for part, key in keys.items():
+            table[part] = index.get(key, -1)
+        return table[parts] if table.size else np.zeros(0, np.int64)
+
+    return Groups(names, per_face(low_parts, low_keys), per_face(high_parts, high_keys))
+
+
+def _submesh(mesh_positions: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(used vertex indices, their positions, the faces renumbered onto them)."""
+    used, local = np.unique(faces, return_inverse=True)
+    return used, mesh_positions[used], local.reshape(-1, 3)
+
+
+class GroupedRays:
+    """The rays of a bake with groups: each low group's samples cast at its own high group's Embree scene.
+
+    Each group (and the low faces in no group, against the whole high mesh) has its own
+    :class:`RayModel` made from its faces alone, extents measured against its own high faces, so a part
+    bakes as if the file held that part alone. Hits come back with the high mesh's own face indices.
+    """
+
+    def __init__(self, low: Mesh, low_normals, high: Mesh, surface: HighSurface, groups: Groups, *, caster, front, rear, cage, threads):
+        from ..raycast import RayCaster
+
+        self.group_of_face = groups.low
+        self.local_face = np.empty(low.n_faces, np.int64)
+        self.members = []  # per low group: (model, caster, surface, high face map or None)
+        self.extents = {}  # group name ("*": the faces in no group) -> (front, rear)
+        low_normals = np.asarray(low_normals, dtype=np.float64)
+        for g, name in [(g, n) for g, n in enumerate(groups.names)] + [(-1, None)]:
+            rows = np.flatnonzero(groups.low == g)
+            if rows.size == 0:
+                self.members.append(None)
+                continue
+            self.local_face[rows] = np.arange(rows.size)
+            used, positions, faces = _submesh(low.positions, low.faces[rows])
+            part = Mesh(positions, faces)
+            part_cage = None if cage is None else Mesh(cage.positions[used], faces)
+            if name is None:
+                part_caster, part_surface, face_map = caster, surface, None
+            else:
+                face_map = np.flatnonzero(groups.high == g)
+                kept, high_positions, high_faces = _submesh(high.positions, high.faces[face_map])
+                high_part = Mesh(high_positions, high_faces)  # read-only arrays: the kernels' one signature
+                part_caster = RayCaster(high_part, threads=threads)
+                part_surface = HighSurface(high_part.positions, high_part.faces, frozen(surface.normals[kept]), surface.mesh)
+            model = RayModel.of(part, low_normals[used], caster=part_caster, front=front, rear=rear, cage=part_cage)
+            self.extents["*" if name is None else name] = (model.front, model.rear)
+            self.members.append((model, part_caster, part_surface, face_map))
+
+    def __call__(self, triangles: np.ndarray, weights: np.ndarray) -> SampleHits:
+        k = triangles.shape[0]
+        found, hit_triangles = np.zeros(k, np.bool_), np.full(k, -1, np.int64)
+        barycentrics, normals = np.zeros((k, 3)), np.zeros((k, 3))
+        offsets, directions = np.full(k, np.nan), np.zeros((k, 3))
+        fallbacks = 0
+        group = self.group_of_face[triangles]
+        for g in np.unique(group).tolist():
+            model, caster, surface, face_map = self.members[g]  # g = -1: the last member
+            rows = np.flatnonzero(group == g)
+            hits = cast_samples(model, caster, surface, self.local_face[triangles[rows]], weights[rows])
+            found[rows], barycentrics[rows], normals[rows] = hits.found, hits.barycentrics, hits.normals
+            offsets[rows], directions[rows] = hits.offsets, hits.directions
+            hit_triangles[rows] = hits.triangles if face_map is None else np.where(hits.found, face_map[np.maximum(hits.triangles, 0)], -1)
+            fallbacks += hits.fallbacks
+        return SampleHits(found, hit_triangles, barycentrics, normals, offsets, directions, fallbacks)

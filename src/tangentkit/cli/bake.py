@@ -81,7 +81,16 @@ def register(subparsers) -> None:
         help=f"texels to grow each UV chart by (0 to {MAX_PADDING}; default: {DEFAULT_PADDING}, enough for mip level 3)",
     )
     parser.add_argument("--bits", type=int, choices=(8, 16), default=16, help="bit depth of PNG and TIFF maps, bits per channel (default: 16; EXR is float)")
-    parser.add_argument("--glb", type=Path, default=None, help="also write LOW with its tangents, the normal map as normalTexture and, with ao among --maps, the AO map as occlusionTexture (.glb; default: not written)")
+    parser.add_argument(
+        "--glb", type=Path, default=None,
+        help="also write LOW with its tangents, the normal map as normalTexture and, with ao among --maps, the AO map as "
+        "occlusionTexture, with color the colour map as baseColorTexture (.glb; default: not written)",
+    )
+    parser.add_argument(
+        "--groups", choices=("on", "off"), default="on",
+        help="bake groups: LOW parts named X_low bake only against HIGH parts named X_high (also X_high_1, ...), the "
+        "other parts against everything; off: everything against everything (default: on)",
+    )
     parser.add_argument("--miss-map", type=Path, default=None, help="also write a mask image: 1 where a texel's rays all missed (default: not written)")
     parser.add_argument(
         "--rays", type=count(1, MAX_RAYS), default=64,
@@ -154,6 +163,7 @@ def run(args) -> int:
             rays=args.rays,
             max_distance=args.max_distance,
             cone=args.cone,
+            groups=args.groups,
             threads=args.threads,
             progress=_progress.wanted(),
         )
@@ -171,7 +181,8 @@ def run(args) -> int:
         for name, path in paths.items():
             exr = path.suffix.lower() == ".exr"
             temporary = stack.enter_context(atomic_path(path))
-            write_image(temporary, result.maps[name] if exr else result.file_image(name), bits=None if exr else args.bits)
+            image = result.maps[name] if exr else result.file_image(name)
+            write_image(temporary, image, bits=None if exr else args.bits, color_space=result.color_spaces.get(name, "linear"))
             if name in scaled:  # what an 8/16-bit file's values mean
                 temporary = stack.enter_context(atomic_path(scaled[name]))
                 temporary.write_text(json.dumps({"map": name, "image": path.name, "scale": result.scales[name]}, indent=2) + "\n")
@@ -184,10 +195,21 @@ def run(args) -> int:
                 texture[..., 1] = 1.0 - texture[..., 1]
             temporary = stack.enter_context(atomic_path(args.glb))
             occlusion = result.maps["ao"] if "ao" in maps else None  # glTF's occlusionTexture: 1 = open, as the ao map
-            save(corner_mesh(low, result.tangents), temporary, normal_map=texture, occlusion=occlusion)
+            base_color = _base_color(result) if "color" in maps else None
+            save(corner_mesh(low, result.tangents), temporary, normal_map=texture, occlusion=occlusion, base_color=base_color)
     written = ", ".join(str(p) for p in outputs)
     print(f"{result.summary()} -> {written}")
     return 0
+
+
+def _base_color(result):
+    """The colour map as glTF's baseColorTexture wants it: sRGB-encoded (a linear source is encoded here)."""
+    import numpy as np
+
+    image = np.clip(result.maps["color"].astype(np.float64), 0.0, 1.0)
+    if result.color_spaces.get("color") == "linear":  # the sRGB transfer function (IEC 61966-2-1)
+        image = np.where(image <= 0.0031308, 12.92 * image, 1.055 * image ** (1 / 2.4) - 0.055)
+    return image.astype(np.float32)
 
 
 def _has_scale(name: str) -> bool:

@@ -18,9 +18,9 @@ from .._validate import warn_degenerate
 from ..mesh import Mesh
 from ._files import as_path, existing_file, read_bytes
 from ._files import suffix_of as _suffix
-from ._images import IMAGE_FORMATS, png_bytes, read_image, write_image
+from ._images import IMAGE_FORMATS, png_bytes, read_image, read_texture, write_image
 
-__all__ = ["load", "save", "read_image", "write_image", "atomic_path", "MESH_FORMATS", "IMAGE_FORMATS"]
+__all__ = ["load", "save", "read_image", "read_texture", "write_image", "atomic_path", "MESH_FORMATS", "IMAGE_FORMATS"]
 
 MESH_FORMATS = (".obj", ".ply", ".stl", ".glb", ".gltf")
 
@@ -36,7 +36,9 @@ def load(path) -> Mesh:
     Returns
     -------
     Mesh
-        Positions, faces and, when the file has them, normals, UVs (v up) and, for glTF, TANGENT.
+        Positions, faces and, when the file has them, normals, UVs (v up), for glTF TANGENT, vertex
+        colours, parts (OBJ objects/groups/materials, glTF nodes/primitives) and the base-colour
+        texture reference (OBJ ``map_Kd``, glTF ``baseColorTexture``; decoded only when used).
 
     Raises
     ------
@@ -52,7 +54,9 @@ def load(path) -> Mesh:
     (Blender's exporters fill n-gons differently, "beauty"; the surface is the same for convex ones).
     glTF UVs are stored v-down and are flipped to the library's v-up on read; node transforms are
     applied (a singular one too; normals are unit again afterwards, and a mirror flips the winding and
-    TANGENT's w). Several objects in one file become one mesh.
+    TANGENT's w). Several objects in one file become one mesh, each object a part (the reading rules
+    of each format are in the docstrings of ``tangentkit.io._obj``, ``_ply`` and ``_gltf``); a part
+    without a name (OBJ faces before any ``o``/``g`` line) is named after the file.
     STL files have no normals (their facet normals are not read) and no shared vertices.
     Buffer files of a glTF must lie in the asset's folder.
     """
@@ -60,19 +64,28 @@ def load(path) -> Mesh:
     suffix = _suffix(path, MESH_FORMATS, "mesh")
     try:
         data = read_bytes(path)
-        tangents = None
+        tangents, extras = None, {}
         if suffix in (".glb", ".gltf"):
             from . import _gltf
 
-            positions, faces, normals, uvs, tangents = _gltf.read(path, data)
-        else:
-            from . import _obj, _ply, _stl
+            positions, faces, normals, uvs, tangents, extras = _gltf.read(path, data)
+        elif suffix == ".obj":
+            from . import _obj
 
-            reader = {".obj": _obj.read, ".ply": _ply.read, ".stl": _stl.read}[suffix]
-            positions, faces, normals, uvs = reader(data)
+            positions, faces, normals, uvs, extras = _obj.read(data, path)
+        elif suffix == ".ply":
+            from . import _ply
+
+            positions, faces, normals, uvs, extras = _ply.read(data)
+        else:
+            from . import _stl
+
+            positions, faces, normals, uvs = _stl.read(data)
         if len(faces) == 0:
             raise FileFormatError("the file has no triangles")
-        mesh = Mesh(positions, faces, normals=normals, uvs=uvs, tangents=tangents, name=path.stem)
+        if "part_names" in extras:
+            extras["part_names"] = _named(extras["part_names"], path.stem)
+        mesh = Mesh(positions, faces, normals=normals, uvs=uvs, tangents=tangents, name=path.stem, **extras)
     except TangentkitError as exc:
         message = str(exc)
         raise FileFormatError(message if message.startswith(str(path)) else f"{path}: {message}") from None
@@ -82,6 +95,17 @@ def load(path) -> Mesh:
         detail = " ".join(str(exc).split())[:200]
         raise FileFormatError(f"{path}: cannot read {suffix[1:].upper()} file ({type(exc).__name__}: {detail})") from None
     return mesh
+
+
+def _named(names: tuple, stem: str) -> tuple:
+    """Part names with the unnamed part ("") named after the file (``stem``, or ``stem.1``, ... if taken)."""
+    if "" not in names:
+        return tuple(names)
+    name, number = stem, 0
+    while name in names:
+        number += 1
+        name = f"{stem}.{number}"
+    return tuple(name if n == "" else n for n in names)
 
 
 def save(mesh: Mesh, path, *, normal_map=None, base_color=None, occlusion=None) -> None:
@@ -96,7 +120,8 @@ def save(mesh: Mesh, path, *, normal_map=None, base_color=None, occlusion=None) 
         glTF only: a +Y tangent-space normal map (values in [0, 1]) or a PNG file, embedded as the
         material's ``normalTexture``.
     base_color : (h, w, 3 or 4) float array or str or Path, optional
-        glTF only: the material's base colour texture.
+        glTF only: the material's base colour texture, sRGB-encoded values in [0, 1] (the glTF rule; the
+        ``color`` map of a bake from an sRGB source is that), tagged sRGB in its PNG.
     occlusion : (h, w), (h, w, 1) or (h, w, 3) float array or str or Path, optional
         glTF only: ambient occlusion in [0, 1] (1 = open, as ``bake``'s ``ao`` map), embedded as the
         material's ``occlusionTexture``. glTF reads occlusion from the R channel: a one-channel map is
@@ -142,7 +167,7 @@ def save(mesh: Mesh, path, *, normal_map=None, base_color=None, occlusion=None) 
         if occlusion is not None and not isinstance(occlusion, (str, Path)):
             occlusion = _grey_rgb(occlusion)
         textures = [
-            (key, png_bytes(image))
+            (key, png_bytes(image, "sRGB" if key == "baseColorTexture" else "linear"))  # glTF: base colour is sRGB
             for key, image in (("normalTexture", normal_map), ("baseColorTexture", base_color), ("occlusionTexture", occlusion))
             if image is not None
         ]

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from .._errors import FileFormatError
 
-__all__ = ["existing_file", "suffix_of", "captured_stderr", "FileFormatError"]
+__all__ = ["existing_file", "suffix_of", "captured_stderr", "inside_folder", "FileFormatError"]
 
 
 def suffix_of(path, allowed, what) -> str:
@@ -56,6 +56,21 @@ def existing_file(path) -> Path:
     if not os.access(path, os.R_OK):
         raise FileFormatError(f"{path}: permission denied")
     return path
+
+
+def inside_folder(beside: Path, name: str) -> Path | None:
+    """The file ``name`` (relative, percent-decoded by the caller where the format says so) resolved beside
+    the file ``beside``; None when it would leave that file's folder (absolute, ``..``, a scheme)."""
+    import urllib.parse
+
+    folder = beside.parent.resolve()
+    parsed = urllib.parse.urlsplit(name)
+    if not name or parsed.scheme or parsed.netloc:  # a URL, or a Windows drive ("C:/...")
+        return None
+    target = (folder / name).resolve()
+    if Path(name).is_absolute() or not target.is_relative_to(folder):
+        return None
+    return target
 
 
 def read_bytes(path: Path) -> bytes:

@@ -3,6 +3,13 @@
 Reading bounds everything a header may ask for by the bytes present before allocating: every
 accessor must lie inside its buffer view and every view inside its buffer. The node graph is walked
 with a visited set; buffer URIs are percent-decoded and must stay inside the asset's folder.
+
+Beyond the geometry the reader keeps: a part per node (named after the node; a mesh of several
+primitives is one part per primitive, ``node/material``, nodes of one name merge), ``COLOR_0`` (linear,
+the glTF rule; RGB gets alpha 1), and the base-colour texture of the material that the most triangles
+use among those with a ``baseColorTexture`` (sRGB, the glTF rule; an image in the GLB's buffer or a data
+URI is kept as bytes, a file beside the asset as its path). Only ``TEXCOORD_0`` is read: a texture
+that names another set is not taken.
 """
 
 from __future__ import annotations
@@ -123,20 +130,26 @@ class _Buffers:
 
 
 def read(path: Path, data: bytes):
-    """Parse glTF/GLB bytes into (positions, faces, normals, uvs, tangents); None for what is absent."""
+    """Parse glTF/GLB bytes into (positions, faces, normals, uvs, tangents, extras); None for what is
+    absent; ``extras`` holds ``colors``, ``color_space``, ``parts``, ``part_names`` and ``texture``."""
     document, binary = _document(path, data)
     buffers = _Buffers(path, document, binary)
-    parts = {key: [] for key in ("positions", "faces", "normals", "uvs", "tangents")}
+    parts = {key: [] for key in ("positions", "faces", "normals", "uvs", "tangents", "colors")}
+    labels, names, material_triangles = [], {}, {}
     offset = 0
     meshes = document.get("meshes")
     for node_index, matrix in _world_matrices(document):
-        mesh_spec = _item(meshes, document["nodes"][node_index]["mesh"], "mesh")
+        node = document["nodes"][node_index]
+        mesh_spec = _item(meshes, node["mesh"], "mesh")
         primitives = mesh_spec.get("primitives")
         if not isinstance(primitives, list):
             raise FileFormatError(f"mesh {document['nodes'][node_index]['mesh']} has no primitives list")
-        for primitive in primitives:
+        triangles = [p for p in primitives if isinstance(p, dict) and p.get("mode", 4) == 4]
+        node_name = node.get("name") if isinstance(node.get("name"), str) and node.get("name") else f"node{node_index}"
+        for number, primitive in enumerate(primitives):
             if not isinstance(primitive, dict) or primitive.get("mode", 4) != 4:
                 continue
+            label = node_name if len(triangles) == 1 else f"{node_name}/{_material_name(document, primitive, number)}"
             attributes = primitive.get("attributes")
             if not isinstance(attributes, dict) or "POSITION" not in attributes:
                 raise FileFormatError("a triangle primitive has no POSITION attribute")
@@ -157,6 +170,9 @@ def read(path: Path, data: bytes):
             parts["positions"].append(p @ linear.T + matrix[:3, 3])
             parts["faces"].append((f[:, ::-1] if determinant < 0 else f) + offset)
             offset += len(p)
+            labels.append(np.full(len(f), names.setdefault(label, len(names)), dtype=np.int64))
+            if isinstance(primitive.get("material"), int):
+                material_triangles[primitive["material"]] = material_triangles.get(primitive["material"], 0) + len(f)
 
             def optional(name, types):
                 if name not in attributes:
@@ -179,13 +195,83 @@ def read(path: Path, data: bytes):
                 if determinant < 0:
                     t[:, 3] = -t[:, 3]  # a mirror flips handedness: B = w cross(N, T) must follow the mirror
             parts["tangents"].append(t)
+            c = optional("COLOR_0", ("VEC3", "VEC4"))
+            if c is not None and c.shape[1] == 3:
+                c = np.column_stack([c, np.ones(len(c))])
+            parts["colors"].append(c)
     if not parts["positions"]:
         raise FileFormatError("the file has no triangle primitives")
 
     def joined(items):
         return None if any(item is None for item in items) else np.concatenate(items)
 
-    return tuple(joined(parts[key]) for key in ("positions", "faces", "normals", "uvs", "tangents"))
+    geometry = tuple(joined(parts[key]) for key in ("positions", "faces", "normals", "uvs", "tangents"))
+    extras = {"parts": np.concatenate(labels), "part_names": tuple(names)}
+    colors = joined(parts["colors"])
+    if colors is not None:
+        if colors.min() < 0.0 or colors.max() > 1.0:
+            raise FileFormatError(f"COLOR_0 must lie in [0, 1], got values from {colors.min():g} to {colors.max():g}")
+        extras.update(colors=colors, color_space="linear")
+    texture = _base_color(path, document, buffers, material_triangles)
+    if texture is not None:
+        extras["texture"] = texture
+    return (*geometry, extras)
+
+
+def _material_name(document, primitive, number) -> str:
+    """A primitive's part suffix: its material's name, else ``material<i>``, else ``primitive<i>``."""
+    index = primitive.get("material")
+    materials = document.get("materials")
+    if isinstance(index, int) and isinstance(materials, list) and 0 <= index < len(materials) and isinstance(materials[index], dict):
+        name = materials[index].get("name")
+        return name if isinstance(name, str) and name else f"material{index}"
+    return f"primitive{number}"
+
+
+def _base_color(path: Path, document, buffers, material_triangles):
+    """The Texture of the most used material's ``baseColorTexture`` (see the module notes), or None."""
+    from ..mesh import Texture
+    from ._files import inside_folder
+
+    materials = document.get("materials")
+    candidates = []
+    for index, count in material_triangles.items():
+        material = _item(materials, index, "material")
+        pbr = material.get("pbrMetallicRoughness")
+        info = pbr.get("baseColorTexture") if isinstance(pbr, dict) else None
+        if isinstance(info, dict) and info.get("texCoord", 0) == 0:
+            candidates.append((count, -index, info))
+    if not candidates:
+        return None
+    info = max(candidates, key=lambda c: c[:2])[2]
+    texture = _item(document.get("textures"), info.get("index"), "texture")
+    image = _item(document.get("images"), texture.get("source"), "image")
+    mime = image.get("mimeType", "")
+    if "bufferView" in image:
+        view_index = image["bufferView"]
+        view = _item(document.get("bufferViews"), view_index, "bufferView")
+        raw = buffers(_integer(view.get("buffer"), f"bufferView {view_index} buffer"))
+        start = _integer(view.get("byteOffset", 0), f"bufferView {view_index} byteOffset")
+        length = _integer(view.get("byteLength"), f"bufferView {view_index} byteLength", 1)
+        if start + length > len(raw):
+            raise FileFormatError(f"bufferView {view_index} reads bytes {start}..{start + length} of a {len(raw)}-byte buffer")
+        return Texture(str(path), color_space="sRGB", data=bytes(raw[start : start + length]), mime_type=mime)
+    uri = image.get("uri")
+    if not isinstance(uri, str):
+        raise FileFormatError(f"image {texture.get('source')} has neither a bufferView nor a uri")
+    if uri.startswith("data:"):
+        head, _, payload = uri.partition(",")
+        if not head.endswith(";base64"):
+            raise FileFormatError("an image data URI is not base64")
+        try:
+            data = base64.b64decode(payload, validate=True)
+        except (binascii.Error, ValueError):
+            raise FileFormatError("an image data URI is not valid base64") from None
+        return Texture(str(path), color_space="sRGB", data=data, mime_type=head[5:].split(";")[0])
+    target = inside_folder(path, urllib.parse.unquote(uri))
+    if target is None:
+        raise FileFormatError(f"image uri {uri!r:.80} points outside the asset's folder {path.parent.resolve()}; refused")
+    return Texture(str(target), color_space="sRGB")
 
 
 def _normal_matrix(linear: np.ndarray, determinant: float) -> np.ndarray:

@@ -31,15 +31,49 @@ def read_image(path) -> np.ndarray:
     8- and 16-bit integer files are scaled to [0, 1]. What the decoder prints (libpng's
     ``libpng error: ...``) is captured and becomes part of the error message.
     """
+    return _read(existing_file(path))[0]
+
+
+def read_texture(texture) -> tuple[np.ndarray, str]:
+    """Decode a :class:`tangentkit.mesh.Texture`: float32 ``(h, w, c)`` pixels as stored (never converted
+    between colour spaces) and their colour space, ``"sRGB"`` or ``"linear"``.
+
+    The colour space is the texture's own when it has one (glTF: sRGB), else what the image file says
+    (OpenImageIO's ``oiio:ColorSpace``: linear when it names a linear space, as float EXR files do),
+    else sRGB. An embedded image (GLB) is decoded from its bytes.
+    """
+    import tempfile
+
+    if texture.data is None:
+        try:
+            path = existing_file(texture.path)
+        except FileFormatError as exc:
+            raise FileFormatError(f"texture {exc}") from None
+        pixels, space = _read(path)
+    else:
+        suffix = {"image/png": ".png", "image/jpeg": ".jpg"}.get(texture.mime_type, ".png")
+        with tempfile.TemporaryDirectory() as folder:
+            embedded = Path(folder) / f"embedded{suffix}"
+            embedded.write_bytes(texture.data)
+            try:
+                pixels, space = _read(embedded)
+            except FileFormatError as exc:
+                raise FileFormatError(f"{texture.path}: its embedded base-colour image {str(exc).partition(': ')[2]}") from None
+    return pixels, texture.color_space or space
+
+
+def _read(path: Path) -> tuple[np.ndarray, str]:
+    """Pixels of an existing file and the colour space its metadata names (sRGB unless linear)."""
     import OpenImageIO as oiio
 
-    path = existing_file(path)
-    source, pixels, error = None, None, ""
+    source, pixels, error, space = None, None, "", "sRGB"
     with captured_stderr() as printed:
         try:
             source = oiio.ImageInput.open(str(path))
             if source is not None:
                 try:
+                    named = source.spec().get_string_attribute("oiio:ColorSpace").lower()
+                    space = "linear" if "lin" in named else "sRGB"
                     pixels = source.read_image(format=oiio.FLOAT)
                     error = source.geterror()
                 finally:
@@ -54,7 +88,7 @@ def read_image(path) -> np.ndarray:
     pixels = np.asarray(pixels, dtype=np.float32)
     if pixels.ndim == 2:
         pixels = pixels[:, :, None]
-    return pixels
+    return pixels, space
 
 
 def _lines(text: str) -> list[str]:
@@ -82,7 +116,7 @@ def _checked(image) -> np.ndarray:
     return np.asarray(array, dtype=np.float32)
 
 
-def write_image(path, image, *, bits: int | None = None) -> None:
+def write_image(path, image, *, bits: int | None = None, color_space: str = "linear") -> None:
     """Write a float image ``(h, w, c)`` (or ``(h, w)``) atomically through OpenImageIO.
 
     Parameters
@@ -96,6 +130,10 @@ def write_image(path, image, *, bits: int | None = None) -> None:
         NaN and Inf are refused (no file format here stores them faithfully), as are non-numeric arrays.
     bits : {8, 16}, optional
         Bit depth of PNG and TIFF files; TGA and JPEG are 8 bit only.
+    color_space : {'linear', 'sRGB'}
+        What the values are, written to the file's metadata where the format has a place for it
+        (PNG's sRGB/gAMA chunk, EXR and TIFF attributes); the values are written as they are, never
+        converted. Every map is linear except ``color``, which keeps its source's space.
 
     Notes
     -----
@@ -106,6 +144,8 @@ def write_image(path, image, *, bits: int | None = None) -> None:
     import OpenImageIO as oiio
 
     suffix = suffix_of(path, IMAGE_FORMATS, "image")
+    if color_space not in ("linear", "sRGB"):
+        raise FileFormatError(f"color_space must be 'linear' or 'sRGB', got {color_space!r}")
     image = _checked(image)
     if suffix == ".exr":
         if bits is not None:
@@ -131,7 +171,7 @@ def write_image(path, image, *, bits: int | None = None) -> None:
             ok, error = False, oiio.geterror()
             if output is not None:
                 spec = oiio.ImageSpec(width, height, channels, fmt)
-                _settings(spec, suffix)
+                _settings(spec, suffix, color_space)
                 ok = output.open(str(temporary), spec) and output.write_image(pixels)
                 error = output.geterror()
                 ok = output.close() and ok
@@ -140,8 +180,11 @@ def write_image(path, image, *, bits: int | None = None) -> None:
             raise FileFormatError(f"{path}: cannot write image ({detail[:300]})")
 
 
-def _settings(spec, suffix: str) -> None:
-    spec.attribute("oiio:ColorSpace", "Linear" if suffix == ".exr" else "linear")
+def _settings(spec, suffix: str, color_space: str = "linear") -> None:
+    if color_space == "sRGB":
+        spec.attribute("oiio:ColorSpace", "sRGB")
+    else:
+        spec.attribute("oiio:ColorSpace", "Linear" if suffix == ".exr" else "linear")
     if suffix == ".exr":
         spec.attribute("compression", EXR_COMPRESSION)
     elif suffix == ".png":
@@ -155,13 +198,13 @@ def _settings(spec, suffix: str) -> None:
         spec.attribute("compression", "rle")
 
 
-def png_bytes(image) -> bytes:
-    """A texture for glTF: PNG bytes from a file or from a float image in [0, 1] (8-bit)."""
+def png_bytes(image, color_space: str = "linear") -> bytes:
+    """A texture for glTF: PNG bytes from a file or from a float image in [0, 1] (8-bit), tagged ``color_space``."""
     import tempfile
 
     if isinstance(image, (str, Path)):
         image = read_image(image)
     with tempfile.TemporaryDirectory() as folder:
         target = Path(folder) / "texture.png"
-        write_image(target, image, bits=8)
+        write_image(target, image, bits=8, color_space=color_space)
         return target.read_bytes()

@@ -2,9 +2,19 @@
 
 Reading rules
 -------------
-- ``v`` (first three numbers; a ``w`` or vertex colours after them are ignored), ``vt`` (u, v; a
-  missing v is 0), ``vn`` and ``f`` lines are read; ``o``, ``g``, ``s``, ``usemtl``, ``mtllib``, ``l``,
-  ``p`` and comments are skipped. Several objects become one mesh (their indices are global in OBJ).
+- ``v`` (first three numbers; a ``w`` after them is ignored), ``vt`` (u, v; a missing v is 0), ``vn``
+  and ``f`` lines are read; ``s``, ``l``, ``p`` and comments are skipped. Several objects become one
+  mesh (their indices are global in OBJ).
+- Vertex colours: ``v x y z r g b`` (the common extension, written by Blender, ZBrush, MeshLab) on
+  every ``v`` line, read as sRGB in [0, 1]; a file where some ``v`` lines have them and others not
+  has no colours.
+- Parts: each face belongs to the last ``o`` line's object (the last ``g`` line's group in a file
+  without ``o`` lines); an object whose faces use several ``usemtl`` materials is one part per
+  material, named ``object/material``. Faces before any ``o``/``g`` line are the part ``""`` (the
+  loader names it after the file). A file without ``o``, ``g`` or ``usemtl`` lines has no parts.
+- Texture: ``mtllib`` files (beside the OBJ, inside its folder) are read for ``map_Kd``; the base-colour
+  texture is the ``map_Kd`` of the material that the most faces use among those that have one (one
+  texture per mesh), its colour space what the image file says (sRGB unless it says linear).
 - Each distinct ``v/vt/vn`` triplet used by a face corner is one vertex; vertices are ordered by
   position index, then UV index, then normal index. A file written by tangentkit (``a/a/a``) loads
   with the same vertex order.
@@ -30,8 +40,10 @@ _MESSAGES = {
 }
 
 
-def read(data: bytes):
-    """Parse OBJ bytes into (positions, faces, normals or None, uvs or None)."""
+def read(data: bytes, path=None):
+    """Parse OBJ bytes into (positions, faces, normals or None, uvs or None, extras); ``extras`` holds
+    ``colors``, ``parts``, ``part_names`` and ``texture`` when the file has them (``path``: where the
+    file lies, for its ``mtllib`` files)."""
     from . import _obj_kernels as kernels  # numba: loaded only when an OBJ is read
 
     if b"\0" in data[:65536]:
@@ -40,7 +52,7 @@ def read(data: bytes):
     nv, nvt, nvn, nf, nk = (int(x) for x in kernels.count_lines(buf))
     if nv == 0 or nf == 0:
         raise FileFormatError(f"not an OBJ mesh: {nv} 'v' lines and {nf} 'f' lines (a mesh needs both)")
-    v = np.zeros((nv, 3))
+    v = np.zeros((nv, 6))  # x y z r g b
     vt = np.zeros((nvt, 2))
     vn = np.zeros((nvn, 3))
     corners = np.empty((nk, 3), np.int64)
@@ -48,17 +60,161 @@ def read(data: bytes):
     room = 64
     while True:
         slow = np.empty((room, 4), np.int64)
-        status, at, n_slow, n_corners, n_faces = kernels.parse(buf, v, vt, vn, corners, sizes, slow)
+        status, at, n_slow, n_corners, n_faces, colored = kernels.parse(buf, v, vt, vn, corners, sizes, slow)
         if status != kernels.MORE_ROOM:
             break
-        room = 3 * nv + 2 * nvt + 3 * nvn + 1
+        room = 6 * nv + 2 * nvt + 3 * nvn + 1
     if status:
         line = data.count(b"\n", 0, at) + 1
         text = data[at : data.find(b"\n", at) if data.find(b"\n", at) >= 0 else len(data)][:60]
         raise FileFormatError(f"line {line}: {_MESSAGES[status]}: {text.decode('utf-8', 'replace').strip()!r}")
     _convert_slow(data, slow[:n_slow], (v, vt, vn))
     corners, sizes = corners[:n_corners], sizes[:n_faces]
-    return _assemble(v, vt, vn, corners, sizes)
+    positions, faces, normals, uvs, rows = _assemble(v, vt, vn, corners, sizes)
+    extras = {}
+    if colored == nv:
+        colors = v[rows, 3:6]
+        if colors.min() < 0.0 or colors.max() > 1.0:
+            raise FileFormatError(f"vertex colours must lie in [0, 1], got values from {colors.min():g} to {colors.max():g}")
+        extras["colors"] = colors
+    labels = _labels(data)
+    if labels:
+        extras.update(_parts(kernels, buf, labels, sizes, path))
+    return positions, faces, normals, uvs, extras
+
+
+_KEYWORDS = (b"o", b"g", b"usemtl", b"mtllib")
+
+
+def _labels(data: bytes) -> list:
+    """(byte offset, keyword, rest of the line) of every ``o``, ``g``, ``usemtl`` and ``mtllib`` line, in
+    file order (found with bytes.find, which is memchr-fast: a file without them costs four scans)."""
+    found = []
+    for keyword in _KEYWORDS:
+        for separator in (b" ", b"\t"):
+            token = keyword + separator
+            if data.startswith(token):
+                found.append(0)
+            at = data.find(b"\n" + token)
+            while at >= 0:
+                found.append(at + 1)
+                at = data.find(b"\n" + token, at + 1)
+    out = []
+    for at in sorted(found):
+        end = data.find(b"\n", at)
+        line = data[at : end if end >= 0 else len(data)].decode("utf-8", "replace").strip()
+        keyword, _, rest = line.partition(" ") if " " in line.split("\t")[0] else line.partition("\t")
+        out.append((at, keyword, rest.strip()))
+    return out
+
+
+def _parts(kernels, buf, labels, sizes, path) -> dict:
+    """Per-triangle parts, their names and the texture (see the module notes)."""
+    offsets = np.array([at for at, _, _ in labels], dtype=np.int64)
+    before = kernels.faces_before(buf, offsets)  # face lines before each label line
+    has_object = any(keyword == "o" for _, keyword, _ in labels)
+    libraries = [rest for _, keyword, rest in labels if keyword == "mtllib"]
+    # a run of face lines between two label lines shares one (object, material)
+    object_name, material = "", ""
+    runs = []  # (first face line, object, material)
+    for (_, keyword, rest), first in zip(labels, before.tolist()):
+        if keyword == "o" or (keyword == "g" and not has_object):
+            object_name = rest
+        elif keyword == "usemtl":
+            material = rest
+        else:
+            continue
+        runs.append((first, object_name, material))
+    if not runs:
+        return {"texture": _texture(libraries, {}, path)} if libraries else {}
+    starts = np.array([0] + [first for first, _, _ in runs], dtype=np.int64)
+    keys = [("", "")] + [(name, mat) for _, name, mat in runs]
+    lengths = np.diff(np.append(starts, sizes.size))
+    run_of_face = np.repeat(np.arange(len(keys)), lengths)  # per face line
+    used = np.unique(run_of_face)
+    materials_of = {}
+    for r in used.tolist():
+        materials_of.setdefault(keys[r][0], set()).add(keys[r][1])
+    names, index, run_part = [], {}, np.zeros(len(keys), np.int64)
+    material_faces = {}
+    for r in used.tolist():
+        name, mat = keys[r]
+        label = f"{name}/{mat}" if len(materials_of[name]) > 1 and mat else name
+        if label not in index:
+            index[label] = len(names)
+            names.append(label)
+        run_part[r] = index[label]
+        material_faces[mat] = material_faces.get(mat, 0) + int(lengths[r])
+    per_triangle = np.repeat(run_part[run_of_face], sizes - 2)
+    out = {"parts": per_triangle, "part_names": tuple(names)}
+    if libraries:
+        texture = _texture(libraries, material_faces, path)
+        if texture is not None:
+            out["texture"] = texture
+    return out
+
+
+# map_Kd options and how many values each takes (at most; -o, -s, -t take 1 to 3)
+_MAP_OPTIONS = {"-blendu": 1, "-blendv": 1, "-cc": 1, "-clamp": 1, "-mm": 2, "-o": 3, "-s": 3, "-t": 3, "-texres": 1, "-bm": 1, "-imfchan": 1, "-type": 1, "-boost": 1}
+
+
+def _map_file(rest: str) -> str:
+    """The file name of a ``map_Kd`` line's value, its options skipped."""
+    words = rest.split()
+    i = 0
+    while i < len(words) - 1 and words[i] in _MAP_OPTIONS:
+        option = words[i]
+        i += 1
+        if option in ("-o", "-s", "-t"):  # one to three numbers
+            for _ in range(3):
+                if i < len(words) - 1 and _is_number(words[i]):
+                    i += 1
+        else:
+            i = min(i + _MAP_OPTIONS[option], len(words) - 1)
+    return " ".join(words[i:])
+
+
+def _is_number(word: str) -> bool:
+    try:
+        float(word)
+    except ValueError:
+        return False
+    return True
+
+
+def _texture(libraries, material_faces, path):
+    """The base-colour texture: ``map_Kd`` of the most used material that has one (None without)."""
+    from pathlib import Path
+
+    from ..mesh import Texture
+    from ._files import inside_folder
+
+    if path is None:
+        return None
+    maps = {}
+    for library in libraries:
+        mtl = inside_folder(Path(path), library)
+        if mtl is None:
+            raise FileFormatError(f"mtllib {library!r:.80} points outside the asset's folder {Path(path).parent}; refused")
+        if not mtl.is_file():
+            continue  # a missing material library is not a broken mesh (Blender imports without it)
+        material = None
+        for line in mtl.read_bytes().decode("utf-8", "replace").splitlines():
+            words = line.strip().split(None, 1)
+            if not words:
+                continue
+            if words[0] == "newmtl":
+                material = words[1].strip() if len(words) > 1 else ""
+            elif words[0] == "map_Kd" and material is not None and len(words) > 1 and material not in maps:
+                maps[material] = (mtl, _map_file(words[1]))
+    if not maps:
+        return None
+    best = max(maps, key=lambda name: (material_faces.get(name, 0), -list(maps).index(name)))
+    mtl, name = maps[best]
+    image = inside_folder(mtl, name.replace("\\", "/"))
+    if image is None:
+        raise FileFormatError(f"material {best!r} of {mtl.name}: map_Kd {name!r:.80} points outside the asset's folder {mtl.parent}; refused")
+    return Texture(str(image), color_space=None)
 
 
 def _convert_slow(data: bytes, slow: np.ndarray, arrays) -> None:
@@ -99,10 +255,10 @@ def _assemble(v, vt, vn, corners, sizes):
         _, first_corner, vertex = np.unique(key, return_index=True, return_inverse=True, axis=None if key.ndim == 1 else 0)
         vertex = vertex.reshape(-1)
         rows = corners[first_corner]
-    positions = v[rows[:, 0]]
+    positions = v[rows[:, 0], :3]
     uvs = vt[rows[:, 1]] if has_uv else None
     normals = vn[rows[:, 2]] if has_normal else None
-    return positions, _triangulate(vertex, sizes, positions), normals, uvs
+    return positions, _triangulate(vertex, sizes, positions), normals, uvs, rows[:, 0]
 
 
 def write(path, mesh) -> None:

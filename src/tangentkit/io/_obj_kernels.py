@@ -141,11 +141,12 @@ def _index(buf, i, n):
 
 @njit(cache=True)
 def parse(buf, v, vt, vn, corners, sizes, slow):
-    """Fill ``v`` (nv, 3), ``vt`` (nvt, 2), ``vn`` (nvn, 3), ``corners`` (k, 3) 0-based (-1 missing)
-    and ``sizes`` (face lines); ``slow`` (s, 4) records tokens for Python: (array, row, column, offset).
+    """Fill ``v`` (nv, 6: x y z and the r g b of the colour extension), ``vt`` (nvt, 2), ``vn`` (nvn, 3),
+    ``corners`` (k, 3) 0-based (-1 missing) and ``sizes`` (face lines); ``slow`` (s, 4) records tokens
+    for Python: (array, row, column, offset).
 
-    Returns (status, byte offset of the failing line, slow tokens, corners, faces). Negative OBJ indices are
-    resolved against the elements read so far, as the format says.
+    Returns (status, byte offset of the failing line, slow tokens, corners, faces, ``v`` lines with exactly
+    six numbers). Negative OBJ indices are resolved against the elements read so far, as the format says.
     """
     n = buf.shape[0]
     powers = _POWERS
@@ -153,6 +154,7 @@ def parse(buf, v, vt, vn, corners, sizes, slow):
     face = 0
     corner = 0
     n_slow = 0
+    colored = 0
     i = 0
     while i < n:
         while i < n and _blank(buf[i]):
@@ -172,6 +174,7 @@ def parse(buf, v, vt, vn, corners, sizes, slow):
         if kind >= 0 and kind <= 2:
             row = counts[kind]
             want = 3 if kind != 1 else 2
+            keep = 6 if kind == 0 else want
             got = 0
             while True:
                 while i < n and _blank(buf[i]):
@@ -180,10 +183,10 @@ def parse(buf, v, vt, vn, corners, sizes, slow):
                     break
                 start = i
                 value, i, exact = _number(buf, i, n, powers)
-                if got < want:
+                if got < keep:
                     if not exact:
                         if n_slow == slow.shape[0]:
-                            return MORE_ROOM, line, n_slow, corner, face  # the caller retries with more room
+                            return MORE_ROOM, line, n_slow, corner, face, colored  # the caller retries with more room
                         slow[n_slow, 0] = kind
                         slow[n_slow, 1] = row
                         slow[n_slow, 2] = got
@@ -197,9 +200,11 @@ def parse(buf, v, vt, vn, corners, sizes, slow):
                         vn[row, got] = value
                 got += 1
             if got < want and not (kind == 1 and got == 1):
-                return TOO_FEW_VALUES, line, n_slow, corner, face
+                return TOO_FEW_VALUES, line, n_slow, corner, face, colored
             if kind == 1 and got == 1:
                 vt[row, 1] = 0.0
+            if kind == 0 and got == 6:
+                colored += 1
             counts[kind] += 1
         elif kind == 3:
             first = corner
@@ -211,15 +216,15 @@ def parse(buf, v, vt, vn, corners, sizes, slow):
                 for slot in range(3):
                     value, i, ok = _index(buf, i, n)
                     if not ok:
-                        return BAD_INDEX, line, n_slow, corner, face
+                        return BAD_INDEX, line, n_slow, corner, face, colored
                     if slot > 0 and value == 0:
                         index = MISSING  # "1//3" or "1/2"
                     elif value == 0:
-                        return ZERO_INDEX, line, n_slow, corner, face
+                        return ZERO_INDEX, line, n_slow, corner, face, colored
                     elif value < 0:
                         index = counts[slot] + value
                         if index < 0:
-                            return INDEX_BEFORE_START, line, n_slow, corner, face
+                            return INDEX_BEFORE_START, line, n_slow, corner, face, colored
                     else:
                         index = value - 1
                     corners[corner, slot] = index
@@ -230,13 +235,41 @@ def parse(buf, v, vt, vn, corners, sizes, slow):
                             corners[corner, rest] = MISSING
                         break
                 if i < n and buf[i] == SLASH:
-                    return BAD_INDEX, line, n_slow, corner, face
+                    return BAD_INDEX, line, n_slow, corner, face, colored
                 corner += 1
             if corner - first < 3:
-                return TOO_FEW_CORNERS, line, n_slow, corner, face
+                return TOO_FEW_CORNERS, line, n_slow, corner, face, colored
             sizes[face] = corner - first
             face += 1
         while i < n and buf[i] != LF:
             i += 1
         i += 1
-    return 0, 0, n_slow, corner, face
+    return 0, 0, n_slow, corner, face, colored
+
+
+@njit(cache=True)
+def faces_before(buf, offsets):
+    """For each byte offset (sorted, each at a line start), the number of face lines that start before it."""
+    n = buf.shape[0]
+    out = np.zeros(offsets.shape[0], np.int64)
+    faces = 0
+    j = 0
+    i = 0
+    while i < n and j < offsets.shape[0]:
+        while j < offsets.shape[0] and offsets[j] <= i:
+            out[j] = faces
+            j += 1
+        start = i
+        while i < n and _blank(buf[i]):
+            i += 1
+        if i + 1 < n and buf[i] == 102 and _blank(buf[i + 1]):
+            faces += 1
+        while i < n and buf[i] != LF:
+            i += 1
+        i += 1
+        if start == i:
+            break
+    while j < offsets.shape[0]:
+        out[j] = faces
+        j += 1
+    return out

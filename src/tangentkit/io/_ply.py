@@ -3,7 +3,9 @@
 Reading rules
 -------------
 - ``vertex``: ``x y z`` (any numeric type), normals ``nx ny nz``, UVs as ``s t``, ``u v``,
-  ``texture_u texture_v`` or ``texture_s texture_t``; other properties are skipped.
+  ``texture_u texture_v`` or ``texture_s texture_t``; vertex colours ``red green blue`` (and ``alpha``),
+  integers scaled by their type's largest value (uchar: 255), floats as stored, read as sRGB (Blender's
+  PLY exporter's default); other properties are skipped. A PLY mesh is one part.
 - ``face``: the list ``vertex_indices`` (or ``vertex_index``); quads and larger polygons are split as in
   :mod:`._polygons`. Other elements are skipped.
 - Every count is checked against the bytes that are present before anything is allocated.
@@ -70,7 +72,7 @@ def _header(data: bytes):
 
 
 def read(data: bytes):
-    """Parse PLY bytes into (positions, faces, normals or None, uvs or None)."""
+    """Parse PLY bytes into (positions, faces, normals or None, uvs or None, extras: ``colors`` if present)."""
     fmt, elements, at = _header(data)
     values = {}
     if fmt == "ascii":
@@ -82,10 +84,11 @@ def read(data: bytes):
         buf = np.frombuffer(data, dtype=np.uint8)
         for name, count, props in elements:
             values[name], at = _binary_element(buf, at, fmt, name, count, props)
-    return _mesh(values)
+    declared = {name: {prop[0]: np.dtype(prop[1]) for prop in props if len(prop) == 2} for name, _, props in elements}
+    return _mesh(values, declared.get("vertex", {}))
 
 
-def _mesh(values):
+def _mesh(values, types):
     vertex, face = values.get("vertex"), values.get("face")
     if vertex is None or not all(k in vertex for k in "xyz"):
         raise FileFormatError("PLY file has no vertex element with x, y, z")
@@ -101,6 +104,16 @@ def _mesh(values):
     positions = columns("xyz")
     normals = columns(("nx", "ny", "nz")) if all(k in vertex for k in ("nx", "ny", "nz")) else None
     uvs = next((columns(pair) for pair in _UV_NAMES if all(k in vertex for k in pair)), None)
+    extras = {}
+    channels = [k for k in ("red", "green", "blue", "alpha") if k in vertex]
+    if channels[:3] == ["red", "green", "blue"]:
+        colors = np.empty((len(positions), len(channels)))
+        for j, k in enumerate(channels):
+            kind = types[k]  # the declared type (an ascii file's values are read as floats)
+            colors[:, j] = vertex[k] / float(np.iinfo(kind).max) if kind.kind in "iu" else vertex[k]
+        if colors.size and (colors.min() < 0.0 or colors.max() > 1.0):
+            raise FileFormatError(f"PLY vertex colours must lie in [0, 1] (or 0 to the integer type's largest), got {colors.min():g} to {colors.max():g}")
+        extras["colors"] = colors
     items, sizes = face.get("vertex_indices", face.get("vertex_index"))
     if sizes.size and sizes.min() < 3:
         raise FileFormatError(f"PLY face {int(np.argmax(sizes < 3))} has {int(sizes.min())} corners (at least 3 needed)")
@@ -112,7 +125,7 @@ def _mesh(values):
         high = int(indices.max()) if indices.size else 0
         if indices.size and (indices.min() < 0 or high >= len(positions)):
             raise FileFormatError(f"PLY faces refer to vertex {int(indices.min()) if indices.min() < 0 else high} but there are {len(positions)} vertices")
-    return positions, triangulate(indices, sizes, positions), normals, uvs
+    return positions, triangulate(indices, sizes, positions), normals, uvs, extras
 
 
 # binary ------------------------------------------------------------------------------------------------
