@@ -111,3 +111,84 @@ def test_groups_that_match_nothing_say_which_names_were_seen():
         tk.bake(high, two, size=8)
     with pytest.raises(tk.OptionError, match=r"groups must be 'on' or 'off', got 'yes'"):
         tk.bake(high, low, size=8, groups="yes")
+
+
+# ----------------------------------------------------------------------------------------------------
+# the command line: bad input is one line, exit 2, no file of any map; --glb carries the colour map
+
+
+def _cli(capsys, argv):
+    from tangentkit.cli.main import main
+
+    try:
+        code = main(argv)
+    except SystemExit as exit_:
+        code = exit_.code
+    return code, capsys.readouterr()
+
+
+def _write_pair(folder, *, high_names=("A_high",), low_names=("A_low",)):
+    """A textured high square 0.01 above a low one, written as OBJ files with their part names."""
+    low = grid([0, 0, 0], [1, 0, 0], [0, 1, 0], [0.05, 0.05], 0.9, 2)
+    high = grid([-0.1, -0.1, 0.01], [1.2, 0, 0], [0, 1.2, 0], [0, 0], 1.0, 4)
+    lines = []
+    for mesh, path, names in ((high, folder / "high.obj", high_names), (low, folder / "low.obj", low_names)):
+        with open(path, "w") as file:
+            if mesh is high:
+                file.write("mtllib high.mtl\n")
+            for x, y, z in mesh.positions.tolist():
+                file.write(f"v {x!r} {y!r} {z!r}\n")
+            for u, v in mesh.uvs.tolist():
+                file.write(f"vt {u!r} {v!r}\n")
+            half = mesh.n_faces // len(names)
+            for index, face in enumerate((mesh.faces + 1).tolist()):
+                if index % half == 0 and index // half < len(names):
+                    file.write(f"o {names[index // half]}\n" + ("usemtl skin\n" if mesh is high else ""))
+                file.write("f " + " ".join(f"{i}/{i}" for i in face) + "\n")
+    (folder / "high.mtl").write_text("newmtl skin\nmap_Kd -s 1 1 1 skin.png\n")
+    rows, columns = np.indices((16, 16))
+    tk.write_image(folder / "skin.png", np.stack([columns / 15, rows / 15, np.full((16, 16), 0.5)], axis=-1), bits=8, color_space="sRGB")
+    return folder / "high.obj", folder / "low.obj"
+
+
+def test_cli_bakes_color_and_id_with_groups_and_puts_the_colour_in_the_glb(tmp_path, capsys):
+    import json
+
+    import OpenImageIO as oiio
+
+    high, low = _write_pair(tmp_path)
+    code, out = _cli(capsys, ["bake", str(high), str(low), "-o", str(tmp_path / "m_{map}.png"), "--size", "32", "--maps", "normal,color,id,ao", "--rays", "4", "--glb", str(tmp_path / "m.glb")])
+    assert code == 0, out.err
+    assert "1 bake group (A)" in out.out and "color (sRGB)" in out.out
+    source = oiio.ImageInput.open(str(tmp_path / "m_color.png"))
+    assert "srgb" in source.spec().get_string_attribute("oiio:ColorSpace").lower()  # sRGB stays sRGB, and says so
+    source.close()
+    assert "lin" in tk.io.read_texture(tk.mesh.Texture(str(tmp_path / "m_id.png")))[1]
+    colour = tk.read_image(tmp_path / "m_color.png")
+    assert 0.2 < colour[16, 16, 0] < 0.8 and abs(colour[16, 16, 2] - 0.5) < 0.01  # the texture's ramp, through its UVs
+    glb = tk.load(tmp_path / "m.glb")
+    assert glb.texture is not None and glb.texture.color_space == "sRGB" and glb.texture.data is not None
+    pixels, space = tk.io.read_texture(glb.texture)
+    assert space == "sRGB" and np.allclose(pixels[8:24, 8:24, :3], colour[8:24, 8:24], atol=1 / 255 + 1e-6)
+
+
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("no colours", "has neither vertex colours nor a base-colour texture"),
+        ("bad texture", "skin.png: cannot read image"),
+        ("unknown map", "unknown map 'gloss'; known maps: normal, height, position, ao, bent, thickness, curvature, id, color"),
+        ("groups", "bake groups match nothing: no X_high part has an X_low part (high parts ['A_high'], low parts ['B_low'])"),
+    ],
+)
+def test_cli_bad_input_is_one_line_exit_2_and_no_file(tmp_path, capsys, case, message):
+    high, low = _write_pair(tmp_path, low_names=("B_low",) if case == "groups" else ("A_low",))
+    maps = "normal,gloss" if case == "unknown map" else "normal,id" if case == "groups" else "normal,color"
+    if case == "no colours":
+        (tmp_path / "high.mtl").write_text("newmtl skin\n")
+    if case == "bad texture":
+        (tmp_path / "skin.png").write_bytes(b"\x89PNG\r\n\x1a\nbroken")
+    before = set(tmp_path.iterdir())
+    code, out = _cli(capsys, ["bake", str(high), str(low), "-o", str(tmp_path / "m.png"), "--size", "16", "--maps", maps, "--glb", str(tmp_path / "m.glb")])
+    assert code == 2 and out.err.count("\n") == 1 and message in out.err, out.err
+    assert set(tmp_path.iterdir()) == before  # no map, no glb, no temporary

@@ -269,3 +269,109 @@ def test_curvature_sign_follows_the_normals():
     sphere = tk.uv_sphere(1.0, segments=32, rings=16)
     inside_out = sphere.replace(normals=-sphere.normals)
     assert np.all(mean_curvature(sphere) > 0.99) and np.all(mean_curvature(inside_out) < -0.99)
+
+
+# ----------------------------------------------------------------------------------------------------
+# id and color
+
+
+def square_grid(cells, uvs_of):
+    """The unit square at z = 0 as a grid; uvs from ``uvs_of(x, y)``."""
+    x, y = np.meshgrid(np.linspace(0, 1, cells + 1), np.linspace(0, 1, cells + 1))
+    x, y = x.ravel(), y.ravel()
+    i, j = np.meshgrid(np.arange(cells), np.arange(cells), indexing="ij")
+    a = (i * (cells + 1) + j).ravel()
+    faces = np.concatenate([np.column_stack([a, a + 1, a + cells + 2]), np.column_stack([a, a + cells + 2, a + cells + 1])])
+    return tk.Mesh(np.column_stack([x, y, np.zeros_like(x)]), faces, normals=np.tile([0.0, 0, 1], (len(x), 1)), uvs=uvs_of(x, y))
+
+
+# high: the square's UVs rotated a quarter turn and shrunk into [0.1, 0.9]; low: a plain layout
+HIGH_UV = lambda x, y: np.column_stack([0.1 + 0.8 * y, 0.1 + 0.8 * (1 - x)])  # noqa: E731
+LOW_UV = lambda x, y: np.column_stack([0.05 + 0.9 * x, 0.05 + 0.9 * y])  # noqa: E731
+
+
+def textured(tmp_path, image, cells=6):
+    path = tmp_path / "texture.png"
+    tk.write_image(path, image, bits=16, color_space="sRGB")
+    return square_grid(cells, HIGH_UV).replace(texture=tk.mesh.Texture(str(path)))
+
+
+def test_checkerboard_moves_between_two_uv_layouts_within_bilinear_error(tmp_path):
+    squares, texels = 8, 64  # 8 x 8 squares of 8 x 8 texels
+    rows, columns = np.indices((texels, texels)) // (texels // squares)
+    board = ((rows + columns) % 2).astype(np.float32)[..., None] * np.array([1.0, 0.5, 0.25], np.float32)
+    high = textured(tmp_path, board)
+    low = square_grid(3, LOW_UV)
+    result = tk.bake(high, low, maps=("color",), size=96, padding=2, front=0.01, rear=0.01)
+    assert result.color_spaces["color"] == "sRGB" and "color (sRGB)" in result.summary()
+    ids, points = centre_samples(low, 96)
+    uv = HIGH_UV(points[:, 0], points[:, 1])
+    # the board's value at each texel's surface point, and how far (in board texels) the point is from a square's edge
+    x, y = uv[:, 0] * texels, (1 - uv[:, 1]) * texels
+    expected = ((np.floor(x / 8) + np.floor(y / 8)) % 2)[:, None] * [1.0, 0.5, 0.25]
+    edge = np.minimum(np.abs(x / 8 - np.round(x / 8)), np.abs(y / 8 - np.round(y / 8))) * 8
+    got = at(result.maps["color"], ids)
+    far = edge > 0.5 + 1e-9  # bilinear reads only texels of one square there
+    assert far.mean() > 0.7
+    np.testing.assert_allclose(got[far], expected[far], atol=1e-4)  # 16-bit texture: steps of 1.5e-5
+    # near an edge: between the two squares' values, off by at most the bilinear ramp's reach (one board texel)
+    assert np.all((got[~far] >= -1e-6) & (got[~far] <= np.array([1.0, 0.5, 0.25]) + 1e-6))
+
+
+def test_a_linear_texture_moves_exactly(tmp_path):
+    # bilinear filtering reproduces a linear function of the texel grid exactly (away from the wrap-around)
+    rows, columns = np.indices((64, 64))
+    ramp = np.stack([columns / 63.0, rows / 63.0, np.full((64, 64), 0.25)], axis=-1).astype(np.float32)
+    high = textured(tmp_path, ramp)
+    low = square_grid(3, LOW_UV)
+    result = tk.bake(high, low, maps=("color",), size=64, padding=2, front=0.01, rear=0.01)
+    ids, points = centre_samples(low, 64)
+    uv = HIGH_UV(points[:, 0], points[:, 1])
+    column, row = uv[:, 0] * 64 - 0.5, (1 - uv[:, 1]) * 64 - 0.5
+    expected = np.column_stack([column / 63.0, row / 63.0, np.full(len(uv), 0.25)])
+    np.testing.assert_allclose(at(result.maps["color"], ids), expected, atol=2e-5)
+
+
+def test_vertex_colours_are_interpolated_at_the_hit():
+    low = square_grid(3, LOW_UV)
+    high = square_grid(5, LOW_UV)
+    linear = lambda p: np.column_stack([p[:, 0], p[:, 1], 1 - 0.5 * p[:, 0]])  # noqa: E731
+    high = high.replace(colors=linear(high.positions), color_space="linear")
+    result = tk.bake(high, low, maps=("color",), size=32, padding=2, front=0.01, rear=0.01)
+    assert result.color_spaces["color"] == "linear"
+    ids, points = centre_samples(low, 32)
+    np.testing.assert_allclose(at(result.maps["color"], ids), linear(points), atol=1e-6)
+
+
+def test_id_map_is_the_part_colour_away_from_part_borders():
+    from tangentkit.bake.id import part_color
+
+    high = square_grid(8, LOW_UV)
+    centroid_x = high.positions[high.faces].mean(axis=1)[:, 0]
+    high = high.replace(parts=(centroid_x > 0.5).astype(np.int64), part_names=("left", "right"))
+    low = square_grid(2, LOW_UV)
+    result = tk.bake(high, low, maps=("id",), size=48, padding=2, front=0.01, rear=0.01)
+    ids, points = centre_samples(low, 48)
+    got = at(result.maps["id"], ids)
+    texel = 1.0 / (0.9 * 48)
+    for name, side in (("left", points[:, 0] < 0.5 - texel), ("right", points[:, 0] > 0.5 + texel)):
+        assert side.sum() > 100
+        assert np.all(got[side] == np.array(part_color(name), dtype=np.float32))
+    # the same name has the same colour whatever the part's index or the mesh
+    swapped = high.replace(parts=1 - high.parts, part_names=("right", "left"))
+    again = tk.bake(swapped, low, maps=("id",), size=48, padding=2, front=0.01, rear=0.01)
+    assert np.array_equal(again.maps["id"], result.maps["id"])
+    assert part_color("left") != part_color("right")
+    assert all(round(c * 255) == c * 255 for c in part_color("left"))  # 8-bit files store it exactly
+
+
+def test_color_without_colours_or_texture_is_refused_before_any_work(tmp_path):
+    low = square_grid(1, LOW_UV)
+    with pytest.raises(tk.MeshError, match=r"has neither vertex colours nor a base-colour texture"):
+        tk.bake(low, low, maps=("normal", "color"), size=8)
+    broken = tmp_path / "broken.png"
+    broken.write_bytes(b"\x89PNG\r\n\x1a\n not really")
+    with pytest.raises(tk.FileFormatError, match=r"broken.png: cannot read image"):
+        tk.bake(low.replace(texture=tk.mesh.Texture(str(broken))), low, maps=("color",), size=8)
+    with pytest.raises(tk.FileFormatError, match=r"texture .*missing.png: no such file"):
+        tk.bake(low.replace(texture=tk.mesh.Texture(str(tmp_path / "missing.png"))), low, maps=("color",), size=8)
