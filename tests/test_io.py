@@ -162,7 +162,7 @@ def test_written_files_get_the_usual_permissions(tmp_path):
 # compared with what the writing tool itself held, per corner
 
 CORPUS = Path(__file__).parent / "data" / "corpus"
-CORPUS_FILES = sorted(p.name for p in CORPUS.iterdir() if p.suffix not in (".npz", ".bin"))
+CORPUS_FILES = sorted(p.name for p in CORPUS.iterdir() if p.suffix in tk.io.MESH_FORMATS)
 # (positions, uvs, normals): how many digits each writer keeps (Blender's OBJ: "%f" positions and UVs,
 # "%.4f" normals; float32 elsewhere, our float64 node transforms against Blender's float32 world
 # matrix); the normals Blender's glTF exporter writes differ from its corner_normals by up to 3.5e-5
@@ -171,7 +171,7 @@ TOLERANCE = {".obj": (1e-6, 1e-6, 1e-4), ".ply": (1e-5, 1e-6, 1e-6), ".stl": (1e
 
 def corpus_reference(name):
     with np.load(CORPUS / f"{name}.npz") as data:
-        return {key: data[key].astype(np.float64 if data[key].dtype.kind == "f" else np.int64) for key in data.files}
+        return {key: data[key].astype(np.float64 if data[key].dtype.kind == "f" else np.int64) for key in data.files if data[key].dtype.kind in "fiub"}
 
 
 def expected_triangles(reference):
@@ -270,6 +270,107 @@ def test_corpus_gltf_nodes_primitives_tangents_and_mirror():
         t, n = mesh.tangents[:, :3], mesh.normals
         cos = np.abs((t * n).sum(axis=1)) / np.linalg.norm(t, axis=1) / np.linalg.norm(n, axis=1)
         assert cos.max() < 1e-3
+
+
+@pytest.mark.parametrize("name", ["blender_colors.obj", "blender_colors.ply", "blender_colors.glb"])
+def test_corpus_keeps_blenders_parts_and_vertex_colours(name):
+    mesh = tk.load(CORPUS / name)
+    reference = corpus_reference(name)
+    with np.load(CORPUS / f"{name}.npz") as data:
+        part_names = tuple(data["part_names"].tolist())
+    expected, _ = expected_triangles(reference)
+    _, rotated = match_triangles(mesh, reference, expected)
+    srgb = reference["colors_srgb"][expected]
+    if name.endswith(".glb"):  # glTF's COLOR_0 is linear: Blender's exporter decoded the sRGB bytes
+        assert mesh.color_space == "linear"
+        wanted = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)
+    else:
+        assert mesh.color_space == "sRGB"
+        wanted = srgb
+    # one 8-bit step: Blender's exporters re-encode its byte colours through float (the PLY one rounds some down)
+    np.testing.assert_allclose(mesh.colors[rotated], wanted, rtol=0, atol=1 / 255 + 1e-4)
+    polygon_of_loop = np.repeat(np.arange(len(reference["sizes"])), reference["sizes"])
+    part_of_triangle = reference["part"][polygon_of_loop[expected[:, 0]]]
+    if name.endswith(".ply"):  # PLY has no objects: one part
+        assert mesh.parts is None and mesh.face_parts()[1] == ("blender_colors",)
+    else:
+        assert mesh.part_names == part_names == ("bolt_high", "nut_high_1")
+        # the triangle matched to each of Blender's has that polygon's object
+        mine, _ = match_triangles(mesh, reference, expected)
+        assert np.array_equal(mesh.parts[mine], part_of_triangle)
+
+
+@pytest.mark.parametrize("name", ["blender_texture.obj", "blender_texture.glb"])
+def test_corpus_keeps_blenders_base_colour_texture(name):
+    mesh = tk.load(CORPUS / name)
+    assert mesh.texture is not None and mesh.part_names == ("scan_high",)
+    assert (mesh.texture.data is not None) == name.endswith(".glb")  # the GLB embeds it, the OBJ's map_Kd names the file
+    pixels, space = tk.io.read_texture(mesh.texture)
+    with np.load(CORPUS / "blender_texture.png.npz") as data:
+        blender = data["pixels"]
+    assert space == "sRGB" and pixels.shape[:2] == (4, 4)
+    np.testing.assert_allclose(pixels[..., :3], blender[..., :3], atol=1e-6)
+
+
+def test_obj_texture_references_stay_in_the_assets_folder(tmp_path):
+    (tmp_path / "a.obj").write_text("mtllib a.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl m\nf 1/1 2/2 3/3\n")
+    (tmp_path / "a.mtl").write_text("newmtl m\nmap_Kd ../secret.png\n")
+    with pytest.raises(tk.FileFormatError, match=r"map_Kd '../secret.png' points outside the asset's folder"):
+        tk.load(tmp_path / "a.obj")
+    (tmp_path / "a.mtl").write_text("newmtl m\nmap_Kd -o 0.5 0.5 -bm 1 sub dir/skin tex.png\n")
+    mesh = tk.load(tmp_path / "a.obj")
+    assert mesh.texture.path == str(tmp_path / "sub dir" / "skin tex.png") and mesh.texture.color_space is None
+    (tmp_path / "a.mtl").unlink()  # a missing library: the mesh without its texture
+    assert tk.load(tmp_path / "a.obj").texture is None
+
+
+def test_obj_parts_follow_objects_and_split_by_material():
+    text = (
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\n"
+        "f 1 2 3\no bolt_high\nusemtl steel\nf 1 2 4\nusemtl paint\nf 2 4 3\n"
+        "o nut_high\nusemtl steel\nf 1 2 3 4\n"
+    )
+    from tangentkit.io import _obj
+
+    positions, faces, _, _, extras = _obj.read(text.encode())
+    names = extras["part_names"]
+    assert names == ("", "bolt_high/steel", "bolt_high/paint", "nut_high")
+    assert [names[p] for p in extras["parts"]] == ["", "bolt_high/steel", "bolt_high/paint", "nut_high", "nut_high"]
+
+
+def test_vertex_colours_of_obj_and_ply_and_their_range():
+    from tangentkit.io import _obj, _ply
+
+    _, _, _, _, extras = _obj.read(b"v 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 0 1 0 0 0 1\nf 1 2 3\n")
+    assert extras["colors"].tolist() == [[1, 0, 0], [0, 1, 0], [0, 0, 1]]
+    _, _, _, _, extras = _obj.read(b"v 0 0 0 1 0 0\nv 1 0 0\nv 0 1 0 0 0 1\nf 1 2 3\n")
+    assert "colors" not in extras  # not on every v line: none
+    with pytest.raises(tk.FileFormatError, match=r"vertex colours must lie in \[0, 1\]"):
+        _obj.read(b"v 0 0 0 255 0 0\nv 1 0 0 0 1 0\nv 0 1 0 0 0 1\nf 1 2 3\n")
+    header = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+    _, _, _, _, extras = _ply.read((header + "0 0 0 255 0 51\n1 0 0 0 255 0\n0 1 0 0 0 255\n3 0 1 2\n").encode())
+    np.testing.assert_allclose(extras["colors"], [[1, 0, 0.2], [0, 1, 0], [0, 0, 1]])
+    mesh = tk.Mesh(np.eye(3), [[0, 1, 2]], colors=extras["colors"])
+    assert mesh.colors.shape == (3, 4) and np.all(mesh.colors[:, 3] == 1)
+
+
+def test_mesh_validates_parts_colours_and_texture():
+    with pytest.raises(tk.MeshError, match=r"parts must have shape \(1,\) \(one per face\), got \(2,\)"):
+        tk.Mesh(np.eye(3), [[0, 1, 2]], parts=[0, 0], part_names=("a",))
+    with pytest.raises(tk.MeshError, match=r"parts refer to part 1 but there are 1 part names"):
+        tk.Mesh(np.eye(3), [[0, 1, 2]], parts=[1], part_names=("a",))
+    with pytest.raises(tk.MeshError, match=r"part_names must be distinct, got 'a' more than once"):
+        tk.Mesh(np.eye(3), [[0, 1, 2]], parts=[0], part_names=("a", "a"))
+    with pytest.raises(tk.MeshError, match=r"part_names need parts"):
+        tk.Mesh(np.eye(3), [[0, 1, 2]], part_names=("a",))
+    with pytest.raises(tk.MeshError, match=r"colors must lie in \[0, 1\], got values outside at rows \[1\]"):
+        tk.Mesh(np.eye(3), [[0, 1, 2]], colors=[[0, 0, 0], [0, 2, 0], [0, 0, 0]])
+    with pytest.raises(tk.MeshError, match=r"color_space must be one of sRGB, linear, got 'srgb'"):
+        tk.Mesh(np.eye(3), [[0, 1, 2]], color_space="srgb")
+    with pytest.raises(tk.MeshError, match=r"texture must be a tangentkit.mesh.Texture, got str"):
+        tk.Mesh(np.eye(3), [[0, 1, 2]], texture="skin.png")
+    mesh = tk.Mesh(np.eye(3), [[0, 1, 2]], parts=[0], part_names=["a"])
+    assert mesh.part_names == ("a",) and not mesh.parts.flags.writeable
 
 
 # ----------------------------------------------------------------------------------------------------

@@ -6,6 +6,9 @@ trimesh (the trimesh files are made from the Suzanne of the first step):
     /path/to/python-with-bpy tests/data/make_corpus.py
     python tests/data/make_corpus.py --trimesh
 
+``--colors`` (with bpy) makes only the files of parts, vertex colours and textures (``blender_colors.*`` and
+``blender_texture.*``), leaving the others as they are.
+
 For every file it also writes ``NAME.npz`` with what the writing tool itself holds, per corner
 (Blender: per loop, in world space): ``positions``, ``normals`` and ``uvs`` (when written),
 ``sizes`` (corners per polygon, in file order) and ``triangles`` (corner indices of Blender's
@@ -256,6 +259,74 @@ def main():
     obj_export("blender_zero_normals.obj", [fold])
     save_reference("blender_zero_normals.obj", reference)
 
+    # 9. parts, vertex colours and textures
+    colors_and_textures()
+
+
+
+def colors_and_textures():
+    """Parts named for bake groups, vertex colours and a base-colour texture, as Blender writes them.
+
+    ``blender_colors.{obj,ply,glb}``: two objects (``bolt_high``, ``nut_high_1``) with a colour attribute
+    (byte colours, sRGB as Blender stores them); the OBJ and PLY exporters write them as sRGB, the glTF
+    exporter as linear COLOR_0. ``blender_texture.{obj,glb}``: a plane with a 4x4 image as its material's
+    base colour (``map_Kd`` beside the OBJ; embedded in the GLB). Each ``NAME.npz`` holds, besides the
+    geometry, ``part`` per polygon (the object's index), ``part_names`` and ``colors_srgb`` per corner;
+    ``blender_texture.png.npz`` the image's pixels as Blender holds them.
+    """
+    reset()
+    bolt = add("cube", "bolt_high", location=(0, 0, 0), size=1.0)
+    nut = add("ico_sphere", "nut_high_1", location=(3, 0, 0), subdivisions=1, radius=0.8)
+    objects = [bolt, nut]
+    corner_colors = []
+    for i, obj in enumerate(objects):
+        attribute = obj.data.color_attributes.new("Col", "BYTE_COLOR", "CORNER")
+        for loop in obj.data.loops:
+            co = obj.data.vertices[loop.vertex_index].co
+            attribute.data[loop.index].color_srgb = (0.5 + 0.4 * co.x / 3.0, 0.5 + 0.4 * co.y, 0.2 + 0.3 * i, 1.0)
+        obj.data.color_attributes.active_color = attribute
+        values = np.empty(4 * len(obj.data.loops), np.float32)
+        attribute.data.foreach_get("color_srgb", values)
+        corner_colors.append(values.reshape(-1, 4))
+    # OBJ colours are per vertex: every corner of a vertex got the same value above
+    select(objects)
+    obj_export("blender_colors.obj", objects, export_colors=True, export_uv=False, export_normals=False)
+    bpy.ops.wm.ply_export(filepath=str(OUT / "blender_colors.ply"), export_selected_objects=True, forward_axis="Y", up_axis="Z",
+                          export_uv=False, export_normals=False, export_colors="SRGB", export_triangulated_mesh=True, ascii_format=False)
+    bpy.ops.export_scene.gltf(filepath=str(OUT / "blender_colors.glb"), export_format="GLB", use_selection=True, export_yup=False,
+                              export_vertex_color="ACTIVE", export_all_vertex_colors=False, export_materials="NONE", export_apply=True)
+    for name, kwargs in (("blender_colors.obj", dict(uvs=False, normals=None)), ("blender_colors.ply", dict(uvs=False, normals=None)),
+                         ("blender_colors.glb", dict(triangulation="loop_triangles"))):
+        reference = loops_of(objects, **kwargs)
+        reference["colors_srgb"] = np.concatenate(corner_colors).astype(np.float64)
+        reference["part"] = np.concatenate([np.full(len(obj.data.polygons), i) for i, obj in enumerate(objects)])
+        save_reference(name, reference, triangulated_by_exporter=name != "blender_colors.obj")
+        with np.load(OUT / f"{name}.npz") as data:
+            np.savez_compressed(OUT / f"{name}.npz", **dict(data), part_names=np.array([obj.name for obj in objects]))
+
+    reset()
+    plane = add("plane", "scan_high", size=2.0)
+    image = bpy.data.images.new("blender_texture", 4, 4, alpha=False)
+    pixels = np.random.default_rng(11).integers(0, 256, size=(4, 4, 4)).astype(np.float32) / 255.0
+    pixels[..., 3] = 1.0
+    image.pixels.foreach_set(pixels.reshape(-1))  # Blender's rows run bottom to top
+    image.filepath_raw = str(OUT / "blender_texture.png")
+    image.file_format = "PNG"
+    image.save()
+    mat = material(plane, "scan")
+    mat.use_nodes = True
+    node = mat.node_tree.nodes.new("ShaderNodeTexImage")
+    node.image = image
+    bsdf = mat.node_tree.nodes["Principled BSDF"]
+    mat.node_tree.links.new(node.outputs["Color"], bsdf.inputs["Base Color"])
+    select([plane])
+    bpy.ops.wm.obj_export(filepath=str(OUT / "blender_texture.obj"), export_selected_objects=True, forward_axis="Y", up_axis="Z",
+                          export_materials=True, path_mode="STRIP", export_triangulated_mesh=False)
+    bpy.ops.export_scene.gltf(filepath=str(OUT / "blender_texture.glb"), export_format="GLB", use_selection=True, export_yup=False,
+                              export_image_format="AUTO", export_materials="EXPORT", export_apply=True)
+    save_reference("blender_texture.obj", loops_of([plane]))
+    save_reference("blender_texture.glb", loops_of([plane], triangulation="loop_triangles"), triangulated_by_exporter=True)
+    np.savez_compressed(OUT / "blender_texture.png.npz", pixels=pixels[::-1].astype(np.float32))  # row 0 = top
 
 
 def _negative_indices(source: Path, target: Path) -> None:
@@ -301,4 +372,6 @@ def _trimesh_files() -> None:
 
 
 if __name__ == "__main__":
+    if "--colors" in sys.argv:
+        sys.exit(colors_and_textures())
     sys.exit(_trimesh_files() if "--trimesh" in sys.argv else main())
