@@ -14,11 +14,23 @@ It prints:
   AO distance set beyond the scene), process wall times at ``--size``; the AO rays' rate in our bake
   against embreex's raw occlusion rate on the same rays;
 * **noise**: at ``--noise-size``, each baker's RMS difference against its own converged bake (1024 rays
-  or samples) at 16, 64 and 256, over the covered texels.
+  or samples) at 16, 64 and 256, over the covered texels;
+* **id and color** (``--only id``): ``tangentkit bake --maps id`` / ``--maps color`` as fresh processes
+  against Blender's processes baking the same OBJ (Cycles ``EMIT`` of per-part emission materials for
+  ``id``; ``DIFFUSE`` with only the colour pass for the base-colour texture; ``EMIT`` of the colour
+  attribute for vertex colours), at ``--size``, one sample per texel, 8-bit sRGB PNGs (id: non-colour).
+  The high mesh is the bumped torus cut open along its seams, with UVs ``(theta, phi) / 2 pi``, six parts
+  (sectors of the ring), a smooth procedural texture and vertex colours of the same function. Error
+  against the closed form at each covered texel's low point: id, the share of texels more than 0.02 rad
+  from a sector border whose colour is not exactly their sector's; colour, the RMS in 8-bit levels;
+* **groups** (``--only groups``): the Embree question of bake groups: one scene per group (what
+  ``tangentkit.bake`` does) against one scene of every part where a ray whose hit belongs to another
+  group is cast again from just past that hit (embreex has no geometry masks or filter callbacks),
+  build plus cast, on interpenetrating copies of the torus.
 
 Usage::
 
-    PYTHONPATH=src python benchmarks/maps.py [--size 2048] [--high 570 285] [--rays 64] [--noise-size 256]
+    PYTHONPATH=src python benchmarks/maps.py [--size 2048] [--high 570 285] [--rays 64] [--noise-size 256] [--only ao,id,groups]
 """
 
 from __future__ import annotations
@@ -139,6 +151,249 @@ def raw_occlusion_rate(high, low, size, rays, threads):
     return k / (time.perf_counter() - begin)
 
 
+ID_COLOR_SCRIPT = r"""
+import json, sys, time
+started = time.perf_counter()
+import bpy
+config = json.loads(sys.argv[-1])
+bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.ops.wm.obj_import(filepath=config["high"], forward_axis="Y", up_axis="Z", use_split_objects=True)
+highs = list(bpy.context.selected_objects)
+bpy.ops.wm.obj_import(filepath=config["low"], forward_axis="Y", up_axis="Z")
+low = bpy.context.selected_objects[0]
+for obj in highs + [low]:
+    obj.data.shade_smooth()
+mode = config["mode"]
+for obj in highs:
+    if mode == "texture":
+        continue  # the importer's material: map_Kd -> Image Texture -> Base Color
+    material = bpy.data.materials.new(obj.name)
+    material.use_nodes = True
+    nodes, links = material.node_tree.nodes, material.node_tree.links
+    nodes.clear()
+    emission = nodes.new("ShaderNodeEmission")
+    output = nodes.new("ShaderNodeOutputMaterial")
+    links.new(emission.outputs["Emission"], output.inputs["Surface"])
+    if mode == "id":
+        emission.inputs["Color"].default_value = (*config["colors"][obj.name], 1.0)
+    else:
+        attribute = nodes.new("ShaderNodeVertexColor")
+        links.new(attribute.outputs["Color"], emission.inputs["Color"])
+    obj.data.materials.clear()
+    obj.data.materials.append(material)
+scene = bpy.context.scene
+scene.render.engine = "CYCLES"
+scene.cycles.device = "CPU"
+scene.cycles.samples = 1
+scene.cycles.use_denoising = False
+scene.render.bake.use_pass_direct = False
+scene.render.bake.use_pass_indirect = False
+scene.render.bake.use_pass_color = True
+image = bpy.data.images.new("bake", width=config["size"], height=config["size"], alpha=False)
+image.colorspace_settings.name = "Non-Color" if mode == "id" else "sRGB"
+material = bpy.data.materials.new("bake")
+material.use_nodes = True
+node = material.node_tree.nodes.new("ShaderNodeTexImage")
+node.image = image
+material.node_tree.nodes.active = node
+low.data.materials.clear()
+low.data.materials.append(material)
+bpy.ops.object.select_all(action="DESELECT")
+for obj in highs:
+    obj.select_set(True)
+low.select_set(True)
+bpy.context.view_layer.objects.active = low
+t1 = time.perf_counter()
+bpy.ops.object.bake(type="DIFFUSE" if mode == "texture" else "EMIT", use_selected_to_active=True, cage_extrusion=config["front"],
+                    max_ray_distance=config["front"] + config["rear"], margin=16, margin_type="EXTEND")
+baked = time.perf_counter() - t1
+image.filepath_raw = config["output"]
+image.file_format = "PNG"
+image.save()
+print("RESULT " + json.dumps({"bake": baked, "in_process": time.perf_counter() - started}))
+"""
+
+SECTORS = 6
+
+
+def texture_function(u, v):
+    """The procedural base colour (sRGB values in [0, 1]) of the id/color scene, of the high UVs."""
+    tau = 2 * np.pi
+    return np.stack([0.5 + 0.4 * np.sin(tau * 3 * u) * np.cos(tau * v), 0.5 + 0.4 * np.cos(tau * 2 * u + 1.0), 0.3 + 0.25 * np.sin(tau * 2 * v) + 0.2 * u], axis=-1)
+
+
+def write_textured_torus(folder: Path, resolution, texture_size=1024):
+    """The bumped torus of ``bumped_torus`` as an OBJ cut along its seams (so UVs do not wrap), with
+    ``o`` parts (ring sectors), vertex colours and a ``map_Kd`` texture, all of ``texture_function``."""
+    from tangentkit import scenes
+
+    a, b = resolution
+    scene = bumped_torus(high_resolution=(8, 4))
+    s, t = np.meshgrid(np.arange(a + 1) / a, np.arange(b + 1) / b, indexing="xy")
+    s, t = s.ravel(), t.ravel()
+    positions = scenes._surface(s * 2 * np.pi, t * 2 * np.pi, scene.major, scene.minor, scene.amplitude, scene.waves)
+    colors = np.clip(texture_function(s, t), 0, 1)
+    i, j = np.meshgrid(np.arange(a), np.arange(b), indexing="xy")
+    corner = (j * (a + 1) + i).ravel()
+    quads = np.column_stack([corner, corner + 1, corner + a + 2, corner + a + 1])
+    sector = (i.ravel() * SECTORS) // a
+    lines = ["mtllib high.mtl"]
+    lines += [f"v {x:.7f} {y:.7f} {z:.7f} {r:.5f} {g:.5f} {bb:.5f}" for (x, y, z), (r, g, bb) in zip(positions.tolist(), colors.tolist())]
+    lines += [f"vt {u:.7f} {v:.7f}" for u, v in zip(s.tolist(), t.tolist())]
+    for part in range(SECTORS):
+        lines += [f"o part{part}", "usemtl skin"]
+        lines += ["f " + " ".join(f"{k + 1}/{k + 1}" for k in quad) for quad in quads[sector == part].tolist()]
+    (folder / "high.obj").write_text("\n".join(lines) + "\n")
+    (folder / "high.mtl").write_text("newmtl skin\nKd 0.8 0.8 0.8\nmap_Kd skin.png\n")
+    column, row = np.meshgrid(np.arange(texture_size), np.arange(texture_size))
+    image = texture_function((column + 0.5) / texture_size, 1 - (row + 0.5) / texture_size)
+    tk.write_image(folder / "skin.png", image, bits=8, color_space="sRGB")
+    tk.save(scene.low, folder / "low.obj")
+    return folder / "high.obj", folder / "low.obj", scene
+
+
+def torus_angles(points, major):
+    theta = np.arctan2(points[:, 1], points[:, 0]) % (2 * np.pi)
+    phi = np.arctan2(points[:, 2], np.hypot(points[:, 0], points[:, 1]) - major) % (2 * np.pi)
+    return theta, phi
+
+
+def id_and_color(args, blender, folder):
+    from tangentkit.bake.id import part_color
+
+    high_path, low_path, scene = write_textured_torus(folder, tuple(args.high))
+    high, low = tk.load(high_path), tk.load(low_path)
+    print()
+    print(f"# id and color: high {high.n_faces} triangles in {len(high.part_names)} parts with vertex colours and a 1024^2 texture (OBJ), low {low.n_faces}, at {args.size}")
+    raster = tk.rasterize_uv(low.uvs, low.faces, args.size, args.size, samples=1)
+    keep = ~raster.conservative
+    points = np.einsum("kc,kcj->kj", raster.barycentrics[keep], low.positions[low.faces[raster.triangles[keep]]])
+    texels = raster.texels[keep]
+    theta, phi = torus_angles(points, scene.major)
+    truth_color = texture_function(theta / (2 * np.pi), phi / (2 * np.pi))
+    sector = np.minimum((theta / (2 * np.pi) * SECTORS).astype(int), SECTORS - 1)
+    truth_id = np.array([part_color(f"part{k}") for k in range(SECTORS)])[sector]
+    edge = np.abs(theta / (2 * np.pi) * SECTORS - np.round(theta / (2 * np.pi) * SECTORS)) * 2 * np.pi / SECTORS
+    inner = edge > 0.02
+    extents = tk.bake(high, low, maps=("id",), size=16)  # the ray extents Blender is given too
+    rows = []
+    for label, mode, maps, extra in (("id", "id", "id", []), ("color (texture)", "texture", "color", []), ("color (vertex colours)", "vertex", "color", [])):
+        ours_high = high_path
+        if mode == "vertex":  # the same OBJ without its material library: the colour map falls back to the vertex colours
+            ours_high = folder / "high_vertex.obj"
+            ours_high.write_text(high_path.read_text().replace("mtllib high.mtl\n", "", 1))
+        times, blender_times = [], []
+        for _ in range(args.repeat):  # alternating
+            out = folder / f"ours_{mode}.png"
+            begin = time.perf_counter()
+            done = subprocess.run([sys.executable, "-m", "tangentkit", "bake", str(ours_high), str(low_path), "-o", str(out), "--size", str(args.size),
+                                   "--maps", maps, "--bits", "8", "--front", repr(extents.front), "--rear", repr(extents.rear)], capture_output=True, text=True)
+            times.append(time.perf_counter() - begin)
+            if done.returncode:
+                raise SystemExit(f"tangentkit bake failed: {done.stderr.strip()[-500:]}")
+            if blender:
+                config = {"high": str(ours_high), "low": str(low_path), "size": args.size, "mode": mode, "front": extents.front, "rear": extents.rear,
+                          "output": str(folder / f"blender_{mode}.png"), "colors": {f"part{k}": part_color(f"part{k}") for k in range(SECTORS)}}
+                begin = time.perf_counter()
+                run = subprocess.run([blender, "-c", ID_COLOR_SCRIPT, json.dumps(config)], capture_output=True, text=True)
+                blender_times.append(time.perf_counter() - begin)
+                if run.returncode or "RESULT " not in run.stdout:
+                    raise SystemExit(f"Blender failed: {run.stderr.strip()[-800:]}")
+        images = {"ours": tk.read_image(folder / f"ours_{mode}.png")}
+        if blender:
+            images["Blender"] = tk.read_image(folder / f"blender_{mode}.png")
+        errors = {}
+        for who, image in images.items():
+            values = image.reshape(-1, image.shape[-1])[texels, :3].astype(np.float64)
+            if mode == "id":
+                wrong = np.any(np.abs(values[inner] - truth_id[inner]) > 0.5 / 255, axis=1)
+                errors[who] = f"{100 * wrong.mean():.3f}% wrong"
+            else:
+                errors[who] = f"RMS {255 * np.sqrt(np.mean((values - truth_color) ** 2)):.2f} levels"
+        between = f"{255 * np.sqrt(np.mean((images['ours'] - images['Blender'])[..., :3].reshape(-1, 3)[texels] ** 2)):.2f}" if blender else "-"
+        rows.append((label, float(np.median(times)), float(np.median(blender_times)) if blender_times else None, errors, between))
+    print(f"| map at {args.size} | ours process s | Blender process s | ours/Blender | ours error | Blender error | ours vs Blender RMS (8-bit levels) |")
+    print("|---|---|---|---|---|---|---|")
+    for label, ours, theirs, errors, between in rows:
+        ratio = f"{ours / theirs:.2f}" if theirs else "-"
+        print(f"| {label} | {ours:.2f} | {theirs:.2f} | {ratio} | {errors['ours']} | {errors.get('Blender', '-')} | {between} |" if theirs else
+              f"| {label} | {ours:.2f} | - | - | {errors['ours']} | - | - |")
+
+
+def groups_embree(args):
+    """One Embree scene per bake group against one scene with rays re-cast past other groups' hits."""
+    from tangentkit.bake.rays import GroupedRays, HighSurface, RayModel, cast_samples, match_groups
+
+    count = 4
+    scene = bumped_torus(high_resolution=tuple(args.high))
+    # copies of the torus turned about the x axis: each one passes through the others
+    highs, lows = [], []
+    for k in range(count):
+        angle = np.pi * k / count
+        rotation = np.array([[1, 0, 0], [0, np.cos(angle), -np.sin(angle)], [0, np.sin(angle), np.cos(angle)]])
+        highs.append(scene.high.replace(positions=scene.high.positions @ rotation.T, normals=scene.high.normals @ rotation.T))
+        # each low copy in its own quarter of UV space
+        uv = scene.low.uvs * 0.5 + [0.5 * (k % 2), 0.5 * (k // 2)]
+        lows.append(scene.low.replace(positions=scene.low.positions @ rotation.T, normals=scene.low.normals @ rotation.T, uvs=uv))
+
+    def joined(meshes, side):
+        offsets = np.cumsum([0] + [m.n_vertices for m in meshes[:-1]])
+        return tk.Mesh(np.concatenate([m.positions for m in meshes]), np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]),
+                       normals=np.concatenate([m.normals for m in meshes]), uvs=None if side == "high" else np.concatenate([m.uvs for m in meshes]),
+                       parts=np.concatenate([np.full(m.n_faces, i) for i, m in enumerate(meshes)]), part_names=tuple(f"t{i}_{side}" for i in range(count)))
+
+    high, low = joined(highs, "high"), joined(lows, "low")
+    groups = match_groups(high, low)
+    raster = tk.rasterize_uv(low.uvs, low.faces, args.size, args.size, samples=1)
+    triangles, weights = np.ascontiguousarray(raster.triangles, dtype=np.int64), np.ascontiguousarray(raster.barycentrics, dtype=np.float64)
+    surface = HighSurface.of(high)
+    front, rear = 0.06, 0.06
+    chunk = 1 << 16
+    results = {"one scene per group": [], "one scene, re-cast past other groups": []}
+    for _ in range(args.repeat):
+        begin = time.perf_counter()
+        caster = tk.RayCaster(high)
+        grouped = GroupedRays(low, low.normals, high, surface, groups, caster=caster, front=front, rear=rear, cage=None, threads=None)
+        with ThreadPoolExecutor(os.cpu_count()) as pool:
+            first = list(pool.map(lambda a: grouped(triangles[a : a + chunk], weights[a : a + chunk]), range(0, len(triangles), chunk)))
+        results["one scene per group"].append(time.perf_counter() - begin)
+
+        begin = time.perf_counter()
+        caster = tk.RayCaster(high)
+        model = RayModel.of(low, low.normals, caster=caster, front=front, rear=rear)
+
+        def filtered(a):
+            t, w = triangles[a : a + chunk], weights[a : a + chunk]
+            hits = cast_samples(model, caster, surface, t, w)
+            want = groups.low[t]
+            found, tri, offsets = hits.found.copy(), hits.triangles.copy(), hits.offsets.copy()
+            wrong = found & (groups.high[np.maximum(tri, 0)] != want)
+            gone = np.zeros(len(t))  # distance already travelled past other groups' hits
+            while wrong.any():  # cast again from just past the foreign hit, for what is left of the ray
+                rows = np.flatnonzero(wrong)
+                start = front - offsets[rows] + 1e-6
+                origin = (np.einsum("kc,kcj->kj", w[rows], low.positions[low.faces[t[rows]]]) + front * np.einsum("kc,kcj->kj", w[rows], model.directions[low.faces[t[rows]]])) + hits.directions[rows] * start[:, None]
+                again = caster.first_hit(origin, hits.directions[rows], max_distance=np.maximum(front + rear - start, 1e-9))
+                gone[rows] = start
+                tri[rows] = again.triangles
+                found[rows] = again.triangles >= 0
+                offsets[rows] = np.where(found[rows], front - (start + again.distances), np.nan)
+                wrong = found & (groups.high[np.maximum(tri, 0)] != want)
+            return found
+
+        with ThreadPoolExecutor(os.cpu_count()) as pool:
+            second = list(pool.map(filtered, range(0, len(triangles), chunk)))
+        results["one scene, re-cast past other groups"].append(time.perf_counter() - begin)
+    agree = float(np.mean(np.concatenate([h.found for h in first]) == np.concatenate(second)))
+    print()
+    print(f"# bake groups: {count} interpenetrating tori, high {high.n_faces} triangles, low {low.n_faces}, {len(triangles)} rays at {args.size}, build + cast, median of {args.repeat}")
+    print("| Embree layout | s |")
+    print("|---|---|")
+    for label, times in results.items():
+        print(f"| {label} | {np.median(times):.2f} |")
+    print(f"# the two agree on hit / miss for {100 * agree:.2f}% of the rays (extents: fixed front = rear = {front})")
+
+
 def rms(a, b, mask):
     return float(np.sqrt(np.mean((a[mask].astype(np.float64) - b[mask]) ** 2)))
 
@@ -150,9 +405,20 @@ def main() -> None:
     parser.add_argument("--rays", type=int, default=64)
     parser.add_argument("--noise-size", type=int, default=256)
     parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--only", default="ao", help="comma-separated sections: ao (one pass, AO, noise), id (id and color), groups")
     args = parser.parse_args()
     threads = os.cpu_count() or 1
     blender = blender_python()
+    sections = set(args.only.split(","))
+    if "id" in sections or "groups" in sections:
+        print(f"# maps benchmark {time.strftime('%Y-%m-%d %H:%M')}, {threads} threads")
+        print(f"# Blender: {blender or 'not available (set TANGENTKIT_BLENDER_PYTHON)'}")
+        if "id" in sections:
+            id_and_color(args, blender, Path(tempfile.mkdtemp(prefix="tangentkit-maps-")))
+        if "groups" in sections:
+            groups_embree(args)
+        if "ao" not in sections:
+            return
     scene = bumped_torus(high_resolution=tuple(args.high))
     folder = Path(tempfile.mkdtemp(prefix="tangentkit-maps-"))
     high_path, low_path = folder / "high.ply", folder / "low.obj"

@@ -597,8 +597,9 @@ def test_every_baker_kernel_has_one_signature(torus):
     tk.bake_normal_map(scene.high, scene.low, size=32, space="object", cage=scene.low, caster=caster)
     tk.bake_normal_map(plane(4), plane(4), size=8, padding=0)
     every_map = tuple(tk.bake.MAPS)
-    tk.bake(scene.high, scene.low, maps=every_map, size=16, rays=4, caster=caster)
-    tk.bake(scene.high, scene.low, maps=every_map, size=16, rays=4, space="object", cage=scene.low, caster=caster, padding=0)
+    coloured = scene.high.replace(colors=np.full((scene.high.n_vertices, 3), 0.5))  # the color map needs colours
+    tk.bake(coloured, scene.low, maps=every_map, size=16, rays=4, caster=caster)
+    tk.bake(coloured, scene.low, maps=every_map, size=16, rays=4, space="object", cage=scene.low, caster=caster, padding=0)
     tk.procedural_bump(scene.low, size=16)
     dispatchers = [getattr(kernels, name) for name in dir(kernels) if hasattr(getattr(kernels, name), "signatures")]
     assert len(dispatchers) >= 10
