@@ -349,14 +349,16 @@ def groups_embree(args):
     surface = HighSurface.of(high)
     front, rear = 0.06, 0.06
     chunk = 1 << 16
-    results = {"one scene per group": [], "one scene, re-cast past other groups": []}
+    per_group, with_whole = "one scene per group (their scenes only)", "one scene per group, and the whole scene as tangentkit.bake builds it"
+    results = {per_group: [], with_whole: [], "one scene, re-cast past other groups": []}
     for _ in range(args.repeat):
-        begin = time.perf_counter()
-        caster = tk.RayCaster(high)
-        grouped = GroupedRays(low, low.normals, high, surface, groups, caster=caster, front=front, rear=rear, cage=None, threads=None)
-        with ThreadPoolExecutor(os.cpu_count()) as pool:
-            first = list(pool.map(lambda a: grouped(triangles[a : a + chunk], weights[a : a + chunk]), range(0, len(triangles), chunk)))
-        results["one scene per group"].append(time.perf_counter() - begin)
+        for label in (per_group, with_whole):
+            begin = time.perf_counter()
+            caster = tk.RayCaster(high) if label == with_whole else None  # every low face is grouped: the whole scene is not cast at
+            grouped = GroupedRays(low, low.normals, high, surface, groups, caster=caster, front=front, rear=rear, cage=None, threads=None)
+            with ThreadPoolExecutor(os.cpu_count()) as pool:
+                first = list(pool.map(lambda a: grouped(triangles[a : a + chunk], weights[a : a + chunk]), range(0, len(triangles), chunk)))
+            results[label].append(time.perf_counter() - begin)
 
         begin = time.perf_counter()
         caster = tk.RayCaster(high)

@@ -34,6 +34,10 @@ MAPS = {
 }
 
 
+# maps whose further rays meet the whole high mesh (tangentkit.bake.hemisphere)
+_WHOLE_SCENE_MAPS = ("ao", "bent", "thickness")
+
+
 class BakeWarning(UserWarning):
     """A bake went ahead with a problem in its input: overlapping UVs, most rays missing."""
 
@@ -206,7 +210,9 @@ def bake(
         against high parts named ``X_high`` (also ``X_high_1``, ...), each group with its own Embree scene
         and its own ray extents, the other low faces against the whole high mesh. ``'off'``: every low
         face against the whole high mesh. Meshes without such names bake the same either way. The
-        further rays of ``ao``, ``bent`` and ``thickness`` meet the whole high mesh in both cases.
+        further rays of ``ao``, ``bent`` and ``thickness`` meet the whole high mesh in both cases. The
+        whole mesh's scene is built only when some low face is in no group or such a map is baked
+        (``benchmarks/maps.py --only groups`` compares this with one scene and re-cast rays).
 
     Returns
     -------
@@ -296,12 +302,20 @@ def bake(
     matched = match_groups(high, low) if groups == "on" else None
     timings["prepare"] = time.perf_counter() - start
 
+    # the whole high mesh's scene: for the low faces in no group and for the further rays of AO-like maps
+    whole_needed = matched is None or bool((matched.low < 0).any()) or any(c.name in _WHOLE_SCENE_MAPS for c in classes)
+
+    def group_rays(whole):
+        if matched is None:
+            return None
+        return GroupedRays(low, low_normals, high, surface, matched, caster=whole, front=front, rear=rear, cage=cage, threads=threads)
+
     builder = None
-    if caster is None:  # build the Embree scene on another thread while the UV layout is rasterized
+    if caster is None:  # build the Embree scenes on another thread while the UV layout is rasterized
         def build():
             begin = time.perf_counter()
-            built = RayCaster(high, threads=threads)
-            return built, time.perf_counter() - begin
+            built = RayCaster(high, threads=threads) if whole_needed else None
+            return built, group_rays(built), time.perf_counter() - begin
 
         builder = ThreadPoolExecutor(1)
         building = builder.submit(build)
@@ -311,29 +325,29 @@ def bake(
     mark = time.perf_counter()
     if builder is not None:
         try:
-            caster, timings["build"] = building.result()
+            caster, grouped, timings["build"] = building.result()
         finally:
             builder.shutdown()
         timings["build_wait"] = time.perf_counter() - mark
     else:
+        grouped = group_rays(caster)
         timings["build"] = 0.0
 
     ctx = Context(
         low.positions, low.faces, unit_low_normals, frozen(unit_low_normals[low.faces.reshape(-1)]), tangents, caster, surface,
         space=space, y=y, options={"rays": rays, "max_distance": limit, "cone": cone},
     )
-    instances = [c(ctx) for c in classes]  # before any ray: a map refuses its input here (color without colours)
+    instances = [c(ctx) for c in classes]
 
     mark = time.perf_counter()
-    if matched is None:
+    if grouped is None:
         model = RayModel.of(low, low_normals, caster=caster, front=front, rear=rear, cage=cage)
         extents, group_extents = (model.front, model.rear), {}
 
         def source(triangles, weights):
             return cast_samples(model, caster, surface, triangles, weights)
-    else:
-        source = GroupedRays(low, low_normals, high, surface, matched, caster=caster, front=front, rear=rear, cage=cage, threads=threads)
-        group_extents = source.extents
+    else:  # each group's scene and extents were made with the scenes
+        source, group_extents = grouped, grouped.extents
         extents = tuple(max(pair[i] for pair in group_extents.values()) for i in (0, 1))
     timings["extents"] = time.perf_counter() - mark
 
