@@ -620,3 +620,15 @@ def test_big_endian_ply_with_double_vertices_and_uint_lists(tmp_path):
     assert np.array_equal(mesh.positions, positions.astype(np.float64))
     # the square's diagonals tie: split along 1-3 like Blender's exporter; then the triangle as stored
     assert mesh.faces.tolist() == [[0, 1, 3], [1, 2, 3], [1, 4, 2]]
+
+
+def test_obj_writes_parts_and_srgb_colours_back(tmp_path):
+    mesh = tk.Mesh(
+        [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], [[0, 1, 2], [1, 3, 2], [0, 2, 3]],
+        colors=[[0.1, 0.2, 0.3], [1, 0, 0], [0, 1, 0], [0, 0, 1]], parts=[1, 0, 1], part_names=("nut_low", "bolt_low"),
+    )
+    tk.save(mesh, tmp_path / "m.obj")
+    back = tk.load(tmp_path / "m.obj")
+    assert [back.part_names[p] for p in back.parts] == ["bolt_low", "nut_low", "bolt_low"]  # faces in their order
+    np.testing.assert_array_equal(back.colors, mesh.colors)
+    assert back.color_space == "sRGB"

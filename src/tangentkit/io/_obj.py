@@ -262,10 +262,15 @@ def _assemble(v, vt, vn, corners, sizes):
 
 
 def write(path, mesh) -> None:
-    """Write ``mesh`` with 17 significant digits, so every float64 reads back bit-identical."""
+    """Write ``mesh`` with 17 significant digits, so every float64 reads back bit-identical; vertex
+    colours as ``v x y z r g b`` (RGB of sRGB colours: OBJ's colours are read as sRGB), parts as ``o``
+    lines wherever the part changes along the faces (faces keep their order)."""
     with open(path, "w") as file:
         file.write("# tangentkit\n")
-        _lines(file, "v", mesh.positions)
+        if mesh.colors is not None and mesh.color_space == "sRGB":
+            _lines(file, "v", np.column_stack([mesh.positions, mesh.colors[:, :3]]))
+        else:
+            _lines(file, "v", mesh.positions)
         if mesh.uvs is not None:
             _lines(file, "vt", mesh.uvs)
         if mesh.normals is not None:
@@ -279,7 +284,13 @@ def write(path, mesh) -> None:
             pattern = "f {0}//{0} {1}//{1} {2}//{2}\n"
         else:
             pattern = "f {0} {1} {2}\n"
-        file.writelines(pattern.format(a, b, c) for a, b, c in one.tolist())
+        if mesh.parts is None:
+            file.writelines(pattern.format(a, b, c) for a, b, c in one.tolist())
+            return
+        changes = np.flatnonzero(np.diff(mesh.parts)) + 1
+        for begin, end in zip(np.concatenate([[0], changes]).tolist(), np.concatenate([changes, [mesh.n_faces]]).tolist()):
+            file.write(f"o {mesh.part_names[mesh.parts[begin]]}\n")
+            file.writelines(pattern.format(a, b, c) for a, b, c in one[begin:end].tolist())
 
 
 def _lines(file, keyword: str, values: np.ndarray) -> None:
