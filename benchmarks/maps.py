@@ -282,7 +282,7 @@ def id_and_color(args, blender, folder):
         if mode == "vertex":  # the same OBJ without its material library: the colour map falls back to the vertex colours
             ours_high = folder / "high_vertex.obj"
             ours_high.write_text(high_path.read_text().replace("mtllib high.mtl\n", "", 1))
-        times, blender_times = [], []
+        times, blender_times, blender_bakes = [], [], []
         for _ in range(args.repeat):  # alternating
             out = folder / f"ours_{mode}.png"
             begin = time.perf_counter()
@@ -299,6 +299,7 @@ def id_and_color(args, blender, folder):
                 blender_times.append(time.perf_counter() - begin)
                 if run.returncode or "RESULT " not in run.stdout:
                     raise SystemExit(f"Blender failed: {run.stderr.strip()[-800:]}")
+                blender_bakes.append(json.loads(run.stdout.split("RESULT ")[-1].splitlines()[0])["bake"])
         images = {"ours": tk.read_image(folder / f"ours_{mode}.png")}
         if blender:
             images["Blender"] = tk.read_image(folder / f"blender_{mode}.png")
@@ -311,13 +312,13 @@ def id_and_color(args, blender, folder):
             else:
                 errors[who] = f"RMS {255 * np.sqrt(np.mean((values - truth_color) ** 2)):.2f} levels"
         between = f"{255 * np.sqrt(np.mean((images['ours'] - images['Blender'])[..., :3].reshape(-1, 3)[texels] ** 2)):.2f}" if blender else "-"
-        rows.append((label, float(np.median(times)), float(np.median(blender_times)) if blender_times else None, errors, between))
-    print(f"| map at {args.size} | ours process s | Blender process s | ours/Blender | ours error | Blender error | ours vs Blender RMS (8-bit levels) |")
-    print("|---|---|---|---|---|---|---|")
-    for label, ours, theirs, errors, between in rows:
-        ratio = f"{ours / theirs:.2f}" if theirs else "-"
-        print(f"| {label} | {ours:.2f} | {theirs:.2f} | {ratio} | {errors['ours']} | {errors.get('Blender', '-')} | {between} |" if theirs else
-              f"| {label} | {ours:.2f} | - | - | {errors['ours']} | - | - |")
+        rows.append((label, float(np.median(times)), float(np.median(blender_times)) if blender_times else None,
+                     float(np.median(blender_bakes)) if blender_bakes else None, errors, between))
+    print(f"| map at {args.size} | ours process s | Blender process s | Blender bake call s | ours/Blender | ours error | Blender error | ours vs Blender RMS (8-bit levels) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for label, ours, theirs, bake_call, errors, between in rows:
+        print(f"| {label} | {ours:.2f} | {theirs:.2f} | {bake_call:.2f} | {ours / theirs:.2f} | {errors['ours']} | {errors.get('Blender', '-')} | {between} |" if theirs else
+              f"| {label} | {ours:.2f} | - | - | - | {errors['ours']} | - | - |")
 
 
 def groups_embree(args):
@@ -349,7 +350,7 @@ def groups_embree(args):
     surface = HighSurface.of(high)
     front, rear = 0.06, 0.06
     chunk = 1 << 16
-    per_group, with_whole = "one scene per group (their scenes only)", "one scene per group, and the whole scene as tangentkit.bake builds it"
+    per_group, with_whole = "one scene per group (their scenes only)", "one scene per group, and the whole scene besides"
     results = {per_group: [], with_whole: [], "one scene, re-cast past other groups": []}
     for _ in range(args.repeat):
         for label in (per_group, with_whole):
