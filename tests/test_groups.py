@@ -163,7 +163,7 @@ def test_cli_bakes_color_and_id_with_groups_and_puts_the_colour_in_the_glb(tmp_p
     source = oiio.ImageInput.open(str(tmp_path / "m_color.png"))
     assert "srgb" in source.spec().get_string_attribute("oiio:ColorSpace").lower()  # sRGB stays sRGB, and says so
     source.close()
-    assert "lin" in tk.io.read_texture(tk.mesh.Texture(str(tmp_path / "m_id.png")))[1]
+    assert "lin" in tk.io.read_texture(tk.Texture(str(tmp_path / "m_id.png")))[1]
     colour = tk.read_image(tmp_path / "m_color.png")
     assert 0.2 < colour[16, 16, 0] < 0.8 and abs(colour[16, 16, 2] - 0.5) < 0.01  # the texture's ramp, through its UVs
     glb = tk.load(tmp_path / "m.glb")

@@ -336,6 +336,9 @@ def test_obj_parts_follow_objects_and_split_by_material():
     names = extras["part_names"]
     assert names == ("", "bolt_high/steel", "bolt_high/paint", "nut_high")
     assert [names[p] for p in extras["parts"]] == ["", "bolt_high/steel", "bolt_high/paint", "nut_high", "nut_high"]
+    # materials alone (no o or g lines): a part per material
+    _, _, _, _, extras = _obj.read(b"v 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl red\nf 1 2 3\nusemtl blue\nf 1 3 2\n")
+    assert extras["part_names"] == ("red", "blue") and extras["parts"].tolist() == [0, 1]
 
 
 def test_vertex_colours_of_obj_and_ply_and_their_range():

@@ -293,7 +293,7 @@ LOW_UV = lambda x, y: np.column_stack([0.05 + 0.9 * x, 0.05 + 0.9 * y])  # noqa:
 def textured(tmp_path, image, cells=6):
     path = tmp_path / "texture.png"
     tk.write_image(path, image, bits=16, color_space="sRGB")
-    return square_grid(cells, HIGH_UV).replace(texture=tk.mesh.Texture(str(path)))
+    return square_grid(cells, HIGH_UV).replace(texture=tk.Texture(str(path)))
 
 
 def test_checkerboard_moves_between_two_uv_layouts_within_bilinear_error(tmp_path):
@@ -372,6 +372,6 @@ def test_color_without_colours_or_texture_is_refused_before_any_work(tmp_path):
     broken = tmp_path / "broken.png"
     broken.write_bytes(b"\x89PNG\r\n\x1a\n not really")
     with pytest.raises(tk.FileFormatError, match=r"broken.png: cannot read image"):
-        tk.bake(low.replace(texture=tk.mesh.Texture(str(broken))), low, maps=("color",), size=8)
+        tk.bake(low.replace(texture=tk.Texture(str(broken))), low, maps=("color",), size=8)
     with pytest.raises(tk.FileFormatError, match=r"texture .*missing.png: no such file"):
-        tk.bake(low.replace(texture=tk.mesh.Texture(str(tmp_path / "missing.png"))), low, maps=("color",), size=8)
+        tk.bake(low.replace(texture=tk.Texture(str(tmp_path / "missing.png"))), low, maps=("color",), size=8)

@@ -25,6 +25,7 @@ def _version() -> str:
 # public name -> implementation module (loaded on first use)
 _LAZY = {
     "Mesh": "mesh",
+    "Texture": "mesh",
     "load": "io",
     "save": "io",
     "read_image": "io",

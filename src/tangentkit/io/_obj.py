@@ -10,8 +10,8 @@ Reading rules
   has no colours.
 - Parts: each face belongs to the last ``o`` line's object (the last ``g`` line's group in a file
   without ``o`` lines); an object whose faces use several ``usemtl`` materials is one part per
-  material, named ``object/material``. Faces before any ``o``/``g`` line are the part ``""`` (the
-  loader names it after the file). A file without ``o``, ``g`` or ``usemtl`` lines has no parts.
+  material, named ``object/material`` (``material`` for faces before any ``o``/``g`` line). Faces
+  before any ``o``/``g`` line are otherwise the part ``""`` (the loader names it after the file). A file without ``o``, ``g`` or ``usemtl`` lines has no parts.
 - Texture: ``mtllib`` files (beside the OBJ, inside its folder) are read for ``map_Kd``; the base-colour
   texture is the ``map_Kd`` of the material that the most faces use among those that have one (one
   texture per mesh), its colour space what the image file says (sRGB unless it says linear).
@@ -139,7 +139,7 @@ def _parts(kernels, buf, labels, sizes, path) -> dict:
     material_faces = {}
     for r in used.tolist():
         name, mat = keys[r]
-        label = f"{name}/{mat}" if len(materials_of[name]) > 1 and mat else name
+        label = (f"{name}/{mat}" if name else mat) if len(materials_of[name]) > 1 and mat else name
         if label not in index:
             index[label] = len(names)
             names.append(label)
