@@ -104,6 +104,8 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     import json
+    import os
+    from concurrent.futures import ThreadPoolExecutor
 
     import numpy as np
 
@@ -177,26 +179,31 @@ def run(args) -> int:
             f"(front {result.front:.4g}, rear {result.rear:.4g}; try larger --front/--rear); nothing written"
         )
 
+    writes = []  # (temporary path -> None): run together, since OpenImageIO encodes without holding the GIL
+    for name, path in paths.items():
+        exr = path.suffix.lower() == ".exr"
+        image = result.maps[name] if exr else result.file_image(name)
+        space = result.color_spaces.get(name, "linear")  # the color map of an sRGB source stays sRGB, and its file says so
+        writes.append((path, lambda target, image=image, exr=exr, space=space: write_image(target, image, bits=None if exr else args.bits, color_space=space)))
+        if name in scaled:  # what an 8/16-bit file's values mean
+            text = json.dumps({"map": name, "image": path.name, "scale": result.scales[name]}, indent=2) + "\n"
+            writes.append((scaled[name], lambda target, text=text: target.write_text(text)))
+    if args.miss_map is not None:
+        bits = None if args.miss_map.suffix.lower() == ".exr" else 8
+        writes.append((args.miss_map, lambda target: write_image(target, result.miss_mask.astype(np.float32), bits=bits)))
+    if args.glb is not None:
+        texture = result.maps["normal"].copy()
+        if args.y == "-":  # glTF normal textures are +Y
+            texture[..., 1] = 1.0 - texture[..., 1]
+        occlusion = result.maps["ao"] if "ao" in maps else None  # glTF's occlusionTexture: 1 = open, as the ao map
+        base_color = _base_color(result) if "color" in maps else None
+        writes.append((args.glb, lambda target: save(corner_mesh(low, result.tangents), target, normal_map=texture, occlusion=occlusion, base_color=base_color)))
     with contextlib.ExitStack() as stack:  # every output appears together, or none
-        for name, path in paths.items():
-            exr = path.suffix.lower() == ".exr"
-            temporary = stack.enter_context(atomic_path(path))
-            image = result.maps[name] if exr else result.file_image(name)
-            write_image(temporary, image, bits=None if exr else args.bits, color_space=result.color_spaces.get(name, "linear"))
-            if name in scaled:  # what an 8/16-bit file's values mean
-                temporary = stack.enter_context(atomic_path(scaled[name]))
-                temporary.write_text(json.dumps({"map": name, "image": path.name, "scale": result.scales[name]}, indent=2) + "\n")
-        if args.miss_map is not None:
-            temporary = stack.enter_context(atomic_path(args.miss_map))
-            write_image(temporary, result.miss_mask.astype(np.float32), bits=None if args.miss_map.suffix.lower() == ".exr" else 8)
-        if args.glb is not None:
-            texture = result.maps["normal"].copy()
-            if args.y == "-":  # glTF normal textures are +Y
-                texture[..., 1] = 1.0 - texture[..., 1]
-            temporary = stack.enter_context(atomic_path(args.glb))
-            occlusion = result.maps["ao"] if "ao" in maps else None  # glTF's occlusionTexture: 1 = open, as the ao map
-            base_color = _base_color(result) if "color" in maps else None
-            save(corner_mesh(low, result.tangents), temporary, normal_map=texture, occlusion=occlusion, base_color=base_color)
+        targets = [stack.enter_context(atomic_path(path)) for path, _ in writes]
+        with ThreadPoolExecutor(max_workers=min(len(writes), os.cpu_count() or 1)) as pool:
+            futures = [pool.submit(write, target) for target, (_, write) in zip(targets, writes)]
+        for future in futures:
+            future.result()  # the first failure, after every write has stopped; the stack removes the temporaries
     written = ", ".join(str(p) for p in outputs)
     print(f"{result.summary()} -> {written}")
     return 0
