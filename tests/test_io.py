@@ -315,8 +315,9 @@ def test_corpus_keeps_blenders_base_colour_texture(name):
 def test_obj_texture_references_stay_in_the_assets_folder(tmp_path):
     (tmp_path / "a.obj").write_text("mtllib a.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nusemtl m\nf 1/1 2/2 3/3\n")
     (tmp_path / "a.mtl").write_text("newmtl m\nmap_Kd ../secret.png\n")
-    with pytest.raises(tk.FileFormatError, match=r"map_Kd '../secret.png' points outside the asset's folder"):
-        tk.load(tmp_path / "a.obj")
+    refused = tk.load(tmp_path / "a.obj").texture  # the mesh loads; the texture is never opened
+    with pytest.raises(tk.FileFormatError, match=r"a.mtl: material 'm''s map_Kd '../secret.png' points outside the asset's folder"):
+        tk.io.read_texture(refused)
     (tmp_path / "a.mtl").write_text("newmtl m\nmap_Kd -o 0.5 0.5 -bm 1 sub dir/skin tex.png\n")
     mesh = tk.load(tmp_path / "a.obj")
     assert mesh.texture.path == str(tmp_path / "sub dir" / "skin tex.png") and mesh.texture.color_space is None
@@ -635,3 +636,18 @@ def test_obj_writes_parts_and_srgb_colours_back(tmp_path):
     assert [back.part_names[p] for p in back.parts] == ["bolt_low", "nut_low", "bolt_low"]  # faces in their order
     np.testing.assert_array_equal(back.colors, mesh.colors)
     assert back.color_space == "sRGB"
+
+
+def test_gltf_image_outside_the_folder_loads_the_mesh_and_refuses_the_texture(tmp_path):
+    document = triangle_document(
+        materials=[{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}],
+        textures=[{"source": 0}],
+        images=[{"uri": "../secret.png"}],
+    )
+    document["meshes"][0]["primitives"][0]["material"] = 0
+    path = tmp_path / "t.glb"
+    path.write_bytes(glb_bytes(document, np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], "<f4").tobytes()))
+    mesh = tk.load(path)
+    assert mesh.n_faces == 1 and mesh.texture.color_space == "sRGB"
+    with pytest.raises(tk.FileFormatError, match=r"image uri '../secret.png' points outside the asset's folder"):
+        tk.io.read_texture(mesh.texture)

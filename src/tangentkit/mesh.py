@@ -30,6 +30,9 @@ class Texture:
         The encoded image (PNG, JPEG) when it is embedded in the mesh file.
     mime_type : str
         For embedded images: ``image/png`` or ``image/jpeg``.
+    refused : str
+        Why the file will not be read (a reference that leaves the asset's folder): a mesh loads with
+        it, and the map that would read it raises this message.
 
     Notes
     -----
@@ -41,6 +44,7 @@ class Texture:
     color_space: str | None = None
     data: bytes | None = field(default=None, repr=False)
     mime_type: str = ""
+    refused: str = ""
 
     def __post_init__(self) -> None:
         if not isinstance(self.path, str) or not self.path:

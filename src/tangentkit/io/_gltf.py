@@ -269,8 +269,8 @@ def _base_color(path: Path, document, buffers, material_triangles):
             raise FileFormatError("an image data URI is not valid base64") from None
         return Texture(str(path), color_space="sRGB", data=data, mime_type=head[5:].split(";")[0])
     target = inside_folder(path, urllib.parse.unquote(uri))
-    if target is None:
-        raise FileFormatError(f"image uri {uri!r:.80} points outside the asset's folder {path.parent.resolve()}; refused")
+    if target is None:  # the mesh loads; a color map that needs the texture says why it has none
+        return Texture(uri, color_space="sRGB", refused=f"{path}: image uri {uri!r:.80} points outside the asset's folder {path.parent.resolve()}; refused")
     return Texture(str(target), color_space="sRGB")
 
 

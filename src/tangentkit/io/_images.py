@@ -44,6 +44,8 @@ def read_texture(texture) -> tuple[np.ndarray, str]:
     """
     import tempfile
 
+    if texture.refused:
+        raise FileFormatError(texture.refused)
     if texture.data is None:
         try:
             path = existing_file(texture.path)

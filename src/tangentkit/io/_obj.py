@@ -14,7 +14,9 @@ Reading rules
   before any ``o``/``g`` line are otherwise the part ``""`` (the loader names it after the file). A file without ``o``, ``g`` or ``usemtl`` lines has no parts.
 - Texture: ``mtllib`` files (beside the OBJ, inside its folder) are read for ``map_Kd``; the base-colour
   texture is the ``map_Kd`` of the material that the most faces use among those that have one (one
-  texture per mesh), its colour space what the image file says (sRGB unless it says linear).
+  texture per mesh), its colour space what the image file says (sRGB unless it says linear). A
+  library or image outside the OBJ's folder is not read: the mesh loads, and the ``color`` map that
+  would need it says so.
 - Each distinct ``v/vt/vn`` triplet used by a face corner is one vertex; vertices are ordered by
   position index, then UV index, then normal index. A file written by tangentkit (``a/a/a``) loads
   with the same vertex order.
@@ -194,8 +196,8 @@ def _texture(libraries, material_faces, path):
     maps = {}
     for library in libraries:
         mtl = inside_folder(Path(path), library)
-        if mtl is None:
-            raise FileFormatError(f"mtllib {library!r:.80} points outside the asset's folder {Path(path).parent}; refused")
+        if mtl is None:  # the mesh loads; a color map that needs the texture says why it has none
+            return Texture(library, refused=f"{path}: mtllib {library!r:.80} points outside the asset's folder {Path(path).parent}; refused")
         if not mtl.is_file():
             continue  # a missing material library is not a broken mesh (Blender imports without it)
         material = None
@@ -213,7 +215,7 @@ def _texture(libraries, material_faces, path):
     mtl, name = maps[best]
     image = inside_folder(mtl, name.replace("\\", "/"))
     if image is None:
-        raise FileFormatError(f"material {best!r} of {mtl.name}: map_Kd {name!r:.80} points outside the asset's folder {mtl.parent}; refused")
+        return Texture(name, refused=f"{mtl}: material {best!r}'s map_Kd {name!r:.80} points outside the asset's folder {mtl.parent}; refused")
     return Texture(str(image), color_space=None)
 
 
