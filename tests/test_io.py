@@ -651,3 +651,14 @@ def test_gltf_image_outside_the_folder_loads_the_mesh_and_refuses_the_texture(tm
     assert mesh.n_faces == 1 and mesh.texture.color_space == "sRGB"
     with pytest.raises(tk.FileFormatError, match=r"image uri '../secret.png' points outside the asset's folder"):
         tk.io.read_texture(mesh.texture)
+
+
+def test_gltf_writes_vertex_colours_as_linear_color_0(tmp_path):
+    srgb = np.array([[0.0, 0.5, 1.0], [0.04045, 0.2, 0.8], [1.0, 1.0, 0.0]])
+    mesh = tk.Mesh(np.eye(3), [[0, 1, 2]], colors=srgb)
+    tk.save(mesh, tmp_path / "m.glb")
+    back = tk.load(tmp_path / "m.glb")
+    assert back.color_space == "linear"
+    linear = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)  # the sRGB curve, by its definition
+    np.testing.assert_allclose(back.colors[:, :3], linear, atol=1e-7)
+    assert np.allclose(linear[0], [0.0, 0.21404114, 1.0], atol=1e-7)

@@ -460,6 +460,12 @@ def write(mesh, path: Path, *, binary: bool, normals=None, textures=()) -> None:
     if mesh.tangents is not None:
         xyz, _ = unit_rows(mesh.tangents[:, :3])
         attributes["TANGENT"] = add_accessor(np.column_stack([xyz, mesh.tangents[:, 3]]).astype("<f4"), "VEC4", 5126, 34962)
+    if mesh.colors is not None:  # glTF's COLOR_0 is linear: sRGB colours are decoded (IEC 61966-2-1)
+        colors = mesh.colors.copy()
+        if mesh.color_space == "sRGB":
+            rgb = colors[:, :3]
+            colors[:, :3] = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+        attributes["COLOR_0"] = add_accessor(colors.astype("<f4"), "VEC4", 5126, 34962)
     if mesh.n_vertices > 2**32 - 1:
         raise FileFormatError(f"glTF indices are uint32; the mesh has {mesh.n_vertices} vertices")
     indices = add_accessor(mesh.faces.reshape(-1, 1).astype("<u4"), "SCALAR", 5125, 34963)
