@@ -104,12 +104,16 @@ def test_groups_that_match_nothing_say_which_names_were_seen():
     high = tk.Mesh(tri, [[0, 1, 2]], parts=[0], part_names=("bolt_high",))
     low = tk.Mesh(tri, [[0, 1, 2]], uvs=[[0, 0], [1, 0], [0, 1]], parts=[0], part_names=("nut_low",))
     with pytest.raises(tk.OptionError, match=r"bake groups match nothing.*high parts \['bolt_high'\], low parts \['nut_low'\]"):
-        tk.bake(high, low, size=8)
-    tk.bake(high, low, size=8, groups="off", front=0.1, rear=0.1)  # off: no matching, no error
+        tk.bake(high, low, size=8, groups="on")  # asked for: no pair is an error
+    # by default names that pair nowhere mean no groups (files named bolt_high.ply and nut_low.obj,
+    # each one part named after its file): the same bake as with groups off
+    alone = tk.bake(high, low, size=8, front=0.1, rear=0.1)
+    off = tk.bake(high, low, size=8, groups="off", front=0.1, rear=0.1)
+    assert alone.groups == {} and np.array_equal(alone.maps["normal"], off.maps["normal"])
     two = tk.Mesh(tri + [[0, 0, 1]], [[0, 1, 2], [0, 2, 3]], uvs=[[0, 0], [1, 0], [0, 1], [1, 1]], parts=[0, 1], part_names=("bolt_low", "nut_low"))
     with pytest.raises(tk.OptionError, match=r"bake group 'nut' has a low part but no nut_high part"):
         tk.bake(high, two, size=8)
-    with pytest.raises(tk.OptionError, match=r"groups must be 'on' or 'off', got 'yes'"):
+    with pytest.raises(tk.OptionError, match=r"groups must be 'auto', 'on' or 'off', got 'yes'"):
         tk.bake(high, low, size=8, groups="yes")
 
 
@@ -189,6 +193,7 @@ def test_cli_bad_input_is_one_line_exit_2_and_no_file(tmp_path, capsys, case, me
     if case == "bad texture":
         (tmp_path / "skin.png").write_bytes(b"\x89PNG\r\n\x1a\nbroken")
     before = set(tmp_path.iterdir())
-    code, out = _cli(capsys, ["bake", str(high), str(low), "-o", str(tmp_path / "m.png"), "--size", "16", "--maps", maps, "--glb", str(tmp_path / "m.glb")])
+    groups = ["--groups", "on"] if case == "groups" else []
+    code, out = _cli(capsys, ["bake", str(high), str(low), "-o", str(tmp_path / "m.png"), "--size", "16", "--maps", maps, "--glb", str(tmp_path / "m.glb"), *groups])
     assert code == 2 and out.err.count("\n") == 1 and message in out.err, out.err
     assert set(tmp_path.iterdir()) == before  # no map, no glb, no temporary

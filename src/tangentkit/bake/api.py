@@ -186,7 +186,7 @@ def bake(
     rays: int = 64,
     max_distance: float | None = None,
     cone: float = 90.0,
-    groups: Literal["on", "off"] = "on",
+    groups: Literal["auto", "on", "off"] = "auto",
     caster=None,
     threads: int | None = None,
     progress: bool = False,
@@ -205,11 +205,13 @@ def bake(
         Longest occluder distance of ``ao`` and ``bent``, in mesh units (default: unlimited).
     cone : float
         Half-angle in degrees of the cone about ``-n`` that ``thickness`` casts into (90: the hemisphere).
-    groups : {'on', 'off'}
+    groups : {'auto', 'on', 'off'}
         Bake groups (:func:`tangentkit.bake.rays.match_groups`): low parts named ``X_low`` bake only
         against high parts named ``X_high`` (also ``X_high_1``, ...), each group with its own Embree scene
-        and its own ray extents, the other low faces against the whole high mesh. ``'off'``: every low
-        face against the whole high mesh. Meshes without such names bake the same either way. The
+        and its own ray extents, the other low faces against the whole high mesh. ``'auto'`` (default):
+        groups wherever such names pair, none when no name pairs. ``'on'``: the same, but no pair at all
+        is an error naming the parts seen. ``'off'``: every low face against the whole high mesh. Meshes
+        without such names bake the same every way. The
         further rays of ``ao``, ``bent`` and ``thickness`` meet the whole high mesh in both cases. The
         whole mesh's scene is built only when some low face is in no group or such a map is baked
         (``benchmarks/maps.py --only groups`` compares this with one scene and re-cast rays).
@@ -270,8 +272,8 @@ def bake(
     padding = _count("padding", padding, minimum=0)
     if space not in ("tangent", "object"):
         raise OptionError(f"space must be 'tangent' or 'object', got {space!r}")
-    if groups not in ("on", "off"):
-        raise OptionError(f"groups must be 'on' or 'off', got {groups!r}")
+    if groups not in ("auto", "on", "off"):
+        raise OptionError(f"groups must be 'auto', 'on' or 'off', got {groups!r}")
     _sign_y(y)
     for cls in classes:
         if hasattr(cls, "check"):
@@ -304,7 +306,7 @@ def bake(
             tangents = corner_tangents(low.positions, low_normals, low.uvs, low.faces)
         tangents = float_array("tangents", tangents, 4, rows=3 * low.n_faces)
     surface = HighSurface.of(high)
-    matched = match_groups(high, low) if groups == "on" else None
+    matched = match_groups(high, low, required=groups == "on") if groups != "off" else None
     timings["prepare"] = time.perf_counter() - start
 
     # the whole high mesh's scene: for the low faces in no group and for the further rays of AO-like maps

@@ -281,7 +281,7 @@ def _side_groups(mesh: Mesh, side: str) -> tuple[np.ndarray, dict]:
     return parts, keys
 
 
-def match_groups(high: Mesh, low: Mesh) -> Groups | None:
+def match_groups(high: Mesh, low: Mesh, *, required: bool = False) -> Groups | None:
     """The bake groups of a high and a low mesh, from their part names.
 
     A high part named ``X_high`` (or ``X_high_1``, ...) and a low part named ``X_low`` (``X_low_1``, ...)
@@ -292,14 +292,15 @@ def match_groups(high: Mesh, low: Mesh) -> Groups | None:
     Returns
     -------
     Groups or None
-        None unless both meshes have parts named so (``*_high`` in the high mesh, ``*_low`` in the low):
-        then everything bakes against everything.
+        None unless some ``X_high`` part has an ``X_low`` part: then everything bakes against everything.
+        (A file without ``o``/``g`` lines or nodes is one part named after the file, so ``bolt_high.ply``
+        and ``nut_low.obj`` carry such names without meaning groups.)
 
     Raises
     ------
     OptionError
-        Both meshes have such names but no group has both sides, or a low group has no high part; the
-        message lists the part names seen.
+        With ``required``, when no group has both sides; and whenever some group pairs but a low
+        group has no high part (a misspelt name). The message lists the part names seen.
 
     Examples
     --------
@@ -314,10 +315,10 @@ def match_groups(high: Mesh, low: Mesh) -> Groups | None:
     """
     high_parts, high_keys = _side_groups(high, "high")
     low_parts, low_keys = _side_groups(low, "low")
-    if not high_keys or not low_keys:
-        return None
     seen = f"high parts {list(high.face_parts()[1])[:12]}, low parts {list(low.face_parts()[1])[:12]}"
     names = tuple(sorted(set(high_keys.values()) & set(low_keys.values())))
+    if not names and not required:
+        return None
     if not names:
         raise OptionError(f"bake groups match nothing: no X_high part has an X_low part ({seen}); name them so, or turn groups off")
     lonely = sorted(set(low_keys.values()) - set(names))

@@ -122,9 +122,10 @@ def register(subparsers) -> None:
         "occlusionTexture, with color the colour map as baseColorTexture (.glb; default: not written)",
     )
     parser.add_argument(
-        "--groups", choices=("on", "off"), default="on",
+        "--groups", choices=("auto", "on", "off"), default="auto",
         help="bake groups: LOW parts named X_low bake only against HIGH parts named X_high (also X_high_1, ...), the "
-        "other parts against everything; off: everything against everything (default: on)",
+        "other parts against everything; auto: wherever such names pair (none pairing: no groups); on: the same, "
+        "and no pair at all is an error; off: everything against everything (default: auto)",
     )
     parser.add_argument("--miss-map", type=Path, default=None, help="also write a mask image: 1 where a texel's rays all missed (default: not written)")
     parser.add_argument(
