@@ -29,7 +29,13 @@ MAPS = {
     "bent": "bent.BentMap",
     "thickness": "thickness.ThicknessMap",
     "curvature": "curvature.CurvatureMap",
+    "id": "id.IdMap",
+    "color": "color.ColorMap",
 }
+
+
+# maps whose further rays meet the whole high mesh (tangentkit.bake.hemisphere)
+_WHOLE_SCENE_MAPS = ("ao", "bent", "thickness")
 
 
 class BakeWarning(UserWarning):
@@ -94,7 +100,7 @@ class BakedMaps(_Coverage):
     tangents : (3m, 4) float64 or None
         The low mesh's per-corner tangents the normal-like maps were encoded with.
     front, rear : float
-        The ray extents used, in the meshes' units.
+        The ray extents used, in the meshes' units (with bake groups: the largest of the groups').
     space, y : str
     singular : int
         Samples whose tangent frame was singular.
@@ -105,6 +111,11 @@ class BakedMaps(_Coverage):
     scales : dict of str to dict
         Per map with one, the scale its 8/16-bit file uses (see :meth:`file_image`), e.g.
         ``{"height": {"H": 0.05}}``.
+    color_spaces : dict of str to str
+        Per map, ``"linear"`` or ``"sRGB"`` (the ``color`` map of an sRGB source); what its file says.
+    groups : dict of str to (float, float)
+        With bake groups, each group's ray extents (front, rear); ``"*"`` the low faces in no group.
+        Empty without groups.
     timings : dict of str to float
         Wall-clock seconds of each stage.
     """
@@ -124,15 +135,20 @@ class BakedMaps(_Coverage):
     rays: int
     scales: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    color_spaces: dict = field(default_factory=dict)
+    groups: dict = field(default_factory=dict)
 
     def summary(self) -> str:
-        """One line: size, maps, covered texels, misses, scales, time."""
+        """One line: size, maps, covered texels, misses, scales, groups, time."""
         h, w = self.mask.shape
         scales = "".join(f", {name} {key} {_number(value)}" for name, scale in self.scales.items() for key, value in scale.items())
         names = [f"{self.space}-space {name}" if name in ("normal", "bent") else name for name in self.maps]
+        names = [f"{name} ({self.color_spaces[name]})" if self.color_spaces.get(name) == "sRGB" else name for name in names]
+        grouped = [name for name in self.groups if name != "*"]
+        groups = f", {len(grouped)} bake group{'s' * (len(grouped) != 1)} ({', '.join(grouped[:6])}{', ...' * (len(grouped) > 6)})" if grouped else ""
         line = (
             f"baked {w}x{h} {', '.join(names)}: {self.texels} texels, {self.misses} missed "
-            f"({100 * self.miss_ratio:.3g}%), {self.rays} rays{scales}, {self.timings.get('total', 0.0):.2f} s"
+            f"({100 * self.miss_ratio:.3g}%), {self.rays} rays{scales}{groups}, {self.timings.get('total', 0.0):.2f} s"
         )
         if self.miss_ratio > 0.5:
             line += f"; most texels missed ({100 * self.miss_ratio:.1f}%): meshes do not overlap in space?"
@@ -170,6 +186,7 @@ def bake(
     rays: int = 64,
     max_distance: float | None = None,
     cone: float = 90.0,
+    groups: Literal["auto", "on", "off"] = "auto",
     caster=None,
     threads: int | None = None,
     progress: bool = False,
@@ -188,6 +205,16 @@ def bake(
         Longest occluder distance of ``ao`` and ``bent``, in mesh units (default: unlimited).
     cone : float
         Half-angle in degrees of the cone about ``-n`` that ``thickness`` casts into (90: the hemisphere).
+    groups : {'auto', 'on', 'off'}
+        Bake groups (:func:`tangentkit.bake.rays.match_groups`): low parts named ``X_low`` bake only
+        against high parts named ``X_high`` (also ``X_high_1``, ...), each group with its own Embree scene
+        and its own ray extents, the other low faces against the whole high mesh. ``'auto'`` (default):
+        groups wherever such names pair, none when no name pairs. ``'on'``: the same, but no pair at all
+        is an error naming the parts seen. ``'off'``: every low face against the whole high mesh. Meshes
+        without such names bake the same every way. The
+        further rays of ``ao``, ``bent`` and ``thickness`` meet the whole high mesh in both cases. The
+        whole mesh's scene is built only when some low face is in no group or such a map is baked
+        (``benchmarks/maps.py --only groups`` compares this with one scene and re-cast rays).
 
     Returns
     -------
@@ -214,7 +241,7 @@ def bake(
     ([0.5, 0.5, 1.0], 0.01)
     """
     from .driver import finish, layout, run
-    from .rays import HighSurface, RayModel, cast_samples, frozen
+    from .rays import GroupedRays, HighSurface, RayModel, cast_samples, frozen, match_groups
     from ..raycast import RayCaster
     from ..tangentspace import _sign_y
     from ._context import Context
@@ -225,7 +252,12 @@ def bake(
     if not isinstance(high, Mesh) or not isinstance(low, Mesh):
         raise MeshError(f"high and low must be tangentkit.Mesh, got {type(high).__name__} and {type(low).__name__}")
     height, width = image_size(size)
-    samples = _count("samples", samples)
+    if np.ndim(samples) == 0:
+        samples = _count("samples", samples)
+    else:  # one count per texel, checked by tangentkit.raster.texel_samples
+        from ..raster import texel_samples
+
+        samples = texel_samples(samples, height, width).reshape(height, width)
     rays = _count("rays", rays)
     from .rays import _distance
 
@@ -240,7 +272,12 @@ def bake(
     padding = _count("padding", padding, minimum=0)
     if space not in ("tangent", "object"):
         raise OptionError(f"space must be 'tangent' or 'object', got {space!r}")
+    if groups not in ("auto", "on", "off"):
+        raise OptionError(f"groups must be 'auto', 'on' or 'off', got {groups!r}")
     _sign_y(y)
+    for cls in classes:
+        if hasattr(cls, "check"):
+            cls.check(high)
     if low.uvs is None:
         raise MeshError(f"the low mesh {low.name!r} has no UVs; unwrap it first (tangentkit unwrap)".replace(" '' ", " "))
     if cage is not None:
@@ -269,14 +306,23 @@ def bake(
             tangents = corner_tangents(low.positions, low_normals, low.uvs, low.faces)
         tangents = float_array("tangents", tangents, 4, rows=3 * low.n_faces)
     surface = HighSurface.of(high)
+    matched = match_groups(high, low, required=groups == "on") if groups != "off" else None
     timings["prepare"] = time.perf_counter() - start
 
+    # the whole high mesh's scene: for the low faces in no group and for the further rays of AO-like maps
+    whole_needed = matched is None or bool((matched.low < 0).any()) or any(c.name in _WHOLE_SCENE_MAPS for c in classes)
+
+    def group_rays(whole):
+        if matched is None:
+            return None
+        return GroupedRays(low, low_normals, high, surface, matched, caster=whole, front=front, rear=rear, cage=cage, threads=threads)
+
     builder = None
-    if caster is None:  # build the Embree scene on another thread while the UV layout is rasterized
+    if caster is None:  # build the Embree scenes on another thread while the UV layout is rasterized
         def build():
             begin = time.perf_counter()
-            built = RayCaster(high, threads=threads)
-            return built, time.perf_counter() - begin
+            built = RayCaster(high, threads=threads) if whole_needed else None
+            return built, group_rays(built), time.perf_counter() - begin
 
         builder = ThreadPoolExecutor(1)
         building = builder.submit(build)
@@ -286,16 +332,13 @@ def bake(
     mark = time.perf_counter()
     if builder is not None:
         try:
-            caster, timings["build"] = building.result()
+            caster, grouped, timings["build"] = building.result()
         finally:
             builder.shutdown()
         timings["build_wait"] = time.perf_counter() - mark
     else:
+        grouped = group_rays(caster)
         timings["build"] = 0.0
-
-    mark = time.perf_counter()
-    model = RayModel.of(low, low_normals, caster=caster, front=front, rear=rear, cage=cage)
-    timings["extents"] = time.perf_counter() - mark
 
     ctx = Context(
         low.positions, low.faces, unit_low_normals, frozen(unit_low_normals[low.faces.reshape(-1)]), tangents, caster, surface,
@@ -303,8 +346,17 @@ def bake(
     )
     instances = [c(ctx) for c in classes]
 
-    def source(triangles, weights):
-        return cast_samples(model, caster, surface, triangles, weights)
+    mark = time.perf_counter()
+    if grouped is None:
+        model = RayModel.of(low, low_normals, caster=caster, front=front, rear=rear, cage=cage)
+        extents, group_extents = (model.front, model.rear), {}
+
+        def source(triangles, weights):
+            return cast_samples(model, caster, surface, triangles, weights)
+    else:  # each group's scene and extents were made with the scenes
+        source, group_extents = grouped, grouped.extents
+        extents = tuple(max(pair[i] for pair in group_extents.values()) for i in (0, 1))
+    timings["extents"] = time.perf_counter() - mark
 
     mark = time.perf_counter()
     acc = run(lay, source, instances, threads=threads, progress=progress)
@@ -318,8 +370,9 @@ def bake(
     scales = {m.name: m.file_scale(done.images[m.name], done.padded) for m in instances if hasattr(m, "file_scale")}
     result = BakedMaps(
         maps=done.images, mask=done.mask, miss_mask=done.miss_mask, padded=done.padded, distances=done.distances,
-        tangents=tangents, front=model.front, rear=model.rear, space=space, y=y, singular=acc.singular,
+        tangents=tangents, front=extents[0], rear=extents[1], space=space, y=y, singular=acc.singular,
         fallbacks=acc.fallbacks, rays=lay.samples, scales=scales, timings=timings,
+        color_spaces={m.name: getattr(m, "color_space", "linear") for m in instances}, groups=group_extents,
     )
     _warn(lay, result)
     return result
@@ -439,8 +492,9 @@ def bake_normal_map(
         shading normals N of the tangent frames.
     size : int or (int, int)
         Map size in texels: ``N`` for N x N, or ``(height, width)``.
-    samples : int
-        Stratified samples per texel and axis (``samples ** 2`` rays per texel). The unit tangent-space
+    samples : int or (h, w) int
+        Stratified samples per texel and axis (``samples ** 2`` rays per texel), or one count per texel
+        (row 0 = top; see :func:`tangentkit.rasterize_uv`). The unit tangent-space
         coefficients of a texel's samples are averaged and renormalized (see Notes).
     front, rear : float, optional
         Ray extent outside and inside the low surface, in the meshes' units. Default

@@ -16,6 +16,29 @@ MAX_RAYS = 4096  # further rays per sample of ao, bent and thickness
 MAX_PADDING = 1024  # texels
 MAX_THREADS = 1024
 
+# --preset: samples per axis and --auto, from the front `tangentkit bench` measured (README, "Results"): the
+# cheapest setting within 2x (preview), 1.2x (production) and 1.0x (hero) of the best error it measured
+PRESETS = {
+    "preview": {"samples": 7, "auto": True},
+    "production": {"samples": 8, "auto": True},
+    "hero": {"samples": 8, "auto": False},
+}
+AUTO_SAMPLES = 4  # --auto without --samples
+
+
+def sampling(args) -> tuple[int, bool]:
+    """(samples per axis, adaptive) from --samples, --auto and --preset; a preset excludes the other two."""
+    from .._errors import OptionError
+
+    if args.preset is not None:
+        given = [option for option, value in (("--samples", args.samples), ("--auto", args.auto or None)) if value is not None]
+        if given:
+            raise OptionError(f"--preset {args.preset} sets the samples and --auto itself; drop {' and '.join(given)} or the preset")
+        return PRESETS[args.preset]["samples"], PRESETS[args.preset]["auto"]
+    if args.auto:
+        return args.samples or AUTO_SAMPLES, True
+    return args.samples or 1, False
+
 
 def map_names(text: str) -> tuple[str, ...]:
     """``--maps``: comma-separated names of known maps."""
@@ -65,8 +88,20 @@ def register(subparsers) -> None:
     parser.add_argument("--maps", type=map_names, default=("normal",), help=f"comma-separated maps to bake, of {', '.join(MAPS)} (default: normal)")
     parser.add_argument("--size", type=count(1, MAX_IMAGE_SIZE), required=True, help=f"map width and height, texels (1 to {MAX_IMAGE_SIZE}; required)")
     parser.add_argument(
-        "--samples", type=count(1, MAX_SAMPLES), default=1,
-        help=f"samples per texel and axis, samples^2 rays per texel (1 to {MAX_SAMPLES}; default: 1)",
+        "--samples", type=count(1, MAX_SAMPLES), default=None,
+        help=f"samples per texel and axis, samples^2 rays per texel (1 to {MAX_SAMPLES}; default: 1, with --auto {AUTO_SAMPLES})",
+    )
+    parser.add_argument(
+        "--auto", action="store_true",
+        help="supersample only the texels with detail finer than a texel: a one-sample pass, then --samples^2 rays where it aliases "
+        "(a texel's normal bends from its neighbours' mean by over 1 degree and over half the slope around it; and one texel "
+        "around those), one ray elsewhere (default: off)",
+    )
+    parser.add_argument(
+        "--preset", choices=tuple(PRESETS), default=None,
+        help="samples and --auto from the front `tangentkit bench` measured: "
+        + ", ".join(f"{name} = {p['samples']}x{p['samples']}{' --auto' if p['auto'] else ''}" for name, p in PRESETS.items())
+        + " (default: none; excludes --samples and --auto)",
     )
     parser.add_argument("--front", type=distance, default=None, help="ray start outside the low surface, mesh units, >= 0 (" + gap.format(side="outside") + ")")
     parser.add_argument("--rear", type=distance, default=None, help="ray reach inside the low surface, mesh units, >= 0 (" + gap.format(side="inside") + ")")
@@ -81,7 +116,17 @@ def register(subparsers) -> None:
         help=f"texels to grow each UV chart by (0 to {MAX_PADDING}; default: {DEFAULT_PADDING}, enough for mip level 3)",
     )
     parser.add_argument("--bits", type=int, choices=(8, 16), default=16, help="bit depth of PNG and TIFF maps, bits per channel (default: 16; EXR is float)")
-    parser.add_argument("--glb", type=Path, default=None, help="also write LOW with its tangents, the normal map as normalTexture and, with ao among --maps, the AO map as occlusionTexture (.glb; default: not written)")
+    parser.add_argument(
+        "--glb", type=Path, default=None,
+        help="also write LOW with its tangents, the normal map as normalTexture and, with ao among --maps, the AO map as "
+        "occlusionTexture, with color the colour map as baseColorTexture (.glb; default: not written)",
+    )
+    parser.add_argument(
+        "--groups", choices=("auto", "on", "off"), default="auto",
+        help="bake groups: LOW parts named X_low bake only against HIGH parts named X_high (also X_high_1, ...), the "
+        "other parts against everything; auto: wherever such names pair (none pairing: no groups); on: the same, "
+        "and no pair at all is an error; off: everything against everything (default: auto)",
+    )
     parser.add_argument("--miss-map", type=Path, default=None, help="also write a mask image: 1 where a texel's rays all missed (default: not written)")
     parser.add_argument(
         "--rays", type=count(1, MAX_RAYS), default=64,
@@ -95,6 +140,8 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     import json
+    import os
+    from concurrent.futures import ThreadPoolExecutor
 
     import numpy as np
 
@@ -104,6 +151,7 @@ def run(args) -> int:
     from ..io import IMAGE_FORMATS, _suffix, atomic_path, load, save, write_image
 
     # check every output before the (long) bake
+    samples, adaptive = sampling(args)
     maps = tuple(args.maps)
     paths = output_paths(args.output, maps)
     for path in paths.values():
@@ -139,12 +187,18 @@ def run(args) -> int:
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        result = bake(
+        if adaptive:
+            from ..bake.adaptive import bake_adaptive
+
+            baker = bake_adaptive
+        else:
+            baker = bake
+        baked = baker(
             high,
             low,
             maps=maps,
             size=args.size,
-            samples=args.samples,
+            samples=samples,
             front=args.front,
             rear=args.rear,
             cage=cage,
@@ -154,9 +208,11 @@ def run(args) -> int:
             rays=args.rays,
             max_distance=args.max_distance,
             cone=args.cone,
+            groups=args.groups,
             threads=args.threads,
             progress=_progress.wanted(),
         )
+    result = baked.result if adaptive else baked
     for warning in caught:
         if issubclass(warning.category, BakeWarning) and "missed" in str(warning.message):
             continue  # reported as the error below
@@ -167,27 +223,44 @@ def run(args) -> int:
             f"(front {result.front:.4g}, rear {result.rear:.4g}; try larger --front/--rear); nothing written"
         )
 
+    writes = []  # (temporary path -> None): run together, since OpenImageIO encodes without holding the GIL
+    for name, path in paths.items():
+        exr = path.suffix.lower() == ".exr"
+        image = result.maps[name] if exr else result.file_image(name)
+        space = result.color_spaces.get(name, "linear")  # the color map of an sRGB source stays sRGB, and its file says so
+        writes.append((path, lambda target, image=image, exr=exr, space=space: write_image(target, image, bits=None if exr else args.bits, color_space=space)))
+        if name in scaled:  # what an 8/16-bit file's values mean
+            text = json.dumps({"map": name, "image": path.name, "scale": result.scales[name]}, indent=2) + "\n"
+            writes.append((scaled[name], lambda target, text=text: target.write_text(text)))
+    if args.miss_map is not None:
+        bits = None if args.miss_map.suffix.lower() == ".exr" else 8
+        writes.append((args.miss_map, lambda target: write_image(target, result.miss_mask.astype(np.float32), bits=bits)))
+    if args.glb is not None:
+        texture = result.maps["normal"].copy()
+        if args.y == "-":  # glTF normal textures are +Y
+            texture[..., 1] = 1.0 - texture[..., 1]
+        occlusion = result.maps["ao"] if "ao" in maps else None  # glTF's occlusionTexture: 1 = open, as the ao map
+        base_color = _base_color(result) if "color" in maps else None
+        writes.append((args.glb, lambda target: save(corner_mesh(low, result.tangents), target, normal_map=texture, occlusion=occlusion, base_color=base_color)))
     with contextlib.ExitStack() as stack:  # every output appears together, or none
-        for name, path in paths.items():
-            exr = path.suffix.lower() == ".exr"
-            temporary = stack.enter_context(atomic_path(path))
-            write_image(temporary, result.maps[name] if exr else result.file_image(name), bits=None if exr else args.bits)
-            if name in scaled:  # what an 8/16-bit file's values mean
-                temporary = stack.enter_context(atomic_path(scaled[name]))
-                temporary.write_text(json.dumps({"map": name, "image": path.name, "scale": result.scales[name]}, indent=2) + "\n")
-        if args.miss_map is not None:
-            temporary = stack.enter_context(atomic_path(args.miss_map))
-            write_image(temporary, result.miss_mask.astype(np.float32), bits=None if args.miss_map.suffix.lower() == ".exr" else 8)
-        if args.glb is not None:
-            texture = result.maps["normal"].copy()
-            if args.y == "-":  # glTF normal textures are +Y
-                texture[..., 1] = 1.0 - texture[..., 1]
-            temporary = stack.enter_context(atomic_path(args.glb))
-            occlusion = result.maps["ao"] if "ao" in maps else None  # glTF's occlusionTexture: 1 = open, as the ao map
-            save(corner_mesh(low, result.tangents), temporary, normal_map=texture, occlusion=occlusion)
+        targets = [stack.enter_context(atomic_path(path)) for path, _ in writes]
+        with ThreadPoolExecutor(max_workers=min(len(writes), os.cpu_count() or 1)) as pool:
+            futures = [pool.submit(write, target) for target, (_, write) in zip(targets, writes)]
+        for future in futures:
+            future.result()  # the first failure, after every write has stopped; the stack removes the temporaries
     written = ", ".join(str(p) for p in outputs)
-    print(f"{result.summary()} -> {written}")
+    print(f"{baked.summary()} -> {written}")
     return 0
+
+
+def _base_color(result):
+    """The colour map as glTF's baseColorTexture wants it: sRGB-encoded (a linear source is encoded here)."""
+    import numpy as np
+
+    image = np.clip(result.maps["color"].astype(np.float64), 0.0, 1.0)
+    if result.color_spaces.get("color") == "linear":  # the sRGB transfer function (IEC 61966-2-1)
+        image = np.where(image <= 0.0031308, 12.92 * image, 1.055 * image ** (1 / 2.4) - 0.055)
+    return image.astype(np.float32)
 
 
 def _has_scale(name: str) -> bool:

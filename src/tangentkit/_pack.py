@@ -1,0 +1,224 @@
+"""tangentkit's chart packer: charts turned to their smallest box, placed on a skyline, texel-exact padding.
+
+Used by ``unwrap``'s ``balanced`` and ``fast`` presets on tangentkit's own charts (xatlas still packs
+``quality`` and ``keep_uvs``). Every chart is turned so that its convex hull's minimum-area box lies on
+the axes; at a given density, every texel column of the chart gets the range of rows its triangles touch
+(and every row the range of columns), grown by the padding in the 8 directions; charts, tallest first,
+go on a skyline as wide as the atlas (plus the padding on each side, which may hang over the border), each
+where its top ends lowest, in whichever of the four quarter turns is best. A grown column is a solid
+range, so two charts' grown texels never meet: the padding holds texel by texel, on the atlas's own
+texels. The density search packs again at other densities (each pack costs about a millisecond on a few
+dozen charts) and keeps the densest that fits exactly ``resolution`` x ``resolution``. Kernels are in
+``_pack_kernels``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _pack_kernels as kernels
+
+
+@dataclass(frozen=True)
+class Packed:
+    """Charts placed in the atlas.
+
+    Attributes
+    ----------
+    texels : (n, 2) float64
+        Every chart vertex in atlas texels: x from the left, y from the bottom (v up), in [0, resolution].
+    density : float
+        Texels per unit of the input UVs.
+    fits : bool
+        Whether the charts fit at ``density``.
+    largest : float
+        The longest side of the largest chart's box at ``density`` (its shorter one when charts may turn), texels.
+    pages : int
+        How many atlases the skyline's height would fill (1 when the charts fit).
+    """
+
+    texels: np.ndarray
+    density: float
+    fits: bool
+    largest: float
+    pages: int
+
+
+class _Charts:
+    """The charts of a layout, turned to their smallest boxes, ready to be packed at any density."""
+
+    def __init__(self, uvs, faces, face_charts, count, rotate, outline=None):
+        self.faces = np.ascontiguousarray(faces, dtype=np.int64)
+        self.face_charts = np.ascontiguousarray(face_charts, dtype=np.int64)
+        self.count = int(count)
+        self.rotate = bool(rotate)
+        uvs = np.asarray(uvs, dtype=np.float64)
+        vertex_chart = np.zeros(len(uvs), dtype=np.int64)
+        vertex_chart[self.faces.reshape(-1)] = np.repeat(self.face_charts, 3)
+        self.vertex_chart = vertex_chart
+        t = uvs[self.faces]
+        d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+        signed = 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+        self.area = float(np.abs(signed).sum())
+        self.chart_area = np.bincount(self.face_charts, np.abs(signed), minlength=self.count)
+        # a chart's extent in any texel column, and its convex hull, are reached on its outline: the edges
+        # with no face of the chart across (``outline``, else the edges of one face only), and every edge of
+        # a face that is flat or turned over in UV (where neighbours need not cover both sides)
+        if outline is None:
+            edges = np.stack([self.faces, np.roll(self.faces, -1, axis=1)], axis=2).reshape(-1, 2)
+            keys = np.sort(edges, axis=1)
+            _, inverse, counts = np.unique(keys[:, 0] * len(uvs) + keys[:, 1], return_inverse=True, return_counts=True)
+            outline = (counts[inverse.reshape(-1)] != 2).reshape(-1, 3)
+        keep = (np.asarray(outline, dtype=bool) | ~(signed > 1e-12 * max(self.area, 1e-300))[:, None]).reshape(-1)
+        starts = self.faces.reshape(-1)[keep]
+        ends = np.roll(self.faces, -1, axis=1).reshape(-1)[keep]
+        self.edges = np.ascontiguousarray(np.stack([starts, ends], axis=1))
+        self.edge_charts = np.ascontiguousarray(np.repeat(self.face_charts, 3)[keep])
+        rim = np.unique(starts)  # every vertex of the outline: the hull's and the box's candidates
+        rim_chart = vertex_chart[rim]
+        order = rim[np.lexsort((uvs[rim, 1], uvs[rim, 0], rim_chart))]
+        bounds = np.searchsorted(vertex_chart[order], np.arange(self.count + 1)).astype(np.int64)
+        if rotate:
+            angles = kernels.box_angles(uvs, order, bounds)
+            cos, sin = np.cos(angles)[vertex_chart], np.sin(angles)[vertex_chart]
+            uvs = np.stack([cos * uvs[:, 0] - sin * uvs[:, 1], sin * uvs[:, 0] + cos * uvs[:, 1]], axis=1)
+        self.uvs = np.ascontiguousarray(uvs)
+        sorted_uvs = self.uvs[order]
+        cut = bounds[:-1]
+        self.low = np.minimum.reduceat(sorted_uvs, cut, axis=0) if len(order) else np.zeros((0, 2))
+        self.high = np.maximum.reduceat(sorted_uvs, cut, axis=0) if len(order) else np.zeros((0, 2))
+
+    def pack(self, density, resolution, padding, order=0, factor=1):
+        """(skyline height over the room, placement) at ``density`` texels per unit, on cells of ``factor`` texels.
+
+        The charts fit when the ratio is at most 1. On cells, a chart takes every cell that holds a texel it
+        touches and is padded by ``ceil(padding / factor)`` cells, so the padding still holds texel by texel;
+        the atlas's last ``resolution % factor`` texels stay empty.
+        """
+        cells = resolution // factor
+        cell_padding = -(-padding // factor)
+        value = density / factor
+        texels = self.uvs * value
+        origin = np.floor(self.low * value - kernels._EPS).astype(np.int64)
+        size = (np.floor(self.high * value + kernels._EPS).astype(np.int64) - origin + 1).clip(1)
+        widths, heights = np.ascontiguousarray(size[:, 0]), np.ascontiguousarray(size[:, 1])
+        col_start = np.concatenate([[0], np.cumsum(widths)]).astype(np.int64)
+        row_start = np.concatenate([[0], np.cumsum(heights)]).astype(np.int64)
+        large = np.int64(1) << 40
+        col_lo, col_hi = np.full(col_start[-1], large), np.full(col_start[-1], -1, dtype=np.int64)
+        row_lo, row_hi = np.full(row_start[-1], large), np.full(row_start[-1], -1, dtype=np.int64)
+        kernels.profiles(texels, self.edges, self.edge_charts, origin, col_start, row_start, col_lo, col_hi, row_lo, row_hi)
+        longer, shorter = np.maximum(widths, heights), np.minimum(widths, heights)
+        if order == 0:  # the longer side first (any chart may be turned), then the shorter
+            sequence = np.lexsort((-shorter, -longer))
+        elif order == 1:  # the larger box first
+            sequence = np.argsort(-(widths * heights), kind="stable")
+        elif order == 2:  # the shorter side first, then the longer
+            sequence = np.lexsort((-longer, -shorter))
+        else:  # the larger chart (its own area) first
+            sequence = np.argsort(-self.chart_area, kind="stable")
+        placed = np.zeros((self.count, 3), dtype=np.int64)
+        span = cells + 2 * cell_padding
+        height = kernels.skyline(sequence.astype(np.int64), widths, heights, col_start, row_start, col_lo, col_hi, row_lo, row_hi,
+                                 int(cell_padding), int(span), 4 if self.rotate else 1, placed)
+        return height / span, (texels, origin, widths, heights, placed, factor)
+
+    def place(self, placement):
+        """Atlas texel coordinates of every vertex for a pack's placement."""
+        texels, origin, widths, heights, placed, factor = placement
+        c = self.vertex_chart
+        local = texels - origin[c]
+        x, y = local[:, 0], local[:, 1]
+        w, h = widths[c].astype(np.float64), heights[c].astype(np.float64)
+        turn = placed[c, 2]
+        out = np.empty_like(local)
+        out[:, 0] = np.select([turn == 0, turn == 1, turn == 2], [x, h - y, w - x], y)
+        out[:, 1] = np.select([turn == 0, turn == 1, turn == 2], [y, x, h - y], w - x)
+        out += placed[c, :2]
+        return out * factor
+
+
+def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, density=None, fill=0.6, search=8,
+         factor=1, refine=(), orders=(0, 2), polish=(), outline=None) -> Packed:
+    """Pack charts (UVs in any units, each chart on its own) into one ``resolution`` x ``resolution`` atlas.
+
+    ``density``: texels per UV unit to pack at, on texels (``fits`` says whether they fit). Without it, the
+    densest found on cells of ``factor`` texels by up to ``search`` packs after the first fit (the first at
+    ``fill`` of the whole atlas, then scaled by the skyline's height and bisected), then by ``refine``:
+    passes of (factor, steps), each packing on cells of that many texels at the found density times each
+    step, keeping the densest that fits. At each density the charts are placed in each of ``orders``
+    (see _Charts.pack) until one fits: a fit is not monotone in the density, so more orders find denser fits.
+    ``polish``: after the search, factors of the found density tried once more (with every order of
+    0-3), since a denser fit can follow a failed one. ``outline`` (m, 3) bool: the edges on a chart's outline, when the caller knows them (see ChartLayout).
+    """
+    charts = _Charts(uvs, faces, face_charts, count, rotate, outline)
+
+    def attempt(value, on):
+        lowest = None
+        for order in orders:
+            ratio, placement = charts.pack(value, resolution, padding, order, on)
+            if lowest is None or ratio < lowest[0]:
+                lowest = (ratio, placement)
+            if ratio <= 1.0:
+                break
+        return lowest
+
+    def largest(value):
+        # the longest chart side at this density, in texels (its best side when charts may turn)
+        size = np.floor(charts.high * value + kernels._EPS) - np.floor(charts.low * value - kernels._EPS) + 1
+        return float((size.min(axis=1) if rotate else size.max(axis=1)).max()) if len(size) else 0.0
+
+    if density is not None:
+        ratio, placement = attempt(float(density), 1)
+        fits = ratio <= 1.0
+        pages = int(math.ceil(ratio)) if ratio < (1 << 30) else 0
+        return Packed(charts.place(placement) if fits else np.zeros_like(charts.uvs), float(density), fits,
+                      largest(float(density)), pages)
+    value = math.sqrt(fill * resolution * resolution / charts.area) if charts.area > 0 else 1.0
+    best = None
+    too_large = None
+    for _ in range(80):  # shrink until one fits
+        ratio, placement = attempt(value, factor)
+        if ratio <= 1.0:
+            best = (value, placement, ratio)
+            break
+        too_large = value
+        value *= max(min(math.sqrt(1.0 / ratio), 0.97), 0.5) if ratio < (1 << 30) else 0.7
+    if best is None:
+        return Packed(np.zeros_like(charts.uvs), value, False, largest(value), 0)
+    for _ in range(search):
+        if too_large is None:
+            value = best[0] * max(min(math.sqrt(1.0 / max(best[2], 1e-9)), 1.5), 1.01)
+        else:
+            if too_large / best[0] < 1.002:
+                break
+            value = 0.5 * (best[0] + too_large)
+        ratio, placement = attempt(value, factor)
+        if ratio <= 1.0:
+            best = (value, placement, ratio)
+        else:
+            too_large = value if too_large is None else min(too_large, value)
+    for step in polish:
+        value = best[0] * step
+        if too_large is not None and value >= too_large * 1.04:
+            break
+        for order in (0, 1, 2, 3):
+            ratio, placement = charts.pack(value, resolution, padding, order, factor)
+            if ratio <= 1.0:
+                best = (value, placement, ratio)
+                break
+    found, final = best[0], best[1]
+    chosen = found
+    for on, steps in refine:
+        if on >= factor:
+            continue
+        for step in steps:
+            if found * step <= chosen:
+                continue  # a denser pack already fits
+            ratio, placement = attempt(found * step, on)
+            if ratio <= 1.0:
+                chosen, final = found * step, placement
+    return Packed(charts.place(final), chosen, True, largest(chosen), 1)
