@@ -7,42 +7,52 @@ from numba import njit
 
 
 @njit(cache=True)
-def area_weighted_normals(positions, faces, first, out):
-    """Unit sums of face cross products (twice the area times the normal) at each welded vertex.
+def angle_weighted_normals(positions, faces, first, out):
+    """Unit sums of face normals, each weighted by the face's angle at the corner, at each welded vertex
+    (the weighting Blender uses for the smooth normals of a mesh without custom normals).
 
     ``first[i]`` is the welded representative of vertex i; ``out`` (n, 3) receives every vertex's
-    normal, +z where the sum is zero (isolated vertices, faces that cancel). Cross products are
-    scaled by the largest component of any of them, so tiny and huge meshes neither under- nor overflow.
+    normal, +z where the sum is zero (isolated vertices, faces that cancel). Each face's edges are
+    divided by their largest component before the cross product, so tiny and huge meshes neither
+    under- nor overflow; faces without area add nothing.
     """
-    m = faces.shape[0]
-    cross = np.empty((m, 3))
-    scale = 0.0
-    for f in range(m):
-        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
-        ux = positions[b, 0] - positions[a, 0]
-        uy = positions[b, 1] - positions[a, 1]
-        uz = positions[b, 2] - positions[a, 2]
-        vx = positions[c, 0] - positions[a, 0]
-        vy = positions[c, 1] - positions[a, 1]
-        vz = positions[c, 2] - positions[a, 2]
-        cross[f, 0] = uy * vz - uz * vy
-        cross[f, 1] = uz * vx - ux * vz
-        cross[f, 2] = ux * vy - uy * vx
-        for k in range(3):
-            scale = max(scale, abs(cross[f, k]))
-    if scale == 0.0:
-        scale = 1.0
     out[:] = 0.0
-    for f in range(m):
-        for corner in range(3):
-            w = first[faces[f, corner]]
-            for k in range(3):
-                out[w, k] += cross[f, k] / scale
+    e = np.empty((3, 3))
+    for f in range(faces.shape[0]):
+        scale = 0.0
+        for k in range(3):
+            a, b = faces[f, k], faces[f, (k + 1) % 3]
+            for c in range(3):
+                e[k, c] = positions[b, c] - positions[a, c]  # edge k runs from corner k to corner k + 1
+                scale = max(scale, abs(e[k, c]))
+        if not scale > 0.0:
+            continue
+        for k in range(3):
+            for c in range(3):
+                e[k, c] /= scale
+        nx = e[0, 1] * e[2, 2] - e[0, 2] * e[2, 1]
+        ny = e[0, 2] * e[2, 0] - e[0, 0] * e[2, 2]
+        nz = e[0, 0] * e[2, 1] - e[0, 1] * e[2, 0]
+        nx, ny, nz = -nx, -ny, -nz  # e0 x (-e2): corner 0's two edges, counter-clockwise
+        length = np.sqrt(nx * nx + ny * ny + nz * nz)
+        if not length > 0.0:
+            continue
+        nx, ny, nz = nx / length, ny / length, nz / length
+        for k in range(3):
+            # the angle at corner k, between edge k (out of k) and the previous edge reversed (into k, backwards)
+            j = (k + 2) % 3
+            ux, uy, uz = e[k, 0], e[k, 1], e[k, 2]
+            vx, vy, vz = -e[j, 0], -e[j, 1], -e[j, 2]
+            cx, cy, cz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+            angle = np.arctan2(np.sqrt(cx * cx + cy * cy + cz * cz), ux * vx + uy * vy + uz * vz)
+            w = first[faces[f, k]]
+            out[w, 0] += nx * angle
+            out[w, 1] += ny * angle
+            out[w, 2] += nz * angle
     for i in range(out.shape[0]):
         w = first[i]
-        x, y, z = out[w, 0], out[w, 1], out[w, 2]
         if i != w:
-            out[i, 0], out[i, 1], out[i, 2] = x, y, z
+            out[i, 0], out[i, 1], out[i, 2] = out[w, 0], out[w, 1], out[w, 2]
     for i in range(out.shape[0]):
         length = np.sqrt(out[i, 0] ** 2 + out[i, 1] ** 2 + out[i, 2] ** 2)
         if length > 0.0:

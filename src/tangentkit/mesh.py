@@ -183,7 +183,8 @@ class Mesh:
         return np.divide(cross, length, out=np.zeros_like(cross), where=length > 0)
 
     def vertex_normals(self) -> np.ndarray:
-        """Smooth area-weighted unit normals ``(n, 3)``, welded by position (never by UV).
+        """Smooth unit normals ``(n, 3)``: face normals weighted by their corner angles (as Blender
+        computes them for a file without normals), welded by position (never by UV).
 
         Vertices with bit-identical positions share one normal, so a UV seam or a mirror split is
         smooth across; this is the one meaning of "missing normals" everywhere in tangentkit (the
@@ -194,7 +195,7 @@ class Mesh:
 
         normals = np.empty((self.n_vertices, 3))
         first = _weld_first(self.positions) if self.n_vertices else np.zeros(0, np.int64)
-        _mesh_kernels.area_weighted_normals(self.positions, self.faces, first, normals)
+        _mesh_kernels.angle_weighted_normals(self.positions, self.faces, first, normals)
         return normals
 
     def with_normals(self) -> "Mesh":

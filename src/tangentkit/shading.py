@@ -524,7 +524,7 @@ def render(
     Parameters
     ----------
     mesh : Mesh
-        Its normals are the vertex normals (the area-weighted smooth normals when it has none); UVs
+        Its normals are the vertex normals (the angle-weighted smooth normals when it has none); UVs
         are needed with a normal map or base colour.
     camera : Camera
     light : Light, optional

@@ -485,7 +485,7 @@ def bake_normal_map(
     Parameters
     ----------
     high : Mesh
-        The detailed surface. Its vertex normals are interpolated at each hit (smooth area-weighted
+        The detailed surface. Its vertex normals are interpolated at each hit (smooth angle-weighted
         normals are computed when it has none).
     low : Mesh
         The target mesh, with UVs (v up). Its normals (smooth ones are computed when absent) are the

@@ -15,7 +15,7 @@ def register(subparsers) -> None:
         description=(
             "Compute per-corner tangent frames, re-weld them into vertices (a vertex is shared only where "
             "position, normal, UV, tangent and w agree) and write glTF with TANGENT. A mesh without normals "
-            "gets smooth area-weighted normals over vertices that share a position; a mesh without UVs is "
+            "gets smooth angle-weighted normals (as Blender computes them) over vertices that share a position; a mesh without UVs is "
             "an error (make UVs with `tangentkit unwrap`)."
         ),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
