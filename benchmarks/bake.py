@@ -55,10 +55,11 @@ from pathlib import Path
 import numpy as np
 
 import tangentkit as tk
+from tangentkit.bench.peers import CYCLES_TARGET
 from tangentkit.bake import DEFAULT_PADDING
 from tangentkit.scenes import bumped_torus, decode_errors
 
-BLENDER_SCRIPT = r"""
+BLENDER_SCRIPT = CYCLES_TARGET + r"""
 import json, sys, time
 started = time.perf_counter()
 import bpy
@@ -72,23 +73,7 @@ low = bpy.context.selected_objects[0]
 for obj in (high, low):
     obj.data.shade_smooth()
 imported = time.perf_counter() - t0
-scene = bpy.context.scene
-scene.render.engine = "CYCLES"
-scene.cycles.device = "CPU"
-scene.cycles.samples = config["samples"]
-image = bpy.data.images.new("bake", width=config["size"], height=config["size"], float_buffer=True, alpha=False)
-image.colorspace_settings.name = "Non-Color"
-material = bpy.data.materials.new("bake")
-material.use_nodes = True
-node = material.node_tree.nodes.new("ShaderNodeTexImage")
-node.image = image
-material.node_tree.nodes.active = node
-low.data.materials.clear()
-low.data.materials.append(material)
-bpy.ops.object.select_all(action="DESELECT")
-high.select_set(True)
-low.select_set(True)
-bpy.context.view_layer.objects.active = low
+image = bake_target(low, [high], config["size"], config["samples"])
 t1 = time.perf_counter()
 bpy.ops.object.bake(
     type="NORMAL", use_selected_to_active=True, cage_extrusion=config["front"],

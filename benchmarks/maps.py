@@ -51,9 +51,10 @@ from pathlib import Path
 import numpy as np
 
 import tangentkit as tk
+from tangentkit.bench.peers import CYCLES_TARGET
 from tangentkit.scenes import bumped_torus
 
-BLENDER_SCRIPT = r"""
+BLENDER_SCRIPT = CYCLES_TARGET + r"""
 import json, sys, time
 started = time.perf_counter()
 import bpy
@@ -69,23 +70,7 @@ scene = bpy.context.scene
 world = bpy.data.worlds.new("world")
 scene.world = world
 world.light_settings.distance = 1e6  # unlimited occluder distance, as tangentkit's default
-scene.render.engine = "CYCLES"
-scene.cycles.device = "CPU"
-scene.cycles.samples = config["samples"]
-scene.cycles.use_denoising = False
-image = bpy.data.images.new("bake", width=config["size"], height=config["size"], float_buffer=True, alpha=False)
-image.colorspace_settings.name = "Non-Color"
-material = bpy.data.materials.new("bake")
-material.use_nodes = True
-node = material.node_tree.nodes.new("ShaderNodeTexImage")
-node.image = image
-material.node_tree.nodes.active = node
-low.data.materials.clear()
-low.data.materials.append(material)
-bpy.ops.object.select_all(action="DESELECT")
-high.select_set(True)
-low.select_set(True)
-bpy.context.view_layer.objects.active = low
+image = bake_target(low, [high], config["size"], config["samples"])
 t1 = time.perf_counter()
 bpy.ops.object.bake(type="AO", use_selected_to_active=True, cage_extrusion=config["front"],
                     max_ray_distance=config["front"] + config["rear"], margin=config["margin"], margin_type="EXTEND")
@@ -193,7 +178,7 @@ def ao_breakdown(high, low, size, rays, caster):
     return spent, result
 
 
-ID_COLOR_SCRIPT = r"""
+ID_COLOR_SCRIPT = CYCLES_TARGET + r"""
 import json, sys, time
 started = time.perf_counter()
 import bpy
@@ -223,28 +208,11 @@ for obj in highs:
         links.new(attribute.outputs["Color"], emission.inputs["Color"])
     obj.data.materials.clear()
     obj.data.materials.append(material)
+image = bake_target(low, highs, config["size"], 1, float_buffer=False, color_space="Non-Color" if mode == "id" else "sRGB")
 scene = bpy.context.scene
-scene.render.engine = "CYCLES"
-scene.cycles.device = "CPU"
-scene.cycles.samples = 1
-scene.cycles.use_denoising = False
 scene.render.bake.use_pass_direct = False
 scene.render.bake.use_pass_indirect = False
 scene.render.bake.use_pass_color = True
-image = bpy.data.images.new("bake", width=config["size"], height=config["size"], alpha=False)
-image.colorspace_settings.name = "Non-Color" if mode == "id" else "sRGB"
-material = bpy.data.materials.new("bake")
-material.use_nodes = True
-node = material.node_tree.nodes.new("ShaderNodeTexImage")
-node.image = image
-material.node_tree.nodes.active = node
-low.data.materials.clear()
-low.data.materials.append(material)
-bpy.ops.object.select_all(action="DESELECT")
-for obj in highs:
-    obj.select_set(True)
-low.select_set(True)
-bpy.context.view_layer.objects.active = low
 t1 = time.perf_counter()
 bpy.ops.object.bake(type="DIFFUSE" if mode == "texture" else "EMIT", use_selected_to_active=True, cage_extrusion=config["front"],
                     max_ray_distance=config["front"] + config["rear"], margin=16, margin_type="EXTEND")

@@ -13,8 +13,39 @@ from pathlib import Path
 
 import numpy as np
 
+# Blender's side of a Cycles selected-to-active bake, prepended to every Blender script that bakes (the
+# bench's peer, benchmarks/bake.py and benchmarks/maps.py): one definition of the target set-up.
+CYCLES_TARGET = r'''
+import bpy
+
+
+def bake_target(low, highs, size, samples, *, float_buffer=True, color_space="Non-Color"):
+    """Cycles on the CPU at ``samples`` (no denoising); a new ``size`` x ``size`` image as the active image
+    node of ``low``'s only material; ``highs`` selected and ``low`` active (selected to active). The image."""
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = samples
+    scene.cycles.use_denoising = False
+    image = bpy.data.images.new("bake", width=size, height=size, float_buffer=float_buffer, alpha=False)
+    image.colorspace_settings.name = color_space
+    material = bpy.data.materials.new("bake")
+    material.use_nodes = True
+    node = material.node_tree.nodes.new("ShaderNodeTexImage")
+    node.image = image
+    material.node_tree.nodes.active = node
+    low.data.materials.clear()
+    low.data.materials.append(material)
+    bpy.ops.object.select_all(action="DESELECT")
+    for obj in highs:
+        obj.select_set(True)
+    low.select_set(True)
+    bpy.context.view_layer.objects.active = low
+    return image
+'''
+
 # run by Blender's Python: {"tangents": OBJ, "tangents_out": NPZ} and/or {"bake": {...}}; prints RESULT <json>
-BLENDER_SCRIPT = r"""
+BLENDER_SCRIPT = CYCLES_TARGET + r"""
 import json, sys, time
 import bpy
 import numpy as np
@@ -52,23 +83,7 @@ if "bake" in config:
     high, low = load(job["high"]), load(job["low"])
     for obj in (high, low):
         obj.data.shade_smooth()
-    scene = bpy.context.scene
-    scene.render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = job["samples"]
-    image = bpy.data.images.new("bake", width=job["size"], height=job["size"], float_buffer=True, alpha=False)
-    image.colorspace_settings.name = "Non-Color"
-    material = bpy.data.materials.new("bake")
-    material.use_nodes = True
-    node = material.node_tree.nodes.new("ShaderNodeTexImage")
-    node.image = image
-    material.node_tree.nodes.active = node
-    low.data.materials.clear()
-    low.data.materials.append(material)
-    bpy.ops.object.select_all(action="DESELECT")
-    high.select_set(True)
-    low.select_set(True)
-    bpy.context.view_layer.objects.active = low
+    image = bake_target(low, [high], job["size"], job["samples"])
     start = time.perf_counter()
     bpy.ops.object.bake(
         type="NORMAL", use_selected_to_active=True, cage_extrusion=job["front"], max_ray_distance=job["front"] + job["rear"],
