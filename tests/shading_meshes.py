@@ -62,3 +62,14 @@ def orthonormal_tangents(mesh: tk.Mesh, helper=(0.3, 0.5, 0.81)) -> np.ndarray:
     t = helper - normals * (normals @ helper)[:, None]
     t /= np.linalg.norm(t, axis=1, keepdims=True)
     return np.column_stack([t, np.ones(len(t))])
+
+
+def quad(corner, edge_u, edge_v, normal, cells=1):
+    """A grid over corner + s edge_u + t edge_v (s, t in [0, 1]), uvs (s, t), the given normal everywhere."""
+    s, t = np.meshgrid(np.linspace(0, 1, cells + 1), np.linspace(0, 1, cells + 1))
+    st = np.column_stack([s.ravel(), t.ravel()])
+    positions = np.asarray(corner, float) + st[:, :1] * np.asarray(edge_u, float) + st[:, 1:] * np.asarray(edge_v, float)
+    i, j = np.meshgrid(np.arange(cells), np.arange(cells), indexing="ij")
+    a = (i * (cells + 1) + j).ravel()
+    faces = np.concatenate([np.column_stack([a, a + 1, a + cells + 2]), np.column_stack([a, a + cells + 2, a + cells + 1])])
+    return tk.Mesh(positions, faces, normals=np.tile(np.asarray(normal, float), (len(st), 1)), uvs=st)

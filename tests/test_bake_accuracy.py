@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import tangentkit as tk
+from shading_meshes import quad
 from tangentkit.bake import ray_directions
 from tangentkit.scenes import sample_bilinear
 from tangentkit.tangentspace import decode_normals, encode_at, from_rgb, interpolate_frames
@@ -129,17 +130,6 @@ def test_a_16_bit_file_moves_a_decoded_normal_by_at_most_half_a_step(far_sphere,
 
 # ----------------------------------------------------------------------------------------------------
 # AO next to edges
-
-
-def quad(corner, edge_u, edge_v, normal, cells=1):
-    """A grid over corner + s edge_u + t edge_v (s, t in [0, 1]), uvs (s, t), the given normal everywhere."""
-    s, t = np.meshgrid(np.linspace(0, 1, cells + 1), np.linspace(0, 1, cells + 1))
-    st = np.column_stack([s.ravel(), t.ravel()])
-    positions = np.asarray(corner, float) + st[:, :1] * np.asarray(edge_u, float) + st[:, 1:] * np.asarray(edge_v, float)
-    i, j = np.meshgrid(np.arange(cells), np.arange(cells), indexing="ij")
-    a = (i * (cells + 1) + j).ravel()
-    faces = np.concatenate([np.column_stack([a, a + 1, a + cells + 2]), np.column_stack([a, a + cells + 2, a + cells + 1])])
-    return tk.Mesh(positions, faces, normals=np.tile(np.asarray(normal, float), (len(st), 1)), uvs=st)
 
 
 def merged(*meshes):

@@ -7,6 +7,7 @@ import pytest
 
 import tangentkit as tk
 import tangentkit.bake
+from shading_meshes import quad
 from tangentkit.bake import MAPS
 
 
@@ -108,17 +109,6 @@ def test_unknown_map_names_list_the_known_ones():
 
 # ----------------------------------------------------------------------------------------------------
 # ambient occlusion, bent normals, thickness
-
-
-def quad(corner, edge_u, edge_v, normal, cells=1):
-    """A grid over corner + s edge_u + t edge_v (s, t in [0, 1]), uvs (s, t), the given normal everywhere."""
-    s, t = np.meshgrid(np.linspace(0, 1, cells + 1), np.linspace(0, 1, cells + 1))
-    st = np.column_stack([s.ravel(), t.ravel()])
-    positions = np.asarray(corner, float) + st[:, :1] * np.asarray(edge_u, float) + st[:, 1:] * np.asarray(edge_v, float)
-    i, j = np.meshgrid(np.arange(cells), np.arange(cells), indexing="ij")
-    a = (i * (cells + 1) + j).ravel()
-    faces = np.concatenate([np.column_stack([a, a + 1, a + cells + 2]), np.column_stack([a, a + cells + 2, a + cells + 1])])
-    return tk.Mesh(positions, faces, normals=np.tile(normal, (len(st), 1)), uvs=st)
 
 
 def merged(*meshes):
