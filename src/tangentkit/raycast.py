@@ -4,13 +4,17 @@ Embree works in float32. The scene is shifted to its bounding-box centre and sca
 its largest extent before it is built, so a 1e-6-sized mesh or one 1e6 away from the origin keeps the
 relative precision of a unit mesh. Rays are converted the same way, cast in batches on several threads
 (embreex releases the GIL while it traces), and distances come back in the caller's units.
+
+A caster pickles without its Embree scene (which cannot leave its process): the copy keeps the mesh's
+positions and faces and builds the scene again, once, at its first query, in the process that unpickled
+it (a Dask worker, say). Its threads are an executor's (:mod:`tangentkit._executor`): ``threads`` of this
+process by default; a caster sent to a Dask worker casts with that worker's threads.
 """
 
 from __future__ import annotations
 
 import gc
-import os
-from concurrent.futures import ThreadPoolExecutor
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,6 +62,9 @@ class RayCaster:
         The triangles to intersect (only positions and faces are used).
     threads : int, optional
         Threads to cast with; default ``os.cpu_count()``.
+    executor : optional
+        Where the threads come from instead (:func:`tangentkit._executor.executor`): ``"threads"``, or a
+        ``dask.distributed.Client``, whose workers cast a pickled copy with their own threads.
 
     Examples
     --------
@@ -68,14 +75,17 @@ class RayCaster:
     (0, 1.0)
     """
 
-    def __init__(self, mesh: Mesh, *, threads: int | None = None) -> None:
+    def __init__(self, mesh: Mesh, *, threads: int | None = None, executor=None) -> None:
+        from ._executor import executor as _executor
+
         if not isinstance(mesh, Mesh):
             raise MeshError(f"RayCaster needs a tangentkit.Mesh, got {type(mesh).__name__}")
         if mesh.n_faces == 0:
             raise MeshError("RayCaster needs a mesh with at least one face, got 0 faces")
-        self.threads = int(threads or os.cpu_count() or 1)
-        if self.threads < 1:
+        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1):
             raise OptionError(f"threads must be a positive integer, got {threads}")
+        self._explicit = threads is not None
+        self._executor = _executor(executor, threads=None if threads is None else int(threads))
         referenced = np.zeros(mesh.n_vertices, dtype=bool)
         referenced[mesh.faces.reshape(-1)] = True  # (a sort-free np.unique: 0.5 s less for 1M faces)
         used = mesh.positions[referenced]
@@ -83,14 +93,49 @@ class RayCaster:
         self._centre = (low + high) / 2.0
         extent = float(np.max(high - low))
         self._scale = 1.0 / extent if extent > 0 else 1.0
-        self._scene = self._build(mesh)
+        self._positions, self._faces = mesh.positions, mesh.faces  # what a pickled copy rebuilds the scene from
         self.n_faces = mesh.n_faces
+        self._lock = threading.Lock()
+        self._embree = self._build()
+
+    @property
+    def threads(self) -> int:
+        """Threads each query casts on (a copy on a Dask worker: that worker's)."""
+        return self._pool().threads
+
+    def _pool(self):
+        from ._executor import local
+
+        return local() if self._executor is None else self._executor.local()
+
+    @property
+    def _scene(self):
+        """The Embree scene, built at the first query of a copy that was pickled without it."""
+        scene = self._embree
+        if scene is None:
+            with self._lock:
+                if self._embree is None:
+                    self._embree = self._build()
+                scene = self._embree
+        return scene
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_embree"] = None  # an Embree scene lives in its process: the copy builds its own
+        del state["_lock"]
+        if not (state["_explicit"] and state["_executor"].kind == "threads"):
+            state["_executor"] = None  # the copy casts with the threads of the process it lands in
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._lock = threading.Lock()
 
     def _to_embree(self, points: np.ndarray) -> np.ndarray:
         """The one place where arrays become Embree's float32 unit-box coordinates."""
         return np.ascontiguousarray((points - self._centre) * self._scale, dtype=np.float32)
 
-    def _build(self, mesh: Mesh):
+    def _build(self):
         from embreex import mesh_construction, rtcore_scene
 
         scene = rtcore_scene.EmbreeScene()
@@ -98,11 +143,11 @@ class RayCaster:
         # holding the GIL: vertices[i, j] of a float64 array (its scalars are Python floats) and faces[i][j]
         # of an object array of lists (a pointer per row instead of a new row view) are its cheapest inputs,
         # for 1.3M faces 0.55 s with making and freeing the lists, against 0.7 s. float32 rounding happens here.
-        vertices = self._to_embree(mesh.positions).astype(np.float64)
+        vertices = self._to_embree(self._positions).astype(np.float64)
         collecting = gc.isenabled()
         gc.disable()  # millions of short lists would trigger the cyclic collector over and over
         try:
-            rows = np.fromiter(mesh.faces.tolist(), dtype=object, count=mesh.n_faces)
+            rows = np.fromiter(self._faces.tolist(), dtype=object, count=self.n_faces)
             mesh_construction.TriangleMesh(scene, vertices, rows)
             del rows
         finally:
@@ -184,11 +229,5 @@ class RayCaster:
             barycentrics[start:stop] = np.where(hit[:, None], np.column_stack([1.0 - u - v, u, v]), 0.0)
             distances[start:stop] = np.where(hit, result["tfar"].astype(np.float64) / self._scale, np.inf)
 
-        starts = range(0, k, _BATCH)
-        if self.threads == 1 or k <= _BATCH:
-            for start in starts:
-                run(start)
-        else:
-            with ThreadPoolExecutor(self.threads) as pool:
-                list(pool.map(run, starts))
+        list(self._pool().map(run, range(0, k, _BATCH)))
         return Hits(triangles, barycentrics, distances)

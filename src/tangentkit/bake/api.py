@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import importlib
 import os
 import time
@@ -190,6 +191,8 @@ def bake(
     caster=None,
     threads: int | None = None,
     progress: bool = False,
+    tiles=1,
+    executor=None,
 ) -> BakedMaps:
     """Bake maps of the high mesh into the low mesh's UV layout, from one pass of rays.
 
@@ -215,6 +218,15 @@ def bake(
         further rays of ``ao``, ``bent`` and ``thickness`` meet the whole high mesh in both cases. The
         whole mesh's scene is built only when some low face is in no group or such a map is baked
         (``benchmarks/maps.py --only groups`` compares this with one scene and re-cast rays).
+
+    tiles : int or (int, int)
+        Cut the map into ``tiles x tiles`` (or ``(rows, columns)``) rectangles of texels, each cast as one
+        task of ``executor``; the result is the untiled bake's, texel for texel (1 to 64 per axis, at most
+        the map's side; default 1).
+    executor : optional
+        Where tiles run (:func:`tangentkit._executor.executor`): ``"threads"`` (default: one after the
+        other on ``threads`` threads of this process) or a ``dask.distributed.Client`` (one task per tile;
+        each worker builds its own Embree scenes of ``high`` and casts with its own threads).
 
     Returns
     -------
@@ -292,6 +304,10 @@ def bake(
     if caster is not None and not isinstance(caster, RayCaster):
         raise OptionError(f"caster must be a tangentkit.RayCaster, got {type(caster).__name__}")
     threads = int(threads or (caster.threads if caster is not None else None) or os.cpu_count() or 1)
+    from .._executor import executor as _executor
+
+    pool = _executor(executor, threads=threads)
+    grid = _tiles(tiles, height, width)
 
     low_normals = low.normals if low.normals is not None else low.vertex_normals()
     unit_low_normals = np.asarray(low_normals, dtype=np.float64)
@@ -351,15 +367,20 @@ def bake(
         model = RayModel.of(low, low_normals, caster=caster, front=front, rear=rear, cage=cage)
         extents, group_extents = (model.front, model.rear), {}
 
-        def source(triangles, weights):
-            return cast_samples(model, caster, surface, triangles, weights)
+        source = functools.partial(cast_samples, model, caster, surface)  # picklable: a tile's task gets a copy
     else:  # each group's scene and extents were made with the scenes
         source, group_extents = grouped, grouped.extents
         extents = tuple(max(pair[i] for pair in group_extents.values()) for i in (0, 1))
     timings["extents"] = time.perf_counter() - mark
 
     mark = time.perf_counter()
-    acc = run(lay, source, instances, threads=threads, progress=progress)
+    if grid == (1, 1) and pool.kind == "threads":
+        acc = run(lay, source, instances, threads=threads, progress=progress)
+    else:
+        from .driver import TileWork, run_tiled
+
+        work = TileWork(source, ctx, classes, threads=threads if pool.kind == "threads" else None, instances=instances)
+        acc = run_tiled(lay, work, grid, pool, progress=progress)
     timings["cast"], timings["encode"] = acc.cast, acc.maps
     timings["rays_wall"] = time.perf_counter() - mark
     mark = time.perf_counter()
@@ -376,6 +397,19 @@ def bake(
     )
     _warn(lay, result)
     return result
+
+
+def _tiles(tiles, height: int, width: int) -> tuple[int, int]:
+    """``tiles`` as (rows, columns): an int n is n x n; 1 to 64 per axis and at most the map's side."""
+    pair = (tiles, tiles) if isinstance(tiles, (int, np.integer)) and not isinstance(tiles, bool) else tiles
+    try:
+        rows, cols = (int(t) for t in pair)
+        ok = all(isinstance(t, (int, np.integer)) and not isinstance(t, bool) for t in pair)
+    except (TypeError, ValueError):
+        ok = False
+    if not ok or not (1 <= rows <= min(64, height) and 1 <= cols <= min(64, width)):
+        raise OptionError(f"tiles must be an integer or (rows, columns) from 1 to 64 and at most the map's {height}x{width} texels, got {tiles!r}")
+    return rows, cols
 
 
 def _warn(lay, result) -> None:

@@ -14,6 +14,7 @@ Steps, each a function of what it needs:
 
 from __future__ import annotations
 
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -212,3 +213,141 @@ def finish(lay: Layout, acc: Accumulated, maps: list, *, padding: int) -> Finish
         images[m.name] = image
     distances = np.where(covered & (acc.hits > 0), acc.distances, np.nan).astype(np.float32)
     return Finished(images, covered.reshape(h, w), missed.reshape(h, w), padded, distances.reshape(h, w))
+
+
+# Tiles: one map cut into rectangles of texels, each cast on its own (a Dask task, say) and stitched back.
+# A tile holds every raster and extension entry of its texels, in the untiled order, so each texel's
+# samples, rays and means are those of the untiled bake; the masks and the padding are made once, by
+# :func:`finish` on the stitched image, so nothing changes at a tile border either.
+
+
+def tile_bounds(height: int, width: int, tiles: tuple[int, int]) -> list[tuple[int, int, int, int]]:
+    """(row0, row1, col0, col1) of a ``tiles`` = (rows, columns) grid over an (h, w) image, in raster order."""
+    rows = np.linspace(0, height, tiles[0] + 1).round().astype(int)
+    cols = np.linspace(0, width, tiles[1] + 1).round().astype(int)
+    return [(int(rows[i]), int(rows[i + 1]), int(cols[j]), int(cols[j + 1])) for i in range(tiles[0]) for j in range(tiles[1])]
+
+
+def _tile_of(texels: np.ndarray, width: int, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """Tile index (raster order) of each flat texel, for tile edges ``rows`` and ``cols``."""
+    r = np.searchsorted(rows, texels // width, side="right") - 1
+    c = np.searchsorted(cols, texels % width, side="right") - 1
+    return r * (cols.size - 1) + c
+
+
+def split(lay: Layout, tiles: tuple[int, int]) -> list[tuple[tuple[int, int, int, int], Layout]]:
+    """The layout of each tile: its entries (in their untiled order) with texel indices local to the tile."""
+    bounds = tile_bounds(lay.height, lay.width, tiles)
+    rows = np.unique([b[0] for b in bounds] + [lay.height])
+    cols = np.unique([b[2] for b in bounds] + [lay.width])
+    owner = _tile_of(lay.texels, lay.width, rows, cols)
+    extra_owner = _tile_of(lay.extra_texels, lay.width, rows, cols)
+    order, extra_order = np.argsort(owner, kind="stable"), np.argsort(extra_owner, kind="stable")
+    starts = np.searchsorted(owner[order], np.arange(len(bounds) + 1))
+    extra_starts = np.searchsorted(extra_owner[extra_order], np.arange(len(bounds) + 1))
+    replaced = np.zeros(lay.texels.size, dtype=bool)
+    replaced[lay.replaced] = True
+    slot = np.full(lay.texels.size, -1, dtype=np.int64)
+    slot[lay.replaced] = np.arange(lay.replaced.size)
+    covered = lay.covered.reshape(lay.height, lay.width)
+    result = []
+    for t, (r0, r1, c0, c1) in enumerate(bounds):
+        h, w = r1 - r0, c1 - c0
+        rows_of = order[starts[t]:starts[t + 1]]  # ascending: a texel's entries stay together and in order
+        extra = extra_order[extra_starts[t]:extra_starts[t + 1]]
+
+        def local(flat):
+            return ((flat // lay.width - r0) * w + (flat % lay.width - c0)).astype(np.int64)
+
+        texels = local(lay.texels[rows_of])
+        mine = np.flatnonzero(replaced[rows_of])
+        extra_texels = local(lay.extra_texels[extra])
+        items = [(False, a, b) for a, b in _chunks(texels, CHUNK)]
+        items += [(True, a, min(a + CHUNK, extra_texels.size)) for a in range(0, extra_texels.size, CHUNK)]
+        result.append(((r0, r1, c0, c1), Layout(
+            h, w, texels, lay.triangles[rows_of], lay.barycentrics[rows_of], mine, lay.replacement[slot[rows_of[mine]]],
+            extra_texels, lay.extra_triangles[extra], lay.extra_barycentrics[extra],
+            np.ascontiguousarray(covered[r0:r1, c0:c1]).reshape(-1), 0, items,
+        )))
+    return result
+
+
+class TileWork:
+    """What every tile of one bake shares, picklable: the ray model, the caster (whose copy on a worker
+    builds its Embree scene once, at its first ray), the high surface, the maps' context and classes.
+
+    ``threads``: threads per tile; None takes the threads of the process the tile runs in."""
+
+    def __init__(self, model, caster, surface, ctx, classes, threads=None, instances=None):
+        from .rays import cast_samples
+
+        self.model, self.caster, self.surface, self.ctx, self.classes, self.threads = model, caster, surface, ctx, classes, threads
+        self._cast = cast_samples
+        self._instances = instances  # the maps made from ctx (made again, once, in the process of a copy)
+        self._lock = threading.Lock()
+
+    def source(self, triangles, weights):
+        return self._cast(self.model, self.caster, self.surface, triangles, weights)
+
+    def instances(self) -> list:
+        with self._lock:
+            if self._instances is None:
+                self._instances = [c(self.ctx) for c in self.classes]
+            return self._instances
+
+    def __getstate__(self) -> dict:
+        state = {k: v for k, v in self.__dict__.items() if k not in ("_instances", "_lock", "_cast")}
+        # the kernels compile one signature per array type, read-only included: keep each array's flag
+        state["_readonly"] = [
+            (i, name) for i, part in enumerate((self.model, self.surface, self.ctx)) for name, value in vars(part).items()
+            if isinstance(value, np.ndarray) and not value.flags.writeable
+        ]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        readonly = state.pop("_readonly")
+        self.__init__(state["model"], state["caster"], state["surface"], state["ctx"], state["classes"], state["threads"])
+        parts = (self.model, self.surface, self.ctx)
+        for i, name in readonly:
+            getattr(parts[i], name).setflags(write=False)
+
+
+def bake_tile(tile, *, work: TileWork):
+    """One tile's partial result: ``tile`` is (bounds, Layout) of :func:`split`; returns (bounds, Accumulated)."""
+    from .._executor import local, task_slot
+
+    bounds, lay = tile
+    with task_slot():  # one tile at a time uses this process's threads
+        threads = work.threads or local().threads
+        return bounds, run(lay, work.source, work.instances(), threads=threads, progress=False)
+
+
+def run_tiled(lay: Layout, work: TileWork, tiles: tuple[int, int], pool, *, progress: bool, label: str = "baking") -> Accumulated:
+    """Step 2 by tiles: each tile of :func:`split` cast by :func:`bake_tile` through the executor ``pool``,
+    and the partial results stitched into the Accumulated of the whole map."""
+    from .._progress import progress as progress_bar
+
+    n_texels = lay.height * lay.width
+    maps = work.instances()
+    images = {}
+    for m in maps:
+        image = np.empty((lay.height, lay.width, m.channels), dtype=np.float32)
+        image[:] = m.background
+        images[m.name] = image
+    hits = np.zeros((lay.height, lay.width), dtype=np.int32)
+    distances = np.full((lay.height, lay.width), np.nan, dtype=np.float32)
+    parts = split(lay, tiles)
+    totals = [0, 0, 0.0, 0.0]
+    with progress_bar(lay.samples, label, enabled=progress, unit="ray") as bar:
+        for (_, part), ((r0, r1, c0, c1), acc) in zip(parts, pool.map(bake_tile, parts, work=work)):
+            for m in maps:
+                images[m.name][r0:r1, c0:c1] = acc.images[m.name].reshape(r1 - r0, c1 - c0, m.channels)
+            hits[r0:r1, c0:c1] = acc.hits.reshape(r1 - r0, c1 - c0)
+            distances[r0:r1, c0:c1] = acc.distances.reshape(r1 - r0, c1 - c0)
+            for i, value in enumerate((acc.fallbacks, acc.singular, acc.cast, acc.maps)):
+                totals[i] += value
+            bar.update(part.samples)
+    return Accumulated(
+        {name: image.reshape(n_texels, -1) for name, image in images.items()}, hits.reshape(-1), distances.reshape(-1),
+        int(totals[0]), int(totals[1]), float(totals[2]), float(totals[3]),
+    )

@@ -211,6 +211,8 @@ def run(args) -> int:
             groups=args.groups,
             threads=args.threads,
             progress=_progress.wanted(),
+            tiles=getattr(args, "tiles", 1),  # set by tangentkit batch for a tiled job
+            executor=getattr(args, "executor", None),
         )
     result = baked.result if adaptive else baked
     for warning in caught:

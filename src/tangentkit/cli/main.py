@@ -9,7 +9,7 @@ import sys
 import warnings
 
 # subcommand modules of tangentkit.cli; each has register(subparsers) that sets ``run`` on its parser
-COMMANDS = ("demo", "tangents", "unwrap", "bake", "check", "render", "height2normal", "bump", "bench")
+COMMANDS = ("demo", "tangents", "unwrap", "bake", "check", "render", "height2normal", "bump", "bench", "batch")
 
 
 class _Help(argparse.ArgumentDefaultsHelpFormatter):
