@@ -73,12 +73,13 @@ class Dask:
         """``function(item, **shared)`` for each item as a task; each ``shared`` value is sent to every worker
         once (``Client.scatter``), not once per task. Results in order."""
         shared = {name: self.client.scatter(value, broadcast=True, hash=False) for name, value in shared.items()}
-        futures = self.client.map(function, list(items), pure=False, retries=self.retries, **shared)
+        inputs = self.client.scatter(list(items), hash=False)  # data, not part of the task graph
+        futures = self.client.map(function, inputs, pure=False, retries=self.retries, **shared)
         try:
             for future in futures:
                 yield future.result()
         finally:
-            self.client.cancel(futures)
+            self.client.cancel(futures + inputs)
 
     def __repr__(self) -> str:
         return f"Dask({self.client.scheduler.address})"

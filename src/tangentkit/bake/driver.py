@@ -338,6 +338,11 @@ def run_tiled(lay: Layout, work: TileWork, tiles: tuple[int, int], pool, *, prog
     distances = np.full((lay.height, lay.width), np.nan, dtype=np.float32)
     parts = split(lay, tiles)
     totals = [0, 0, 0.0, 0.0]
+    if pool.kind == "threads":  # tiles one after the other, each on all of the pool's threads
+        from .._executor import Threads
+
+        pool = Threads(1)
+        work.threads = work.threads or 1
     with progress_bar(lay.samples, label, enabled=progress, unit="ray") as bar:
         for (_, part), ((r0, r1, c0, c1), acc) in zip(parts, pool.map(bake_tile, parts, work=work)):
             for m in maps:

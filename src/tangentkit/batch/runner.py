@@ -73,7 +73,12 @@ def run_jobs(jobs: list[Job], *, scheduler: str | None = None, workers: int | No
                     )
                     client = Client(cluster)
                 else:
-                    client = Client(scheduler, timeout="20s")
+                    try:
+                        client = Client(scheduler, timeout="20s")
+                    except (OSError, ValueError, TypeError) as exc:
+                        from .._errors import OptionError
+
+                        raise OptionError(f"cannot reach the Dask scheduler at {scheduler!r}: {' '.join(str(exc).split())}") from None
             try:
                 client.register_plugin(WorkerSetup())
                 nthreads = client.nthreads()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 from pathlib import Path
@@ -26,6 +27,7 @@ def register(subparsers) -> None:
             "a job that fails is retried, then reported, while the others go on. Exit 0 when every job is done or "
             "skipped, 1 when some failed, 2 for a bad manifest."
         ),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("source", metavar="MANIFEST|DIR", type=Path, help="manifest (.toml, .json) or folder of NAME_high.* / NAME_low.* meshes")
     where = parser.add_mutually_exclusive_group()
@@ -37,7 +39,7 @@ def register(subparsers) -> None:
     parser.add_argument("--out", type=Path, default=None, help="folder for the outputs, made if missing (default: beside the pairs, or the manifest's folder)")
     parser.add_argument(
         "--retries", type=count(0, MAX_RETRIES), default=2,
-        help=f"times a failed job (an error, or its worker died) is run again before it is reported (0 to {MAX_RETRIES}; default: 2)",
+        help=f"times a failed job (an error, or its worker died) is run again before it is reported (0 to {MAX_RETRIES})",
     )
     defaults = parser.add_argument_group("job defaults", "under a manifest's own [defaults]; every job of a folder uses them")
     defaults.add_argument("--size", type=count(1, MAX_IMAGE_SIZE), default=None, help=f"map width and height, texels (1 to {MAX_IMAGE_SIZE}; default: 1024 for a folder)")
