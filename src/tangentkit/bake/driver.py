@@ -228,36 +228,36 @@ def tile_bounds(height: int, width: int, tiles: tuple[int, int]) -> list[tuple[i
     return [(int(rows[i]), int(rows[i + 1]), int(cols[j]), int(cols[j + 1])) for i in range(tiles[0]) for j in range(tiles[1])]
 
 
-def _tile_of(texels: np.ndarray, width: int, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """Tile index (raster order) of each flat texel, for tile edges ``rows`` and ``cols``."""
-    r = np.searchsorted(rows, texels // width, side="right") - 1
-    c = np.searchsorted(cols, texels % width, side="right") - 1
-    return r * (cols.size - 1) + c
+def _tile_entries(texels: np.ndarray, width: int, bounds: list) -> list[np.ndarray]:
+    """Indices of each tile's entries in sorted flat ``texels``, ascending: a row band is one contiguous run
+    of entries (raster order), cut by columns within it."""
+    result = []
+    band = None
+    for r0, r1, c0, c1 in bounds:
+        if band is None or band[0] != (r0, r1):
+            a, b = np.searchsorted(texels, [r0 * width, r1 * width])
+            band = ((r0, r1), int(a), texels[a:b] % width)
+        _, a, columns = band
+        result.append(a + np.flatnonzero((columns >= c0) & (columns < c1)))
+    return result
 
 
 def split(lay: Layout, tiles: tuple[int, int]) -> list[tuple[tuple[int, int, int, int], Layout]]:
     """The layout of each tile: its entries (in their untiled order) with texel indices local to the tile."""
     bounds = tile_bounds(lay.height, lay.width, tiles)
-    rows = np.unique([b[0] for b in bounds] + [lay.height])
-    cols = np.unique([b[2] for b in bounds] + [lay.width])
-    owner = _tile_of(lay.texels, lay.width, rows, cols)
-    extra_owner = _tile_of(lay.extra_texels, lay.width, rows, cols)
-    order, extra_order = np.argsort(owner, kind="stable"), np.argsort(extra_owner, kind="stable")
-    starts = np.searchsorted(owner[order], np.arange(len(bounds) + 1))
-    extra_starts = np.searchsorted(extra_owner[extra_order], np.arange(len(bounds) + 1))
+    entries = _tile_entries(lay.texels, lay.width, bounds)
+    extras = _tile_entries(lay.extra_texels, lay.width, bounds)
     replaced = np.zeros(lay.texels.size, dtype=bool)
     replaced[lay.replaced] = True
     slot = np.full(lay.texels.size, -1, dtype=np.int64)
     slot[lay.replaced] = np.arange(lay.replaced.size)
     covered = lay.covered.reshape(lay.height, lay.width)
     result = []
-    for t, (r0, r1, c0, c1) in enumerate(bounds):
+    for (r0, r1, c0, c1), rows_of, extra in zip(bounds, entries, extras):
         h, w = r1 - r0, c1 - c0
-        rows_of = order[starts[t]:starts[t + 1]]  # ascending: a texel's entries stay together and in order
-        extra = extra_order[extra_starts[t]:extra_starts[t + 1]]
 
         def local(flat):
-            return ((flat // lay.width - r0) * w + (flat % lay.width - c0)).astype(np.int64)
+            return (flat // lay.width - r0) * w + (flat % lay.width - c0)
 
         texels = local(lay.texels[rows_of])
         mine = np.flatnonzero(replaced[rows_of])

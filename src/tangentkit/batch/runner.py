@@ -80,7 +80,8 @@ def run_jobs(jobs: list[Job], *, scheduler: str | None = None, workers: int | No
 
                         raise OptionError(f"cannot reach the Dask scheduler at {scheduler!r}: {' '.join(str(exc).split())}") from None
             try:
-                client.register_plugin(WorkerSetup())
+                if cluster is not None:  # our own workers: they end with the run (a cluster of yours is left as it is)
+                    client.register_plugin(WorkerSetup())
                 nthreads = client.nthreads()
                 where = (
                     f"{'LocalCluster' if cluster is not None else client.scheduler.address} with {len(nthreads)} workers, "
