@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -141,6 +140,7 @@ def run(lay: Layout, source, maps: list, *, threads: int, progress: bool, label:
     ``source(triangles, weights) -> SampleHits``; each map has ``name``, ``channels``, ``unit``,
     ``background`` and ``values(chunk) -> ((k, channels) float64, singular count)``.
     """
+    from .._executor import Threads
     from .._progress import progress as progress_bar
     from ._kernels import scatter
 
@@ -171,13 +171,8 @@ def run(lay: Layout, source, maps: list, *, threads: int, progress: bool, label:
         return end - begin
 
     with progress_bar(lay.samples, label, enabled=progress, unit="ray") as bar:
-        if threads == 1 or len(lay.items) <= 1:
-            for item in lay.items:
-                bar.update(work(item))
-        else:
-            with ThreadPoolExecutor(threads) as pool:
-                for done in pool.map(work, lay.items):
-                    bar.update(done)
+        for done in Threads(threads).map(work, lay.items):  # the executor's thread policy (tangentkit._executor)
+            bar.update(done)
     return Accumulated(
         images, hits_per_texel, distances.reshape(-1),
         int(sum(s[0] for s in stats)), int(sum(s[1] for s in stats)), float(sum(s[2] for s in stats)), float(sum(s[3] for s in stats)),
