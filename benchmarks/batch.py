@@ -124,13 +124,14 @@ def jobs_rows(pairs: Path, names: list[str], size: int, runs: int, skip_blender:
     return lines
 
 
-def tile_rows(size: int, runs: int) -> list[str]:
+def tile_rows(size: int, runs: int):
+    """Yields the table's lines as they are measured."""
     import tangentkit as tk
     from distributed import Client, LocalCluster
     from tangentkit.scenes import bumped_torus
 
     scene = bumped_torus(high_resolution=(720, 360), low_resolution=(32, 16), amplitude=0.02)
-    lines = [
+    yield from [
         f"## one {size}x{size} normal map, {scene.high.n_faces:,}-triangle bumped torus onto {scene.low.n_faces:,} triangles; medians of {runs} run(s)",
         f"{'executor':<34} {'tiles':>6} {'bake s':>8} {'Mrays/s':>8} {'speed-up':>9}  equal to untiled",
     ]
@@ -143,7 +144,7 @@ def tile_rows(size: int, runs: int) -> list[str]:
         seconds.append(time.perf_counter() - start)
     base = statistics.median(seconds)
     rays = reference.rays
-    lines.append(f"{'threads (this process, 2 threads)':<34} {1:>6} {base:8.2f} {rays / base / 1e6:8.2f} {1.0:9.2f}  (the reference)")
+    yield (f"{'threads (this process, 2 threads)':<34} {1:>6} {base:8.2f} {rays / base / 1e6:8.2f} {1.0:9.2f}  (the reference)")
     image = reference.maps["normal"]
     del reference
     for workers in (1, 2):
@@ -158,10 +159,9 @@ def tile_rows(size: int, runs: int) -> list[str]:
                 equal = np.array_equal(result.maps["normal"], image)
                 del result
                 median = statistics.median(seconds)
-                lines.append(
+                yield (
                     f"{f'Dask LocalCluster, {workers} worker(s)':<34} {tiles * tiles:>6} {median:8.2f} {rays / median / 1e6:8.2f} {base / median:9.2f}  {'yes' if equal else 'NO'}"
                 )
-    return lines
 
 
 def main(argv=None) -> None:
