@@ -148,7 +148,7 @@ def tile_rows(size: int, runs: int):
     image = reference.maps["normal"]
     del reference
     for workers in (1, 2):
-        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
             tk.bake(scene.high, scene.low, size=256, tiles=2 * workers, executor=client, caster=caster)  # workers' kernels loaded
             for tiles in (1, 2, 4):
                 seconds = []

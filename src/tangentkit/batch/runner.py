@@ -63,13 +63,13 @@ def run_jobs(jobs: list[Job], *, scheduler: str | None = None, workers: int | No
 
         from ._plugin import WorkerSetup
 
-        with dask.config.set({"distributed.scheduler.allowed-failures": retries, "distributed.worker.daemon": False}):
+        with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
             cluster = None
             own_client = client is None
             if client is None:
                 if scheduler is None:
                     cluster = LocalCluster(
-                        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR,
+                        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR,
                     )
                     client = Client(cluster)
                 else:
