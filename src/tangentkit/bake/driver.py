@@ -268,21 +268,17 @@ def split(lay: Layout, tiles: tuple[int, int]) -> list[tuple[tuple[int, int, int
 
 
 class TileWork:
-    """What every tile of one bake shares, picklable: the ray model, the caster (whose copy on a worker
-    builds its Embree scene once, at its first ray), the high surface, the maps' context and classes.
+    """What every tile of one bake shares, picklable: the ``source`` of hits (the ray model, caster and high
+    surface, or the bake groups' rays; a caster's copy on a worker builds its Embree scene once, at its first
+    ray), the maps' context and their classes. Pickled arrays keep their read-only flag, so a worker's
+    kernels see the types the caller's saw.
 
     ``threads``: threads per tile; None takes the threads of the process the tile runs in."""
 
-    def __init__(self, model, caster, surface, ctx, classes, threads=None, instances=None):
-        from .rays import cast_samples
-
-        self.model, self.caster, self.surface, self.ctx, self.classes, self.threads = model, caster, surface, ctx, classes, threads
-        self._cast = cast_samples
+    def __init__(self, source, ctx, classes, threads=None, instances=None):
+        self.source, self.ctx, self.classes, self.threads = source, ctx, classes, threads
         self._instances = instances  # the maps made from ctx (made again, once, in the process of a copy)
         self._lock = threading.Lock()
-
-    def source(self, triangles, weights):
-        return self._cast(self.model, self.caster, self.surface, triangles, weights)
 
     def instances(self) -> list:
         with self._lock:
@@ -291,20 +287,10 @@ class TileWork:
             return self._instances
 
     def __getstate__(self) -> dict:
-        state = {k: v for k, v in self.__dict__.items() if k not in ("_instances", "_lock", "_cast")}
-        # the kernels compile one signature per array type, read-only included: keep each array's flag
-        state["_readonly"] = [
-            (i, name) for i, part in enumerate((self.model, self.surface, self.ctx)) for name, value in vars(part).items()
-            if isinstance(value, np.ndarray) and not value.flags.writeable
-        ]
-        return state
+        return {"source": self.source, "ctx": self.ctx, "classes": self.classes, "threads": self.threads}
 
     def __setstate__(self, state: dict) -> None:
-        readonly = state.pop("_readonly")
-        self.__init__(state["model"], state["caster"], state["surface"], state["ctx"], state["classes"], state["threads"])
-        parts = (self.model, self.surface, self.ctx)
-        for i, name in readonly:
-            getattr(parts[i], name).setflags(write=False)
+        self.__init__(state["source"], state["ctx"], state["classes"], state["threads"])
 
 
 def bake_tile(tile, *, work: TileWork):
