@@ -279,3 +279,19 @@ def test_an_interrupted_batch_leaves_no_half_written_file(tmp_path):
     for name in names:  # what is there is whole: it reads, and a rerun of a finished job does nothing to it
         for path in tmp_path.glob(f"{name}_*.png"):
             assert tk.read_image(path).shape[:2] == (192, 192)
+
+
+def test_tiles_of_a_bake_with_groups_on_dask_equal_the_untiled_bake(client):
+    """Bake groups (X_high / X_low parts, each group with its own scene) travel to the workers as the tiles' source."""
+    from test_groups import grid, joined
+
+    low = joined([grid([0, 0, 0], [1, 0, 0], [0, 1, 0], [0.04, 0.04], 0.4, 4), grid([0.2, 0, -0.3], [0.6, 0, 0.6], [0, 1, 0], [0.56, 0.04], 0.4, 5)], ["A_low", "B_low"])
+    lift = lambda s, t: 0.02 + 0.01 * np.sin(6 * s) * np.cos(5 * t)  # noqa: E731
+    high = joined([grid([-0.1, -0.1, 0], [1.2, 0, 0], [0, 1.2, 0], [0, 0], 1.0, 24, lift=lift),
+                   grid([0.14, -0.1, -0.36], [0.72, 0, 0.72], [0, 1.2, 0], [0, 0], 1.0, 24, lift=lift)], ["A_high", "B_high"])
+    whole = tk.bake(high, low, maps=("normal", "height"), size=64, padding=4)
+    assert set(whole.groups) == {"A", "B"}
+    tiled = tk.bake(high, low, maps=("normal", "height"), size=64, padding=4, tiles=3, executor=client)
+    for name in whole.maps:
+        assert np.array_equal(tiled.maps[name], whole.maps[name]), name
+    assert tiled.groups == whole.groups
