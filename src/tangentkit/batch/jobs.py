@@ -110,7 +110,12 @@ def _make_job(name: str, entry: dict, base: Path, out: Path, options: dict) -> J
     for key, value in entry.items():
         if key in _JOB_KEYS:
             continue
-        flag, _ = options[key]
+        flag, takes_value = options[key]
+        if not takes_value:  # a switch (--auto): true or false
+            if not isinstance(value, bool):
+                return Job(name, (), tiles, f"option {key!r} is a switch: true or false, got {value!r}")
+            argv += [flag] if value else []
+            continue
         argv += [flag, str(paths[key])] if key in paths else [flag, _flag_value(key, value)]
     job = Job(name, tuple(argv), tiles)
     try:
