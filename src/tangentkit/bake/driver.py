@@ -14,8 +14,8 @@ Steps, each a function of what it needs:
 
 from __future__ import annotations
 
+import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -140,6 +140,7 @@ def run(lay: Layout, source, maps: list, *, threads: int, progress: bool, label:
     ``source(triangles, weights) -> SampleHits``; each map has ``name``, ``channels``, ``unit``,
     ``background`` and ``values(chunk) -> ((k, channels) float64, singular count)``.
     """
+    from .._executor import Threads
     from .._progress import progress as progress_bar
     from ._kernels import scatter
 
@@ -170,13 +171,8 @@ def run(lay: Layout, source, maps: list, *, threads: int, progress: bool, label:
         return end - begin
 
     with progress_bar(lay.samples, label, enabled=progress, unit="ray") as bar:
-        if threads == 1 or len(lay.items) <= 1:
-            for item in lay.items:
-                bar.update(work(item))
-        else:
-            with ThreadPoolExecutor(threads) as pool:
-                for done in pool.map(work, lay.items):
-                    bar.update(done)
+        for done in Threads(threads).map(work, lay.items):  # the executor's thread policy (tangentkit._executor)
+            bar.update(done)
     return Accumulated(
         images, hits_per_texel, distances.reshape(-1),
         int(sum(s[0] for s in stats)), int(sum(s[1] for s in stats)), float(sum(s[2] for s in stats)), float(sum(s[3] for s in stats)),
@@ -214,3 +210,132 @@ def finish(lay: Layout, acc: Accumulated, maps: list, *, padding: int) -> Finish
         images[m.name] = image
     distances = np.where(covered & (acc.hits > 0), acc.distances, np.nan).astype(np.float32)
     return Finished(images, covered.reshape(h, w), missed.reshape(h, w), padded, distances.reshape(h, w))
+
+
+# Tiles: one map cut into rectangles of texels, each cast on its own (a Dask task, say) and stitched back.
+# A tile holds every raster and extension entry of its texels, in the untiled order, so each texel's
+# samples, rays and means are those of the untiled bake; the masks and the padding are made once, by
+# :func:`finish` on the stitched image, so nothing changes at a tile border either.
+
+
+def tile_bounds(height: int, width: int, tiles: tuple[int, int]) -> list[tuple[int, int, int, int]]:
+    """(row0, row1, col0, col1) of a ``tiles`` = (rows, columns) grid over an (h, w) image, in raster order."""
+    rows = np.linspace(0, height, tiles[0] + 1).round().astype(int)
+    cols = np.linspace(0, width, tiles[1] + 1).round().astype(int)
+    return [(int(rows[i]), int(rows[i + 1]), int(cols[j]), int(cols[j + 1])) for i in range(tiles[0]) for j in range(tiles[1])]
+
+
+def _tile_entries(texels: np.ndarray, width: int, bounds: list) -> list[np.ndarray]:
+    """Indices of each tile's entries in sorted flat ``texels``, ascending: a row band is one contiguous run
+    of entries (raster order), cut by columns within it."""
+    result = []
+    band = None
+    for r0, r1, c0, c1 in bounds:
+        if band is None or band[0] != (r0, r1):
+            a, b = np.searchsorted(texels, [r0 * width, r1 * width])
+            band = ((r0, r1), int(a), texels[a:b] % width)
+        _, a, columns = band
+        result.append(a + np.flatnonzero((columns >= c0) & (columns < c1)))
+    return result
+
+
+def split(lay: Layout, tiles: tuple[int, int]) -> list[tuple[tuple[int, int, int, int], Layout]]:
+    """The layout of each tile: its entries (in their untiled order) with texel indices local to the tile."""
+    bounds = tile_bounds(lay.height, lay.width, tiles)
+    entries = _tile_entries(lay.texels, lay.width, bounds)
+    extras = _tile_entries(lay.extra_texels, lay.width, bounds)
+    replaced = np.zeros(lay.texels.size, dtype=bool)
+    replaced[lay.replaced] = True
+    slot = np.full(lay.texels.size, -1, dtype=np.int64)
+    slot[lay.replaced] = np.arange(lay.replaced.size)
+    covered = lay.covered.reshape(lay.height, lay.width)
+    result = []
+    for (r0, r1, c0, c1), rows_of, extra in zip(bounds, entries, extras):
+        h, w = r1 - r0, c1 - c0
+
+        def local(flat):
+            return (flat // lay.width - r0) * w + (flat % lay.width - c0)
+
+        texels = local(lay.texels[rows_of])
+        mine = np.flatnonzero(replaced[rows_of])
+        extra_texels = local(lay.extra_texels[extra])
+        items = [(False, a, b) for a, b in _chunks(texels, CHUNK)]
+        items += [(True, a, min(a + CHUNK, extra_texels.size)) for a in range(0, extra_texels.size, CHUNK)]
+        result.append(((r0, r1, c0, c1), Layout(
+            h, w, texels, lay.triangles[rows_of], lay.barycentrics[rows_of], mine, lay.replacement[slot[rows_of[mine]]],
+            extra_texels, lay.extra_triangles[extra], lay.extra_barycentrics[extra],
+            np.ascontiguousarray(covered[r0:r1, c0:c1]).reshape(-1), 0, items,
+        )))
+    return result
+
+
+class TileWork:
+    """What every tile of one bake shares, picklable: the ``source`` of hits (the ray model, caster and high
+    surface, or the bake groups' rays; a caster's copy on a worker builds its Embree scene once, at its first
+    ray), the maps' context and their classes. Pickled arrays keep their read-only flag, so a worker's
+    kernels see the types the caller's saw.
+
+    ``threads``: threads per tile; None takes the threads of the process the tile runs in."""
+
+    def __init__(self, source, ctx, classes, threads=None, instances=None):
+        self.source, self.ctx, self.classes, self.threads = source, ctx, classes, threads
+        self._instances = instances  # the maps made from ctx (made again, once, in the process of a copy)
+        self._lock = threading.Lock()
+
+    def instances(self) -> list:
+        with self._lock:
+            if self._instances is None:
+                self._instances = [c(self.ctx) for c in self.classes]
+            return self._instances
+
+    def __getstate__(self) -> dict:
+        return {"source": self.source, "ctx": self.ctx, "classes": self.classes, "threads": self.threads}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__init__(state["source"], state["ctx"], state["classes"], state["threads"])
+
+
+def bake_tile(tile, *, work: TileWork):
+    """One tile's partial result: ``tile`` is (bounds, Layout) of :func:`split`; returns (bounds, Accumulated)."""
+    from .._executor import local, task_slot
+
+    bounds, lay = tile
+    with task_slot():  # one tile at a time uses this process's threads
+        threads = work.threads or local().threads
+        return bounds, run(lay, work.source, work.instances(), threads=threads, progress=False)
+
+
+def run_tiled(lay: Layout, work: TileWork, tiles: tuple[int, int], pool, *, progress: bool, label: str = "baking") -> Accumulated:
+    """Step 2 by tiles: each tile of :func:`split` cast by :func:`bake_tile` through the executor ``pool``,
+    and the partial results stitched into the Accumulated of the whole map."""
+    from .._progress import progress as progress_bar
+
+    n_texels = lay.height * lay.width
+    maps = work.instances()
+    images = {}
+    for m in maps:
+        image = np.empty((lay.height, lay.width, m.channels), dtype=np.float32)
+        image[:] = m.background
+        images[m.name] = image
+    hits = np.zeros((lay.height, lay.width), dtype=np.int32)
+    distances = np.full((lay.height, lay.width), np.nan, dtype=np.float32)
+    parts = split(lay, tiles)
+    totals = [0, 0, 0.0, 0.0]
+    if pool.kind == "threads":  # tiles one after the other, each on all of the pool's threads
+        from .._executor import Threads
+
+        pool = Threads(1)
+        work.threads = work.threads or 1
+    with progress_bar(lay.samples, label, enabled=progress, unit="ray") as bar:
+        for (_, part), ((r0, r1, c0, c1), acc) in zip(parts, pool.map(bake_tile, parts, work=work)):
+            for m in maps:
+                images[m.name][r0:r1, c0:c1] = acc.images[m.name].reshape(r1 - r0, c1 - c0, m.channels)
+            hits[r0:r1, c0:c1] = acc.hits.reshape(r1 - r0, c1 - c0)
+            distances[r0:r1, c0:c1] = acc.distances.reshape(r1 - r0, c1 - c0)
+            for i, value in enumerate((acc.fallbacks, acc.singular, acc.cast, acc.maps)):
+                totals[i] += value
+            bar.update(part.samples)
+    return Accumulated(
+        {name: image.reshape(n_texels, -1) for name, image in images.items()}, hits.reshape(-1), distances.reshape(-1),
+        int(totals[0]), int(totals[1]), float(totals[2]), float(totals[3]),
+    )
