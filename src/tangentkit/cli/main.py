@@ -83,6 +83,7 @@ def _first_run_notice(command: str, args=None, *, standalone: bool = False) -> N
     }
     kernels["demo"] = [*kernels["check"], "bump"]
     kernels["bench"] = [*kernels["check"], "_tangent_kernels:lengyel", "_chart_kernels"]  # every stage, both tangent methods
+    kernels["batch"] = kernels["bake"]  # its workers bake; the notice comes once, from the command's own process
     if command not in kernels:
         return  # height2normal and the like compile nothing: no numba import for them
     if standalone:
