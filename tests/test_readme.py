@@ -26,6 +26,9 @@ def files(tmp_path_factory):
     tk.save(scene.high, folder / "high.ply")
     tk.save(scene.low, folder / "low.obj")
     tk.save(tk.Mesh(scene.low.positions, scene.low.faces), folder / "bare.obj")  # no UVs: for unwrap
+    (folder / "pairs").mkdir()  # for batch: one NAME_high / NAME_low pair
+    tk.save(scene.high, folder / "pairs" / "torus_high.ply")
+    tk.save(scene.low, folder / "pairs" / "torus_low.obj")
     result = tk.bake_normal_map(scene.high, scene.low, size=64)
     tk.write_image(folder / "map.png", result.image)
     tk.write_image(folder / "texture.png", np.full((8, 8, 3), 0.7, np.float32), bits=8)
@@ -44,7 +47,8 @@ def _substitute(argv: list[str], files: Path, out: Path) -> list[str]:
         "TEX": files / "texture.png",
         "HEIGHT.png": files / "height.png",
         "IN": files / ("bare.obj" if command == "unwrap" else "low.obj"),
-        "OUT": out / "unwrapped.obj",
+        "OUT": out / ("batch" if command == "batch" else "unwrapped.obj"),
+        "PAIRS": files / "pairs",
         "DIR": out / ("report" if command == "check" else "demo"),
     }
     result = []
@@ -61,18 +65,23 @@ def _substitute(argv: list[str], files: Path, out: Path) -> list[str]:
 
 def test_the_readme_shows_the_commands_this_test_runs():
     commands = [argv[0] for argv in commands_block()]
-    assert commands == ["demo", "unwrap", "tangents", "bake", "check", "render", "height2normal", "bump"]
+    assert commands == ["demo", "unwrap", "tangents", "bake", "check", "render", "height2normal", "bump", "bench", "batch"]
     assert opening_commands() == [["demo", "-o", "tangentkit-demo"]]
 
 
-@pytest.mark.parametrize("index", range(1, 8))
-def test_each_readme_command_runs_on_generated_files(files, tmp_path, index):
+@pytest.mark.parametrize("index", range(1, 10))
+def test_each_readme_command_runs_on_generated_files(files, tmp_path, index, monkeypatch):
     argv = _substitute(commands_block()[index], files, tmp_path)
+    monkeypatch.delenv("TANGENTKIT_BLENDER_PYTHON", raising=False)  # bench: no Blender peer in the tests
     code = main(argv)
     assert code in ((0, 1) if argv[0] == "check" else (0,)), argv
     for word in argv:  # every output the command line names exists
-        if word.startswith(str(tmp_path)) and argv[argv.index(word) - 1] in ("-o", "--glb", "--miss-map", "--report"):
+        if word.startswith(str(tmp_path)) and argv[argv.index(word) - 1] in ("-o", "--glb", "--miss-map", "--report", "--out"):
             assert Path(word).exists(), (argv, word)
+    if argv[0] == "batch":  # the folder's pair, baked into NAME_{map}.png
+        assert (tmp_path / "batch" / "torus_normal.png").is_file()
+    if argv[0] == "bench":
+        assert (tmp_path / "demo" / "results.csv").is_file()
 
 
 def test_the_opening_demo_command_writes_the_files_the_readme_names(demo_run):
