@@ -99,6 +99,26 @@ def test_names_match_with_numbered_suffixes_and_object_material_parts():
     assert match_groups(tk.Mesh(tri, faces), tk.Mesh(tri, faces)) is None  # no suffixes: no groups
 
 
+def test_the_further_rays_of_ao_and_thickness_meet_only_their_own_groups_high_part(pair):
+    low_a, low_b, high_a, high_b = pair
+    high = joined([high_a, high_b], ["A_high", "B_high_1"])
+    low = joined([low_a, low_b], ["A_low", "B_low"])
+    maps, options = ("ao", "thickness"), dict(size=48, padding=2, rays=128)
+    grouped = tk.bake(high, low, maps=maps, **options)
+    ungrouped = tk.bake(high, low, maps=maps, groups="off", **options)
+    for part, low_alone, high_alone in ((0, low_a, high_a), (1, low_b, high_b)):
+        alone = tk.bake(high_alone, low_alone, maps=maps, **options)
+        where = alone.padded
+        ao = grouped.maps["ao"][where]
+        if part == 0:  # A comes first in the joined mesh: the same samples, the same seeds, the same rays
+            np.testing.assert_allclose(ao, alone.maps["ao"][where], rtol=0, atol=1e-6)
+            np.testing.assert_allclose(grouped.maps["thickness"][where], alone.maps["thickness"][where], rtol=0, atol=1e-6)
+        else:  # B's samples have other seeds (other low triangle numbers): equal up to the noise of 128 rays
+            assert np.sqrt(np.mean((ao - alone.maps["ao"][where]) ** 2)) < 0.03
+        # without groups, the other part (crossing at 45 degrees) shades each one: far beyond that noise
+        assert np.abs(ungrouped.maps["ao"][where] - alone.maps["ao"][where]).max() > 0.2
+
+
 def test_groups_that_match_nothing_say_which_names_were_seen():
     tri = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
     high = tk.Mesh(tri, [[0, 1, 2]], parts=[0], part_names=("bolt_high",))

@@ -21,7 +21,10 @@ class Context:
     tangents : (3m, 4) float64 or None
         The low mesh's per-corner tangents (None when no map needs them).
     caster : RayCaster or None
-        Embree scene of the high mesh (None for a procedural source).
+        Embree scene of the high mesh (None for a procedural source, and with bake groups when every low
+        face is in a group).
+    groups : GroupedRays or None
+        With bake groups: each low face's group and each group's scene (:func:`casters`).
     high : HighSurface or None
     space, y : str
         Normal-like maps' encoding.
@@ -40,3 +43,12 @@ class Context:
     y: str = "+"
     options: dict = field(default_factory=dict)
     precomputed: dict = field(default_factory=dict)
+    groups: object = None
+
+    def casters(self, low_triangles: np.ndarray):
+        """``(caster, rows)`` pairs: the Embree scene that further rays from the samples of these low
+        triangles meet (the high part of their bake group, else the whole high mesh) and which of them."""
+        if self.groups is None:
+            return [(self.caster, np.arange(low_triangles.shape[0]))]
+        group = self.groups.group_of_face[low_triangles]
+        return [(self.groups.members[g][1], np.flatnonzero(group == g)) for g in np.unique(group).tolist()]

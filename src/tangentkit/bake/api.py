@@ -35,8 +35,6 @@ MAPS = {
 }
 
 
-# maps whose further rays meet the whole high mesh (tangentkit.bake.hemisphere)
-_WHOLE_SCENE_MAPS = ("ao", "bent", "thickness")
 
 
 class BakeWarning(UserWarning):
@@ -214,9 +212,9 @@ def bake(
         and its own ray extents, the other low faces against the whole high mesh. ``'auto'`` (default):
         groups wherever such names pair, none when no name pairs. ``'on'``: the same, but no pair at all
         is an error naming the parts seen. ``'off'``: every low face against the whole high mesh. Meshes
-        without such names bake the same every way. The
-        further rays of ``ao``, ``bent`` and ``thickness`` meet the whole high mesh in both cases. The
-        whole mesh's scene is built only when some low face is in no group or such a map is baked
+        without such names bake the same every way. The further rays of ``ao``, ``bent`` and
+        ``thickness`` meet the same high part as the sample's ray, so a group's occlusion comes from its
+        own high part only. The whole mesh's scene is built only when some low face is in no group
         (``benchmarks/maps.py --only groups`` compares this with one scene and re-cast rays).
 
     tiles : int or (int, int)
@@ -325,8 +323,8 @@ def bake(
     matched = match_groups(high, low, required=groups == "on") if groups != "off" else None
     timings["prepare"] = time.perf_counter() - start
 
-    # the whole high mesh's scene: for the low faces in no group and for the further rays of AO-like maps
-    whole_needed = matched is None or bool((matched.low < 0).any()) or any(c.name in _WHOLE_SCENE_MAPS for c in classes)
+    # the whole high mesh's scene: for the low faces in no group (their rays, and the further rays of AO-like maps)
+    whole_needed = matched is None or bool((matched.low < 0).any())
 
     def group_rays(whole):
         if matched is None:
@@ -358,7 +356,7 @@ def bake(
 
     ctx = Context(
         low.positions, low.faces, unit_low_normals, frozen(unit_low_normals[low.faces.reshape(-1)]), tangents, caster, surface,
-        space=space, y=y, options={"rays": rays, "max_distance": limit, "cone": cone},
+        space=space, y=y, options={"rays": rays, "max_distance": limit, "cone": cone}, groups=grouped,
     )
     instances = [c(ctx) for c in classes]
 

@@ -35,15 +35,18 @@ def occlusion(ctx, chunk) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     limit = ctx.options["max_distance"]
     rows = np.flatnonzero(chunk.hits.found)
     fraction, bent = np.ones(rows.size), np.zeros((rows.size, 3))
-    centre, scale = ctx.caster.unit_box
-    reach = np.float32(1e30 if limit is None else max(limit * scale - OFFSET, 0.0))
     per_batch = max(1, _BATCH // count)
     sample_seeds = seeds(chunk)
-    for start in range(0, rows.size, per_batch):
-        part = rows[start : start + per_batch]
-        origins, directions, _ = _rays(ctx, chunk, part, sample_seeds, count, False, 0.0, centre, scale)
-        blocked = ctx.caster.occluded_unit_box(origins, directions, np.full(len(origins), reach, np.float32))
-        _kernels.open_fraction(np.ascontiguousarray(blocked, dtype=np.int32), directions, count, fraction[start : start + part.size], bent[start : start + part.size])
+    for caster, members in ctx.casters(chunk.triangles[rows]):  # with bake groups: each group's own high part
+        centre, scale = caster.unit_box
+        reach = np.float32(1e30 if limit is None else max(limit * scale - OFFSET, 0.0))
+        for start in range(0, members.size, per_batch):
+            at = members[start : start + per_batch]
+            origins, directions, _ = _rays(ctx, chunk, rows[at], sample_seeds, count, False, 0.0, centre, scale)
+            blocked = caster.occluded_unit_box(origins, directions, np.full(len(origins), reach, np.float32))
+            part_fraction, part_bent = np.empty(at.size), np.empty((at.size, 3))
+            _kernels.open_fraction(np.ascontiguousarray(blocked, dtype=np.int32), directions, count, part_fraction, part_bent)
+            fraction[at], bent[at] = part_fraction, part_bent
     chunk.cache["occlusion"] = (rows, fraction, bent)
     return rows, fraction, bent
 
@@ -56,14 +59,17 @@ def thickness(ctx, chunk) -> tuple[np.ndarray, np.ndarray]:
     cos_max = float(np.cos(np.radians(ctx.options["cone"])))
     rows = np.flatnonzero(chunk.hits.found)
     out = np.zeros(rows.size)
-    centre, scale = ctx.caster.unit_box
     per_batch = max(1, _BATCH // count)
     sample_seeds = seeds(chunk)
-    for start in range(0, rows.size, per_batch):
-        part = rows[start : start + per_batch]
-        origins, directions, lift = _rays(ctx, chunk, part, sample_seeds, count, True, cos_max, centre, scale)
-        hits = ctx.caster.cast_unit_box(origins, directions, np.full(len(origins), 1e30, np.float32))
-        _kernels.mean_distance(np.ascontiguousarray(hits["primID"], dtype=np.int32), hits["tfar"], lift, count, OFFSET, float(scale), out[start : start + part.size])
+    for caster, members in ctx.casters(chunk.triangles[rows]):  # with bake groups: each group's own high part
+        centre, scale = caster.unit_box
+        for start in range(0, members.size, per_batch):
+            at = members[start : start + per_batch]
+            origins, directions, lift = _rays(ctx, chunk, rows[at], sample_seeds, count, True, cos_max, centre, scale)
+            hits = caster.cast_unit_box(origins, directions, np.full(len(origins), 1e30, np.float32))
+            part = np.empty(at.size)
+            _kernels.mean_distance(np.ascontiguousarray(hits["primID"], dtype=np.int32), hits["tfar"], lift, count, OFFSET, float(scale), part)
+            out[at] = part
     return rows, out
 
 
