@@ -7,7 +7,7 @@ side, so AO is not trivially 1.
 It prints:
 
 * **maps from one pass**: a warm in-process ``tangentkit.bake`` of ``normal`` alone and of ``normal,
-  height, position, curvature`` together at ``--size``, alternating, best of ``--repeat`` (the issue's bar: at most
+  height, position, curvature, id`` together at ``--size``, alternating, best of ``--repeat`` (the issue's bar: at most
   1.2x the normal map alone);
 * **AO**: ``tangentkit bake --maps ao --rays R`` as a fresh process (load, bake, write EXR) and
   Blender's process (``bpy.ops.object.bake(type="AO")``, selected to active, ``R`` samples, the world's
@@ -442,12 +442,12 @@ def main() -> None:
     print(f"# maps benchmark {time.strftime('%Y-%m-%d %H:%M')}, {threads} threads, high {high.n_faces} triangles (PLY), low {low.n_faces} (OBJ)")
     print(f"# Blender: {blender or 'not available (set TANGENTKIT_BLENDER_PYTHON)'}")
     caster = tk.RayCaster(high)
-    tk.bake(high, low, maps=("normal", "height", "position", "curvature", "ao"), size=64, rays=4, caster=caster)  # load kernels
+    tk.bake(high, low, maps=("normal", "height", "position", "curvature", "id", "ao"), size=64, rays=4, caster=caster)  # load kernels
 
     # maps from one pass
     costs = {}
     for _ in range(args.repeat):  # alternating, so both see the same (shared, noisy) machine
-        for label, maps in (("normal", ("normal",)), ("normal+height+position+curvature", ("normal", "height", "position", "curvature"))):
+        for label, maps in (("normal", ("normal",)), ("normal+height+position+curvature+id", ("normal", "height", "position", "curvature", "id"))):
             begin = time.perf_counter()
             tk.bake(high, low, maps=maps, size=args.size, caster=caster)
             costs[label] = min(costs.get(label, np.inf), time.perf_counter() - begin)
