@@ -41,6 +41,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).parent))
+from cli import run  # noqa: E402  (one process timer for both whole-process benchmarks)
+
 HERE = Path(__file__).parent
 BLENDER = os.environ.get("TANGENTKIT_BLENDER_PYTHON", "/work/bpy-venv/bin/python")
 TANGENTKIT = str(Path(sys.executable).with_name("tangentkit"))
@@ -60,13 +63,6 @@ def make_pairs(folder: Path, count: int) -> list[str]:
     return names
 
 
-def run(command: list[str]) -> float:
-    start = time.perf_counter()
-    result = subprocess.run(command, capture_output=True, text=True)
-    seconds = time.perf_counter() - start
-    if result.returncode != 0:
-        raise SystemExit(f"failed ({result.returncode}): {' '.join(command)}\n{result.stderr[-2000:]}")
-    return seconds
 
 
 def jobs_rows(pairs: Path, names: list[str], size: int, runs: int, skip_blender: bool, scratch: Path) -> list[str]:

@@ -73,3 +73,13 @@ def quad(corner, edge_u, edge_v, normal, cells=1):
     a = (i * (cells + 1) + j).ravel()
     faces = np.concatenate([np.column_stack([a, a + 1, a + cells + 2]), np.column_stack([a, a + cells + 2, a + cells + 1])])
     return tk.Mesh(positions, faces, normals=np.tile(np.asarray(normal, float), (len(st), 1)), uvs=st)
+
+
+def merged(*meshes):
+    """One mesh of several (positions, faces and normals concatenated)."""
+    offsets = np.cumsum([0] + [m.n_vertices for m in meshes[:-1]])
+    return tk.Mesh(
+        np.concatenate([m.positions for m in meshes]),
+        np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]),
+        normals=np.concatenate([m.normals for m in meshes]),
+    )

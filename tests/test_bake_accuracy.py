@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import tangentkit as tk
-from shading_meshes import quad
+from shading_meshes import merged, quad
 from tangentkit.bake import ray_directions
 from tangentkit.scenes import sample_bilinear
 from tangentkit.tangentspace import decode_normals, encode_at, from_rgb, interpolate_frames
@@ -130,15 +130,6 @@ def test_a_16_bit_file_moves_a_decoded_normal_by_at_most_half_a_step(far_sphere,
 
 # ----------------------------------------------------------------------------------------------------
 # AO next to edges
-
-
-def merged(*meshes):
-    offsets = np.cumsum([0] + [m.n_vertices for m in meshes[:-1]])
-    return tk.Mesh(
-        np.concatenate([m.positions for m in meshes]),
-        np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]),
-        normals=np.concatenate([m.normals for m in meshes]),
-    )
 
 
 def cube(smooth: bool):

@@ -7,7 +7,7 @@ import pytest
 
 import tangentkit as tk
 import tangentkit.bake
-from shading_meshes import quad
+from shading_meshes import merged, quad
 from tangentkit.bake import MAPS
 
 
@@ -109,15 +109,6 @@ def test_unknown_map_names_list_the_known_ones():
 
 # ----------------------------------------------------------------------------------------------------
 # ambient occlusion, bent normals, thickness
-
-
-def merged(*meshes):
-    offsets = np.cumsum([0] + [m.n_vertices for m in meshes[:-1]])
-    return tk.Mesh(
-        np.concatenate([m.positions for m in meshes]),
-        np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]),
-        normals=np.concatenate([m.normals for m in meshes]),
-    )
 
 
 def test_ao_of_a_plane_is_one():
