@@ -234,3 +234,19 @@ def test_the_bench_of_an_asset_measures_its_own_samples_and_sizes(files, tmp_pat
     assert one["error_deg"] > 2 * two["error_deg"] > 0  # against the asset's own converged (4x4) bake
     assert {("bake_size", "1x1", 8), ("bake_size", "1x1", 16), ("bake_size", "1x1", 32)} <= set(rows)
     assert (tmp_path / "results.csv").exists() and (tmp_path / "summary.txt").exists()
+
+
+def test_bake_auto_says_each_warning_once_though_both_passes_raise_it(tmp_path, capsys):
+    from shading_meshes import flat_quad
+
+    quad = flat_quad()
+    twice = tk.Mesh(np.vstack([quad.positions, quad.positions + [0, 0, 0.01]]), np.vstack([quad.faces, quad.faces + 4]),
+                    normals=np.vstack([quad.normals, quad.normals]), uvs=np.vstack([quad.uvs, quad.uvs]))  # every UV twice
+    tk.save(quad, tmp_path / "high.obj")
+    tk.save(twice, tmp_path / "low.obj")
+    code = main(["bake", str(tmp_path / "high.obj"), str(tmp_path / "low.obj"), "-o", str(tmp_path / "n.png"), "--size", "16",
+                 "--auto", "--samples", "2", "--front", "0.1", "--rear", "0.1"])
+    err = capsys.readouterr().err
+    assert code == 0, err
+    overlap = [line for line in err.splitlines() if "overlap" in line]
+    assert len(overlap) == 1, err

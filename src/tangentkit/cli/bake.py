@@ -215,10 +215,8 @@ def run(args) -> int:
             executor=getattr(args, "executor", None),
         )
     result = baked.result if adaptive else baked
-    for warning in caught:
-        if issubclass(warning.category, BakeWarning) and "missed" in str(warning.message):
-            continue  # reported as the error below
-        sys.stderr.write(f"tangentkit bake: warning: {warning.message}\n")
+    for text in dict.fromkeys(str(w.message) for w in caught if not (issubclass(w.category, BakeWarning) and "missed" in str(w.message))):
+        sys.stderr.write(f"tangentkit bake: warning: {text}\n")  # once each: --auto's two passes raise the same ones
     if result.miss_ratio > 0.5:
         raise OptionError(
             f"{100 * result.miss_ratio:.1f}% of the {result.texels} texels missed {args.high.name}: do the meshes overlap in space? "
