@@ -49,13 +49,12 @@ import os
 import subprocess
 import tempfile
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 import tangentkit as tk
-from tangentkit.bench.peers import CYCLES_TARGET
+from tangentkit.bench.peers import CYCLES_TARGET, embree_raw_seconds
 from tangentkit.bake import DEFAULT_PADDING
 from tangentkit.scenes import bumped_torus, decode_errors
 
@@ -188,29 +187,8 @@ def blender_python() -> str | None:
 
 def raw_embree_rate(caster, low, front, rear, size, samples, threads):
     """Rays/s of embreex alone on the bake's rays (sample points of the raster, smooth directions)."""
-    from tangentkit.bake import ray_directions
-    from tangentkit.bake._kernels import lerp
-
     raster = tk.rasterize_uv(low.uvs, low.faces, size, size, samples=samples)
-    triangles, barycentrics = np.asarray(raster.triangles, np.int64), np.asarray(raster.barycentrics, np.float64)
-    points = lerp(low.positions, low.faces, triangles, barycentrics)
-    directions = lerp(ray_directions(low, low.normals), low.faces, triangles, barycentrics)
-    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
-    centre, scale = caster.unit_box
-    origins32 = np.ascontiguousarray((points + front * directions - centre) * scale, dtype=np.float32)
-    directions32 = np.ascontiguousarray(-directions, dtype=np.float32)
-    limit32 = np.full(len(points), (front + rear) * scale, dtype=np.float32)
-    batch = 1 << 16
-
-    def run(start):
-        # cast_unit_box is the bare embreex call (no checks, no conversions)
-        caster.cast_unit_box(origins32[start : start + batch], directions32[start : start + batch], limit32[start : start + batch].copy())
-
-    run(0)  # warm
-    begin = time.perf_counter()
-    with ThreadPoolExecutor(threads) as pool:
-        list(pool.map(run, range(0, len(points), batch)))
-    return len(points) / (time.perf_counter() - begin)
+    return raster.triangles.shape[0] / embree_raw_seconds(caster, low, raster, front, rear, threads)
 
 
 def fixed_cost(count: int, compare: str | None) -> None:

@@ -52,6 +52,7 @@ import _organic  # noqa: E402
 
 import tangentkit  # noqa: E402
 from tangentkit import unwrapping  # noqa: E402
+from tangentkit.bench.peers import xatlas_pack  # noqa: E402
 
 BLENDER = os.environ.get("TANGENTKIT_BLENDER_PYTHON")
 
@@ -164,28 +165,14 @@ def xatlas_defaults(mesh: tangentkit.Mesh, resolution: int, padding: int, *, sam
     ``same_input``: give xatlas the positions tangentkit.unwrap gives it (centred, in units of the median
     edge) instead of the mesh's own, so that only the options differ from the presets' runs.
     """
-    import xatlas
-
-    atlas = xatlas.Atlas()
-    positions = unwrapping._xatlas_positions(mesh.positions, mesh.faces)[2] if same_input else mesh.positions.astype(np.float32)
-    atlas.add_mesh(positions, mesh.faces.astype(np.uint32))
-    pack = xatlas.PackOptions()
-    pack.resolution = resolution
-    pack.padding = padding
-    start = time.perf_counter()
-    atlas.generate(xatlas.ChartOptions(), pack)
-    seconds = time.perf_counter() - start
-    vertex_map, faces, uvs = atlas.get_mesh(0)
-    texels = uvs.astype(np.float64) * (atlas.width, atlas.height)  # the binding divides by width and height
-    t = texels[faces]
-    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
-    area = 0.5 * np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]).sum() / (atlas.width * atlas.height * atlas.atlas_count)
+    positions = unwrapping._xatlas_positions(mesh.positions, mesh.faces)[2] if same_input else None
+    seconds, atlas, _, _, corner_texels, utilization = xatlas_pack(mesh, resolution, padding, positions)
     return {
         "seconds": seconds,
         "charts": int(atlas.chart_count),
         "atlas": f"{atlas.width}x{atlas.height}" + (f" x{atlas.atlas_count}" if atlas.atlas_count > 1 else ""),
-        "utilization": float(area),
-        **figures(mesh.positions, mesh.faces, texels[faces.astype(np.int64)]),
+        "utilization": utilization,
+        **figures(mesh.positions, mesh.faces, corner_texels),
     }
 
 

@@ -120,15 +120,15 @@ def run_blender(python: str, config: dict, folder: Path, *, timeout: float = 900
     return {**json.loads(lines[-1][len("RESULT "):]), "process_seconds": wall}
 
 
-def xatlas_defaults(mesh, resolution: int, padding: int) -> dict:
-    """xatlas with its default chart and pack options (only resolution and padding set): time, charts,
-    seam length (in units of sqrt(area), as :func:`tangentkit.unwrap` reports it) and utilization."""
+def xatlas_pack(mesh, resolution: int, padding: int, positions=None) -> tuple:
+    """xatlas with its default chart and pack options (only resolution and padding set), on ``positions``
+    (float32, default the mesh's own): ``(seconds, atlas, vertex_map, faces, corner_texels, utilization)``,
+    the faces as int64 and the corner texels ``(m, 3, 2)`` in the atlas's pixels, utilization the UV area
+    over every atlas's texels. Also the baseline of ``benchmarks/unwrap.py``."""
     import xatlas
 
-    from ..unwrapping import seam_length
-
     atlas = xatlas.Atlas()
-    atlas.add_mesh(mesh.positions.astype(np.float32), mesh.faces.astype(np.uint32))
+    atlas.add_mesh(mesh.positions.astype(np.float32) if positions is None else positions, mesh.faces.astype(np.uint32))
     pack = xatlas.PackOptions()
     pack.resolution = resolution
     pack.padding = padding
@@ -136,12 +136,21 @@ def xatlas_defaults(mesh, resolution: int, padding: int) -> dict:
     atlas.generate(xatlas.ChartOptions(), pack)
     seconds = time.perf_counter() - start
     vertex_map, faces, uvs = atlas.get_mesh(0)
-    texels = uvs.astype(np.float64) * (atlas.width, atlas.height)
-    t = texels[faces.astype(np.int64)]
+    faces = faces.astype(np.int64)
+    t = (uvs.astype(np.float64) * (atlas.width, atlas.height))[faces]  # the binding divides by width and height
     d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
     utilization = 0.5 * np.abs(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]).sum() / (atlas.width * atlas.height * atlas.atlas_count)
-    return {"seconds": seconds, "charts": int(atlas.chart_count), "seam": float(seam_length(mesh.positions[vertex_map.astype(np.int64)], faces.astype(np.int64), t)),
-            "utilization": float(utilization)}
+    return seconds, atlas, vertex_map.astype(np.int64), faces, t, float(utilization)
+
+
+def xatlas_defaults(mesh, resolution: int, padding: int) -> dict:
+    """:func:`xatlas_pack` of the mesh: time, charts, seam length (in units of sqrt(area), as
+    :func:`tangentkit.unwrap` reports it) and utilization."""
+    from ..unwrapping import seam_length
+
+    seconds, atlas, vertex_map, faces, t, utilization = xatlas_pack(mesh, resolution, padding)
+    return {"seconds": seconds, "charts": int(atlas.chart_count), "seam": float(seam_length(mesh.positions[vertex_map], faces, t)),
+            "utilization": utilization}
 
 
 def embree_raw_seconds(caster, low, raster, front: float, rear: float, threads: int) -> float:
@@ -166,6 +175,7 @@ def embree_raw_seconds(caster, low, raster, front: float, rear: float, threads: 
         stop = start + batch
         caster.cast_unit_box(origins32[start:stop], directions32[start:stop], limits32[start:stop].copy())
 
+    cast(0)  # warm: a caster's first query (where a pickled one builds its scene) stays out of the time
     begin = time.perf_counter()
     with ThreadPoolExecutor(threads) as pool:
         list(pool.map(cast, range(0, len(points), batch)))
