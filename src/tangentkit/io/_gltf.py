@@ -248,13 +248,7 @@ def _base_color(path: Path, document, buffers, material_triangles):
     image = _item(document.get("images"), texture.get("source"), "image")
     mime = image.get("mimeType", "")
     if "bufferView" in image:
-        view_index = image["bufferView"]
-        view = _item(document.get("bufferViews"), view_index, "bufferView")
-        raw = buffers(_integer(view.get("buffer"), f"bufferView {view_index} buffer"))
-        start = _integer(view.get("byteOffset", 0), f"bufferView {view_index} byteOffset")
-        length = _integer(view.get("byteLength"), f"bufferView {view_index} byteLength", 1)
-        if start + length > len(raw):
-            raise FileFormatError(f"bufferView {view_index} reads bytes {start}..{start + length} of a {len(raw)}-byte buffer")
+        _, raw, start, length = _buffer_view(document, buffers, image["bufferView"])
         return Texture(str(path), color_space="sRGB", data=bytes(raw[start : start + length]), mime_type=mime)
     uri = image.get("uri")
     if not isinstance(uri, str):
@@ -289,6 +283,18 @@ def _normal_matrix(linear: np.ndarray, determinant: float) -> np.ndarray:
     return cofactor / top if top > 0 else cofactor
 
 
+def _buffer_view(document, buffers, view_index):
+    """``(view, buffer bytes, byteOffset, byteLength)`` of bufferView ``view_index``, its bytes checked to be
+    in its buffer."""
+    view = _item(document.get("bufferViews"), view_index, "bufferView")
+    raw = buffers(_integer(view.get("buffer"), f"bufferView {view_index} buffer"))
+    start = _integer(view.get("byteOffset", 0), f"bufferView {view_index} byteOffset")
+    length = _integer(view.get("byteLength"), f"bufferView {view_index} byteLength", 1)
+    if start + length > len(raw):
+        raise FileFormatError(f"bufferView {view_index} reads bytes {start}..{start + length} of a {len(raw)}-byte buffer")
+    return view, raw, start, length
+
+
 def _accessor(document, buffers, index, name, types, *, integer=False):
     spec = _item(document.get("accessors"), index, "accessor")
     if "sparse" in spec:
@@ -304,12 +310,7 @@ def _accessor(document, buffers, index, name, types, *, integer=False):
     if "bufferView" not in spec:
         raise FileFormatError(f"accessor {index} ({name}) has no bufferView (all zeros); not supported")
     view_index = spec["bufferView"]
-    view = _item(document.get("bufferViews"), view_index, "bufferView")
-    raw = buffers(_integer(view.get("buffer"), f"bufferView {view_index} buffer"))
-    view_start = _integer(view.get("byteOffset", 0), f"bufferView {view_index} byteOffset")
-    view_length = _integer(view.get("byteLength"), f"bufferView {view_index} byteLength", 1)
-    if view_start + view_length > len(raw):
-        raise FileFormatError(f"bufferView {view_index} reads bytes {view_start}..{view_start + view_length} of a {len(raw)}-byte buffer")
+    view, raw, view_start, view_length = _buffer_view(document, buffers, view_index)
     element = width * dtype.itemsize
     stride = view.get("byteStride", element)
     if _integer(stride, f"bufferView {view_index} byteStride", 0) < element or stride > 252 or stride % dtype.itemsize:
