@@ -86,7 +86,7 @@ def _first_run_notice(command: str, args=None, *, standalone: bool = False) -> N
     kernels["batch"] = kernels["bake"]  # its workers bake; the notice comes once, from the command's own process
     if command not in kernels:
         return  # height2normal and the like compile nothing: no numba import for them
-    if standalone:
+    if standalone and command != "batch":  # batch runs its kernels in its workers, which skip the probe themselves
         _numba_without_blas()
     try:
         import importlib.util
