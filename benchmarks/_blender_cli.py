@@ -31,7 +31,7 @@ def import_mesh(path):
     if path.lower().endswith(".ply"):
         bpy.ops.wm.ply_import(filepath=path)
     elif path.lower().endswith(".obj"):
-        bpy.ops.wm.obj_import(filepath=path)
+        bpy.ops.wm.obj_import(filepath=path, forward_axis="Y", up_axis="Z")  # as written by export_obj
     else:
         bpy.ops.import_scene.gltf(filepath=path)
     (obj,) = set(bpy.data.objects) - before
@@ -47,8 +47,11 @@ def select_only(*objects, active=None):
 
 def export_obj(obj, path, uv=True):
     select_only(obj)
+    # Blender's own axes (z up), as its PLY exporter writes them: tangentkit reads coordinates as they are
+    # in the file, so a Y-up OBJ (the exporter's default) would lie turned 90 degrees against a PLY of the
+    # same scene, and a bake of the two would miss most of the high surface
     bpy.ops.wm.obj_export(filepath=path, export_selected_objects=True, export_uv=uv, export_normals=True,
-                          export_materials=False, export_triangulated_mesh=True)
+                          export_materials=False, export_triangulated_mesh=True, forward_axis="Y", up_axis="Z")
 
 
 def export_ply(obj, path, uv=False):
