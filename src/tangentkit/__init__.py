@@ -57,6 +57,7 @@ _LAZY = {
     "BakeResult": "bake",
     "dilate": "bake",
     "BakeWarning": "bake",
+    "AxesWarning": "bake",
     "render": "shading",
     "Camera": "shading",
     "Light": "shading",

@@ -22,7 +22,7 @@ from __future__ import annotations
 import sys
 import types
 
-from .api import MAPS, BakedMaps, BakeResult, BakeWarning, bake, bake_normal_map, corner_mesh
+from .api import MAPS, AxesWarning, BakedMaps, BakeResult, BakeWarning, bake, bake_normal_map, corner_mesh
 from .padding import DEFAULT_PADDING, dilate
 from .rays import default_ray_extents, ray_directions
 
@@ -32,6 +32,7 @@ __all__ = [
     "MAPS",
     "bake_normal_map",
     "BakeResult",
+    "AxesWarning",
     "BakeWarning",
     "dilate",
     "DEFAULT_PADDING",

@@ -16,6 +16,7 @@ import numpy as np
 from .._errors import MeshError, OptionError
 from .._validate import count as _count
 from .._validate import image_size, warn_degenerate
+from .._axes import suggest, turn
 from ..mesh import Mesh
 from .padding import DEFAULT_PADDING
 
@@ -39,6 +40,21 @@ MAPS = {
 
 class BakeWarning(UserWarning):
     """A bake went ahead with a problem in its input: overlapping UVs, most rays missing."""
+
+
+class AxesWarning(BakeWarning):
+    """Many rays missed, and the high mesh lines up with the low only after a 90-degree turn (up axes).
+
+    ``fix`` is the turn's name, the ``high_axes`` value that lines them up.
+    """
+
+    def __init__(self, message: str, fix: str = ""):
+        super().__init__(message)
+        self.fix = fix
+
+
+MISSED_AXES = 0.02
+"""The missed fraction from which a bake checks whether the two meshes' up axes disagree."""
 
 
 def _map_classes(maps) -> list:
@@ -186,6 +202,7 @@ def bake(
     max_distance: float | None = None,
     cone: float = 90.0,
     groups: Literal["auto", "on", "off"] = "auto",
+    high_axes: str = "as-is",
     caster=None,
     threads: int | None = None,
     progress: bool = False,
@@ -216,6 +233,11 @@ def bake(
         ``thickness`` meet the same high part as the sample's ray, so a group's occlusion comes from its
         own high part only. The whole mesh's scene is built only when some low face is in no group
         (``benchmarks/maps.py --only groups`` compares this with one scene and re-cast rays).
+    high_axes : {'as-is', 'y-up-to-z-up', 'z-up-to-y-up'}
+        Turn the high mesh 90 degrees about x before baking, for a high and a low exported with
+        different up axes (:mod:`tangentkit._axes`); the low mesh and the maps keep the low's axes.
+        Default ``'as-is'``. When 2% or more of the texels miss and the surfaces line up after such a
+        turn, the bake's warning names it.
 
     tiles : int or (int, int)
         Cut the map into ``tiles x tiles`` (or ``(rows, columns)``) rectangles of texels, each cast as one
@@ -261,6 +283,7 @@ def bake(
     classes = _map_classes(maps)
     if not isinstance(high, Mesh) or not isinstance(low, Mesh):
         raise MeshError(f"high and low must be tangentkit.Mesh, got {type(high).__name__} and {type(low).__name__}")
+    high = turn(high, high_axes)
     height, width = image_size(size)
     if np.ndim(samples) == 0:
         samples = _count("samples", samples)
@@ -393,7 +416,7 @@ def bake(
         fallbacks=acc.fallbacks, rays=lay.samples, scales=scales, timings=timings,
         color_spaces={m.name: getattr(m, "color_space", "linear") for m in instances}, groups=group_extents,
     )
-    _warn(lay, result)
+    _warn(lay, result, high, low, high_axes)
     return result
 
 
@@ -410,13 +433,21 @@ def _tiles(tiles, height: int, width: int) -> tuple[int, int]:
     return rows, cols
 
 
-def _warn(lay, result) -> None:
-    """The bake's warnings: overlapping UVs, most texels missed, degenerate geometry (one warning)."""
+def _warn(lay, result, high, low, high_axes) -> None:
+    """The bake's warnings: overlapping UVs, misses (and up axes that disagree), degenerate geometry (one warning)."""
     if lay.overlaps:
         warnings.warn(
             f"the low mesh's UVs overlap: {lay.overlaps} samples lie in more than one triangle (the first face wins)", BakeWarning, stacklevel=3
         )
-    if result.miss_ratio > 0.5:
+    fix = suggest(high, low) if result.miss_ratio >= MISSED_AXES and high_axes == "as-is" else None
+    if fix is not None:
+        message = (
+            f"{100 * result.miss_ratio:.1f}% of the texels missed the high mesh, which lines up with the low mesh only after "
+            f"turning it {fix} (were the two exported with different up axes?): bake with high_axes={fix!r} "
+            f"(tangentkit bake --high-axes {fix}) or export both with the same up axis"
+        )
+        warnings.warn(AxesWarning(message, fix), stacklevel=3)
+    elif result.miss_ratio > 0.5:
         warnings.warn(f"{100 * result.miss_ratio:.1f}% of the texels missed the high mesh: do the meshes overlap in space?", BakeWarning, stacklevel=3)
     parts = []
     if result.singular:

@@ -127,6 +127,12 @@ def register(subparsers) -> None:
         "other parts against everything; auto: wherever such names pair (none pairing: no groups); on: the same, "
         "and no pair at all is an error; off: everything against everything (default: auto)",
     )
+    parser.add_argument(
+        "--high-axes", choices=("as-is", "y-up-to-z-up", "z-up-to-y-up"), default="as-is",
+        help="turn HIGH 90 degrees about x before baking, for files exported with different up axes (Blender's OBJ "
+        "and glTF are y-up, its PLY z-up); the maps and --glb keep LOW's axes; a bake that misses 2%% or more of "
+        "its texels and lines up after a turn says which (default: as-is)",
+    )
     parser.add_argument("--miss-map", type=Path, default=None, help="also write a mask image: 1 where a texel's rays all missed (default: not written)")
     parser.add_argument(
         "--rays", type=count(1, MAX_RAYS), default=64,
@@ -147,7 +153,7 @@ def run(args) -> int:
 
     from .._errors import FileFormatError, OptionError
     from .. import _progress
-    from ..bake import BakeWarning, bake, corner_mesh
+    from ..bake import AxesWarning, BakeWarning, bake, corner_mesh
     from ..io import IMAGE_FORMATS, _suffix, atomic_path, load, save, write_image
 
     # check every output before the (long) bake
@@ -209,19 +215,29 @@ def run(args) -> int:
             max_distance=args.max_distance,
             cone=args.cone,
             groups=args.groups,
+            high_axes=args.high_axes,
             threads=args.threads,
             progress=_progress.wanted(),
             tiles=getattr(args, "tiles", 1),  # set by tangentkit batch for a tiled job
             executor=getattr(args, "executor", None),
         )
     result = baked.result if adaptive else baked
-    for text in dict.fromkeys(str(w.message) for w in caught if not (issubclass(w.category, BakeWarning) and "missed" in str(w.message))):
-        sys.stderr.write(f"tangentkit bake: warning: {text}\n")  # once each: --auto's two passes raise the same ones
+    axes = [w for w in caught if issubclass(w.category, AxesWarning)]
     if result.miss_ratio > 0.5:
         raise OptionError(
-            f"{100 * result.miss_ratio:.1f}% of the {result.texels} texels missed {args.high.name}: do the meshes overlap in space? "
-            f"(front {result.front:.4g}, rear {result.rear:.4g}; try larger --front/--rear); nothing written"
+            f"{100 * result.miss_ratio:.1f}% of the {result.texels} texels missed {args.high.name}: "
+            + (f"it lines up with {args.low.name} only when turned {axes[0].message.fix} (different up axes?): "
+               f"try --high-axes {axes[0].message.fix}; nothing written" if axes else
+               f"do the meshes overlap in space? (front {result.front:.4g}, rear {result.rear:.4g}; try larger --front/--rear); nothing written")
         )
+    texts = [str(w.message) for w in caught if not (issubclass(w.category, BakeWarning) and "missed" in str(w.message))]
+    texts += [
+        f"{100 * result.miss_ratio:.1f}% of the texels missed {args.high.name}, which lines up with {args.low.name} only when "
+        f"turned {w.message.fix} (exported with different up axes?): try --high-axes {w.message.fix}"
+        for w in axes
+    ]
+    for text in dict.fromkeys(texts):
+        sys.stderr.write(f"tangentkit bake: warning: {text}\n")  # once each: --auto's two passes raise the same ones
 
     writes = []  # (temporary path -> None): run together, since OpenImageIO encodes without holding the GIL
     for name, path in paths.items():
