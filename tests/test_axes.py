@@ -84,6 +84,10 @@ def test_cli_names_the_option_and_refuses_a_bake_that_mostly_misses(scene, tmp_p
     tk.save(fat.high, tmp_path / "aligned.ply")
     assert main(["bake", str(tmp_path / "aligned.ply"), str(tmp_path / "low.obj"), "--size", "64", "-o", str(tmp_path / "aligned.png")]) == 0
     assert np.array_equal(tk.read_image(tmp_path / "fixed.png"), tk.read_image(tmp_path / "aligned.png"))  # turns by 0 and +-1: exact
+    check = ["check", str(tmp_path / "high.ply"), str(tmp_path / "low.obj"), str(tmp_path / "fixed.png"), "--views", "2", "--size", "32"]
+    assert main([*check, "--high-axes", "z-up-to-y-up"]) == 0  # the check sees the high where the bake did
+    assert main(check) == 1
+    capsys.readouterr()
     # the module's torus, off-centre, turned: two thirds of the texels miss, so nothing is written
     tk.save(scene.low, tmp_path / "low2.obj")
     tk.save(turn(scene.high, "y-up-to-z-up"), tmp_path / "high2.ply")

@@ -39,6 +39,10 @@ def register(subparsers) -> None:
     parser.add_argument("--max-image-difference", type=number(0.0, 1.0), default=None, help="largest mean colour difference allowed, in [0, 1] (default: not checked)")
     parser.add_argument("--front", type=distance, default=None, help="texel rays start this far above LOW, mesh units >= 0 (default: measured from how far HIGH lies outside LOW)")
     parser.add_argument("--rear", type=distance, default=None, help="texel rays reach this far below LOW, mesh units >= 0 (default: measured from how far HIGH lies inside LOW)")
+    parser.add_argument(
+        "--high-axes", choices=("as-is", "y-up-to-z-up", "z-up-to-y-up"), default="as-is",
+        help="turn HIGH 90 degrees about x first, as tangentkit bake --high-axes does (default: as-is)",
+    )
     add_tangent_option(parser)
     parser.set_defaults(run=run)
 
@@ -55,7 +59,9 @@ def run(args) -> int:
     report = args.report
     if report is not None and report.exists() and not report.is_dir():
         raise FileFormatError(f"--report {report}: exists and is not a folder")
-    high = io.load(args.high)
+    from .._axes import turn
+
+    high = turn(io.load(args.high), args.high_axes)
     low = io.load(args.low)
     image = io.read_image(args.map)
     if image.shape[2] < 3:
