@@ -41,7 +41,7 @@ def register(subparsers) -> None:
     parser.add_argument("--rear", type=distance, default=None, help="texel rays reach this far below LOW, mesh units >= 0 (default: measured from how far HIGH lies inside LOW)")
     parser.add_argument(
         "--high-axes", choices=("as-is", "y-up-to-z-up", "z-up-to-y-up"), default="as-is",
-        help="turn HIGH 90 degrees about x first, as tangentkit bake --high-axes does (default: as-is)",
+        help="turn HIGH 90 degrees about x first, as tangentkit bake --high-axes does",
     )
     add_tangent_option(parser)
     parser.set_defaults(run=run)
