@@ -222,3 +222,46 @@ def test_a_command_process_skips_numbas_blas_probe_and_leaves_scipy_importable(t
     assert (tmp_path / "map.png").is_file()
     # the bake imported neither; the import after it did, both modules, once
     assert log.read_text().split() == ["baked", "scipy.linalg", "scipy.linalg.cython_blas"]
+
+
+def test_a_command_process_loads_cached_kernels_without_numbas_registry_refresh(tmp_path):
+    """A bake whose kernels all load from numba's cache never imports the registries numba's refresh
+    installs (``numba.np.random.generator_methods`` is one of them), and its map equals the library's.
+    In the same process a kernel that is not cached yet still compiles (the refresh runs then) and
+    computes the right value, as does one without a cache."""
+    pair = flat_quad()
+    tk.save(pair, tmp_path / "pair.obj")
+    tk.bake_normal_map(tk.load(tmp_path / "pair.obj"), tk.load(tmp_path / "pair.obj"), size=8)  # every kernel cached
+    (tmp_path / "fresh_kernel.py").write_text(
+        "from numba import njit\n\n"
+        f"# {os.urandom(8).hex()}: a kernel no cache holds\n"
+        "@njit(cache=True)\ndef cached(x):\n    return (x * 3.0).sum()\n\n"
+        "@njit\ndef uncached(x):\n    return (x + 1.0).max()\n"
+    )
+    after = (
+        "import sys, runpy; sys.argv = ['tangentkit', *sys.argv[1:]]\n"
+        "try:\n    runpy.run_module('tangentkit', run_name='__main__')\nexcept SystemExit as exit_:\n    assert exit_.code == 0, exit_.code\n"
+        "print('refreshed' if 'numba.np.random.generator_methods' in sys.modules else 'not refreshed')\n"
+        f"sys.path.insert(0, {str(tmp_path)!r})\n"
+        "import numpy as np, fresh_kernel\n"
+        "print(fresh_kernel.cached(np.arange(4.0)), fresh_kernel.uncached(np.arange(4.0)))\n"
+        "print('refreshed' if 'numba.np.random.generator_methods' in sys.modules else 'not refreshed')\n"
+    )
+    args = ["bake", str(tmp_path / "pair.obj"), str(tmp_path / "pair.obj"), "-o", str(tmp_path / "map.png"), "--size", "8", "--padding", "0"]
+    done = subprocess.run([sys.executable, "-c", after, *args], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[1:] == ["not refreshed", "18.0 4.0", "refreshed"], done.stdout
+    library = tk.bake_normal_map(tk.load(tmp_path / "pair.obj"), tk.load(tmp_path / "pair.obj"), size=8, padding=0)
+    expected = np.round(np.clip(library.image, 0, 1) * 65535) / 65535
+    assert np.array_equal(tk.read_image(tmp_path / "map.png"), expected.astype(np.float32))
+
+
+def test_version_is_printed_on_stdout_and_looked_up_only_when_asked(capsys):
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out == f"tangentkit {version('tangentkit')}\n"
+    probe = "import sys; from tangentkit.cli import main; main.build_parser('bake'); print('importlib.metadata' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120).stdout.split() == ["False"]

@@ -22,6 +22,20 @@ class _Help(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
+class _Version(argparse.Action):
+    """``--version``: looks the version up only when asked (importlib.metadata costs 0.05-0.1 s to import,
+    which every other command would pay while its parser is built)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help="show the version and exit"):
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from .. import __version__
+
+        sys.stdout.write(f"tangentkit {__version__}\n")  # where argparse's own version action writes
+        parser.exit()
+
+
 class _Parser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs):
         if kwargs.get("formatter_class") is argparse.ArgumentDefaultsHelpFormatter:
@@ -37,14 +51,12 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The ``tangentkit`` parser; with ``only`` (a name in COMMANDS), just that subcommand's parser, so a
     process imports the one subcommand module it runs (``tangentkit --help`` and a mistyped command still
     get the full list)."""
-    from .. import __version__
-
     parser = _Parser(
         prog="tangentkit",
         description="Tangent frames (MikkTSpace) and normal-map baking. Conventions: see the README.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("--version", action="version", version=f"tangentkit {__version__}")
+    parser.add_argument("--version", action=_Version)
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in (only,) if only in COMMANDS else COMMANDS:
         try:
@@ -88,6 +100,7 @@ def _first_run_notice(command: str, args=None, *, standalone: bool = False) -> N
         return  # height2normal and the like compile nothing: no numba import for them
     if standalone and command != "batch":  # batch runs its kernels in its workers, which skip the probe themselves
         _numba_without_blas()
+        _cache_loads_without_refresh()
     try:
         import importlib.util
 
@@ -142,6 +155,40 @@ def _numba_without_blas() -> None:
             del sys.modules[probe]
         else:
             sys.modules[probe] = saved
+
+
+def _cache_loads_without_refresh() -> None:
+    """Spare a command process numba's registry refresh when its kernels load from the disk cache.
+
+    numba's ``Cache.load_overload`` first refreshes the CPU target: it imports and installs every typing
+    and lowering registry numba has (typed containers, random, linalg, datetime, jitclass, ...), 0.15-0.3 s
+    of CPU here, although a kernel rebuilt from its cached object code is never typed or lowered again.
+    What such a kernel does need is numba's runtime (NRT) symbols, which ``rtsys.initialize`` provides.
+    So a load first tries the cache with only that; when the cache has no entry (a first run, a new
+    signature) or the load fails, numba's own ``load_overload`` runs: the full refresh, then numba
+    compiles as always (its compiler refreshes the registries itself). Library callers never go through
+    this. numba's private API, so anything unexpected leaves numba's own path in place."""
+    try:
+        from numba.core import caching
+        from numba.core.runtime import rtsys
+
+        original = caching.Cache.load_overload
+    except Exception:
+        return
+    if getattr(original, "_tangentkit", False):
+        return
+
+    def load_overload(self, sig, target_context):
+        try:
+            rtsys.initialize(target_context)
+            with self._guard_against_spurious_io_errors():
+                data = self._load_overload(sig, target_context)
+        except Exception:
+            data = None
+        return data if data is not None else original(self, sig, target_context)
+
+    load_overload._tangentkit = True
+    caching.Cache.load_overload = load_overload
 
 
 def _one_line(command: str):
