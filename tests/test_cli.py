@@ -265,3 +265,28 @@ def test_version_is_printed_on_stdout_and_looked_up_only_when_asked(capsys):
     assert capsys.readouterr().out == f"tangentkit {version('tangentkit')}\n"
     probe = "import sys; from tangentkit.cli import main; main.build_parser('bake'); print('importlib.metadata' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120).stdout.split() == ["False"]
+
+
+@pytest.mark.parametrize("config", [False, True])
+def test_a_command_process_imports_yaml_only_for_a_numba_config_file(tmp_path, config):
+    """numba imports PyYAML only to read ``.numba_config.yaml`` from the working directory: a command
+    process without that file never imports yaml (and can import it afterwards); with the file, numba
+    still reads it (here: 1 thread)."""
+    pair = flat_quad()
+    tk.save(pair, tmp_path / "pair.obj")
+    if config:
+        (tmp_path / ".numba_config.yaml").write_text("num_threads: 1\n")
+    after = (
+        "import sys, runpy; sys.argv = ['tangentkit', *sys.argv[1:]]\n"
+        "try:\n    runpy.run_module('tangentkit', run_name='__main__')\nexcept SystemExit as exit_:\n    assert exit_.code == 0, exit_.code\n"
+        "print('yaml' in sys.modules)\n"
+        "import numba, yaml\nprint(numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_DEFAULT_NUM_THREADS)\n"
+    )
+    args = ["bake", "pair.obj", "pair.obj", "-o", "map.png", "--size", "8"]
+    env = {key: value for key, value in os.environ.items() if key != "NUMBA_NUM_THREADS"}
+    done = subprocess.run([sys.executable, "-c", after, *args], capture_output=True, text=True, timeout=300, cwd=tmp_path, env=env)
+    assert done.returncode == 0, done.stderr
+    imported, threads = done.stdout.splitlines()[1:]
+    assert imported == str(config)
+    threads, default = (int(word) for word in threads.split())
+    assert threads == (1 if config else default)

@@ -138,10 +138,15 @@ def _numba_without_blas() -> None:
     ``numba.np.arraymath``, which imports ``scipy.linalg`` whenever SciPy is installed (0.4 s here), to
     find a BLAS for ``np.dot`` and ``np.linalg``. No tangentkit kernel uses either, so while that module is
     imported, ``scipy.linalg.cython_blas`` reads as absent; SciPy itself stays importable afterwards.
-    Library callers (who may compile their own kernels that need BLAS) never go through this."""
+    Library callers (who may compile their own kernels that need BLAS) never go through this. numba
+    itself is imported first, without PyYAML where it would not read a config file with it."""
     import importlib.util
 
-    if "numba.np.arraymath" in sys.modules or importlib.util.find_spec("scipy") is None:
+    if "numba.np.arraymath" in sys.modules:
+        return
+    if "numba" not in sys.modules:
+        _import_numba_without_yaml()
+    if importlib.util.find_spec("scipy") is None:
         return
     probe = "scipy.linalg.cython_blas"
     saved = sys.modules.get(probe)
@@ -155,6 +160,25 @@ def _numba_without_blas() -> None:
             del sys.modules[probe]
         else:
             sys.modules[probe] = saved
+
+
+def _import_numba_without_yaml() -> None:
+    """Import numba without PyYAML when there is no ``.numba_config.yaml`` in the working directory.
+
+    numba's config module imports ``yaml`` (0.025-0.035 s here) only to read that file, which it looks for
+    in the working directory alone; without the file numba never uses yaml, so while numba is imported
+    ``yaml`` reads as absent, and it stays importable afterwards. With the file, numba reads it as always."""
+    import os
+
+    if os.path.exists(".numba_config.yaml") or "yaml" in sys.modules:
+        return
+    sys.modules["yaml"] = None
+    try:
+        import numba  # noqa: F401
+    except Exception:
+        pass  # numba's own import errors surface at the first kernel call, with its message
+    finally:
+        del sys.modules["yaml"]
 
 
 def _cache_loads_without_refresh() -> None:
