@@ -290,3 +290,20 @@ def test_a_command_process_imports_yaml_only_for_a_numba_config_file(tmp_path, c
     assert imported == str(config)
     threads, default = (int(word) for word in threads.split())
     assert threads == (1 if config else default)
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".ply"])
+def test_the_first_run_notice_counts_the_obj_readers_kernel_for_obj_inputs(monkeypatch, capsys, suffix):
+    """With every other kernel of bake cached, an OBJ input whose reader kernel is not cached yet makes
+    the first-run notice appear (the reader compiles for about 20 s); a PLY input does not need it."""
+    import argparse
+
+    from tangentkit.cli import main as cli
+    from tangentkit.io import _obj_kernels
+
+    tk.bake_normal_map(flat_quad(), flat_quad(), size=8)  # bake's own kernels cached
+    monkeypatch.setattr(_obj_kernels.read._cache._cache_file, "_load_index", lambda: {})
+    args = argparse.Namespace(high=Path("high.ply"), low=Path("low" + suffix), cage=None, tangents=None)
+    cli._first_run_notice("bake", args)
+    err = capsys.readouterr().err
+    assert ("first run: compiling" in err) == (suffix == ".obj"), err

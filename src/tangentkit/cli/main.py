@@ -98,6 +98,11 @@ def _first_run_notice(command: str, args=None, *, standalone: bool = False) -> N
     kernels["batch"] = kernels["bake"]  # its workers bake; the notice comes once, from the command's own process
     if command not in kernels:
         return  # height2normal and the like compile nothing: no numba import for them
+    # the OBJ reader always runs its one kernel (PLY's runs for some files only, and compiles in seconds)
+    inputs = [getattr(args, name, None) for name in ("high", "low", "cage", "input", "mesh")]
+    inputs += list(getattr(args, "meshes", None) or ())
+    if any(str(path).lower().endswith(".obj") for path in inputs if path is not None):
+        kernels[command] = [*kernels[command], "io._obj_kernels:read"]
     if standalone and command != "batch":  # batch runs its kernels in its workers, which skip the probe themselves
         _numba_without_blas()
         _cache_loads_without_refresh()

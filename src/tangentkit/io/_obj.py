@@ -51,21 +51,13 @@ def read(data: bytes, path=None):
     if b"\0" in data[:65536]:
         raise FileFormatError("not a text OBJ file (it holds binary data)")
     buf = np.frombuffer(data, dtype=np.uint8)
-    nv, nvt, nvn, nf, nk = (int(x) for x in kernels.count_lines(buf))
+    labels = _labels(data)
+    offsets = np.array([at for at, _, _ in labels], dtype=np.int64)
+    counts, parsed, v, vt, vn, corners, sizes, slow, before = kernels.read(buf, offsets)  # count, parse, part offsets
+    nv, nvt, nvn, nf, nk = (int(x) for x in counts)
     if nv == 0 or nf == 0:
         raise FileFormatError(f"not an OBJ mesh: {nv} 'v' lines and {nf} 'f' lines (a mesh needs both)")
-    v = np.zeros((nv, 6))  # x y z r g b
-    vt = np.zeros((nvt, 2))
-    vn = np.zeros((nvn, 3))
-    corners = np.empty((nk, 3), np.int64)
-    sizes = np.empty(nf, np.int64)
-    room = 64
-    while True:
-        slow = np.empty((room, 4), np.int64)
-        status, at, n_slow, n_corners, n_faces, colored = kernels.parse(buf, v, vt, vn, corners, sizes, slow)
-        if status != kernels.MORE_ROOM:
-            break
-        room = 6 * nv + 2 * nvt + 3 * nvn + 1
+    status, at, n_slow, n_corners, n_faces, colored = (int(x) for x in parsed)
     if status:
         line = data.count(b"\n", 0, at) + 1
         text = data[at : data.find(b"\n", at) if data.find(b"\n", at) >= 0 else len(data)][:60]
@@ -79,9 +71,8 @@ def read(data: bytes, path=None):
         if colors.min() < 0.0 or colors.max() > 1.0:
             raise FileFormatError(f"vertex colours must lie in [0, 1], got values from {colors.min():g} to {colors.max():g}")
         extras["colors"] = colors
-    labels = _labels(data)
     if labels:
-        extras.update(_parts(kernels, buf, labels, sizes, path))
+        extras.update(_parts(labels, before, sizes, path))
     return positions, faces, normals, uvs, extras
 
 
@@ -110,10 +101,9 @@ def _labels(data: bytes) -> list:
     return out
 
 
-def _parts(kernels, buf, labels, sizes, path) -> dict:
-    """Per-triangle parts, their names and the texture (see the module notes)."""
-    offsets = np.array([at for at, _, _ in labels], dtype=np.int64)
-    before = kernels.faces_before(buf, offsets)  # face lines before each label line
+def _parts(labels, before, sizes, path) -> dict:
+    """Per-triangle parts, their names and the texture (see the module notes); ``before``: the face
+    lines before each label line."""
     has_object = any(keyword == "o" for _, keyword, _ in labels)
     libraries = [rest for _, keyword, rest in labels if keyword == "mtllib"]
     # a run of face lines between two label lines shares one (object, material)

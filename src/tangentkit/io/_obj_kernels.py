@@ -1,4 +1,5 @@
-"""numba kernels of the OBJ reader: one pass to count, one to parse (see _obj.py for the rules).
+"""numba kernels of the OBJ reader: one pass to count, one to parse (see _obj.py for the rules), run by
+one kernel, :func:`read`, so that a process loads one compiled kernel from numba's cache, not three.
 
 Numbers are converted exactly: a decimal whose digits fit in 2**53 and whose power of ten is at most
 22 is ``digits * 10**e`` or ``digits / 10**-e`` in one correctly rounded float64 operation (Clinger's
@@ -273,3 +274,26 @@ def faces_before(buf, offsets):
         out[j] = faces
         j += 1
     return out
+
+
+@njit(cache=True)
+def read(buf, offsets):
+    """count_lines, then parse into arrays of those sizes, then faces_before ``offsets``: one dispatch.
+
+    Returns (counts, parse's result tuple, v, vt, vn, corners, sizes, slow, faces before each offset);
+    ``slow`` has room for 64 tokens, or for every number of the file when 64 were not enough.
+    """
+    counts = count_lines(buf)
+    v = np.zeros((counts[0], 6))  # x y z r g b
+    vt = np.zeros((counts[1], 2))
+    vn = np.zeros((counts[2], 3))
+    corners = np.empty((counts[4], 3), np.int64)
+    sizes = np.empty(counts[3], np.int64)
+    room = 64
+    while True:
+        slow = np.empty((room, 4), np.int64)
+        result = parse(buf, v, vt, vn, corners, sizes, slow)
+        if result[0] != MORE_ROOM:
+            break
+        room = 6 * counts[0] + 2 * counts[1] + 3 * counts[2] + 1
+    return counts, result, v, vt, vn, corners, sizes, slow, faces_before(buf, offsets)
