@@ -20,7 +20,8 @@ each tangentkit command), so the table shows what every run after the first cost
 
 ``--breakdown`` times fresh ``python -c`` processes that stop at successive steps of a ``tangentkit
 bake`` of the 2-triangle pair at 64 x 64: the difference between two rows is what that step adds to
-every process (medians of ``--runs`` processes each).
+every process (medians of ``--runs`` processes each, wall-clock and CPU time: on a shared machine the
+CPU time is the steadier of the two). tangentkit's bytecode is compiled first, as pip installs it.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -114,21 +116,29 @@ BREAKDOWN = [
     ("+ import numpy", "import numpy"),
     ("+ import tangentkit", "import tangentkit"),
     ("+ CLI parser (bake's subcommand module only)", "from tangentkit.cli import main; main.build_parser('bake')"),
-    ("+ import numba", "import numba"),
-    ("+ numba's registries, SciPy's BLAS probe skipped (the CLI's)", "main._numba_without_blas()"),
+    ("+ import numba (without PyYAML, as the CLI)", "main._import_numba_without_yaml()"),
+    ("+ numba.np.arraymath, BLAS probe skipped (the CLI's)", "main._numba_without_blas(); main._cache_loads_without_refresh()"),
     ("+ numba's first dispatch: rasterize_uv (cache load)", "import tangentkit as tk; tk.rasterize_uv([[0,0],[1,0],[1,1],[0,1]], [[0,1,2],[0,2,3]], 64, 64)"),
     ("+ corner_tangents (weld_rows, mikktspace cache loads)", "tk.corner_tangents([[0,0,0],[1,0,0],[1,1,0],[0,1,0]], [[0,0,1]]*4, [[0,0],[1,0],[1,1],[0,1]], [[0,1,2],[0,2,3]])"),
-    ("+ tk.load(pair.obj) (its own OBJ reader)", "mesh = tk.load(PAIR)"),
+    ("+ tk.load(pair.obj) (its OBJ reader: one kernel)", "mesh = tk.load(PAIR)"),
     ("+ RayCaster(mesh) (embreex)", "tk.RayCaster(mesh)"),
     ("+ write_image 64x64 16-bit PNG (OpenImageIO)", "import numpy as np; tk.write_image(OUT, np.zeros((64, 64, 3), np.float32))"),
     ("+ bake_normal_map (bake's own kernels)", "tk.bake_normal_map(mesh, mesh, size=64)"),
 ]
 
 
+def timed(command: list[str]) -> tuple[float, float]:
+    """(wall-clock seconds, CPU seconds: user + system) of one process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    seconds = run(command)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return seconds, after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+
+
 def breakdown(cache: Path, out: Path, runs: int) -> list[str]:
-    lines = ["fixed cost of a process, step by step (fresh processes, median of %d each)" % runs, ""]
-    lines.append(f"{'step':58} {'process':>9} {'adds':>8}")
-    lines.append("-" * 77)
+    lines = ["fixed cost of a process, step by step (fresh processes, median of %d each; cpu = user + system)" % runs, ""]
+    lines.append(f"{'step':58} {'process':>9} {'adds':>8} {'cpu':>7} {'adds':>8}")
+    lines.append("-" * 94)
     code, previous = [], None
     whole = [TANGENTKIT, "bake", str(cache / "pair.obj"), str(cache / "pair.obj"), "-o", str(out / "tk_pair.png"), "--size", "64"]
     run(whole)  # warm numba's cache
@@ -136,12 +146,13 @@ def breakdown(cache: Path, out: Path, runs: int) -> list[str]:
         if step:
             code.append(step.replace("PAIR", repr(str(cache / "pair.obj"))).replace("OUT", repr(str(out / "step.png"))))
         command = [sys.executable, "-c", "; ".join(code) or "pass"]
-        median = statistics.median(run(command) for _ in range(runs))
-        adds = "" if previous is None else f"{median - previous:+.3f}"
-        lines.append(f"{label:58} {median:9.3f} {adds:>8}")
+        times = [timed(command) for _ in range(runs)]
+        median = (statistics.median(t[0] for t in times), statistics.median(t[1] for t in times))
+        adds = ("", "") if previous is None else (f"{median[0] - previous[0]:+.3f}", f"{median[1] - previous[1]:+.3f}")
+        lines.append(f"{label:58} {median[0]:9.3f} {adds[0]:>8} {median[1]:7.3f} {adds[1]:>8}")
         previous = median
-    median = statistics.median(run(whole) for _ in range(runs))
-    lines.append(f"{'tangentkit bake pair.obj pair.obj --size 64 (the command)':58} {median:9.3f}")
+    times = [timed(whole) for _ in range(runs)]
+    lines.append(f"{'tangentkit bake pair.obj pair.obj --size 64 (the command)':58} {statistics.median(t[0] for t in times):9.3f} {'':>8} {statistics.median(t[1] for t in times):7.3f}")
     return lines
 
 
@@ -155,6 +166,9 @@ def main(argv=None):
     if not Path(BLENDER).exists():
         sys.exit(f"Blender's Python not found at {BLENDER} (set TANGENTKIT_BLENDER_PYTHON): it writes the inputs and is the peer")
     make_inputs(args.cache)
+    # the package's bytecode compiled, as pip installs it: a checkout's stale .pyc files (or
+    # PYTHONDONTWRITEBYTECODE) would otherwise add a compile of every changed module to each process
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(Path(__import__("tangentkit").__file__).parent)], check=True, capture_output=True)
     out = args.cache / "out"
     out.mkdir(exist_ok=True)
     import tangentkit as tk
