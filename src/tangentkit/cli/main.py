@@ -23,8 +23,8 @@ class _Help(argparse.ArgumentDefaultsHelpFormatter):
 
 
 class _Version(argparse.Action):
-    """``--version``: looks the version up only when asked (importlib.metadata costs 0.05-0.1 s to import,
-    which every other command would pay while its parser is built)."""
+    """``--version``: looks the version up only when asked (importlib.metadata took 0.06 s of CPU of a
+    parser build here; numba imports it too, so the commands that run no kernels gain it)."""
 
     def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help="show the version and exit"):
         super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0, help=help)
@@ -190,8 +190,9 @@ def _cache_loads_without_refresh() -> None:
     """Spare a command process numba's registry refresh when its kernels load from the disk cache.
 
     numba's ``Cache.load_overload`` first refreshes the CPU target: it imports and installs every typing
-    and lowering registry numba has (typed containers, random, linalg, datetime, jitclass, ...), 0.15-0.3 s
-    of CPU here, although a kernel rebuilt from its cached object code is never typed or lowered again.
+    and lowering registry numba has (typed containers, random, linalg, datetime, jitclass, ...), and every
+    later load installs them again: 0.38 s of CPU of a 2-triangle bake's 13 loads here, although a kernel
+    rebuilt from its cached object code is never typed or lowered again.
     What such a kernel does need is numba's runtime (NRT) symbols, which ``rtsys.initialize`` provides.
     So a load first tries the cache with only that; when the cache has no entry (a first run, a new
     signature) or the load fails, numba's own ``load_overload`` runs: the full refresh, then numba
