@@ -222,3 +222,88 @@ def test_a_command_process_skips_numbas_blas_probe_and_leaves_scipy_importable(t
     assert (tmp_path / "map.png").is_file()
     # the bake imported neither; the import after it did, both modules, once
     assert log.read_text().split() == ["baked", "scipy.linalg", "scipy.linalg.cython_blas"]
+
+
+def test_a_command_process_loads_cached_kernels_without_numbas_registry_refresh(tmp_path):
+    """A bake whose kernels all load from numba's cache never imports the registries numba's refresh
+    installs (``numba.np.random.generator_methods`` is one of them), and its map equals the library's.
+    In the same process a kernel that is not cached yet still compiles (the refresh runs then) and
+    computes the right value, as does one without a cache."""
+    pair = flat_quad()
+    tk.save(pair, tmp_path / "pair.obj")
+    tk.bake_normal_map(tk.load(tmp_path / "pair.obj"), tk.load(tmp_path / "pair.obj"), size=8)  # every kernel cached
+    (tmp_path / "fresh_kernel.py").write_text(
+        "from numba import njit\n\n"
+        f"# {os.urandom(8).hex()}: a kernel no cache holds\n"
+        "@njit(cache=True)\ndef cached(x):\n    return (x * 3.0).sum()\n\n"
+        "@njit\ndef uncached(x):\n    return (x + 1.0).max()\n"
+    )
+    after = (
+        "import sys, runpy; sys.argv = ['tangentkit', *sys.argv[1:]]\n"
+        "try:\n    runpy.run_module('tangentkit', run_name='__main__')\nexcept SystemExit as exit_:\n    assert exit_.code == 0, exit_.code\n"
+        "print('refreshed' if 'numba.np.random.generator_methods' in sys.modules else 'not refreshed')\n"
+        f"sys.path.insert(0, {str(tmp_path)!r})\n"
+        "import numpy as np, fresh_kernel\n"
+        "print(fresh_kernel.cached(np.arange(4.0)), fresh_kernel.uncached(np.arange(4.0)))\n"
+        "print('refreshed' if 'numba.np.random.generator_methods' in sys.modules else 'not refreshed')\n"
+    )
+    args = ["bake", str(tmp_path / "pair.obj"), str(tmp_path / "pair.obj"), "-o", str(tmp_path / "map.png"), "--size", "8", "--padding", "0"]
+    done = subprocess.run([sys.executable, "-c", after, *args], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[1:] == ["not refreshed", "18.0 4.0", "refreshed"], done.stdout
+    library = tk.bake_normal_map(tk.load(tmp_path / "pair.obj"), tk.load(tmp_path / "pair.obj"), size=8, padding=0)
+    expected = np.round(np.clip(library.image, 0, 1) * 65535) / 65535
+    assert np.array_equal(tk.read_image(tmp_path / "map.png"), expected.astype(np.float32))
+
+
+def test_version_is_printed_on_stdout_and_looked_up_only_when_asked(capsys):
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code == 0
+    assert capsys.readouterr().out == f"tangentkit {version('tangentkit')}\n"
+    probe = "import sys; from tangentkit.cli import main; main.build_parser('bake'); print('importlib.metadata' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120).stdout.split() == ["False"]
+
+
+@pytest.mark.parametrize("config", [False, True])
+def test_a_command_process_imports_yaml_only_for_a_numba_config_file(tmp_path, config):
+    """numba imports PyYAML only to read ``.numba_config.yaml`` from the working directory: a command
+    process without that file never imports yaml (and can import it afterwards); with the file, numba
+    still reads it (here: 1 thread)."""
+    pair = flat_quad()
+    tk.save(pair, tmp_path / "pair.obj")
+    if config:
+        (tmp_path / ".numba_config.yaml").write_text("num_threads: 1\n")
+    after = (
+        "import sys, runpy; sys.argv = ['tangentkit', *sys.argv[1:]]\n"
+        "try:\n    runpy.run_module('tangentkit', run_name='__main__')\nexcept SystemExit as exit_:\n    assert exit_.code == 0, exit_.code\n"
+        "print('yaml' in sys.modules)\n"
+        "import numba, yaml\nprint(numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_DEFAULT_NUM_THREADS)\n"
+    )
+    args = ["bake", "pair.obj", "pair.obj", "-o", "map.png", "--size", "8"]
+    env = {key: value for key, value in os.environ.items() if key != "NUMBA_NUM_THREADS"}
+    done = subprocess.run([sys.executable, "-c", after, *args], capture_output=True, text=True, timeout=300, cwd=tmp_path, env=env)
+    assert done.returncode == 0, done.stderr
+    imported, threads = done.stdout.splitlines()[1:]
+    assert imported == str(config)
+    threads, default = (int(word) for word in threads.split())
+    assert threads == (1 if config else default)
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".ply"])
+def test_the_first_run_notice_counts_the_obj_readers_kernel_for_obj_inputs(monkeypatch, capsys, suffix):
+    """With every other kernel of bake cached, an OBJ input whose reader kernel is not cached yet makes
+    the first-run notice appear (the reader compiles for about 20 s); a PLY input does not need it."""
+    import argparse
+
+    from tangentkit.cli import main as cli
+    from tangentkit.io import _obj_kernels
+
+    tk.bake_normal_map(flat_quad(), flat_quad(), size=8)  # bake's own kernels cached
+    monkeypatch.setattr(_obj_kernels.read._cache._cache_file, "_load_index", lambda: {})
+    args = argparse.Namespace(high=Path("high.ply"), low=Path("low" + suffix), cage=None, tangents=None)
+    cli._first_run_notice("bake", args)
+    err = capsys.readouterr().err
+    assert ("first run: compiling" in err) == (suffix == ".obj"), err

@@ -22,6 +22,20 @@ class _Help(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
+class _Version(argparse.Action):
+    """``--version``: looks the version up only when asked (importlib.metadata took 0.06 s of CPU of a
+    parser build here; numba imports it too, so the commands that run no kernels gain it)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help="show the version and exit"):
+        super().__init__(option_strings=option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from .. import __version__
+
+        sys.stdout.write(f"tangentkit {__version__}\n")  # where argparse's own version action writes
+        parser.exit()
+
+
 class _Parser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs):
         if kwargs.get("formatter_class") is argparse.ArgumentDefaultsHelpFormatter:
@@ -37,14 +51,12 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The ``tangentkit`` parser; with ``only`` (a name in COMMANDS), just that subcommand's parser, so a
     process imports the one subcommand module it runs (``tangentkit --help`` and a mistyped command still
     get the full list)."""
-    from .. import __version__
-
     parser = _Parser(
         prog="tangentkit",
         description="Tangent frames (MikkTSpace) and normal-map baking. Conventions: see the README.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("--version", action="version", version=f"tangentkit {__version__}")
+    parser.add_argument("--version", action=_Version)
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in (only,) if only in COMMANDS else COMMANDS:
         try:
@@ -86,8 +98,14 @@ def _first_run_notice(command: str, args=None, *, standalone: bool = False) -> N
     kernels["batch"] = kernels["bake"]  # its workers bake; the notice comes once, from the command's own process
     if command not in kernels:
         return  # height2normal and the like compile nothing: no numba import for them
+    # the OBJ reader always runs its one kernel (PLY's runs for some files only, and compiles in seconds)
+    inputs = [getattr(args, name, None) for name in ("high", "low", "cage", "input", "mesh")]
+    inputs += list(getattr(args, "meshes", None) or ())
+    if any(str(path).lower().endswith(".obj") for path in inputs if path is not None):
+        kernels[command] = [*kernels[command], "io._obj_kernels:read"]
     if standalone and command != "batch":  # batch runs its kernels in its workers, which skip the probe themselves
         _numba_without_blas()
+        _cache_loads_without_refresh()
     try:
         import importlib.util
 
@@ -125,10 +143,15 @@ def _numba_without_blas() -> None:
     ``numba.np.arraymath``, which imports ``scipy.linalg`` whenever SciPy is installed (0.4 s here), to
     find a BLAS for ``np.dot`` and ``np.linalg``. No tangentkit kernel uses either, so while that module is
     imported, ``scipy.linalg.cython_blas`` reads as absent; SciPy itself stays importable afterwards.
-    Library callers (who may compile their own kernels that need BLAS) never go through this."""
+    Library callers (who may compile their own kernels that need BLAS) never go through this. numba
+    itself is imported first, without PyYAML where it would not read a config file with it."""
     import importlib.util
 
-    if "numba.np.arraymath" in sys.modules or importlib.util.find_spec("scipy") is None:
+    if "numba.np.arraymath" in sys.modules:
+        return
+    if "numba" not in sys.modules:
+        _import_numba_without_yaml()
+    if importlib.util.find_spec("scipy") is None:
         return
     probe = "scipy.linalg.cython_blas"
     saved = sys.modules.get(probe)
@@ -142,6 +165,60 @@ def _numba_without_blas() -> None:
             del sys.modules[probe]
         else:
             sys.modules[probe] = saved
+
+
+def _import_numba_without_yaml() -> None:
+    """Import numba without PyYAML when there is no ``.numba_config.yaml`` in the working directory.
+
+    numba's config module imports ``yaml`` (0.025-0.035 s here) only to read that file, which it looks for
+    in the working directory alone; without the file numba never uses yaml, so while numba is imported
+    ``yaml`` reads as absent, and it stays importable afterwards. With the file, numba reads it as always."""
+    import os
+
+    if os.path.exists(".numba_config.yaml") or "yaml" in sys.modules:
+        return
+    sys.modules["yaml"] = None
+    try:
+        import numba  # noqa: F401
+    except Exception:
+        pass  # numba's own import errors surface at the first kernel call, with its message
+    finally:
+        del sys.modules["yaml"]
+
+
+def _cache_loads_without_refresh() -> None:
+    """Spare a command process numba's registry refresh when its kernels load from the disk cache.
+
+    numba's ``Cache.load_overload`` first refreshes the CPU target: it imports and installs every typing
+    and lowering registry numba has (typed containers, random, linalg, datetime, jitclass, ...), and every
+    later load installs them again: 0.38 s of CPU of a 2-triangle bake's 13 loads here, although a kernel
+    rebuilt from its cached object code is never typed or lowered again.
+    What such a kernel does need is numba's runtime (NRT) symbols, which ``rtsys.initialize`` provides.
+    So a load first tries the cache with only that; when the cache has no entry (a first run, a new
+    signature) or the load fails, numba's own ``load_overload`` runs: the full refresh, then numba
+    compiles as always (its compiler refreshes the registries itself). Library callers never go through
+    this. numba's private API, so anything unexpected leaves numba's own path in place."""
+    try:
+        from numba.core import caching
+        from numba.core.runtime import rtsys
+
+        original = caching.Cache.load_overload
+    except Exception:
+        return
+    if getattr(original, "_tangentkit", False):
+        return
+
+    def load_overload(self, sig, target_context):
+        try:
+            rtsys.initialize(target_context)
+            with self._guard_against_spurious_io_errors():
+                data = self._load_overload(sig, target_context)
+        except Exception:
+            data = None
+        return data if data is not None else original(self, sig, target_context)
+
+    load_overload._tangentkit = True
+    caching.Cache.load_overload = load_overload
 
 
 def _one_line(command: str):
