@@ -881,3 +881,80 @@ def test_packer_turns_a_chart_to_its_smallest_box_and_puts_four_squares_in_two_r
     # and every square's sides lie on the axes
     sides = packed.texels[faces[::2, 1]] - packed.texels[faces[::2, 0]]
     assert np.all(np.min(np.abs(sides), axis=1) < 1e-9 * np.max(np.abs(sides), axis=1) + 1e-9)
+
+
+@pytest.mark.parametrize(("resolution", "padding", "factor", "rotate"), [(256, 2, 1, True), (301, 3, 1, False), (1030, 4, 4, True), (600, 3, 2, True), (128, 0, 1, True)])
+def test_gap_filling_packer_keeps_the_padding_texel_by_texel(messy_mesh, resolution, padding, factor, rotate):
+    from tangentkit import _pack
+
+    layout = _own_layout(messy_mesh)
+    packed = _pack.pack(layout.uvs, layout.faces, layout.face_charts, layout.charts, resolution, padding, rotate=rotate,
+                        factor=factor, search=3, outline=layout.outline, gaps=(1.02, 1.05, 1.1, 1.2, 1.3, 1.5))
+    assert packed.fits
+    packed_mesh = Mesh(messy_mesh.positions[layout.vertex_map], layout.faces, uvs=packed.texels / resolution)
+    assert packed_mesh.uvs.min() >= 0.0 and packed_mesh.uvs.max() <= 1.0
+    masks = chart_coverage(packed_mesh, layout.face_charts, resolution)
+    assert len(masks) == layout.charts and shared_texels(masks, padding) == 0
+
+
+def test_interval_profiles_span_the_outline_ranges_and_leave_a_rings_hole_free():
+    from tangentkit import _pack, _pack_kernels
+
+    # a square ring (outer side 10, hole side 6, centred) as one chart: 8 quads around the hole
+    outer = np.array([[0, 0], [5, 0], [10, 0], [10, 5], [10, 10], [5, 10], [0, 10], [0, 5]], dtype=float)
+    inner = 5.0 + 0.6 * (outer - 5.0)
+    uvs = np.concatenate([outer, inner])
+    faces = []
+    for k in range(8):
+        a, b, c, d = k, (k + 1) % 8, 8 + (k + 1) % 8, 8 + k
+        faces += [[a, b, c], [a, c, d]]
+    faces = np.array(faces)
+    charts = _pack._Charts(uvs, faces, np.zeros(len(faces), dtype=np.int64), 1, rotate=False)
+    texels = charts.uvs * 2.0  # 20 x 20 texels; the hole spans 4 .. 16, so texels 5 .. 14 stay untouched
+    origin = np.floor(charts.low * 2.0 - _pack_kernels._EPS).astype(np.int64)
+    size = (np.floor(charts.high * 2.0 + _pack_kernels._EPS).astype(np.int64) - origin + 1)
+    widths, heights = size[:, 0].copy(), size[:, 1].copy()
+    col_start, row_start = np.array([0, widths[0]]), np.array([0, heights[0]])
+    col_ptr, col_iv, row_ptr, row_iv = _pack_kernels.interval_profiles(texels, charts.faces, charts.face_charts, origin, widths, heights,
+                                                                      col_start, row_start)
+    lo, hi = np.full(widths[0], 1 << 40), np.full(widths[0], -1)
+    rlo, rhi = np.full(heights[0], 1 << 40), np.full(heights[0], -1)
+    _pack_kernels.profiles(texels, charts.edges, charts.edge_charts, origin, col_start, row_start, lo, hi, rlo, rhi)
+    for i in range(widths[0]):
+        runs = col_iv[col_ptr[i]:col_ptr[i + 1]]
+        assert runs[0, 0] == lo[i] and runs[-1, 1] == hi[i]
+        # the columns through the hole have two runs, with the hole's untouched texels between them
+        # (in atlas texels: the ring covers [0, 20]^2 but its hole (4, 16)^2; a texel touching an edge counts)
+        expected = [(-1, 4), (15, 20)] if 5 <= i + origin[0, 0] <= 14 else [(-1, 20)]
+        assert [tuple(int(v) for v in r + origin[0, 1]) for r in runs] == expected
+    for j in range(heights[0]):
+        runs = row_iv[row_ptr[j]:row_ptr[j + 1]]
+        assert runs[0, 0] == rlo[j] and runs[-1, 1] == rhi[j]
+
+
+def test_gap_filling_packer_puts_a_small_chart_into_a_rings_hole():
+    from tangentkit import _pack
+
+    # a square ring (outer 10, hole 6) and a 2 x 2 square: side by side they need 12 + padding across, so in
+    # an atlas 10.5 units wide the square fits only in the hole
+    outer = np.array([[0, 0], [5, 0], [10, 0], [10, 5], [10, 10], [5, 10], [0, 10], [0, 5]], dtype=float)
+    inner = 5.0 + 0.6 * (outer - 5.0)
+    square = np.array([[0, 0], [2, 0], [2, 2], [0, 2]], dtype=float) + 20.0
+    uvs = np.concatenate([outer, inner, square])
+    faces = []
+    for k in range(8):
+        a, b, c, d = k, (k + 1) % 8, 8 + (k + 1) % 8, 8 + k
+        faces += [[a, b, c], [a, c, d]]
+    faces += [[16, 17, 18], [16, 18, 19]]
+    faces = np.array(faces)
+    face_charts = np.array([0] * 16 + [1, 1])
+    resolution, padding, density = 105, 2, 10.0
+    plain = _pack.pack(uvs, faces, face_charts, 2, resolution, padding, rotate=False, density=density)
+    filled = _pack.pack(uvs, faces, face_charts, 2, resolution, padding, rotate=False, density=density, gaps=(1.0,))
+    assert not plain.fits and filled.fits
+    ring, small = filled.texels[:16], filled.texels[16:]
+    hole_low, hole_high = ring[8:].min(axis=0), ring[8:].max(axis=0)
+    assert (small.min(axis=0) >= hole_low + padding).all() and (small.max(axis=0) <= hole_high - padding).all()
+    mesh = Mesh(np.zeros((len(uvs), 3)) + np.c_[uvs, np.zeros(len(uvs))], faces, uvs=filled.texels / resolution)
+    masks = chart_coverage(mesh, face_charts, resolution)
+    assert shared_texels(masks, padding) == 0

@@ -8,8 +8,10 @@ go on a skyline as wide as the atlas (plus the padding on each side, which may h
 where its top ends lowest, in whichever of the four quarter turns is best. A grown column is a solid
 range, so two charts' grown texels never meet: the padding holds texel by texel, on the atlas's own
 texels. The density search packs again at other densities (each pack costs about a millisecond on a few
-dozen charts) and keeps the densest that fits exactly ``resolution`` x ``resolution``. Kernels are in
-``_pack_kernels``.
+dozen charts) and keeps the densest that fits exactly ``resolution`` x ``resolution``. A gap-filling
+placement (``gaps``) describes every chart per column by the runs of rows its triangles touch (its holes
+and notches are gaps) and the atlas by the runs of rows already taken, so a chart may go into another's
+hole or under its overhang; it costs ~10x a skyline pack. Kernels are in ``_pack_kernels``.
 """
 
 from __future__ import annotations
@@ -91,12 +93,13 @@ class _Charts:
         self.low = np.minimum.reduceat(sorted_uvs, cut, axis=0) if len(order) else np.zeros((0, 2))
         self.high = np.maximum.reduceat(sorted_uvs, cut, axis=0) if len(order) else np.zeros((0, 2))
 
-    def pack(self, density, resolution, padding, order=0, factor=1):
+    def pack(self, density, resolution, padding, order=0, factor=1, gaps=False):
         """(skyline height over the room, placement) at ``density`` texels per unit, on cells of ``factor`` texels.
 
         The charts fit when the ratio is at most 1. On cells, a chart takes every cell that holds a texel it
         touches and is padded by ``ceil(padding / factor)`` cells, so the padding still holds texel by texel;
-        the atlas's last ``resolution % factor`` texels stay empty.
+        the atlas's last ``resolution % factor`` texels stay empty. ``gaps``: place the charts by their runs
+        of touched rows per column on the atlas's taken runs (kernels.gap_skyline) instead of the skyline.
         """
         cells = resolution // factor
         cell_padding = -(-padding // factor)
@@ -108,9 +111,13 @@ class _Charts:
         col_start = np.concatenate([[0], np.cumsum(widths)]).astype(np.int64)
         row_start = np.concatenate([[0], np.cumsum(heights)]).astype(np.int64)
         large = np.int64(1) << 40
-        col_lo, col_hi = np.full(col_start[-1], large), np.full(col_start[-1], -1, dtype=np.int64)
-        row_lo, row_hi = np.full(row_start[-1], large), np.full(row_start[-1], -1, dtype=np.int64)
-        kernels.profiles(texels, self.edges, self.edge_charts, origin, col_start, row_start, col_lo, col_hi, row_lo, row_hi)
+        if gaps:
+            profile = kernels.interval_profiles(texels, self.faces, self.face_charts, origin, widths, heights, col_start, row_start)
+        else:
+            col_lo, col_hi = np.full(col_start[-1], large), np.full(col_start[-1], -1, dtype=np.int64)
+            row_lo, row_hi = np.full(row_start[-1], large), np.full(row_start[-1], -1, dtype=np.int64)
+            kernels.profiles(texels, self.edges, self.edge_charts, origin, col_start, row_start, col_lo, col_hi, row_lo, row_hi)
+            profile = (col_lo, col_hi, row_lo, row_hi)
         longer, shorter = np.maximum(widths, heights), np.minimum(widths, heights)
         if order == 0:  # the longer side first (any chart may be turned), then the shorter
             sequence = np.lexsort((-shorter, -longer))
@@ -122,8 +129,9 @@ class _Charts:
             sequence = np.argsort(-self.chart_area, kind="stable")
         placed = np.zeros((self.count, 3), dtype=np.int64)
         span = cells + 2 * cell_padding
-        height = kernels.skyline(sequence.astype(np.int64), widths, heights, col_start, row_start, col_lo, col_hi, row_lo, row_hi,
-                                 int(cell_padding), int(span), 4 if self.rotate else 1, placed)
+        place = kernels.gap_skyline if gaps else kernels.skyline
+        height = place(sequence.astype(np.int64), widths, heights, col_start, row_start, *profile, int(cell_padding), int(span),
+                       4 if self.rotate else 1, placed)
         return height / span, (texels, origin, widths, heights, placed, factor)
 
     def place(self, placement):
@@ -142,26 +150,31 @@ class _Charts:
 
 
 def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, density=None, fill=0.6, search=8,
-         factor=1, refine=(), orders=(0, 2), polish=(), outline=None) -> Packed:
+         factor=1, refine=(), orders=(0, 2), polish=(), outline=None, gaps=()) -> Packed:
     """Pack charts (UVs in any units, each chart on its own) into one ``resolution`` x ``resolution`` atlas.
 
     ``density``: texels per UV unit to pack at, on texels (``fits`` says whether they fit). Without it, the
     densest found on cells of ``factor`` texels by up to ``search`` packs after the first fit (the first at
-    ``fill`` of the whole atlas, then scaled by the skyline's height and bisected), then by ``refine``:
-    passes of (factor, steps), each packing on cells of that many texels at the found density times each
-    step, keeping the densest that fits. At each density the charts are placed in each of ``orders``
-    (see _Charts.pack) until one fits: a fit is not monotone in the density, so more orders find denser fits.
-    ``polish``: after the search, factors of the found density tried once more (with every order of
-    0-3), since a denser fit can follow a failed one. ``outline`` (m, 3) bool: the edges on a chart's outline, when the caller knows them (see ChartLayout).
+    ``fill`` of the whole atlas, then scaled by the skyline's height and bisected), then by ``gaps`` and
+    ``refine``. At each density the charts are placed in each of ``orders`` (see _Charts.pack) until one
+    fits: a fit is not monotone in the density, so more orders find denser fits. ``polish``: after the
+    search, factors of the found density tried once more (with every order of 0-3), since a denser fit can
+    follow a failed one. ``gaps``: factors of the found density, rising, each packed by the gap-filling
+    placement (_Charts.pack's ``gaps``) until one fits in no order; when given, a user density is packed
+    that way too. ``refine``: passes of (factor, steps), each packing on cells of that many texels at the
+    densest found so far times each step (by the gap-filling placement if that found it), keeping the
+    densest that fits.
+    ``outline`` (m, 3) bool: the edges on a chart's outline, when the caller knows them (see ChartLayout).
     """
     charts = _Charts(uvs, faces, face_charts, count, rotate, outline)
+    filling = bool(gaps)
 
-    def attempt(value, on):
+    def attempt(value, on, sequence=orders, gap=False):
         lowest = None
-        for order in orders:
-            ratio, placement = charts.pack(value, resolution, padding, order, on)
+        for order in sequence:
+            ratio, placement = charts.pack(value, resolution, padding, order, on, gap)
             if lowest is None or ratio < lowest[0]:
-                lowest = (ratio, placement)
+                lowest = (ratio, placement, order)
             if ratio <= 1.0:
                 break
         return lowest
@@ -172,7 +185,7 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
         return float((size.min(axis=1) if rotate else size.max(axis=1)).max()) if len(size) else 0.0
 
     if density is not None:
-        ratio, placement = attempt(float(density), 1)
+        ratio, placement, _ = attempt(float(density), 1, gap=filling)
         fits = ratio <= 1.0
         pages = int(math.ceil(ratio)) if ratio < (1 << 30) else 0
         return Packed(charts.place(placement) if fits else np.zeros_like(charts.uvs), float(density), fits,
@@ -181,7 +194,7 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
     best = None
     too_large = None
     for _ in range(80):  # shrink until one fits
-        ratio, placement = attempt(value, factor)
+        ratio, placement, _ = attempt(value, factor)
         if ratio <= 1.0:
             best = (value, placement, ratio)
             break
@@ -196,7 +209,7 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
             if too_large / best[0] < 1.002:
                 break
             value = 0.5 * (best[0] + too_large)
-        ratio, placement = attempt(value, factor)
+        ratio, placement, _ = attempt(value, factor)
         if ratio <= 1.0:
             best = (value, placement, ratio)
         else:
@@ -205,20 +218,29 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
         value = best[0] * step
         if too_large is not None and value >= too_large * 1.04:
             break
-        for order in (0, 1, 2, 3):
-            ratio, placement = charts.pack(value, resolution, padding, order, factor)
-            if ratio <= 1.0:
-                best = (value, placement, ratio)
-                break
+        ratio, placement, _ = attempt(value, factor, (0, 1, 2, 3))
+        if ratio <= 1.0:
+            best = (value, placement, ratio)
     found, final = best[0], best[1]
     chosen = found
+    filled = None  # the order of the densest gap-filling fit
+    for step in gaps:
+        ratio, placement, order = attempt(found * step, factor, orders, True)
+        if ratio > 1.0:
+            break
+        if found * step > chosen:
+            chosen, final, filled = found * step, placement, order
+    # the refinement packs on finer cells the way that found the densest fit so far (a gap-filling pack
+    # on texels costs ~100x a skyline pack on 4-texel cells: only in that fit's order)
+    start = chosen
+    sequence = orders if filled is None else (filled,)
     for on, steps in refine:
         if on >= factor:
             continue
         for step in steps:
-            if found * step <= chosen:
+            if start * step <= chosen:
                 continue  # a denser pack already fits
-            ratio, placement = attempt(found * step, on)
+            ratio, placement, _ = attempt(start * step, on, sequence, filled is not None)
             if ratio <= 1.0:
-                chosen, final = found * step, placement
+                chosen, final = start * step, placement
     return Packed(charts.place(final), chosen, True, largest(chosen), 1)

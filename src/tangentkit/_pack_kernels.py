@@ -252,3 +252,278 @@ def skyline(sequence, widths, heights, col_start, row_start, col_lo, col_hi, row
         placed[c, 1] = best_y
         placed[c, 2] = best_o
     return most
+
+
+# ----------------------------------------------------------------------------------------------------
+# gap-filling placement: a chart's texels per column as intervals (its holes and notches stay free), the
+# atlas's taken texels per column as intervals, so a chart may go under another's overhang or into a hole
+
+_MOST_TAKEN = 24  # taken intervals kept per atlas column; beyond, the narrowest gap is given up (taken)
+
+
+@njit(cache=True)
+def _column_range(px, py, qx, qy, i):
+    """Rows (j0, j1) an edge touches in column ``i`` (the same test as _edge_profile), or (1, 0) if none."""
+    if qx < px:
+        px, py, qx, qy = qx, qy, px, py
+    if i < int(math.floor(px - _EPS)) or i > int(math.floor(qx + _EPS)):
+        return 1, 0
+    run = qx - px
+    if run > 0.0:
+        a = max(i - _EPS, px)
+        b = min(i + 1.0 + _EPS, qx)
+        ya = py + (a - px) / run * (qy - py)
+        yb = py + (b - px) / run * (qy - py)
+    else:
+        ya, yb = py, qy
+    return int(math.floor(min(ya, yb) - _EPS)), int(math.floor(max(ya, yb) + _EPS))
+
+
+@njit(cache=True)
+def interval_profiles(texels, faces, face_chart, origin, widths, heights, col_start, row_start):
+    """Per chart, the texels its triangles touch as intervals: per column (rows) and per row (columns).
+
+    Every triangle marks, in each column it crosses, the rows from the lowest to the highest its edges
+    touch there (a triangle's part in a column strip is convex, so those rows are all touched) on a
+    bitmap of its chart's box; the bitmap's runs are the intervals. Returns (col_ptr, col_iv, row_ptr,
+    row_iv): column ``col_start[c] + i`` of chart c holds intervals ``col_iv[col_ptr[k]:col_ptr[k + 1]]``
+    (inclusive (first, last) rows in the chart's box), and the same for rows.
+    """
+    count = widths.shape[0]
+    box = np.zeros(count + 1, dtype=np.int64)
+    for c in range(count):
+        box[c + 1] = box[c] + widths[c] * heights[c]
+    bitmap = np.zeros(box[count], dtype=np.uint8)
+    for f in range(faces.shape[0]):
+        c = face_chart[f]
+        w, h = widths[c], heights[c]
+        ox, oy = origin[c, 0], origin[c, 1]
+        x0, y0 = texels[faces[f, 0], 0] - ox, texels[faces[f, 0], 1] - oy
+        x1, y1 = texels[faces[f, 1], 0] - ox, texels[faces[f, 1], 1] - oy
+        x2, y2 = texels[faces[f, 2], 0] - ox, texels[faces[f, 2], 1] - oy
+        first = max(int(math.floor(min(x0, x1, x2) - _EPS)), 0)
+        last = min(int(math.floor(max(x0, x1, x2) + _EPS)), w - 1)
+        for i in range(first, last + 1):
+            lo, hi = 1 << 40, -1
+            for k in range(3):
+                if k == 0:
+                    j0, j1 = _column_range(x0, y0, x1, y1, i)
+                elif k == 1:
+                    j0, j1 = _column_range(x1, y1, x2, y2, i)
+                else:
+                    j0, j1 = _column_range(x2, y2, x0, y0, i)
+                if j1 >= j0:
+                    lo, hi = min(lo, j0), max(hi, j1)
+            lo, hi = max(lo, 0), min(hi, h - 1)
+            base = box[c] + i * h
+            for j in range(lo, hi + 1):
+                bitmap[base + j] = 1
+    # runs of the bitmap: counted, then stored, both in one walk down the columns (the bitmap's order);
+    # a row's runs come in the order of their first columns
+    columns, rows = col_start[count], row_start[count]
+    col_ptr = np.zeros(columns + 1, dtype=np.int64)
+    row_ptr = np.zeros(rows + 1, dtype=np.int64)
+    for c in range(count):
+        w, h = widths[c], heights[c]
+        for i in range(w):
+            base = box[c] + i * h
+            runs = 0
+            for j in range(h):
+                if bitmap[base + j]:
+                    if j == 0 or not bitmap[base + j - 1]:
+                        runs += 1
+                    if i == 0 or not bitmap[base - h + j]:
+                        row_ptr[row_start[c] + j + 1] += 1
+            col_ptr[col_start[c] + i + 1] = runs
+    for k in range(columns):
+        col_ptr[k + 1] += col_ptr[k]
+    for k in range(rows):
+        row_ptr[k + 1] += row_ptr[k]
+    col_iv = np.empty((col_ptr[columns], 2), dtype=np.int64)
+    row_iv = np.empty((row_ptr[rows], 2), dtype=np.int64)
+    row_fill = row_ptr[:-1].copy()
+    for c in range(count):
+        w, h = widths[c], heights[c]
+        for i in range(w):
+            base = box[c] + i * h
+            q = col_ptr[col_start[c] + i]
+            for j in range(h):
+                if bitmap[base + j]:
+                    if j == 0 or not bitmap[base + j - 1]:
+                        col_iv[q, 0] = j
+                    if j == h - 1 or not bitmap[base + j + 1]:
+                        col_iv[q, 1] = j
+                        q += 1
+                    r = row_start[c] + j
+                    if i == 0 or not bitmap[base - h + j]:
+                        row_iv[row_fill[r], 0] = i
+                    if i == w - 1 or not bitmap[base + h + j]:
+                        row_iv[row_fill[r], 1] = i
+                        row_fill[r] += 1
+    return col_ptr, col_iv, row_ptr, row_iv
+
+
+@njit(cache=True)
+def _grown(ptr, iv, start, size, other, reverse, flip, padding, out_ptr, out_iv, scratch):
+    """The intervals of one orientation, grown by ``padding`` in the 8 directions (as _oriented grows a range).
+
+    Entry e of the result (0 .. size + 2p - 1) covers raw entries e - 2p .. e, each interval raised by p
+    and 2p taller; overlapping or touching intervals are merged. Returns the top of the highest interval.
+    """
+    width = size + 2 * padding
+    n = 0
+    peak = 0
+    for e in range(width):
+        out_ptr[e] = n
+        k = 0
+        for r in range(max(e - 2 * padding, 0), min(e, size - 1) + 1):
+            i = start + (size - 1 - r if reverse else r)
+            for q in range(ptr[i], ptr[i + 1]):
+                if flip:
+                    lo, hi = other - 1 - iv[q, 1], other - 1 - iv[q, 0]
+                else:
+                    lo, hi = iv[q, 0], iv[q, 1]
+                # insertion by the first row
+                z = k
+                while z > 0 and scratch[z - 1, 0] > lo:
+                    scratch[z, 0], scratch[z, 1] = scratch[z - 1, 0], scratch[z - 1, 1]
+                    z -= 1
+                scratch[z, 0], scratch[z, 1] = lo, hi + 2 * padding
+                k += 1
+        z = 0
+        while z < k:
+            lo, hi = scratch[z, 0], scratch[z, 1]
+            z += 1
+            while z < k and scratch[z, 0] <= hi + 1:
+                hi = max(hi, scratch[z, 1])
+                z += 1
+            out_iv[n, 0], out_iv[n, 1] = lo, hi
+            n += 1
+            peak = max(peak, hi)
+    out_ptr[width] = n
+    return peak
+
+
+@njit(cache=True)
+def _orient(o, c, widths, heights, col_start, row_start, col_ptr, col_iv, row_ptr, row_iv, padding, out_ptr, out_iv, scratch):
+    """(size, peak) of chart c grown in orientation o (as skyline turns it) into out_ptr / out_iv."""
+    if o == 0:
+        return widths[c], _grown(col_ptr, col_iv, col_start[c], widths[c], heights[c], False, False, padding, out_ptr, out_iv, scratch)
+    if o == 1:
+        return heights[c], _grown(row_ptr, row_iv, row_start[c], heights[c], widths[c], True, False, padding, out_ptr, out_iv, scratch)
+    if o == 2:
+        return widths[c], _grown(col_ptr, col_iv, col_start[c], widths[c], heights[c], True, True, padding, out_ptr, out_iv, scratch)
+    return heights[c], _grown(row_ptr, row_iv, row_start[c], heights[c], widths[c], False, True, padding, out_ptr, out_iv, scratch)
+
+
+@njit(cache=True)
+def gap_skyline(sequence, widths, heights, col_start, row_start, col_ptr, col_iv, row_ptr, row_iv, padding, span,
+                orientations, placed):
+    """Place the charts like ``skyline``, but on the atlas's taken texels rather than its skyline.
+
+    A chart's grown texels are intervals per column (``interval_profiles``, grown by ``padding``); each
+    chart goes where its top ends lowest (ties: leftmost) with none of its intervals meeting a taken one:
+    into holes, notches and under overhangs of the charts placed before it where it fits. Same arguments
+    and result as ``skyline``, with the interval profiles in place of the ranges.
+    """
+    count = widths.shape[0]
+    taken_lo = np.empty((span, _MOST_TAKEN), dtype=np.int64)
+    taken_hi = np.empty((span, _MOST_TAKEN), dtype=np.int64)
+    taken_n = np.zeros(span, dtype=np.int64)
+    longest = 1
+    most_runs = 1
+    for c in range(count):
+        longest = max(longest, widths[c] + 2 * padding, heights[c] + 2 * padding)
+        for k in range(col_start[c], col_start[c + 1]):
+            most_runs = max(most_runs, col_ptr[k + 1] - col_ptr[k])
+        for k in range(row_start[c], row_start[c + 1]):
+            most_runs = max(most_runs, row_ptr[k + 1] - row_ptr[k])
+    out_ptr = np.empty(longest + 1, dtype=np.int64)
+    out_iv = np.empty((longest * (2 * padding + 1) * most_runs, 2), dtype=np.int64)
+    scratch = np.empty(((2 * padding + 1) * most_runs, 2), dtype=np.int64)
+    most = 0
+    for s in range(sequence.shape[0]):
+        c = sequence[s]
+        best_peak = 1 << 62
+        best_x, best_y, best_o = 0, 0, 0
+        for o in range(orientations):
+            size, peak_top = _orient(o, c, widths, heights, col_start, row_start, col_ptr, col_iv, row_ptr, row_iv, padding, out_ptr,
+                                     out_iv, scratch)
+            width = size + 2 * padding
+            if width > span or peak_top >= best_peak:
+                continue
+            for x in range(span - width + 1):
+                y = 0
+                failed = False
+                moved = True
+                while moved:
+                    moved = False
+                    for e in range(width):
+                        column = x + e
+                        for q in range(out_ptr[e], out_ptr[e + 1]):
+                            b, t = out_iv[q, 0], out_iv[q, 1]
+                            for z in range(taken_n[column]):
+                                if taken_hi[column, z] < y + b:
+                                    continue
+                                if taken_lo[column, z] > y + t:
+                                    break
+                                y = taken_hi[column, z] - b + 1
+                                moved = True
+                        if y + peak_top >= best_peak:
+                            failed = True
+                            break
+                    if failed:
+                        break
+                if failed:
+                    continue
+                best_peak = y + peak_top
+                best_x, best_y, best_o = x, y, o
+        if best_peak == 1 << 62:
+            return 1 << 62  # wider than the atlas in every orientation
+        size, _ = _orient(best_o, c, widths, heights, col_start, row_start, col_ptr, col_iv, row_ptr, row_iv, padding, out_ptr, out_iv,
+                          scratch)
+        for e in range(size + 2 * padding):
+            column = best_x + e
+            for q in range(out_ptr[e], out_ptr[e + 1]):
+                _take(taken_lo, taken_hi, taken_n, column, best_y + out_iv[q, 0], best_y + out_iv[q, 1])
+        most = max(most, best_peak + 1)
+        placed[c, 0] = best_x
+        placed[c, 1] = best_y
+        placed[c, 2] = best_o
+    return most
+
+
+@njit(cache=True)
+def _take(taken_lo, taken_hi, taken_n, column, lo, hi):
+    """Add rows lo .. hi to a column's sorted taken intervals (merging; the narrowest gap closes when full)."""
+    n = taken_n[column]
+    z = 0
+    while z < n and taken_hi[column, z] < lo - 1:
+        z += 1
+    # intervals z .. end - 1 meet or touch [lo, hi]: merge them into one
+    end = z
+    while end < n and taken_lo[column, end] <= hi + 1:
+        lo = min(lo, taken_lo[column, end])
+        hi = max(hi, taken_hi[column, end])
+        end += 1
+    shift = 1 - (end - z)
+    if shift > 0:
+        for k in range(n - 1, end - 1, -1):
+            taken_lo[column, k + 1], taken_hi[column, k + 1] = taken_lo[column, k], taken_hi[column, k]
+    elif shift < 0:
+        for k in range(end, n):
+            taken_lo[column, k + shift], taken_hi[column, k + shift] = taken_lo[column, k], taken_hi[column, k]
+    taken_lo[column, z], taken_hi[column, z] = lo, hi
+    n += shift
+    if n == taken_lo.shape[1]:
+        # full: close the narrowest gap (its rows count as taken from now on)
+        narrowest, at = 1 << 62, 0
+        for k in range(n - 1):
+            gap = taken_lo[column, k + 1] - taken_hi[column, k]
+            if gap < narrowest:
+                narrowest, at = gap, k
+        taken_hi[column, at] = taken_hi[column, at + 1]
+        for k in range(at + 1, n - 1):
+            taken_lo[column, k], taken_hi[column, k] = taken_lo[column, k + 1], taken_hi[column, k + 1]
+        n -= 1
+    taken_n[column] = n

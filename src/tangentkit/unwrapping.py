@@ -35,7 +35,10 @@ __all__ = ["unwrap", "UnwrapResult", "PRESETS", "seam_length", "check_atlas_size
 # with a conformal relaxation per chart (balanced) the stretch is close to xatlas's, planar (fast) is a
 # projection.
 _BALANCED_CHARTS = {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 400}
-_BALANCED_PACK = {"fill": 0.6, "search": 6, "cells": 4, "orders": (0, 2, 1, 3), "polish": (1.01, 1.02, 1.03, 1.05)}
+# gap-filling packs at these factors of the skyline's density, rising, until one fails: measured on the
+# 1k benchmark meshes, utilization 0.519 -> 0.606 on the scan, 0.598 -> 0.647 on Suzanne (none lower)
+_GAPS = (1.02, 1.04, 1.06, 1.08, 1.1, 1.12, 1.14, 1.16, 1.18, 1.2, 1.22, 1.25, 1.3)
+_BALANCED_PACK = {"fill": 0.6, "search": 6, "cells": 4, "orders": (0, 2, 1, 3), "polish": (1.01, 1.02, 1.03, 1.05), "gaps": _GAPS}
 PRESETS = {
     "quality": ((None, {"xatlas": {}, "fill": 0.72, "search": 8}),),
     "balanced": (
@@ -164,8 +167,8 @@ def unwrap(
     preset : {"balanced", "quality", "fast"}
         How the charts are made and packed (see ``PRESETS``). ``"balanced"``: tangentkit's own charts (see
         Notes), normal cones of 60 degrees, each curved chart relaxed to a conformal map, packed by
-        tangentkit's packer (see Notes) with a search of about 20 packs. ``"fast"``: the same charts mapped
-        by projection onto their plane, a search of about 10 packs. ``"quality"``: xatlas's default chart
+        tangentkit's packer (see Notes) with a search of about 20 skyline packs and a few gap-filling ones.
+        ``"fast"``: the same charts mapped by projection onto their plane, a search of about 10 skyline packs. ``"quality"``: xatlas's default chart
         options on the whole mesh, packed by xatlas with up to 8 extra packs.
         Measured in benchmarks/unwrap.py: balanced and fast have shorter seams than xatlas's defaults on
         every benchmark mesh, in a fraction of their time.
@@ -204,9 +207,12 @@ def unwrap(
     lowest. A grown column is one solid range, so no two charts' grown texels meet: the padding holds texel
     by texel. Without ``texels_per_unit`` the search packs on cells of 4 texels (every cell holding a
     touched texel is taken; ``ceil(padding / 4)`` cells of padding), which costs ~16x less; above 30k
-    faces ``balanced`` then tries slightly denser packs on 2- and 1-texel cells. A chart's holes and the
-    room under another chart's overhang stay empty (xatlas's packer, on bitmaps, fills them), which costs
-    utilization on ring-shaped charts. xatlas packs ``quality`` and ``keep_uvs``: without a density, its
+    faces ``balanced`` then tries slightly denser packs on 2- and 1-texel cells. On the skyline a chart's
+    holes and the room under another chart's overhang stay empty; ``balanced`` then tries denser packs
+    that fill them: each chart described per column by the runs of rows its triangles touch, the atlas by
+    the runs already taken, a chart going where its top ends lowest with none of its runs meeting a taken
+    one (into another chart's hole or notch where it fits; the padding holds as on the skyline). ``fast``
+    keeps the skyline (a gap-filling pack costs ~10x more). xatlas packs ``quality`` and ``keep_uvs``: without a density, its
     packs run on cells of 4 (or 2) texels when that leaves at least 256 cells per side; packs leave out
     xatlas's bilinear ring: its chart raster already holds every texel a triangle touches.
 
@@ -614,7 +620,8 @@ def _pack_own(layout, corners, resolution, padding, rotate, user_density, tier, 
     packed = _pack.pack(uvs, layout.faces, layout.face_charts, layout.charts, resolution, padding, rotate=rotate,
                         density=user_density, fill=tier["fill"], search=tier["search"],
                         factor=min(tier.get("cells", 1), _coarse_factor(resolution)), refine=tier.get("refine", ()),
-                        orders=tier.get("orders", (0, 2)), polish=tier.get("polish", ()), outline=layout.outline)
+                        orders=tier.get("orders", (0, 2)), polish=tier.get("polish", ()), outline=layout.outline,
+                        gaps=tier.get("gaps", ()))
     if packed.fits:
         return packed.texels
     if user_density is None:

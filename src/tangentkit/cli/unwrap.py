@@ -33,8 +33,8 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--preset", choices=tuple(PRESETS), default="balanced",
         help="how charts are made and packed: balanced = tangentkit's normal-cone charts (60 degrees) with a conformal "
-        "map each, packed by tangentkit's skyline packer, fewer seams than xatlas in a fraction of its time; fast = the "
-        "same charts projected flat, a shorter packing search; quality = xatlas's own charts, packed by xatlas with its "
+        "map each, packed by tangentkit's skyline packer and then into the gaps it leaves, fewer seams than xatlas in a "
+        "fraction of its time; fast = the same charts projected flat, skyline packs only, a shorter search; quality = xatlas's own charts, packed by xatlas with its "
         "longest search",
     )
     parser.add_argument(
