@@ -160,10 +160,10 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
     fits: a fit is not monotone in the density, so more orders find denser fits. ``polish``: after the
     search, factors of the found density tried once more (with every order of 0-3), since a denser fit can
     follow a failed one. ``gaps``: factors of the found density, rising, each packed by the gap-filling
-    placement (_Charts.pack's ``gaps``) until one fits in no order; when given, a user density is packed
-    that way too. ``refine``: passes of (factor, steps), each packing on cells of that many texels at the
-    densest found so far times each step (by the gap-filling placement if that found it), keeping the
-    densest that fits.
+    placement (_Charts.pack's ``gaps``) in each of ``orders`` until one fits in none; when given, a user
+    density is packed that way too. ``refine``: passes of (factor, steps), each packing on cells of that
+    many texels at the densest found so far times each step (by the gap-filling placement, in its order,
+    if that found it), keeping the densest that fits.
     ``outline`` (m, 3) bool: the edges on a chart's outline, when the caller knows them (see ChartLayout).
     """
     charts = _Charts(uvs, faces, face_charts, count, rotate, outline)
