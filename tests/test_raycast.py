@@ -79,3 +79,62 @@ def test_bad_input():
         tk.RayCaster(square()).first_hit([[0, 0, 1]], [[0, 0, 0]])
     with pytest.raises(tk.MeshError, match="directions must have 1 rows"):
         tk.RayCaster(square()).first_hit([[0, 0, 1]], [[0, 0, 1], [0, 0, 1]])
+
+
+def _bumpy_sphere(rng, n=40):
+    """A closed triangle mesh with irregular vertices: many rays, many edges and corners to hit."""
+    theta, phi = np.meshgrid(np.linspace(0, np.pi, n), np.linspace(0, 2 * np.pi, 2 * n, endpoint=False), indexing="ij")
+    radius = 1 + 0.05 * rng.standard_normal(theta.shape)
+    positions = np.stack([radius * np.sin(theta) * np.cos(phi), radius * np.sin(theta) * np.sin(phi), radius * np.cos(theta)], -1).reshape(-1, 3)
+    rows, cols = theta.shape
+    faces = []
+    for i in range(rows - 1):
+        for j in range(cols):
+            a, b, c, d = i * cols + j, i * cols + (j + 1) % cols, (i + 1) * cols + j, (i + 1) * cols + (j + 1) % cols
+            faces += [[a, c, b], [b, c, d]]
+    return tk.Mesh(positions + [3.0, -2.0, 7.0], faces)
+
+
+def test_shared_buffers_give_embreex_copys_hits(rng, monkeypatch):
+    """The scene over shared buffers (the default with this embreex) and the one embreex's TriangleMesh copies
+    answer every ray bit for bit alike: the same float32 data, the same scene."""
+    from tangentkit import raycast
+
+    mesh = _bumpy_sphere(rng)
+    shared = tk.RayCaster(mesh, threads=1)
+    assert hasattr(shared, "_shared")  # the layout check passed on the installed embreex
+    monkeypatch.setattr(raycast, "_scene_handles", lambda scene, device: None)
+    copied = tk.RayCaster(mesh, threads=1)
+    assert not hasattr(copied, "_shared")
+    origins = rng.uniform(-1.5, 1.5, (20000, 3)) + [3.0, -2.0, 7.0]
+    directions = rng.standard_normal((20000, 3))
+    a, b = shared.first_hit(origins, directions), copied.first_hit(origins, directions)
+    assert 0.2 < a.hit.mean() < 1.0
+    assert np.array_equal(a.triangles, b.triangles)
+    assert np.array_equal(a.barycentrics, b.barycentrics)
+    assert np.array_equal(a.distances, b.distances)
+
+
+def test_scene_handles_check_the_objects_they_read():
+    from embreex import rtcore, rtcore_scene
+
+    from tangentkit.raycast import _scene_handles
+
+    device, other = rtcore.EmbreeDevice(), rtcore.EmbreeDevice()
+    scene = rtcore_scene.EmbreeScene(device)
+    assert _scene_handles(scene, device) is not None
+    assert _scene_handles(scene, other) is None  # not the device this scene holds
+    assert scene.is_committed == 0  # the probe of its layout leaves it as it was
+    scene.is_committed = 1
+    assert _scene_handles(scene, device) is None  # a committed scene takes no geometry
+
+
+def test_pickled_caster_rebuilds_its_shared_scene(rng):
+    import pickle
+
+    mesh = _bumpy_sphere(rng, 12)
+    caster = tk.RayCaster(mesh, threads=1)
+    copy = pickle.loads(pickle.dumps(caster))
+    origins, directions = rng.uniform(-1, 1, (500, 3)) + [3.0, -2.0, 7.0], rng.standard_normal((500, 3))
+    a, b = caster.first_hit(origins, directions), copy.first_hit(origins, directions)
+    assert a.hit.any() and np.array_equal(a.triangles, b.triangles) and np.array_equal(a.distances, b.distances)

@@ -5,6 +5,13 @@ its largest extent before it is built, so a 1e-6-sized mesh or one 1e6 away from
 relative precision of a unit mesh. Rays are converted the same way, cast in batches on several threads
 (embreex releases the GIL while it traces), and distances come back in the caller's units.
 
+The scene's buffers: the float32 unit-box vertices and uint32 faces are handed to Embree as shared
+buffers (``rtcSetSharedGeometryBuffer`` of the Embree library that embreex loaded, through ctypes, on the
+scene embreex made), the same data embreex's ``TriangleMesh`` would copy into Embree's buffers one
+Python-indexed element at a time (1.3 s with the GIL held for 1.3M triangles, against 0.03 s). The scene
+handle is read from embreex's scene object after checking its layout (:func:`_scene_handles`); an
+embreex whose layout does not check out gets its geometry from ``TriangleMesh``, the same scene, slower.
+
 A caster pickles without its Embree scene (which cannot leave its process): the copy keeps the mesh's
 positions and faces and builds the scene again, once, at its first query, in the process that unpickled
 it (a Dask worker, say). Its threads are an executor's (:mod:`tangentkit._executor`): ``threads`` of this
@@ -13,6 +20,7 @@ process by default; a caster sent to a Dask worker casts with that worker's thre
 
 from __future__ import annotations
 
+import ctypes
 import gc
 import threading
 from dataclasses import dataclass
@@ -122,6 +130,7 @@ class RayCaster:
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
         state["_embree"] = None  # an Embree scene lives in its process: the copy builds its own
+        state.pop("_shared", None)  # (and its buffers)
         del state["_lock"]
         if not (state["_explicit"] and state["_executor"].kind == "threads"):
             state["_executor"] = None  # the copy casts with the threads of the process it lands in
@@ -136,23 +145,19 @@ class RayCaster:
         return np.ascontiguousarray((points - self._centre) * self._scale, dtype=np.float32)
 
     def _build(self):
-        from embreex import mesh_construction, rtcore_scene
+        from embreex import rtcore, rtcore_scene
 
-        scene = rtcore_scene.EmbreeScene()
-        # embreex copies the arrays into Embree's buffers one element at a time through Python indexing,
-        # holding the GIL: vertices[i, j] of a float64 array (its scalars are Python floats) and faces[i][j]
-        # of an object array of lists (a pointer per row instead of a new row view) are its cheapest inputs,
-        # for 1.3M faces 0.55 s with making and freeing the lists, against 0.7 s. float32 rounding happens here.
-        vertices = self._to_embree(self._positions).astype(np.float64)
-        collecting = gc.isenabled()
-        gc.disable()  # millions of short lists would trigger the cyclic collector over and over
-        try:
-            rows = np.fromiter(self._faces.tolist(), dtype=object, count=self.n_faces)
-            mesh_construction.TriangleMesh(scene, vertices, rows)
-            del rows
-        finally:
-            if collecting:
-                gc.enable()
+        device = rtcore.EmbreeDevice()
+        scene = rtcore_scene.EmbreeScene(device)  # robust traversal, as embreex's default scene
+        vertices = np.zeros((self._positions.shape[0], 4), dtype=np.float32)  # Embree's 16-byte vertex stride
+        vertices[:, :3] = self._to_embree(self._positions)  # float32 rounding happens here
+        faces = np.ascontiguousarray(self._faces, dtype=np.uint32)
+        handles = _scene_handles(scene, device)
+        if handles is None:
+            _copied_geometry(scene, vertices, faces)
+        else:
+            _shared_geometry(*handles, vertices, faces)
+            self._shared = (vertices, faces)  # Embree reads them for as long as the scene lives
         # the first query commits the scene; do it now, on one thread, so later queries may run in parallel
         scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32))
         return scene
@@ -231,3 +236,97 @@ class RayCaster:
 
         list(self._pool().map(run, range(0, k, _BATCH)))
         return Hits(triangles, barycentrics, distances)
+
+
+# Embree's constants (embree4/rtcore_common.h, rtcore_buffer.h, rtcore_geometry.h, rtcore_scene.h)
+_TRIANGLE, _INDEX, _VERTEX, _UINT3, _FLOAT3, _ROBUST = 0, 0, 1, 0x5003, 0x9003, 1 << 2
+
+
+def _embree_library():
+    """The Embree library embreex's extension modules are linked with (already loaded), or None."""
+    import glob
+    import os
+
+    import embreex
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(embreex.__file__)))
+    found = sorted(glob.glob(os.path.join(root, "embreex.libs", "libembree4*.so*")))
+    if not found:
+        return None
+    lib = ctypes.CDLL(found[0])
+    pointer, size = ctypes.c_void_p, ctypes.c_size_t
+    for name, result, arguments in (
+        ("rtcNewGeometry", pointer, [pointer, ctypes.c_int]),
+        ("rtcSetSharedGeometryBuffer", None, [pointer, ctypes.c_int, ctypes.c_uint, ctypes.c_int, pointer, size, size, size]),
+        ("rtcCommitGeometry", None, [pointer]),
+        ("rtcAttachGeometry", ctypes.c_uint, [pointer, pointer]),
+        ("rtcReleaseGeometry", None, [pointer]),
+        ("rtcGetSceneDevice", pointer, [pointer]),
+        ("rtcReleaseDevice", None, [pointer]),
+        ("rtcGetSceneFlags", ctypes.c_int, [pointer]),
+        ("rtcGetDeviceError", ctypes.c_int, [pointer]),
+    ):
+        function = getattr(lib, name)
+        function.restype, function.argtypes = result, arguments
+    return lib
+
+
+def _scene_handles(scene, device):
+    """(library, RTCDevice, RTCScene) of an embreex scene made on ``device``, or None where embreex's objects
+    are not laid out as its declarations say (``EmbreeScene``: the scene handle, the public ``is_committed``,
+    the device object; ``EmbreeDevice``: the device handle, each after the object header). Every field
+    around the handles is checked before a handle is used, and the scene's own device and flags after."""
+    header, word = object.__basicsize__, ctypes.sizeof(ctypes.c_void_p)
+    if type(scene).__basicsize__ != header + 3 * word or type(device).__basicsize__ != header + word:
+        return None
+    base = id(scene)
+    if scene.is_committed != 0 or ctypes.c_void_p.from_address(base + header + 2 * word).value != id(device):
+        return None
+    scene.is_committed = 0x2B2B2B2B
+    try:
+        if ctypes.c_int.from_address(base + header + word).value != 0x2B2B2B2B:
+            return None
+    finally:
+        scene.is_committed = 0
+    lib = _embree_library()
+    scene_handle = ctypes.c_void_p.from_address(base + header).value
+    device_handle = ctypes.c_void_p.from_address(id(device) + header).value
+    if lib is None or not scene_handle or not device_handle:
+        return None
+    owner = lib.rtcGetSceneDevice(scene_handle)
+    if owner:
+        lib.rtcReleaseDevice(owner)
+    if owner != device_handle or lib.rtcGetSceneFlags(scene_handle) != _ROBUST:
+        return None
+    return lib, device_handle, scene_handle
+
+
+def _shared_geometry(lib, device, scene, vertices: np.ndarray, faces: np.ndarray) -> None:
+    """Attach a triangle geometry over ``vertices`` (n, 4) float32 and ``faces`` (m, 3) uint32 to the scene,
+    without copying them (the caller keeps them alive)."""
+    geometry = lib.rtcNewGeometry(device, _TRIANGLE)
+    lib.rtcSetSharedGeometryBuffer(geometry, _VERTEX, 0, _FLOAT3, vertices.ctypes.data, 0, 16, vertices.shape[0])
+    lib.rtcSetSharedGeometryBuffer(geometry, _INDEX, 0, _UINT3, faces.ctypes.data, 0, 12, faces.shape[0])
+    lib.rtcCommitGeometry(geometry)
+    lib.rtcAttachGeometry(scene, geometry)
+    lib.rtcReleaseGeometry(geometry)
+    error = lib.rtcGetDeviceError(device)
+    if error:
+        raise MeshError(f"Embree refused the mesh's geometry (error code {error}, {vertices.shape[0]} vertices, {faces.shape[0]} faces)")
+
+
+def _copied_geometry(scene, vertices: np.ndarray, faces: np.ndarray) -> None:
+    """The same geometry through embreex's ``TriangleMesh``, which copies element by element through Python
+    indexing with the GIL held: a float64 array (its scalars are Python floats) and an object array of lists
+    (a pointer per row instead of a new row view) are its cheapest inputs."""
+    from embreex import mesh_construction
+
+    collecting = gc.isenabled()
+    gc.disable()  # millions of short lists would trigger the cyclic collector over and over
+    try:
+        rows = np.fromiter(faces.tolist(), dtype=object, count=faces.shape[0])
+        mesh_construction.TriangleMesh(scene, vertices[:, :3].astype(np.float64), rows)
+        del rows
+    finally:
+        if collecting:
+            gc.enable()
