@@ -8,9 +8,11 @@ relative precision of a unit mesh. Rays are converted the same way, cast in batc
 The scene's buffers: the float32 unit-box vertices and uint32 faces are handed to Embree as shared
 buffers (``rtcSetSharedGeometryBuffer`` of the Embree library that embreex loaded, through ctypes, on the
 scene embreex made), the same data embreex's ``TriangleMesh`` would copy into Embree's buffers one
-Python-indexed element at a time (1.3 s with the GIL held for 1.3M triangles, against 0.03 s). The scene
-handle is read from embreex's scene object after checking its layout (:func:`_scene_handles`); an
-embreex whose layout does not check out gets its geometry from ``TriangleMesh``, the same scene, slower.
+Python-indexed element at a time (1.3 s with the GIL held for 1.3M triangles, against 0.03 s), and the
+scene is committed (Embree builds its BVH) through the same library, which releases the GIL, so a thread
+rasterizing the UV layout meanwhile is not stalled. The scene handle is read from embreex's scene object
+after checking its layout (:func:`_scene_handles`); an embreex whose layout does not check out gets its
+geometry from ``TriangleMesh`` and is committed by its first query, the same scene, slower.
 
 A caster pickles without its Embree scene (which cannot leave its process): the copy keeps the mesh's
 positions and faces and builds the scene again, once, at its first query, in the process that unpickled
@@ -155,11 +157,14 @@ class RayCaster:
         handles = _scene_handles(scene, device)
         if handles is None:
             _copied_geometry(scene, vertices, faces)
+            # embreex's first query commits the scene (holding the GIL); do it now, so later queries may run in parallel
+            scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32))
         else:
-            _shared_geometry(*handles, vertices, faces)
+            lib, device_handle, scene_handle = handles
+            _shared_geometry(lib, device_handle, scene_handle, vertices, faces)
             self._shared = (vertices, faces)  # Embree reads them for as long as the scene lives
-        # the first query commits the scene; do it now, on one thread, so later queries may run in parallel
-        scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32))
+            lib.rtcCommitScene(scene_handle)  # the BVH build, without the GIL (a ctypes call releases it)
+            scene.is_committed = 1  # so embreex's first query does not commit it again
         return scene
 
     def first_hit(self, origins, directions, *, max_distance=np.inf) -> Hits:
@@ -261,6 +266,7 @@ def _embree_library():
         ("rtcCommitGeometry", None, [pointer]),
         ("rtcAttachGeometry", ctypes.c_uint, [pointer, pointer]),
         ("rtcReleaseGeometry", None, [pointer]),
+        ("rtcCommitScene", None, [pointer]),
         ("rtcGetSceneDevice", pointer, [pointer]),
         ("rtcReleaseDevice", None, [pointer]),
         ("rtcGetSceneFlags", ctypes.c_int, [pointer]),
