@@ -81,3 +81,26 @@ def test_sizes_must_be_positive_integers(name, value):
     args = {"height": 4, "width": 4, "samples": 1, name: value}
     with pytest.raises(tk.OptionError, match=f"{name} must be a positive integer, got {value!r}"):
         rasterize_uv([[0, 0], [1, 0], [0, 1]], [[0, 1, 2]], args["height"], args["width"], samples=args["samples"])
+
+
+@pytest.mark.parametrize("samples", [1, "per texel"])
+def test_bands_of_rows_give_the_one_band_result(rng, samples):
+    """Rows rasterized in bands on several threads: every entry, weight and count exactly as in one band,
+    for overlapping, sub-texel, zero-area and border triangles spread over band boundaries."""
+    centres = rng.uniform(-0.05, 1.05, (300, 1, 2))
+    uvs = (centres + rng.normal(0.0, 0.04, (300, 3, 2))).reshape(-1, 2)
+    uvs[:9] = [[0.1, 0.1], [0.9, 0.12], [0.5, 0.9], [0.2, 0.2], [0.2, 0.2], [0.2, 0.2], [0.0, 0.5], [1.0, 0.5], [0.5, 0.5]]
+    faces = np.arange(uvs.shape[0]).reshape(-1, 3)
+    per = 1 if samples == 1 else rng.integers(1, 4, (257, 190))
+    one = rasterize_uv(uvs, faces, 257, 190, samples=per, threads=1)
+    assert one.overlaps > 0 and one.conservative.any() and one.texels.size > 10000
+    for threads in (2, 3, 4):
+        banded = rasterize_uv(uvs, faces, 257, 190, samples=per, threads=threads)
+        assert banded.overlaps == one.overlaps
+        for name in ("texels", "triangles", "barycentrics", "conservative", "counts"):
+            assert np.array_equal(getattr(banded, name), getattr(one, name)), name
+
+
+def test_threads_must_be_a_positive_integer():
+    with pytest.raises(tk.TangentkitError, match="threads"):
+        rasterize_uv([[0, 0], [1, 0], [0, 1]], [[0, 1, 2]], 4, 4, threads=0)

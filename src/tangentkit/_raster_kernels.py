@@ -62,8 +62,9 @@ def _sample_weights(tri, f, px, py, out):
 
 
 @njit(cache=True, nogil=True)
-def sample_pass(tri, height, width, samples, texel_samples, owner):
-    """Assign every sample point inside a triangle to the first such triangle; return the overlap count.
+def sample_pass(tri, height, width, samples, texel_samples, owner, row0, row1):
+    """Assign every sample point of rows ``row0 <= r < row1`` inside a triangle to the first such triangle;
+    return the overlap count.
 
     Texel ``t`` has ``texel_samples[t] <= samples`` stratified samples per axis; its slots in ``owner``
     are the first ``texel_samples[t] ** 2`` of its ``samples ** 2``, the rest stay -1.
@@ -83,8 +84,8 @@ def sample_pass(tri, height, width, samples, texel_samples, owner):
         sign = 1.0 if area > 0.0 else -1.0
         c0 = max(int(math.floor(min(x0, x1, x2))), 0)
         c1 = min(int(math.floor(max(x0, x1, x2))), width - 1)
-        r0 = max(int(math.floor(min(y0, y1, y2))), 0)
-        r1 = min(int(math.floor(max(y0, y1, y2))), height - 1)
+        r0 = max(int(math.floor(min(y0, y1, y2))), row0)
+        r1 = min(int(math.floor(max(y0, y1, y2))), row1 - 1)
         for r in range(r0, r1 + 1):
             for c in range(c0, c1 + 1):
                 base = (r * width + c) * sub
@@ -154,8 +155,9 @@ def _covered(owner, texel, sub):
 
 
 @njit(cache=True, nogil=True)
-def conservative_pass(tri, height, width, sub, owner, extra_owner, distance):
-    """Give each uncovered texel a triangle touches the nearest such triangle (extra_owner, distance).
+def conservative_pass(tri, height, width, sub, owner, extra_owner, distance, row0, row1):
+    """Give each uncovered texel of rows ``row0 <= r < row1`` that a triangle touches the nearest such
+    triangle (extra_owner, distance).
 
     ``distance`` may be uninitialized: it is read only where ``extra_owner`` is set.
     """
@@ -172,8 +174,8 @@ def conservative_pass(tri, height, width, sub, owner, extra_owner, distance):
         ymax = max(tri[f, 0, 1], tri[f, 1, 1], tri[f, 2, 1])
         c0 = max(int(math.floor(xmin - reach)), 0)
         c1 = min(int(math.floor(xmax + reach)), width - 1)
-        r0 = max(int(math.floor(ymin - reach)), 0)
-        r1 = min(int(math.floor(ymax + reach)), height - 1)
+        r0 = max(int(math.floor(ymin - reach)), row0)
+        r1 = min(int(math.floor(ymax + reach)), row1 - 1)
         for r in range(r0, r1 + 1):
             for c in range(c0, c1 + 1):
                 texel = r * width + c
@@ -186,16 +188,11 @@ def conservative_pass(tri, height, width, sub, owner, extra_owner, distance):
 
 
 @njit(cache=True, nogil=True)
-def compact(tri, owner, samples, texel_samples, width, extra_owner):
-    """Covered samples and conservative entries as flat arrays in texel order, and counts per texel.
-
-    Weights are computed here, for the entries only, with the arithmetic of the passes that chose them.
-    """
-    sub = samples * samples
-    texel_count = extra_owner.shape[0]
-    counts = np.zeros(texel_count, dtype=np.int32)
+def count_entries(owner, sub, extra_owner, counts, texel0, texel1):
+    """Entries of texels ``texel0 <= t < texel1`` into ``counts``: covered samples, or 1 for a conservative
+    entry; returns their sum."""
     total = 0
-    for t in range(texel_count):
+    for t in range(texel0, texel1):
         n = 0
         for s in range(t * sub, (t + 1) * sub):
             if owner[s] >= 0:
@@ -204,13 +201,20 @@ def compact(tri, owner, samples, texel_samples, width, extra_owner):
             n = 1
         counts[t] = n
         total += n
-    texels = np.empty(total, dtype=np.int64)
-    triangles = np.empty(total, dtype=np.int64)
-    barycentrics = np.empty((total, 3), dtype=np.float64)
-    conservative = np.zeros(total, dtype=np.bool_)
+    return total
+
+
+@njit(cache=True, nogil=True)
+def compact(tri, owner, samples, texel_samples, width, extra_owner, counts, texel0, texel1, start, texels, triangles, barycentrics, conservative):
+    """The entries of texels ``texel0 <= t < texel1`` (counted by :func:`count_entries`) written in texel
+    order from row ``start`` of the flat output arrays.
+
+    Weights are computed here, for the entries only, with the arithmetic of the passes that chose them.
+    """
+    sub = samples * samples
     scratch = np.empty(3)
-    k = 0
-    for t in range(texel_count):
+    k = start
+    for t in range(texel0, texel1):
         if counts[t] == 0:
             continue
         r, c = t // width, t % width
@@ -224,6 +228,7 @@ def compact(tri, owner, samples, texel_samples, width, extra_owner):
                 texels[k] = t
                 triangles[k] = f
                 barycentrics[k, :] = scratch
+                conservative[k] = False
                 k += 1
                 found = True
         if not found:
@@ -233,14 +238,14 @@ def compact(tri, owner, samples, texel_samples, width, extra_owner):
             barycentrics[k, :] = scratch
             conservative[k] = True
             k += 1
-    return texels, triangles, barycentrics, conservative, counts
 
 
 @njit(cache=True, nogil=True)
-def rasterize(tri, height, width, samples, texel_samples, owner, extra_owner, distance):
-    """The three passes in one call: the GIL is taken once at the end, not between passes (a concurrent
-    thread holding it, like embreex copying a mesh, would stall the passes' hand-offs otherwise)."""
-    overlaps = sample_pass(tri, height, width, samples, texel_samples, owner)
-    conservative_pass(tri, height, width, samples * samples, owner, extra_owner, distance)
-    texels, triangles, barycentrics, conservative, counts = compact(tri, owner, samples, texel_samples, width, extra_owner)
-    return texels, triangles, barycentrics, conservative, counts, overlaps
+def rasterize(tri, height, width, samples, texel_samples, owner, extra_owner, distance, counts, row0, row1):
+    """The passes of rows ``row0 <= r < row1`` in one call: samples, conservative entries and the entry
+    counts, so one band of rows runs on its own thread (no GIL between passes: a concurrent thread holding
+    it would stall their hand-offs). Each texel sees the triangles in face order whatever the bands, so the
+    result does not depend on them. Returns (overlaps, entries)."""
+    overlaps = sample_pass(tri, height, width, samples, texel_samples, owner, row0, row1)
+    conservative_pass(tri, height, width, samples * samples, owner, extra_owner, distance, row0, row1)
+    return overlaps, count_entries(owner, samples * samples, extra_owner, counts, row0 * width, row1 * width)

@@ -62,7 +62,7 @@ class UVRaster:
         return (self.counts > 0).reshape(self.height, self.width)
 
 
-def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1) -> UVRaster:
+def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1, threads: int | None = None) -> UVRaster:
     """Rasterize the UV triangles of a mesh onto a texel grid.
 
     Parameters
@@ -76,6 +76,9 @@ def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1) -> UV
         Stratified sample points per axis inside each texel (1 = the texel centre only), one count for
         every texel or one per texel (row 0 = top): a texel with ``s`` gets the ``s x s`` grid of points
         ``((col + (a + 0.5) / s), (row + (b + 0.5) / s))`` in texel units, so counts of 1 are texel centres.
+    threads : int, optional
+        Threads to rasterize bands of rows on (default: the executor's, ``os.cpu_count()``); the result
+        is the same for any number.
 
     Returns
     -------
@@ -104,7 +107,8 @@ def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1) -> UV
         samples = int(per_texel.max())
     if height * width * samples * samples > 2**31 - 1:
         raise OptionError(f"{height}x{width} texels with {samples}x{samples} samples is too many (over 2^31)")
-    from ._raster_kernels import rasterize
+    from ._executor import Threads, local
+    from ._raster_kernels import compact, rasterize
 
     # texel-space coordinates: x right, y down, texel (r, c) spans [c, c+1] x [r, r+1]
     points = np.column_stack([uvs[:, 0] * width, (1.0 - uvs[:, 1]) * height])
@@ -113,7 +117,23 @@ def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1) -> UV
     extra_owner = np.full(height * width, -1, dtype=owner.dtype)
     extra_distance = np.empty(height * width)  # written before it is read (see conservative_pass)
     per_axis = np.full(height * width, samples, dtype=np.int32) if per_texel is None else per_texel
-    texels, triangles, barycentrics, conservative, counts, overlaps = rasterize(tri, height, width, samples, per_axis, owner, extra_owner, extra_distance)
+    counts = np.empty(height * width, dtype=np.int32)
+    pool = local() if threads is None else Threads(count("threads", threads))
+    # bands of rows, one per thread, each rasterized and compacted on its own (at least 64 rows a band)
+    edges = np.linspace(0, height, max(1, min(pool.threads, height // 64)) + 1).round().astype(int)
+    bands = list(zip(edges[:-1].tolist(), edges[1:].tolist()))
+    passes = list(pool.map(lambda band: rasterize(tri, height, width, samples, per_axis, owner, extra_owner, extra_distance, counts, *band), bands))
+    starts = np.cumsum([0] + [entries for _, entries in passes]).tolist()
+    total = starts[-1]
+    texels, triangles = np.empty(total, dtype=np.int64), np.empty(total, dtype=np.int64)
+    barycentrics, conservative = np.empty((total, 3), dtype=np.float64), np.empty(total, dtype=np.bool_)
+
+    def fill(i):
+        row0, row1 = bands[i]
+        compact(tri, owner, samples, per_axis, width, extra_owner, counts, row0 * width, row1 * width, starts[i], texels, triangles, barycentrics, conservative)
+
+    list(pool.map(fill, range(len(bands))))
+    overlaps = sum(o for o, _ in passes)
     return UVRaster(
         height=height,
         width=width,
