@@ -282,6 +282,10 @@ def _scene_handles(scene, device):
     are not laid out as its declarations say (``EmbreeScene``: the scene handle, the public ``is_committed``,
     the device object; ``EmbreeDevice``: the device handle, each after the object header). Every field
     around the handles is checked before a handle is used, and the scene's own device and flags after."""
+    import sys
+
+    if sys.implementation.name != "cpython":  # id() is an object's address only in CPython
+        return None
     header, word = object.__basicsize__, ctypes.sizeof(ctypes.c_void_p)
     if type(scene).__basicsize__ != header + 3 * word or type(device).__basicsize__ != header + word:
         return None
