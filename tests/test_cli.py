@@ -189,6 +189,19 @@ def test_no_progress_bar_when_stderr_is_not_a_terminal(torus, tmp_path):
     assert [line for line in run.stderr.splitlines() if "first run: compiling" not in line] == []
 
 
+def test_a_command_process_ends_without_teardown_but_with_its_output_and_exit_code(torus, tmp_path):
+    """A standalone process ends by os._exit once its outputs are written (no teardown, no final collection):
+    the summary piped to stdout, the exit code and the file must all survive, and nothing extra reach stderr."""
+    out = tmp_path / "map.png"
+    run = subprocess.run([COMMAND, "bake", str(torus / "high.ply"), str(torus / "low.obj"), "-o", str(out), "--size", "32"], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.startswith("baked 32x32 tangent-space normal:") and run.stdout.endswith(f"-> {out}\n"), run.stdout
+    assert [line for line in run.stderr.splitlines() if "first run: compiling" not in line] == []
+    assert tk.read_image(out).shape == (32, 32, 3)
+    failed = subprocess.run([COMMAND, "bake", str(torus / "high.ply"), str(tmp_path / "none.obj"), "-o", str(out), "--size", "32"], capture_output=True, text=True, timeout=120)
+    assert failed.returncode == 2 and failed.stdout == "" and len(failed.stderr.splitlines()) == 1, failed.stderr
+
+
 def test_a_libraries_own_message_on_stderr_is_not_a_second_line(tmp_path):
     """libpng writes 'libpng error: ...' straight to file descriptor 2 before OpenImageIO reports the error."""
     tk.write_image(tmp_path / "h.png", np.random.default_rng(0).random((64, 64)).astype(np.float32))
@@ -215,7 +228,7 @@ def test_a_command_process_skips_numbas_blas_probe_and_leaves_scipy_importable(t
     tk.save(pair, tmp_path / "pair.obj")
     log = tmp_path / "probe.log"
     env = {**os.environ, "PYTHONPATH": str(tmp_path / "site"), "PROBE_LOG": str(log)}
-    after = "import sys, runpy; sys.argv = ['tangentkit', *sys.argv[1:]]\ntry:\n    runpy.run_module('tangentkit', run_name='__main__')\nexcept SystemExit as exit_:\n    assert exit_.code == 0, exit_.code\nimport os\nwith open(os.environ['PROBE_LOG'], 'a') as log:\n    log.write('baked\\n')\nimport scipy.linalg.cython_blas"
+    after = "import sys; sys.argv = ['tangentkit', *sys.argv[1:]]\nfrom tangentkit.cli.main import main\ncode = main()  # the command's own process, as entry() runs it, without entry's os._exit\nassert code == 0, code\nimport os\nwith open(os.environ['PROBE_LOG'], 'a') as log:\n    log.write('baked\\n')\nimport scipy.linalg.cython_blas"
     args = ["bake", str(tmp_path / "pair.obj"), str(tmp_path / "pair.obj"), "-o", str(tmp_path / "map.png"), "--size", "8"]
     done = subprocess.run([sys.executable, "-c", after, *args], env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
@@ -239,8 +252,8 @@ def test_a_command_process_loads_cached_kernels_without_numbas_registry_refresh(
         "@njit\ndef uncached(x):\n    return (x + 1.0).max()\n"
     )
     after = (
-        "import sys, runpy; sys.argv = ['tangentkit', *sys.argv[1:]]\n"
-        "try:\n    runpy.run_module('tangentkit', run_name='__main__')\nexcept SystemExit as exit_:\n    assert exit_.code == 0, exit_.code\n"
+        "import sys; sys.argv = ['tangentkit', *sys.argv[1:]]\n"
+        "from tangentkit.cli.main import main\ncode = main()  # the command's own process, as entry() runs it, without entry's os._exit\nassert code == 0, code\n"
         "print('refreshed' if 'numba.np.random.generator_methods' in sys.modules else 'not refreshed')\n"
         f"sys.path.insert(0, {str(tmp_path)!r})\n"
         "import numpy as np, fresh_kernel\n"
@@ -277,8 +290,8 @@ def test_a_command_process_imports_yaml_only_for_a_numba_config_file(tmp_path, c
     if config:
         (tmp_path / ".numba_config.yaml").write_text("num_threads: 1\n")
     after = (
-        "import sys, runpy; sys.argv = ['tangentkit', *sys.argv[1:]]\n"
-        "try:\n    runpy.run_module('tangentkit', run_name='__main__')\nexcept SystemExit as exit_:\n    assert exit_.code == 0, exit_.code\n"
+        "import sys; sys.argv = ['tangentkit', *sys.argv[1:]]\n"
+        "from tangentkit.cli.main import main\ncode = main()  # the command's own process, as entry() runs it, without entry's os._exit\nassert code == 0, code\n"
         "print('yaml' in sys.modules)\n"
         "import numba, yaml\nprint(numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_DEFAULT_NUM_THREADS)\n"
     )

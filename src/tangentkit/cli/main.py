@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import os
 import sys
 import warnings
 
@@ -287,6 +288,24 @@ def _native_messages_as_lines(command: str, outcome: list):
                     sys.stderr.write(f"tangentkit {command}: warning: {line}\n")
 
 
+def entry() -> None:
+    """The installed ``tangentkit`` command and ``python -m tangentkit``: :func:`main`, then the end of the
+    process without the interpreter's teardown (module clean-up and its final garbage collection over all
+    that numba, OpenImageIO and the command left alive: 0.2-0.4 s of CPU after a bake, seconds of wall
+    clock on a loaded machine), since every output is written, renamed and closed by then. ``gc.freeze``
+    would skip the collection alone, but then OpenImageIO's bindings report every object still alive as a
+    leak on stderr. ``batch`` ends normally: its Dask cluster shuts down in atexit handlers."""
+    code = main()
+    if next((word for word in sys.argv[1:] if word in COMMANDS), "") == "batch":
+        raise SystemExit(code)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: nothing more can reach it
+            pass
+    os._exit(code)
+
+
 def main(argv=None, *, standalone: bool | None = None) -> int:
     """Run ``tangentkit`` with ``argv`` (default: ``sys.argv[1:]``); returns the exit code.
 
@@ -332,4 +351,4 @@ def main(argv=None, *, standalone: bool | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    entry()
