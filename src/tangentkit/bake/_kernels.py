@@ -136,43 +136,61 @@ def ray_finish(primitives, u, v, tfar, positions, normals, faces, lead, scale, t
 
 
 @njit(cache=True, nogil=True)
-def scatter(texels, values, hit, extension, unit, image, hits):
-    """Write each texel of one chunk (its entries contiguous) into ``image`` (h * w, c) float32: the mean of
-    its hit samples' values, or of all its samples' (miss) values where none hit; extension texels without
-    a hit are left alone. ``unit``: the mean of 3-vectors is made unit and stored as ``(v + 1) / 2``.
+def scatter(texels, values, hit, extension, spans, images, hits):
+    """Write each texel of one chunk (its entries contiguous) into every map at once, in one pass over the entries.
+
+    ``values`` (C, k') float64, k' >= k: every map's per-sample values, one row per channel (planar).
+    ``images``: one flat float32 array holding each map's (h * w, c) image; ``spans`` (M, 4) int64, per map:
+    its first row in ``values``, its channels c, the offset of its image in ``images``, and its mode: 0, the
+    mean of the texel's hit samples' values, or of all its samples' (miss) values where none hit; 1, the same
+    of a 3-vector, made unit and stored as ``(v + 1) / 2``; 2, the mean of the hit samples' values, left
+    alone where none hit. In an ``extension`` chunk texels without a hit are left alone in every map.
     ``hits`` (h * w,) gets the number of hit samples per texel."""
     k = texels.shape[0]
-    channels = values.shape[1]
-    total = np.zeros(channels)
+    rows = values.shape[0]
+    # per row of values: where its channel of texel t goes (offset + t * stride) and its mode; the unit maps
+    offset, stride, mode = np.empty(rows, np.int64), np.empty(rows, np.int64), np.empty(rows, np.int64)
+    units = np.empty(spans.shape[0], np.int64)
+    n_units = 0
+    for m in range(spans.shape[0]):
+        for c in range(spans[m, 1]):
+            r = spans[m, 0] + c
+            offset[r], stride[r], mode[r] = spans[m, 2] + c, spans[m, 1], spans[m, 3]
+        if spans[m, 3] == 1:
+            units[n_units] = m
+            n_units += 1
+    total = np.zeros(rows)
     i = 0
     while i < k:
         t = texels[i]
         j = i
-        while j < k and texels[j] == t:
-            j += 1
-        total[:] = 0.0
         n = 0
-        for e in range(i, j):
-            if hit[e]:
-                for c in range(channels):
-                    total[c] += values[e, c]
+        while j < k and texels[j] == t:
+            if hit[j]:
                 n += 1
-        count = n
-        if n == 0 and not extension:
-            for e in range(i, j):
-                for c in range(channels):
-                    total[c] += values[e, c]
-            count = j - i
+            j += 1
         hits[t] = n
-        if count > 0:
-            if unit:
-                length = np.sqrt(total[0] * total[0] + total[1] * total[1] + total[2] * total[2])
-                if length > 0:
-                    for c in range(3):
-                        image[t, c] = 0.5 * (total[c] / length + 1.0)
-            else:
-                for c in range(channels):
-                    image[t, c] = total[c] / count
+        if n == 0 and extension:
+            i = j
+            continue
+        for r in range(rows):
+            total[r] = 0.0
+        for e in range(i, j):
+            if n == 0 or hit[e]:
+                for r in range(rows):
+                    total[r] += values[r, e]
+        count = n if n > 0 else j - i
+        for r in range(rows):
+            if mode[r] == 0 or (mode[r] == 2 and n > 0):
+                images[offset[r] + t * stride[r]] = total[r] / count
+        for u in range(n_units):
+            first, base = spans[units[u], 0], spans[units[u], 2] + t * 3
+            x, y, z = total[first], total[first + 1], total[first + 2]
+            length = np.sqrt(x * x + y * y + z * z)
+            if length > 0:
+                images[base] = 0.5 * (x / length + 1.0)
+                images[base + 1] = 0.5 * (y / length + 1.0)
+                images[base + 2] = 0.5 * (z / length + 1.0)
         i = j
 
 
@@ -180,8 +198,8 @@ def scatter(texels, values, hit, extension, unit, image, hits):
 def ring_levels(filled, rings):
     """The rings of a dilation (see :func:`tangentkit.bake.dilate`) of the texels under ``filled`` (h, w),
     computed once for any number of images: ``level`` (h, w) int32, 0 under ``filled``, r for the texels
-    ring r reaches (8-neighbourhood), -1 beyond; ``order`` the flat texels of rings 1, 2, ... in turn and
-    ``bounds`` (rings + 1,) where each ring starts in ``order``."""
+    ring r reaches (8-neighbourhood), -1 beyond; ``order`` the flat texels of rings 1, 2, ... in turn (each
+    ring in raster order) and ``bounds`` (rings + 1,) where each ring starts in ``order``."""
     h, w = filled.shape
     level = np.full((h, w), -1, np.int32)
     order = np.empty(h * w, np.int32)
@@ -221,32 +239,47 @@ def ring_levels(filled, rings):
             for q in range(r + 1, rings + 1):
                 bounds[q] = total
             break
+        order[start:total] = np.sort(order[start:total])  # raster order within a ring: neighbours near in memory
         frontier[: total - start] = order[start:total]
         count = total - start
     return level, order[:total].copy(), bounds
 
 
 @njit(cache=True, nogil=True)
-def dilate_levels(image, level, order, bounds):
-    """Fill the texels of ``order`` in ``image`` (h, w, c) float32, ring by ring, each with the weighted mean
-    of its neighbours of a lower ring (orthogonal weight 1, diagonal 1/2); see :func:`ring_levels`."""
-    h, w, channels = image.shape
-    total = np.zeros(channels)
+def dilate_levels(images, spans, level, order, bounds):
+    """Fill the texels of ``order`` in every image, ring by ring, each with the weighted mean of its
+    neighbours of a lower ring (orthogonal weight 1, diagonal 1/2); see :func:`ring_levels`. ``images``: one
+    flat float32 array holding (h * w, c) images, ``spans`` (M, 2) int64 the offset and channels c of each."""
+    h, w = level.shape
+    rows = 0
+    for m in range(spans.shape[0]):
+        rows += spans[m, 1]
+    offset, stride = np.empty(rows, np.int64), np.empty(rows, np.int64)  # channel q of texel p: offset[q] + p * stride[q]
+    q = 0
+    for m in range(spans.shape[0]):
+        for c in range(spans[m, 1]):
+            offset[q], stride[q] = spans[m, 0] + c, spans[m, 1]
+            q += 1
+    near, share = np.empty(8, np.int64), np.empty(8)
     for r in range(1, bounds.shape[0]):
         for f in range(bounds[r - 1] if r > 1 else 0, bounds[r]):
-            i, j = order[f] // w, order[f] % w
-            total[:] = 0.0
+            p = np.int64(order[f])
+            i, j = p // w, p % w
+            count = 0
             weight = 0.0
             for di in range(-1, 2):
                 for dj in range(-1, 2):
                     a, b = i + di, j + dj
                     if 0 <= a < h and 0 <= b < w and 0 <= level[a, b] < r:
                         s = 1.0 if (di == 0 or dj == 0) else 0.5
-                        for c in range(channels):
-                            total[c] += s * image[a, b, c]
+                        near[count], share[count] = a * w + b, s
+                        count += 1
                         weight += s
-            for c in range(channels):
-                image[i, j, c] = total[c] / weight
+            for q in range(rows):
+                total = 0.0
+                for u in range(count):
+                    total += share[u] * images[offset[q] + near[u] * stride[q]]
+                images[offset[q] + p * stride[q]] = total / weight
 
 
 @njit(cache=True, nogil=True)
@@ -420,12 +453,13 @@ def curvature_sums(positions, faces, laplacian, area):
         if not twice > 0:
             continue
         corner = (i0, i1, i2)
-        cots = np.empty(3)
+        cots = (0.0, 0.0, 0.0)  # a tuple, not an array: no allocation per face
         for k in range(3):
             p, q, r = corner[k], corner[(k + 1) % 3], corner[(k + 2) % 3]
             ux, uy, uz = positions[q, 0] - positions[p, 0], positions[q, 1] - positions[p, 1], positions[q, 2] - positions[p, 2]
             vx, vy, vz = positions[r, 0] - positions[p, 0], positions[r, 1] - positions[p, 1], positions[r, 2] - positions[p, 2]
-            cots[k] = (ux * vx + uy * vy + uz * vz) / twice
+            cot = (ux * vx + uy * vy + uz * vz) / twice
+            cots = (cot, cots[1], cots[2]) if k == 0 else ((cots[0], cot, cots[2]) if k == 1 else (cots[0], cots[1], cot))
         obtuse = cots[0] < 0 or cots[1] < 0 or cots[2] < 0
         for k in range(3):
             p, q, r = corner[k], corner[(k + 1) % 3], corner[(k + 2) % 3]

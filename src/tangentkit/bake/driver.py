@@ -1,4 +1,4 @@
-"""The bake driver: rasterize once, cast once, hand every requested map its hits, pad once per map.
+"""The bake driver: rasterize once, cast once, hand every requested map its hits, pad every map at once.
 
 Steps, each a function of what it needs:
 
@@ -7,9 +7,10 @@ Steps, each a function of what it needs:
    (:func:`tangentkit.bake.padding.extend`), cut into work items that never split a texel.
 2. :func:`run`: on several threads, each item's samples are cast (a *source*: the ray model of
    :mod:`tangentkit.bake.rays`, or a procedural surface), and every map turns the hits into per-sample
-   values which :func:`tangentkit.bake._kernels.scatter` averages per texel.
-3. :func:`finish`: masks (coverage, misses, padding) shared by every map, and each map's image grown
-   by the same dilation.
+   values which :func:`tangentkit.bake._kernels.scatter` averages per texel, for all maps in one pass
+   (:class:`MapImages`: every map's image in one flat array).
+3. :func:`finish`: masks (coverage, misses, padding) shared by every map, and every map's image grown
+   by the same dilation, in one pass.
 """
 
 from __future__ import annotations
@@ -121,37 +122,91 @@ def _cast_item(item, lay: Layout, source):
     return lay.texels[begin:end], Chunk(triangles, weights, hits)
 
 
+class MapImages:
+    """Every map's flat (h * w, c) float32 image, and the distances, held one after the other in one flat
+    array, so that one pass of :func:`tangentkit.bake._kernels.scatter` writes a chunk's texels into every
+    map and one pass of :func:`tangentkit.bake._kernels.dilate_levels` pads every map. Each image is a
+    C-contiguous view of ``flat`` (:meth:`image`); a pickled copy carries ``flat`` once."""
+
+    def __init__(self, maps: list, n_texels: int) -> None:
+        self.names = [m.name for m in maps]
+        channels = [m.channels for m in maps] + [1]  # the distances last
+        first = np.concatenate([[0], np.cumsum(channels)])
+        self.rows = int(first[-1])  # rows of a chunk's planar values
+        self.n_texels = n_texels
+        modes = [1 if m.unit else 0 for m in maps] + [2]  # 2: the distances, the mean of the hits only
+        # per image: first row of its values, channels, offset in flat, mode (see scatter)
+        self.spans = np.array([[first[i], channels[i], first[i] * n_texels, modes[i]] for i in range(len(channels))], dtype=np.int64).reshape(-1, 4)
+        self.flat = np.empty(self.rows * n_texels, dtype=np.float32)
+        for i, m in enumerate(maps):
+            self.image(m.name)[:] = m.background
+        self.distances[:] = np.nan
+
+    def image(self, name: str) -> np.ndarray:
+        """The (h * w, c) view of map ``name``."""
+        i = self.names.index(name)
+        return self._view(i)
+
+    @property
+    def distances(self) -> np.ndarray:
+        """The (h * w,) view of the distances."""
+        return self._view(len(self.names)).reshape(-1)
+
+    def _view(self, i: int) -> np.ndarray:
+        _, channels, offset, _ = self.spans[i].tolist()
+        return self.flat[offset : offset + channels * self.n_texels].reshape(self.n_texels, channels)
+
+    def scatter(self, texels: np.ndarray, chunk: "Chunk", maps: list, extension: bool, hits_per_texel: np.ndarray) -> int:
+        """Every map's values of one chunk, stacked planar, written in one pass; returns the singular count.
+        Extension chunks leave the distances alone (their texels are outside the coverage)."""
+        from ._kernels import scatter
+
+        rows = self.rows - 1 if extension else self.rows
+        values = np.empty((rows, texels.shape[0]))
+        singular = 0
+        for m, (first, channels) in zip(maps, self.spans[:, :2].tolist()):
+            value, bad = m.values(chunk)
+            values[first : first + channels] = value.T  # planar: one contiguous row per channel
+            singular += bad
+        if not extension:
+            values[rows - 1] = chunk.hits.offsets  # NaN at a miss, never read there (mode 2)
+        scatter(texels, values, chunk.hits.found, extension, self.spans[: len(maps)] if extension else self.spans, self.flat, hits_per_texel)
+        return singular
+
+
 @dataclass
 class Accumulated:
-    """What :func:`run` gathered: per map a flat (h * w, c) float32 image, hits per texel, distances."""
+    """What :func:`run` gathered: every map's flat (h * w, c) float32 image and the distances (in
+    ``store``), hits per texel."""
 
-    images: dict
+    store: MapImages
     hits: np.ndarray
-    distances: np.ndarray
     fallbacks: int
     singular: int
     cast: float
     maps: float
+    threads: int = 1  # the bake's threads (the maps' padding is split over them)
+
+    @property
+    def images(self) -> dict:
+        return {name: self.store.image(name) for name in self.store.names}
+
+    @property
+    def distances(self) -> np.ndarray:
+        return self.store.distances
 
 
 def run(lay: Layout, source, maps: list, *, threads: int, progress: bool, label: str = "baking") -> Accumulated:
-    """Step 2: cast every work item and scatter each map's values, on ``threads`` threads.
+    """Step 2: cast every work item and scatter every map's values, on ``threads`` threads.
 
     ``source(triangles, weights) -> SampleHits``; each map has ``name``, ``channels``, ``unit``,
-    ``background`` and ``values(chunk) -> ((k, channels) float64, singular count)``.
+    ``background`` and ``values(chunk) -> ((k, channels) float, singular count)``.
     """
     from .._executor import Threads
     from .._progress import progress as progress_bar
-    from ._kernels import scatter
 
-    n_texels = lay.height * lay.width
-    images = {}
-    for m in maps:
-        image = np.empty((n_texels, m.channels), dtype=np.float32)
-        image[:] = m.background
-        images[m.name] = image
-    hits_per_texel = np.zeros(n_texels, dtype=np.int32)
-    distances = np.full((n_texels, 1), np.nan, dtype=np.float32)
+    store = MapImages(maps, lay.height * lay.width)
+    hits_per_texel = np.zeros(lay.height * lay.width, dtype=np.int32)
     stats = []  # (fallbacks, singular, cast seconds, map seconds) per item; list.append is atomic
 
     def work(item) -> int:
@@ -159,14 +214,7 @@ def run(lay: Layout, source, maps: list, *, threads: int, progress: bool, label:
         t0 = time.perf_counter()
         texels, chunk = _cast_item(item, lay, source)
         t1 = time.perf_counter()
-        singular = 0
-        hit = chunk.hits.found
-        for m in maps:
-            values, bad = m.values(chunk)
-            singular += bad
-            scatter(texels, np.ascontiguousarray(values, dtype=np.float64), hit, extension, m.unit, images[m.name], hits_per_texel)
-        if not extension:
-            scatter(texels, np.where(hit, chunk.hits.offsets, np.nan)[:, None], hit, True, False, distances, hits_per_texel)
+        singular = store.scatter(texels, chunk, maps, extension, hits_per_texel)
         stats.append((chunk.hits.fallbacks, singular, t1 - t0, time.perf_counter() - t1))
         return end - begin
 
@@ -174,8 +222,9 @@ def run(lay: Layout, source, maps: list, *, threads: int, progress: bool, label:
         for done in Threads(threads).map(work, lay.items):  # the executor's thread policy (tangentkit._executor)
             bar.update(done)
     return Accumulated(
-        images, hits_per_texel, distances.reshape(-1),
+        store, hits_per_texel,
         int(sum(s[0] for s in stats)), int(sum(s[1] for s in stats)), float(sum(s[2] for s in stats)), float(sum(s[3] for s in stats)),
+        threads,
     )
 
 
@@ -188,21 +237,38 @@ class Finished:
     distances: np.ndarray
 
 
+def _pad(rings: Rings, store: MapImages, threads: int) -> None:
+    """Dilate every map of ``store`` along ``rings``: one pass over the rings for all of them, or with several
+    maps and threads, one pass per thread over a share of the maps (channels are independent; the shares
+    balanced by channels)."""
+    from .._executor import Threads
+
+    spans = store.spans[: len(store.names)][:, [2, 1]]  # every map's offset and channels, not the distances
+    shares = [[] for _ in range(max(1, min(threads, spans.shape[0])))]
+    load = [0] * len(shares)
+    for i in sorted(range(spans.shape[0]), key=lambda i: -spans[i, 1]):
+        least = load.index(min(load))
+        shares[least].append(i)
+        load[least] += int(spans[i, 1])
+    list(Threads(len(shares)).map(lambda share: rings.apply_flat(store.flat, spans[sorted(share)]), shares))
+
+
 def finish(lay: Layout, acc: Accumulated, maps: list, *, padding: int) -> Finished:
-    """Step 3: the shared masks, and every map grown by the same dilation."""
+    """Step 3: the shared masks, and every map grown by the same dilation (one pass over all of them)."""
     h, w = lay.height, lay.width
     covered = lay.covered
     missed = covered & (acc.hits == 0)
     baked = (covered | (acc.hits > 0)).reshape(h, w)
-    images = {}
     # every texel within `padding` rings of a covered one gets data: the extension rings, then dilation
-    # (the rings found once, every map grown along them)
+    # (the rings found once, every map grown along them at once)
     rings = Rings.of(baked, padding - min(EXTEND_RINGS, padding))
     padded = rings.filled
     grown = padded & ~baked
+    _pad(rings, acc.store, acc.threads)
+    store = acc.store
+    images = {}
     for m in maps:
-        image = acc.images[m.name].reshape(h, w, m.channels)
-        rings.apply(image)
+        image = store.image(m.name).reshape(h, w, m.channels)
         if m.unit and grown.any():  # means of unit vectors are shorter than 1: make the padding unit again
             vectors = 2.0 * image[grown].astype(np.float64) - 1.0
             length = np.linalg.norm(vectors, axis=1, keepdims=True)
@@ -310,15 +376,9 @@ def run_tiled(lay: Layout, work: TileWork, tiles: tuple[int, int], pool, *, prog
     and the partial results stitched into the Accumulated of the whole map."""
     from .._progress import progress as progress_bar
 
-    n_texels = lay.height * lay.width
     maps = work.instances()
-    images = {}
-    for m in maps:
-        image = np.empty((lay.height, lay.width, m.channels), dtype=np.float32)
-        image[:] = m.background
-        images[m.name] = image
+    store = MapImages(maps, lay.height * lay.width)
     hits = np.zeros((lay.height, lay.width), dtype=np.int32)
-    distances = np.full((lay.height, lay.width), np.nan, dtype=np.float32)
     parts = split(lay, tiles)
     totals = [0, 0, 0.0, 0.0]
     if pool.kind == "threads":  # tiles one after the other, each on all of the pool's threads
@@ -329,13 +389,12 @@ def run_tiled(lay: Layout, work: TileWork, tiles: tuple[int, int], pool, *, prog
     with progress_bar(lay.samples, label, enabled=progress, unit="ray") as bar:
         for (_, part), ((r0, r1, c0, c1), acc) in zip(parts, pool.map(bake_tile, parts, work=work)):
             for m in maps:
-                images[m.name][r0:r1, c0:c1] = acc.images[m.name].reshape(r1 - r0, c1 - c0, m.channels)
+                store.image(m.name).reshape(lay.height, lay.width, m.channels)[r0:r1, c0:c1] = acc.store.image(m.name).reshape(r1 - r0, c1 - c0, m.channels)
             hits[r0:r1, c0:c1] = acc.hits.reshape(r1 - r0, c1 - c0)
-            distances[r0:r1, c0:c1] = acc.distances.reshape(r1 - r0, c1 - c0)
+            store.distances.reshape(lay.height, lay.width)[r0:r1, c0:c1] = acc.distances.reshape(r1 - r0, c1 - c0)
             for i, value in enumerate((acc.fallbacks, acc.singular, acc.cast, acc.maps)):
                 totals[i] += value
             bar.update(part.samples)
-    return Accumulated(
-        {name: image.reshape(n_texels, -1) for name, image in images.items()}, hits.reshape(-1), distances.reshape(-1),
-        int(totals[0]), int(totals[1]), float(totals[2]), float(totals[3]),
-    )
+    from .._executor import local
+
+    return Accumulated(store, hits.reshape(-1), int(totals[0]), int(totals[1]), float(totals[2]), float(totals[3]), work.threads or local().threads)

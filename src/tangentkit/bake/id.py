@@ -49,10 +49,11 @@ class IdMap:
         self.ctx = ctx
         parts, names = ctx.high.mesh.face_parts()
         self.names = names
-        self.face_colors = np.array([part_color(name) for name in names], dtype=np.float64)[parts]
+        # a colour per part and black last; each face's row, and the last row (black) for face -1, a miss:
+        # two small gathers per chunk instead of one of a (m, 3) table of face colours
+        self.colors = np.array([part_color(name) for name in names] + [(0.0, 0.0, 0.0)], dtype=np.float64)
+        self.face_rows = np.append(np.asarray(parts, dtype=np.intp), len(names))
 
     def values(self, chunk) -> tuple[np.ndarray, int]:
-        hits = chunk.hits
-        out = self.face_colors[np.where(hits.found, hits.triangles, 0)]
-        out[~hits.found] = 0.0
-        return out, 0
+        # a miss's triangle is -1 (SampleHits): the last entry of face_rows, black
+        return np.take(self.colors, np.take(self.face_rows, chunk.hits.triangles), axis=0), 0

@@ -85,10 +85,17 @@ class Rings:
 
     def apply(self, image: np.ndarray) -> None:
         """Dilate a C-contiguous (h, w, c) float32 image in place."""
-        if self._level is not None:
+        if not image.flags.c_contiguous:  # reshape would copy, and the dilation be lost
+            raise ValueError("Rings.apply needs a C-contiguous image")
+        self.apply_flat(image.reshape(-1), np.array([[0, image.shape[2]]], dtype=np.int64))
+
+    def apply_flat(self, images: np.ndarray, spans: np.ndarray) -> None:
+        """Dilate, in place and in one pass, the (h * w, c) float32 images held in the flat array ``images``,
+        ``spans`` (M, 2) int64 the offset and channels of each."""
+        if self._level is not None and spans.shape[0]:
             from ._kernels import dilate_levels
 
-            dilate_levels(image, self._level, self._order, self._bounds)
+            dilate_levels(images, spans, self._level, self._order, self._bounds)
 
 
 def _unclamped_barycentrics(uvs, faces, triangles, texels, height, width):

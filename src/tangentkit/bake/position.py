@@ -36,8 +36,9 @@ class PositionMap:
     def file_scale(self, image: np.ndarray, padded: np.ndarray) -> dict:
         used = np.zeros(self.ctx.high.positions.shape[0], dtype=bool)
         used[self.ctx.high.faces.reshape(-1)] = True
-        points = self.ctx.high.positions[used]
-        return {"lo": points.min(axis=0).tolist(), "hi": points.max(axis=0).tolist()}
+        points = self.ctx.high.positions if used.all() else self.ctx.high.positions[used]
+        # per column: a reduction along axis 0 of an (n, 3) array runs several times slower
+        return {"lo": [float(points[:, j].min()) for j in range(3)], "hi": [float(points[:, j].max()) for j in range(3)]}
 
     @staticmethod
     def to_file(image: np.ndarray, scale: dict) -> np.ndarray:

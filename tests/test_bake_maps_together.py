@@ -1,0 +1,73 @@
+"""Maps baked together are the maps baked alone, texel for texel (the driver scatters and pads every map
+in one pass over one array of all of them; nothing of one map may leak into another)."""
+
+import numpy as np
+import pytest
+
+import tangentkit as tk
+from tangentkit.bake import dilate
+from tangentkit.scenes import bumped_torus
+
+FIVE = ("normal", "height", "position", "curvature", "id")
+
+
+def bits(image: np.ndarray) -> np.ndarray:
+    """The float32 image's bit patterns: equal bits, not merely equal values (-0.0 and NaN count)."""
+    return np.ascontiguousarray(image, dtype=np.float32).view(np.uint32)
+
+
+@pytest.fixture(scope="module")
+def torus():
+    scene = bumped_torus(high_resolution=(96, 48), low_resolution=(24, 12))
+    high = scene.high
+    # four parts (quarters of the ring), so the id map has borders where its samples mix colours
+    angle = np.arctan2(*high.positions[high.faces].mean(axis=1)[:, 1::-1].T) % (2 * np.pi)
+    high = high.replace(parts=(angle // (np.pi / 2)).astype(np.int64), part_names=("a", "b", "c", "d"))
+    # a hole in the high mesh: some rays miss, so every map's miss value is in play as well
+    keep = ~((angle > 1.0) & (angle < 1.15))
+    high = high.replace(faces=high.faces[keep], parts=high.parts[keep])
+    return high, scene.low
+
+
+@pytest.mark.parametrize("options", [{"samples": 1}, {"samples": 2, "space": "object"}, {"samples": 1, "tiles": (2, 3)}])
+def test_five_maps_together_equal_each_alone(torus, options):
+    high, low = torus
+    common = dict(size=64, padding=5, front=0.05, rear=0.05, threads=2)
+    together = tk.bake(high, low, maps=FIVE, **common, **options)
+    assert together.misses > 0 and together.texels > together.misses  # hits and misses both
+    for name in FIVE:
+        alone = tk.bake(high, low, maps=(name,), **common, **options)
+        image = together.maps[name]
+        assert image.shape == alone.maps[name].shape and image.dtype == np.float32
+        assert image.flags.c_contiguous
+        assert np.ptp(image[together.padded], axis=0).min() > 0, name  # not a constant map: the comparison can fail
+        np.testing.assert_array_equal(bits(image), bits(alone.maps[name]), err_msg=name)
+        np.testing.assert_array_equal(bits(together.distances), bits(alone.distances))
+        assert np.array_equal(together.padded, alone.padded) and np.array_equal(together.miss_mask, alone.miss_mask)
+        assert together.scales.get(name) == alone.scales.get(name)
+    # the padding reached past the charts' extension rings, where only the dilation writes
+    assert (together.padded & ~tk.bake(high, low, maps=("height",), **{**common, "padding": 2}, **options).padded).any()
+
+
+def test_ao_bent_thickness_and_color_together_equal_each_alone(torus):
+    high, low = torus
+    colors = np.column_stack([high.positions[:, 0] * 0.3 + 0.5, high.positions[:, 1] * 0.3 + 0.5, np.full(high.n_vertices, 0.25)])
+    high = high.replace(colors=colors, color_space="linear")
+    maps = ("bent", "ao", "color", "thickness", "normal")
+    common = dict(size=32, padding=3, front=0.05, rear=0.05, rays=8)
+    together = tk.bake(high, low, maps=maps, **common)
+    for name in maps:
+        alone = tk.bake(high, low, maps=(name,), **common)
+        np.testing.assert_array_equal(bits(together.maps[name]), bits(alone.maps[name]), err_msg=name)
+
+
+def test_dilating_channels_together_equals_each_channel_alone(rng):
+    image = rng.random((40, 56, 7)).astype(np.float32)
+    mask = rng.random((40, 56)) < 0.03
+    grown, filled = dilate(image, mask, padding=5)
+    assert (filled & ~mask).sum() > 100
+    for c in range(7):
+        alone, alone_filled = dilate(image[:, :, c : c + 1], mask, padding=5)
+        np.testing.assert_array_equal(bits(grown[:, :, c : c + 1]), bits(alone))
+        assert np.array_equal(filled, alone_filled)
+    assert np.array_equal(grown[~filled], image[~filled])  # beyond the padding nothing changes
