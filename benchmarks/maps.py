@@ -7,8 +7,9 @@ side, so AO is not trivially 1.
 It prints:
 
 * **maps from one pass**: a warm in-process ``tangentkit.bake`` of ``normal`` alone and of ``normal,
-  height, position, curvature, id`` together at ``--size``, alternating, best of ``--repeat`` (the issue's bar: at most
-  1.2x the normal map alone);
+  height, position, curvature, id`` together at ``--size``, ``--repeat`` alternating runs, best and median,
+  and the ratio of the best runs and the median of each pair's ratio (the issue's bar: at most 1.2x the
+  normal map alone);
 * **AO**: ``tangentkit bake --maps ao --rays R`` as a fresh process (load, bake, write EXR) and
   Blender's process (``bpy.ops.object.bake(type="AO")``, selected to active, ``R`` samples, the world's
   AO distance set beyond the scene), process wall times at ``--size``; the AO rays' rate in our bake
@@ -450,12 +451,15 @@ def main() -> None:
         for label, maps in (("normal", ("normal",)), ("normal+height+position+curvature+id", ("normal", "height", "position", "curvature", "id"))):
             begin = time.perf_counter()
             tk.bake(high, low, maps=maps, size=args.size, caster=caster)
-            costs[label] = min(costs.get(label, np.inf), time.perf_counter() - begin)
+            costs.setdefault(label, []).append(time.perf_counter() - begin)
+    alone = costs["normal"]
     print()
-    print(f"| maps at {args.size} (warm, scene built, best of {args.repeat}) | s | x normal alone |")
-    print("|---|---|---|")
-    for label, value in costs.items():
-        print(f"| {label} | {value:.2f} | {value / costs['normal']:.2f} |")
+    print(f"| maps at {args.size} (warm, scene built, {args.repeat} alternating runs) | best s | median s | x normal alone (best) | x normal alone (median of pairs) |")
+    print("|---|---|---|---|---|")
+    for label, values in costs.items():
+        pairs = np.median(np.array(values) / np.array(alone))
+        print(f"| {label} | {min(values):.2f} | {np.median(values):.2f} | {min(values) / min(alone):.2f} | {pairs:.2f} |")
+    print(f"# load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     if args.skip_ao:
         return
 
