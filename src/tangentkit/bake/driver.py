@@ -125,8 +125,9 @@ def _cast_item(item, lay: Layout, source):
 class MapImages:
     """Every map's flat (h * w, c) float32 image, and the distances, held one after the other in one flat
     array, so that one pass of :func:`tangentkit.bake._kernels.scatter` writes a chunk's texels into every
-    map and one pass of :func:`tangentkit.bake._kernels.dilate_levels` pads every map. Each image is a
-    C-contiguous view of ``flat`` (:meth:`image`); a pickled copy carries ``flat`` once."""
+    map and one pass of :func:`tangentkit.bake._kernels.dilate_levels` pads every map (one per thread, each
+    over a share of the maps, with several threads). Each image is a C-contiguous view of ``flat``
+    (:meth:`image`; the bake's result holds these views); a pickled copy carries ``flat`` once."""
 
     def __init__(self, maps: list, n_texels: int) -> None:
         self.names = [m.name for m in maps]
