@@ -138,12 +138,12 @@ class MapImages:
         modes = [1 if m.unit else 0 for m in maps] + [2]  # 2: the distances, the mean of the hits only
         # per image: first row of its values, channels, offset in flat, mode (see scatter)
         self.spans = np.array([[first[i], channels[i], first[i] * n_texels, modes[i]] for i in range(len(channels))], dtype=np.int64).reshape(-1, 4)
-        # zeros: the operating system's zeroed pages, untouched until written, so the maps whose background is
-        # 0 cost nothing here (their texels are first touched by the scatter, on the bake's threads)
-        self.flat = np.zeros(self.rows * n_texels, dtype=np.float32)
+        # every texel written here, in order: a first write by the scatter's strided pattern into fresh pages
+        # costs several times this fill (np.zeros leaves them untouched: 0.6-0.7 s against 0.35 s for the
+        # scatter of 12 rows at 2048, the fill 0.05 s)
+        self.flat = np.empty(self.rows * n_texels, dtype=np.float32)
         for m in maps:
-            if any(m.background):
-                self.image(m.name)[:] = m.background
+            self.image(m.name)[:] = m.background
         self.distances[:] = np.nan
 
     def image(self, name: str) -> np.ndarray:
