@@ -9,7 +9,7 @@ It prints:
 * **maps from one pass**: a warm in-process ``tangentkit.bake`` of ``normal`` alone and of ``normal,
   height, position, curvature, id`` together at ``--size``, ``--repeat`` alternating runs, best and median,
   and the ratio of the best runs and the median of each pair's ratio (the issue's bar: at most 1.2x the
-  normal map alone);
+  normal map alone), and the process CPU seconds of each bake (all threads; steadier on a shared machine);
 * **AO**: ``tangentkit bake --maps ao --rays R`` as a fresh process (load, bake, write EXR) and
   Blender's process (``bpy.ops.object.bake(type="AO")``, selected to active, ``R`` samples, the world's
   AO distance set beyond the scene), process wall times at ``--size``; the AO rays' rate in our bake
@@ -446,19 +446,22 @@ def main() -> None:
     tk.bake(high, low, maps=("normal", "height", "position", "curvature", "id", "ao"), size=64, rays=4, caster=caster)  # load kernels
 
     # maps from one pass
-    costs = {}
+    costs, cpu = {}, {}
     for _ in range(args.repeat):  # alternating, so both see the same (shared, noisy) machine
         for label, maps in (("normal", ("normal",)), ("normal+height+position+curvature+id", ("normal", "height", "position", "curvature", "id"))):
-            begin = time.perf_counter()
+            begin, begin_cpu = time.perf_counter(), time.process_time()
             tk.bake(high, low, maps=maps, size=args.size, caster=caster)
             costs.setdefault(label, []).append(time.perf_counter() - begin)
-    alone = costs["normal"]
+            cpu.setdefault(label, []).append(time.process_time() - begin_cpu)  # every thread of the process
+    alone, alone_cpu = costs["normal"], cpu["normal"]
     print()
-    print(f"| maps at {args.size} (warm, scene built, {args.repeat} alternating runs) | best s | median s | x normal alone (best) | x normal alone (median of pairs) |")
-    print("|---|---|---|---|---|")
+    print(f"| maps at {args.size} (warm, scene built, {args.repeat} alternating runs) | best s | median s | x normal alone (best) | x normal alone (median of pairs) "
+          "| process CPU s (median) | CPU x normal alone (median of pairs) |")
+    print("|---|---|---|---|---|---|---|")
     for label, values in costs.items():
         pairs = np.median(np.array(values) / np.array(alone))
-        print(f"| {label} | {min(values):.2f} | {np.median(values):.2f} | {min(values) / min(alone):.2f} | {pairs:.2f} |")
+        cpu_pairs = np.median(np.array(cpu[label]) / np.array(alone_cpu))
+        print(f"| {label} | {min(values):.2f} | {np.median(values):.2f} | {min(values) / min(alone):.2f} | {pairs:.2f} | {np.median(cpu[label]):.2f} | {cpu_pairs:.2f} |")
     print(f"# load average at the end: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     if args.skip_ao:
         return
