@@ -5,8 +5,8 @@ replace the function ``tangentkit.unwrap`` as the package's attribute once impor
 (``_charts``: normal-cone region growing, a planar or conformal map per chart) or from xatlas (segmentation
 and a conformal parametrization of each chart); xatlas packs them. This module decides the presets,
 fits the packed charts into exactly one ``resolution`` x ``resolution`` atlas, converts xatlas's texel
-coordinates (y down) to the library's UVs (v up, in [0, 1]) and carries positions and normals through the
-vertex map.
+coordinates (y down) to the library's UVs (v up, in [0, 1]) and carries positions, normals and colours
+through the vertex map (and the parts with the faces).
 """
 
 from __future__ import annotations
@@ -67,8 +67,9 @@ class UnwrapResult:
     Attributes
     ----------
     mesh : Mesh
-        The new mesh: same faces in the same order, positions and normals copied from the input
-        through ``vertex_map``, UVs in [0, 1] (origin bottom-left, v up), no tangents.
+        The new mesh: same faces in the same order, with the input's ``parts`` and ``part_names``;
+        positions, normals and colours copied from the input through ``vertex_map``; UVs in [0, 1]
+        (origin bottom-left, v up); no tangents and no texture (both belong to the old UVs).
     vertex_map : (n_new,) int64
         Input vertex of every output vertex: ``mesh.positions == input.positions[vertex_map]``.
     charts : int
@@ -230,7 +231,9 @@ def unwrap(
     map would fold keeps its projection.
 
     Vertices are split only where a new seam runs: output vertices are (input vertex, chart) pairs.
-    Tangents are dropped (they depend on the UVs); vertices not used by any face are dropped.
+    Normals and colours go with their vertex; the parts (``parts``, ``part_names``: OBJ objects, glTF
+    nodes, the ``X_low`` names of bake groups) stay, per face. Tangents and the texture are dropped
+    (they depend on the old UVs); vertices not used by any face are dropped.
     xatlas does not orient charts consistently: some of its charts are mirrored (MikkTSpace gives w = -1
     there); tangentkit's charts are never mirrored.
 
@@ -779,8 +782,14 @@ def _finish(mesh, geometry, corner_vertex, uv, indices, good, degenerate, charts
     faces = faces_compact.reshape(m, 3).astype(np.int64)
     vertex_map = vertex_map[used].astype(np.int64)
     uvs = np.clip(uvs[used], 0.0, 1.0)
+    # per-vertex attributes go with their vertex (a vertex split at a seam keeps its normal and colour);
+    # faces keep their order, so the parts (bake groups, OBJ objects) stay as they were
     normals = None if mesh.normals is None else mesh.normals[vertex_map]
-    out = Mesh(mesh.positions[vertex_map], faces, normals=normals, uvs=uvs, name=mesh.name)
+    colors = None if mesh.colors is None else mesh.colors[vertex_map]
+    out = Mesh(
+        mesh.positions[vertex_map], faces, normals=normals, uvs=uvs, name=mesh.name, colors=colors,
+        color_space=mesh.color_space, parts=mesh.parts, part_names=mesh.part_names,
+    )
     resolution = options["resolution"]
     kept = ~collapsed
     surface = _face_areas(geometry.positions[mesh.faces[kept]]).sum() if kept.any() else 0.0
