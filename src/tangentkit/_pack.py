@@ -92,6 +92,7 @@ class _Charts:
         cut = bounds[:-1]
         self.low = np.minimum.reduceat(sorted_uvs, cut, axis=0) if len(order) else np.zeros((0, 2))
         self.high = np.maximum.reduceat(sorted_uvs, cut, axis=0) if len(order) else np.zeros((0, 2))
+        self._profiled = None  # (density, factor, gaps) of the last pack and its profiles
 
     def pack(self, density, resolution, padding, order=0, factor=1, gaps=False):
         """(skyline height over the room, placement) at ``density`` texels per unit, on cells of ``factor`` texels.
@@ -103,21 +104,13 @@ class _Charts:
         """
         cells = resolution // factor
         cell_padding = -(-padding // factor)
-        value = density / factor
-        texels = self.uvs * value
-        origin = np.floor(self.low * value - kernels._EPS).astype(np.int64)
-        size = (np.floor(self.high * value + kernels._EPS).astype(np.int64) - origin + 1).clip(1)
-        widths, heights = np.ascontiguousarray(size[:, 0]), np.ascontiguousarray(size[:, 1])
-        col_start = np.concatenate([[0], np.cumsum(widths)]).astype(np.int64)
-        row_start = np.concatenate([[0], np.cumsum(heights)]).astype(np.int64)
-        large = np.int64(1) << 40
-        if gaps:
-            profile = kernels.interval_profiles(texels, self.faces, self.face_charts, origin, widths, heights, col_start, row_start)
-        else:
-            col_lo, col_hi = np.full(col_start[-1], large), np.full(col_start[-1], -1, dtype=np.int64)
-            row_lo, row_hi = np.full(row_start[-1], large), np.full(row_start[-1], -1, dtype=np.int64)
-            kernels.profiles(texels, self.edges, self.edge_charts, origin, col_start, row_start, col_lo, col_hi, row_lo, row_hi)
-            profile = (col_lo, col_hi, row_lo, row_hi)
+        key = (float(density), int(factor), bool(gaps))
+        if self._profiled is None or self._profiled[0] != key:
+            # the charts' profiles depend on the density and cells only, not on the order: the orders
+            # tried at one density share them (a gap-filling profile rasterizes every triangle, ~10 ms
+            # per 100k faces, four times over when the first gap-filling step fails in every order)
+            self._profiled = (key, self._profile(density / factor, gaps))
+        texels, origin, widths, heights, col_start, row_start, profile = self._profiled[1]
         longer, shorter = np.maximum(widths, heights), np.minimum(widths, heights)
         if order == 0:  # the longer side first (any chart may be turned), then the shorter
             sequence = np.lexsort((-shorter, -longer))
@@ -133,6 +126,24 @@ class _Charts:
         height = place(sequence.astype(np.int64), widths, heights, col_start, row_start, *profile, int(cell_padding), int(span),
                        4 if self.rotate else 1, placed)
         return height / span, (texels, origin, widths, heights, placed, factor)
+
+    def _profile(self, value, gaps):
+        """Texel coordinates, boxes and column/row profiles of every chart at ``value`` cells per unit."""
+        texels = self.uvs * value
+        origin = np.floor(self.low * value - kernels._EPS).astype(np.int64)
+        size = (np.floor(self.high * value + kernels._EPS).astype(np.int64) - origin + 1).clip(1)
+        widths, heights = np.ascontiguousarray(size[:, 0]), np.ascontiguousarray(size[:, 1])
+        col_start = np.concatenate([[0], np.cumsum(widths)]).astype(np.int64)
+        row_start = np.concatenate([[0], np.cumsum(heights)]).astype(np.int64)
+        large = np.int64(1) << 40
+        if gaps:
+            profile = kernels.interval_profiles(texels, self.faces, self.face_charts, origin, widths, heights, col_start, row_start)
+        else:
+            col_lo, col_hi = np.full(col_start[-1], large), np.full(col_start[-1], -1, dtype=np.int64)
+            row_lo, row_hi = np.full(row_start[-1], large), np.full(row_start[-1], -1, dtype=np.int64)
+            kernels.profiles(texels, self.edges, self.edge_charts, origin, col_start, row_start, col_lo, col_hi, row_lo, row_hi)
+            profile = (col_lo, col_hi, row_lo, row_hi)
+        return texels, origin, widths, heights, col_start, row_start, profile
 
     def place(self, placement):
         """Atlas texel coordinates of every vertex for a pack's placement."""
@@ -157,7 +168,8 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
     densest found on cells of ``factor`` texels by up to ``search`` packs after the first fit (the first at
     ``fill`` of the whole atlas, then scaled by the skyline's height and bisected), then by ``gaps`` and
     ``refine``. At each density the charts are placed in each of ``orders`` (see _Charts.pack) until one
-    fits: a fit is not monotone in the density, so more orders find denser fits. ``polish``: after the
+    fits: a fit is not monotone in the density, so more orders find denser fits. The orders at one density
+    share one profile of the charts (computed once, the costly part of a gap-filling pack). ``polish``: after the
     search, factors of the found density tried once more (with every order of 0-3), since a denser fit can
     follow a failed one. ``gaps``: factors of the found density, rising, each packed by the gap-filling
     placement (_Charts.pack's ``gaps``) in each of ``orders`` until one fits in none; when given, a user
