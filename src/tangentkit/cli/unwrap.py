@@ -15,7 +15,9 @@ def register(subparsers) -> None:
         "unwrap",
         help="unwrap a mesh into one UV atlas",
         description="Unwrap a mesh into one square UV atlas in which no texel is touched by two charts "
-        "at the given padding. Faces keep their order; vertices are split only at the new seams. A mesh "
+        "at the given padding. Faces keep their order and their parts (OBJ objects, glTF nodes: bake groups' X_low "
+        "names; a .glb output is written as one node); vertices are split only at the new seams, keeping their normals "
+        "and colours. A mesh "
         "without normals gets smooth normals welded by position (the ones every other command computes), "
         "written with the output so the next command sees them.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
