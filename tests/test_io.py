@@ -358,6 +358,27 @@ def test_vertex_colours_of_obj_and_ply_and_their_range():
     assert mesh.colors.shape == (3, 4) and np.all(mesh.colors[:, 3] == 1)
 
 
+def test_ply_keeps_vertex_colours_exact_as_uchar_or_double_and_linear_ones_as_srgb(tmp_path):
+    base = tk.Mesh(np.eye(3), [[0, 1, 2]])
+    levels = base.replace(colors=np.array([[255, 0, 51, 255], [0, 128, 0, 64], [1, 2, 3, 0]]) / 255.0)
+    tk.save(levels, tmp_path / "levels.ply")
+    header = (tmp_path / "levels.ply").read_bytes().split(b"end_header")[0].decode()
+    assert "property uchar red" in header and "property uchar alpha" in header  # as Blender writes them
+    assert np.array_equal(tk.load(tmp_path / "levels.ply").colors, levels.colors)
+    fine = base.replace(colors=[[0.1, 0.2, 0.3, 1.0], [0.5, 0.25, 0.125, 0.5], [1.0, 0.0, 1 / 3, 1.0]])
+    tk.save(fine, tmp_path / "fine.ply")
+    assert "property double red" in (tmp_path / "fine.ply").read_bytes().split(b"end_header")[0].decode()
+    assert np.array_equal(tk.load(tmp_path / "fine.ply").colors, fine.colors)
+    # linear (glTF COLOR_0) colours: PLY's are sRGB, so they are encoded; 0.5 linear is 0.7354 sRGB
+    linear = base.replace(colors=[[0.5, 0.0, 1.0, 1.0], [0.0031308, 0.2, 0.8, 1.0], [1.0, 1.0, 1.0, 0.25]], color_space="linear")
+    tk.save(linear, tmp_path / "linear.ply")
+    back = tk.load(tmp_path / "linear.ply")
+    assert back.color_space == "sRGB"
+    np.testing.assert_allclose(back.colors[0, :3], [1.055 * 0.5 ** (1 / 2.4) - 0.055, 0.0, 1.0], atol=1e-12)
+    np.testing.assert_allclose(back.colors[1, 0], 0.0031308 * 12.92, atol=1e-12)
+    assert np.array_equal(back.colors[:, 3], linear.colors[:, 3])  # alpha is never encoded
+
+
 def test_mesh_validates_parts_colours_and_texture():
     with pytest.raises(tk.MeshError, match=r"parts must have shape \(1,\) \(one per face\), got \(2,\)"):
         tk.Mesh(np.eye(3), [[0, 1, 2]], parts=[0, 0], part_names=("a",))

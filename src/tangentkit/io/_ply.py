@@ -283,14 +283,26 @@ def _integral(values, name):
 
 
 def write(path, mesh) -> None:
-    """Binary little endian, float64 so nothing is rounded; int32 indices."""
+    """Binary little endian, float64 so nothing is rounded; int32 indices. Vertex colours as ``red green
+    blue alpha``, sRGB (PLY colours are read as sRGB; linear ones are encoded first): uchar when every value
+    is a multiple of 1/255 (what Blender writes and reads), otherwise double, so they read back unchanged."""
     n = mesh.n_vertices
     fields = [("x", mesh.positions[:, 0]), ("y", mesh.positions[:, 1]), ("z", mesh.positions[:, 2])]
     if mesh.normals is not None:
         fields += [(name, mesh.normals[:, i]) for i, name in enumerate(("nx", "ny", "nz"))]
     if mesh.uvs is not None:
         fields += [("s", mesh.uvs[:, 0]), ("t", mesh.uvs[:, 1])]
-    vertex = np.empty(n, dtype=[(name, "<f8") for name, _ in fields])
+    kinds = ["<f8"] * len(fields)
+    if mesh.colors is not None:
+        colors = mesh.colors.copy()
+        if mesh.color_space == "linear":  # IEC 61966-2-1, the inverse of the glTF writer's decode
+            rgb = colors[:, :3]
+            colors[:, :3] = np.where(rgb <= 0.0031308, rgb * 12.92, 1.055 * np.power(rgb, 1 / 2.4) - 0.055).clip(0.0, 1.0)
+        levels = colors * 255.0
+        exact = bool(np.array_equal(levels, np.round(levels)))
+        fields += [(name, levels[:, i] if exact else colors[:, i]) for i, name in enumerate(("red", "green", "blue", "alpha"))]
+        kinds += ["u1" if exact else "<f8"] * 4
+    vertex = np.empty(n, dtype=[(name, kind) for (name, _), kind in zip(fields, kinds)])
     for name, column in fields:
         vertex[name] = column
     index = "<i4" if n < 2**31 else "<u4"
@@ -298,7 +310,7 @@ def write(path, mesh) -> None:
     face["count"] = 3
     face["indices"] = mesh.faces
     header = ["ply", "format binary_little_endian 1.0", "comment tangentkit", f"element vertex {n}"]
-    header += [f"property double {name}" for name, _ in fields]
+    header += [f"property {'uchar' if kind == 'u1' else 'double'} {name}" for (name, _), kind in zip(fields, kinds)]
     header += [f"element face {mesh.n_faces}", f"property list uchar {'int' if index == '<i4' else 'uint'} vertex_indices", "end_header"]
     with open(path, "wb") as file:
         file.write(("\n".join(header) + "\n").encode("ascii"))
