@@ -105,6 +105,79 @@ def test_tiles_on_dask_workers_equal_the_untiled_bake(scene, client):
     assert len(client.nthreads()) == 2
 
 
+def test_a_window_of_the_raster_has_the_whole_rasters_entries_of_its_texels(scene):
+    """What a tile rasterizes on its own: bit for bit the whole map's entries of its texels, in their order;
+    overlapping samples add up over windows that cut the map."""
+    uvs = np.concatenate([scene.low.uvs, 0.5 * scene.low.uvs + 0.2])  # a second copy overlapping the first
+    faces = np.concatenate([scene.low.faces, scene.low.faces + scene.low.n_vertices])
+    per_texel = np.random.default_rng(3).integers(1, 4, size=(29, 31))
+    for samples in (2, per_texel):
+        whole = tk.rasterize_uv(uvs, faces, 29, 31, samples=samples)
+        assert whole.overlaps > 0 and whole.conservative.any()
+        rows, cols = whole.texels // 31, whole.texels % 31
+        overlaps = 0
+        for window in [(0, 7, 0, 12), (7, 29, 0, 12), (0, 29, 12, 31)]:
+            r0, r1, c0, c1 = window
+            part = tk.rasterize_uv(uvs, faces, 29, 31, samples=samples if np.ndim(samples) == 0 else samples[r0:r1, c0:c1], window=window)
+            inside = (rows >= r0) & (rows < r1) & (cols >= c0) & (cols < c1)
+            assert (part.height, part.width) == (r1 - r0, c1 - c0)
+            np.testing.assert_array_equal(part.texels, (rows[inside] - r0) * (c1 - c0) + cols[inside] - c0)
+            np.testing.assert_array_equal(part.triangles, whole.triangles[inside])
+            np.testing.assert_array_equal(part.barycentrics, whole.barycentrics[inside])
+            np.testing.assert_array_equal(part.conservative, whole.conservative[inside])
+            np.testing.assert_array_equal(part.mask, whole.mask[r0:r1, c0:c1])
+            overlaps += part.overlaps
+        assert overlaps == whole.overlaps
+    with pytest.raises(tk.OptionError, match=r"window must be \(row0, row1, col0, col1\) .* inside the 29x31 map, got \(0, 30, 0, 5\)"):
+        tk.rasterize_uv(uvs, faces, 29, 31, window=(0, 30, 0, 5))
+
+
+def _edge_case_pair():
+    """A low mesh whose UV charts meet the tile borders of a (37, 43) map cut (4, 5): a triangle across most
+    tiles, a second one overlapping it in UV, a sliver along a tile border and a triangle smaller than a texel
+    on the corner of four tiles (rows 18, columns 17); a bumped high plane above all of them."""
+    corner = (17 / 43, 1 - 18 / 37)
+    uvs = np.array([
+        [0.05, 0.06], [0.93, 0.12], [0.32, 0.95],  # across the map
+        [0.60, 0.55], [0.90, 0.60], [0.75, 0.90],  # overlapping the first
+        [9.1 / 43, 0.02], [9.4 / 43, 0.02], [8.9 / 43, 0.98],  # a sliver beside column 9
+        [corner[0] - 0.004, corner[1] - 0.004], [corner[0] + 0.006, corner[1] - 0.003], [corner[0], corner[1] + 0.006],
+    ])
+    positions = np.column_stack([uvs[:, 0] + np.repeat([0.0, 1.0, 2.0, 3.0], 3), uvs[:, 1], np.zeros(12)])
+    low = tk.Mesh(positions, np.arange(12).reshape(4, 3), normals=np.tile([0.0, 0.0, 1.0], (12, 1)), uvs=uvs)
+    s, t = np.meshgrid(np.linspace(-0.2, 4.2, 89), np.linspace(-0.2, 1.2, 29))
+    x, y = s.ravel(), t.ravel()
+    i, j = np.meshgrid(np.arange(28), np.arange(88), indexing="ij")
+    a = (i * 89 + j).ravel()
+    faces = np.concatenate([np.column_stack([a, a + 1, a + 90]), np.column_stack([a, a + 90, a + 89])])
+    high = tk.Mesh(np.column_stack([x, y, 0.02 + 0.01 * np.sin(7 * x) * np.cos(9 * y)]), faces)
+    return high, low
+
+
+def test_tiles_cut_through_charts_their_borders_and_their_padding_exactly():
+    """A triangle over many tiles, overlapping UVs, a sliver and a sub-texel chart on a tile corner, per-texel
+    samples, padding across tile borders: texel for texel the untiled bake, on threads and with the same
+    overlap count in its warning."""
+    high, low = _edge_case_pair()
+    samples = np.random.default_rng(5).integers(1, 4, size=(37, 43))
+    options = dict(maps=("normal", "height", "ao"), size=(37, 43), samples=samples, padding=5, rays=4)
+    with pytest.warns(tk.bake.BakeWarning) as said_whole:
+        whole = tk.bake(high, low, **options)
+    with pytest.warns(tk.bake.BakeWarning) as said_tiled:
+        tiled = tk.bake(high, low, tiles=(4, 5), **options)
+    overlap = [str(w.message) for w in said_whole if "overlap" in str(w.message)]
+    assert overlap and overlap == [str(w.message) for w in said_tiled if "overlap" in str(w.message)]
+    # the sub-texel chart: texels of four tiles around rows 18, columns 17, baked and padded from it
+    assert whole.mask[17:19, 16:18].any() and whole.padded[14:22, 13:21].all()
+    assert whole.padded.sum() > whole.mask.sum() > 0 and whole.misses == 0
+    for name in whole.maps:
+        assert np.array_equal(tiled.maps[name], whole.maps[name]), name
+    for field in ("mask", "miss_mask", "padded"):
+        assert np.array_equal(getattr(tiled, field), getattr(whole, field)), field
+    assert np.array_equal(tiled.distances, whole.distances, equal_nan=True)
+    assert tiled.rays == whole.rays and tiled.scales == whole.scales
+
+
 @pytest.mark.parametrize("tiles", [0, 65, (2, 0), "4", (1, 2, 3), True])
 def test_tiles_out_of_range_are_refused(scene, tiles):
     with pytest.raises(tk.OptionError, match=r"tiles must be an integer or \(rows, columns\) from 1 to 64 .* got"):

@@ -62,8 +62,11 @@ def _sample_weights(tri, f, px, py, out):
 
 
 @njit(cache=True, nogil=True)
-def sample_pass(tri, height, width, samples, texel_samples, owner):
+def sample_pass(tri, height, width, samples, texel_samples, owner, row0=0, col0=0):
     """Assign every sample point inside a triangle to the first such triangle; return the overlap count.
+
+    The grid is the ``height x width`` window of texels whose first is (``row0``, ``col0``) of the map
+    (0, 0: the whole map); coordinates stay the map's, so each texel's entries are the whole map's.
 
     Texel ``t`` has ``texel_samples[t] <= samples`` stratified samples per axis; its slots in ``owner``
     are the first ``texel_samples[t] ** 2`` of its ``samples ** 2``, the rest stay -1.
@@ -81,14 +84,14 @@ def sample_pass(tri, height, width, samples, texel_samples, owner):
         if area == 0.0:
             continue  # zero UV area: no sample can be inside
         sign = 1.0 if area > 0.0 else -1.0
-        c0 = max(int(math.floor(min(x0, x1, x2))), 0)
-        c1 = min(int(math.floor(max(x0, x1, x2))), width - 1)
-        r0 = max(int(math.floor(min(y0, y1, y2))), 0)
-        r1 = min(int(math.floor(max(y0, y1, y2))), height - 1)
+        c0 = max(int(math.floor(min(x0, x1, x2))), col0)
+        c1 = min(int(math.floor(max(x0, x1, x2))), col0 + width - 1)
+        r0 = max(int(math.floor(min(y0, y1, y2))), row0)
+        r1 = min(int(math.floor(max(y0, y1, y2))), row0 + height - 1)
         for r in range(r0, r1 + 1):
             for c in range(c0, c1 + 1):
-                base = (r * width + c) * sub
-                n = texel_samples[r * width + c]
+                base = ((r - row0) * width + c - col0) * sub
+                n = texel_samples[(r - row0) * width + c - col0]
                 for b in range(n):
                     py = r + (b + 0.5) / n
                     for a in range(n):
@@ -154,8 +157,9 @@ def _covered(owner, texel, sub):
 
 
 @njit(cache=True, nogil=True)
-def conservative_pass(tri, height, width, sub, owner, extra_owner, distance):
-    """Give each uncovered texel a triangle touches the nearest such triangle (extra_owner, distance).
+def conservative_pass(tri, height, width, sub, owner, extra_owner, distance, row0=0, col0=0):
+    """Give each uncovered texel a triangle touches the nearest such triangle (extra_owner, distance);
+    the window as in sample_pass.
 
     ``distance`` may be uninitialized: it is read only where ``extra_owner`` is set.
     """
@@ -170,13 +174,13 @@ def conservative_pass(tri, height, width, sub, owner, extra_owner, distance):
         xmax = max(tri[f, 0, 0], tri[f, 1, 0], tri[f, 2, 0])
         ymin = min(tri[f, 0, 1], tri[f, 1, 1], tri[f, 2, 1])
         ymax = max(tri[f, 0, 1], tri[f, 1, 1], tri[f, 2, 1])
-        c0 = max(int(math.floor(xmin - reach)), 0)
-        c1 = min(int(math.floor(xmax + reach)), width - 1)
-        r0 = max(int(math.floor(ymin - reach)), 0)
-        r1 = min(int(math.floor(ymax + reach)), height - 1)
+        c0 = max(int(math.floor(xmin - reach)), col0)
+        c1 = min(int(math.floor(xmax + reach)), col0 + width - 1)
+        r0 = max(int(math.floor(ymin - reach)), row0)
+        r1 = min(int(math.floor(ymax + reach)), row0 + height - 1)
         for r in range(r0, r1 + 1):
             for c in range(c0, c1 + 1):
-                texel = r * width + c
+                texel = (r - row0) * width + c - col0
                 if _covered(owner, texel, sub):
                     continue
                 d = _closest(tri, f, c + 0.5, r + 0.5, scratch)
@@ -186,8 +190,9 @@ def conservative_pass(tri, height, width, sub, owner, extra_owner, distance):
 
 
 @njit(cache=True, nogil=True)
-def compact(tri, owner, samples, texel_samples, width, extra_owner):
-    """Covered samples and conservative entries as flat arrays in texel order, and counts per texel.
+def compact(tri, owner, samples, texel_samples, width, extra_owner, row0=0, col0=0):
+    """Covered samples and conservative entries as flat arrays in texel order, and counts per texel
+    (texels flat in the window of sample_pass).
 
     Weights are computed here, for the entries only, with the arithmetic of the passes that chose them.
     """
@@ -213,7 +218,7 @@ def compact(tri, owner, samples, texel_samples, width, extra_owner):
     for t in range(texel_count):
         if counts[t] == 0:
             continue
-        r, c = t // width, t % width
+        r, c = row0 + t // width, col0 + t % width
         n = texel_samples[t]
         found = False
         for s in range(t * sub, t * sub + n * n):
@@ -237,10 +242,10 @@ def compact(tri, owner, samples, texel_samples, width, extra_owner):
 
 
 @njit(cache=True, nogil=True)
-def rasterize(tri, height, width, samples, texel_samples, owner, extra_owner, distance):
+def rasterize(tri, height, width, samples, texel_samples, owner, extra_owner, distance, row0=0, col0=0):
     """The three passes in one call: the GIL is taken once at the end, not between passes (a concurrent
     thread holding it, like embreex copying a mesh, would stall the passes' hand-offs otherwise)."""
-    overlaps = sample_pass(tri, height, width, samples, texel_samples, owner)
-    conservative_pass(tri, height, width, samples * samples, owner, extra_owner, distance)
-    texels, triangles, barycentrics, conservative, counts = compact(tri, owner, samples, texel_samples, width, extra_owner)
+    overlaps = sample_pass(tri, height, width, samples, texel_samples, owner, row0, col0)
+    conservative_pass(tri, height, width, samples * samples, owner, extra_owner, distance, row0, col0)
+    texels, triangles, barycentrics, conservative, counts = compact(tri, owner, samples, texel_samples, width, extra_owner, row0, col0)
     return texels, triangles, barycentrics, conservative, counts, overlaps

@@ -62,7 +62,7 @@ class UVRaster:
         return (self.counts > 0).reshape(self.height, self.width)
 
 
-def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1) -> UVRaster:
+def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1, window=None) -> UVRaster:
     """Rasterize the UV triangles of a mesh onto a texel grid.
 
     Parameters
@@ -76,6 +76,11 @@ def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1) -> UV
         Stratified sample points per axis inside each texel (1 = the texel centre only), one count for
         every texel or one per texel (row 0 = top): a texel with ``s`` gets the ``s x s`` grid of points
         ``((col + (a + 0.5) / s), (row + (b + 0.5) / s))`` in texel units, so counts of 1 are texel centres.
+    window : (row0, row1, col0, col1), optional
+        Rasterize only the texels of rows ``row0:row1`` and columns ``col0:col1`` of the ``height x width``
+        map (a tile of a bake): the result describes that window as a grid of its own (``height``,
+        ``width``, flat ``texels`` and ``counts`` within it; per-texel ``samples`` of its shape), and each of
+        its texels has the entries, in the same order and to the bit, that it has in the whole map's raster.
 
     Returns
     -------
@@ -96,6 +101,16 @@ def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1) -> UV
     uvs = float_array("uvs", uvs, 2)
     faces = index_array("faces", faces, 3, uvs.shape[0])
     height, width = count("height", height), count("width", width)
+    row0, col0 = 0, 0
+    size = (height, width)  # the map's: texel coordinates are the map's even in a window
+    if window is not None:
+        try:
+            row0, row1, col0, col1 = (int(b) for b in window)
+        except (TypeError, ValueError):
+            row0 = row1 = col0 = col1 = -1
+        if not (0 <= row0 < row1 <= height and 0 <= col0 < col1 <= width):
+            raise OptionError(f"window must be (row0, row1, col0, col1) of texels inside the {height}x{width} map, got {window!r}")
+        height, width = row1 - row0, col1 - col0
     per_texel = None
     if np.ndim(samples) == 0:
         samples = count("samples", samples)
@@ -107,13 +122,13 @@ def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1) -> UV
     from ._raster_kernels import rasterize
 
     # texel-space coordinates: x right, y down, texel (r, c) spans [c, c+1] x [r, r+1]
-    points = np.column_stack([uvs[:, 0] * width, (1.0 - uvs[:, 1]) * height])
+    points = np.column_stack([uvs[:, 0] * size[1], (1.0 - uvs[:, 1]) * size[0]])
     tri = np.ascontiguousarray(points[faces])  # (m, 3, 2)
     owner = np.full(height * width * samples * samples, -1, dtype=np.int32 if faces.shape[0] < 2**31 else np.int64)
     extra_owner = np.full(height * width, -1, dtype=owner.dtype)
     extra_distance = np.empty(height * width)  # written before it is read (see conservative_pass)
     per_axis = np.full(height * width, samples, dtype=np.int32) if per_texel is None else per_texel
-    texels, triangles, barycentrics, conservative, counts, overlaps = rasterize(tri, height, width, samples, per_axis, owner, extra_owner, extra_distance)
+    texels, triangles, barycentrics, conservative, counts, overlaps = rasterize(tri, height, width, samples, per_axis, owner, extra_owner, extra_distance, row0, col0)
     return UVRaster(
         height=height,
         width=width,

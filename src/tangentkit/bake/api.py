@@ -340,8 +340,9 @@ def bake(
 
         builder = ThreadPoolExecutor(1)
         building = builder.submit(build)
+    tiled = grid != (1, 1) or pool.kind != "threads"
     mark = time.perf_counter()
-    lay = layout(low.uvs, low.faces, height, width, samples=samples, padding=padding)
+    lay = None if tiled else layout(low.uvs, low.faces, height, width, samples=samples, padding=padding)  # tiles: each its own
     timings["raster"] = time.perf_counter() - mark
     mark = time.perf_counter()
     if builder is not None:
@@ -372,13 +373,17 @@ def bake(
     timings["extents"] = time.perf_counter() - mark
 
     mark = time.perf_counter()
-    if grid == (1, 1) and pool.kind == "threads":
+    if not tiled:
         acc = run(lay, source, instances, threads=threads, progress=progress)
-    else:
-        from .driver import TileWork, run_tiled
+    else:  # each tile rasterized and cast where it runs; only the bake's shared parts and its bounds travel
+        from .driver import EXTEND_RINGS, TileWork, run_tiled
 
-        work = TileWork(source, ctx, classes, threads=threads if pool.kind == "threads" else None, instances=instances)
-        acc = run_tiled(lay, work, grid, pool, progress=progress)
+        per_texel = np.ndim(samples) != 0
+        work = TileWork(
+            source, ctx, classes, uvs=low.uvs, faces=low.faces, size=(height, width), samples=None if per_texel else samples,
+            rings=min(EXTEND_RINGS, padding), threads=threads if pool.kind == "threads" else None, instances=instances,
+        )
+        acc, lay = run_tiled(work, grid, pool, samples=samples if per_texel else None, progress=progress)
     timings["cast"], timings["encode"] = acc.cast, acc.maps
     timings["rays_wall"] = time.perf_counter() - mark
     mark = time.perf_counter()

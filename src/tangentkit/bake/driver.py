@@ -212,10 +212,12 @@ def finish(lay: Layout, acc: Accumulated, maps: list, *, padding: int) -> Finish
     return Finished(images, covered.reshape(h, w), missed.reshape(h, w), padded, distances.reshape(h, w))
 
 
-# Tiles: one map cut into rectangles of texels, each cast on its own (a Dask task, say) and stitched back.
-# A tile holds every raster and extension entry of its texels, in the untiled order, so each texel's
-# samples, rays and means are those of the untiled bake; the masks and the padding are made once, by
-# :func:`finish` on the stitched image, so nothing changes at a tile border either.
+# Tiles: one map cut into rectangles of texels, each a task of its own (a Dask task, say) that rasterizes its
+# own texels, casts them and returns only their values; the driver stitches the tiles into the whole map.
+# A tile's texels have the entries they have in the whole map's raster (the rasterizer's window keeps the
+# map's coordinates), and its chart extension rings are grown in its window widened by EXTEND_RINGS texels
+# (what a ring texel's label reads is at most that far away), so each texel's samples, rays and means are
+# the untiled bake's; the masks and the dilation are made once, by :func:`finish` on the stitched map.
 
 
 def tile_bounds(height: int, width: int, tiles: tuple[int, int]) -> list[tuple[int, int, int, int]]:
@@ -225,60 +227,31 @@ def tile_bounds(height: int, width: int, tiles: tuple[int, int]) -> list[tuple[i
     return [(int(rows[i]), int(rows[i + 1]), int(cols[j]), int(cols[j + 1])) for i in range(tiles[0]) for j in range(tiles[1])]
 
 
-def _tile_entries(texels: np.ndarray, width: int, bounds: list) -> list[np.ndarray]:
-    """Indices of each tile's entries in sorted flat ``texels``, ascending: a row band is one contiguous run
-    of entries (raster order), cut by columns within it."""
-    result = []
-    band = None
-    for r0, r1, c0, c1 in bounds:
-        if band is None or band[0] != (r0, r1):
-            a, b = np.searchsorted(texels, [r0 * width, r1 * width])
-            band = ((r0, r1), int(a), texels[a:b] % width)
-        _, a, columns = band
-        result.append(a + np.flatnonzero((columns >= c0) & (columns < c1)))
-    return result
+@dataclass(frozen=True, eq=False)
+class Stitched:
+    """What :func:`finish` and the bake's warnings read of a tiled bake's layout (the tiles' own layouts stay
+    in the tasks that made them): coverage, overlapping samples and samples cast, summed over the tiles."""
 
-
-def split(lay: Layout, tiles: tuple[int, int]) -> list[tuple[tuple[int, int, int, int], Layout]]:
-    """The layout of each tile: its entries (in their untiled order) with texel indices local to the tile."""
-    bounds = tile_bounds(lay.height, lay.width, tiles)
-    entries = _tile_entries(lay.texels, lay.width, bounds)
-    extras = _tile_entries(lay.extra_texels, lay.width, bounds)
-    replaced = np.zeros(lay.texels.size, dtype=bool)
-    replaced[lay.replaced] = True
-    slot = np.full(lay.texels.size, -1, dtype=np.int64)
-    slot[lay.replaced] = np.arange(lay.replaced.size)
-    covered = lay.covered.reshape(lay.height, lay.width)
-    result = []
-    for (r0, r1, c0, c1), rows_of, extra in zip(bounds, entries, extras):
-        h, w = r1 - r0, c1 - c0
-
-        def local(flat):
-            return (flat // lay.width - r0) * w + (flat % lay.width - c0)
-
-        texels = local(lay.texels[rows_of])
-        mine = np.flatnonzero(replaced[rows_of])
-        extra_texels = local(lay.extra_texels[extra])
-        items = [(False, a, b) for a, b in _chunks(texels, CHUNK)]
-        items += [(True, a, min(a + CHUNK, extra_texels.size)) for a in range(0, extra_texels.size, CHUNK)]
-        result.append(((r0, r1, c0, c1), Layout(
-            h, w, texels, lay.triangles[rows_of], lay.barycentrics[rows_of], mine, lay.replacement[slot[rows_of[mine]]],
-            extra_texels, lay.extra_triangles[extra], lay.extra_barycentrics[extra],
-            np.ascontiguousarray(covered[r0:r1, c0:c1]).reshape(-1), 0, items,
-        )))
-    return result
+    height: int
+    width: int
+    covered: np.ndarray  # (h * w,) bool
+    overlaps: int
+    samples: int
 
 
 class TileWork:
-    """What every tile of one bake shares, picklable: the ``source`` of hits (the ray model, caster and high
-    surface, or the bake groups' rays; a caster's copy on a worker builds its Embree scene once, at its first
-    ray), the maps' context and their classes. Pickled arrays keep their read-only flag, so a worker's
-    kernels see the types the caller's saw.
+    """What every tile of one bake shares, picklable and sent to each worker once: the low mesh's UVs and faces
+    and the map's raster options (``size`` (h, w), ``samples`` per axis (None: per texel, given with each tile)
+    and ``rings`` of chart extension), the ``source`` of hits (the ray model, caster and high surface, or the
+    bake groups' rays; a caster's copy on a worker builds its Embree scene once, at its first ray), the maps'
+    context and their classes. Pickled arrays keep their read-only flag, so a worker's kernels see the types
+    the caller's saw.
 
     ``threads``: threads per tile; None takes the threads of the process the tile runs in."""
 
-    def __init__(self, source, ctx, classes, threads=None, instances=None):
+    def __init__(self, source, ctx, classes, *, uvs, faces, size, samples, rings, threads=None, instances=None):
         self.source, self.ctx, self.classes, self.threads = source, ctx, classes, threads
+        self.uvs, self.faces, self.size, self.samples, self.rings = uvs, faces, size, samples, rings
         self._instances = instances  # the maps made from ctx (made again, once, in the process of a copy)
         self._lock = threading.Lock()
 
@@ -289,53 +262,138 @@ class TileWork:
             return self._instances
 
     def __getstate__(self) -> dict:
-        return {"source": self.source, "ctx": self.ctx, "classes": self.classes, "threads": self.threads}
+        state = dict(self.__dict__)
+        del state["_instances"], state["_lock"]
+        return state
 
     def __setstate__(self, state: dict) -> None:
-        self.__init__(state["source"], state["ctx"], state["classes"], state["threads"])
+        self.__dict__.update(state)
+        self._instances, self._lock = None, threading.Lock()
+
+
+def _window(bounds, halo: int, size) -> tuple[int, int, int, int]:
+    r0, r1, c0, c1 = bounds
+    return max(r0 - halo, 0), min(r1 + halo, size[0]), max(c0 - halo, 0), min(c1 + halo, size[1])
+
+
+def tile_layout(bounds, work: TileWork, samples=None) -> Layout:
+    """The :class:`Layout` of one tile's texels, flat within the tile: :func:`layout`'s entries of those texels,
+    in its order, from a raster of the tile widened by ``work.rings`` texels. ``samples``: per-texel counts
+    of that widened window when ``work.samples`` is None."""
+    from ..raster import rasterize_uv
+    from ._kernels import grow_labels
+    from .padding import _unclamped_barycentrics
+
+    (height, width), rings = work.size, work.rings
+    r0, r1, c0, c1 = bounds
+    wr0, wr1, wc0, wc1 = window = _window(bounds, rings, work.size)
+    ww = wc1 - wc0
+    raster = rasterize_uv(work.uvs, work.faces, height, width, samples=work.samples if samples is None else samples, window=window)
+    texels = np.asarray(raster.texels, dtype=np.int64)
+    triangles = np.asarray(raster.triangles, dtype=np.int64)
+    rows, cols = texels // ww + wr0, texels % ww + wc0
+
+    def mine(r, c):
+        return (r >= r0) & (r < r1) & (c >= c0) & (c < c1)
+
+    def local(r, c):
+        return (r - r0) * (c1 - c0) + (c - c0)
+
+    keep = np.flatnonzero(mine(rows, cols))  # ascending: the tile's texels in raster order
+    # border entries re-aimed at their texel centre, as padding.extend does, in the map's texel coordinates
+    border = np.flatnonzero(raster.conservative[keep])
+    weights, good = _unclamped_barycentrics(work.uvs, work.faces, triangles[keep[border]], (rows * width + cols)[keep[border]], height, width)
+    extra_texels = np.zeros(0, dtype=np.int64)
+    extra_triangles, extra_barycentrics = extra_texels, np.zeros((0, 3))
+    if rings:
+        labels = np.full((wr1 - wr0) * ww, -1, dtype=np.int32)
+        labels[texels] = triangles  # any entry's triangle will do (the same one padding.extend takes)
+        extra = np.sort(grow_labels(labels.reshape(wr1 - wr0, ww), int(rings))).astype(np.int64)
+        extra_rows, extra_cols = extra // ww + wr0, extra % ww + wc0
+        inside = mine(extra_rows, extra_cols)
+        extra, extra_rows, extra_cols = extra[inside], extra_rows[inside], extra_cols[inside]
+        extra_triangles = labels[extra].astype(np.int64)
+        extension, ok = _unclamped_barycentrics(work.uvs, work.faces, extra_triangles, extra_rows * width + extra_cols, height, width)
+        extra_texels, extra_triangles = local(extra_rows[ok], extra_cols[ok]), extra_triangles[ok]
+        extra_barycentrics = np.ascontiguousarray(extension[ok])
+    texels = local(rows[keep], cols[keep])
+    items = [(False, a, b) for a, b in _chunks(texels, CHUNK)]
+    items += [(True, a, min(a + CHUNK, extra_texels.size)) for a in range(0, extra_texels.size, CHUNK)]
+    counts = np.asarray(raster.counts).reshape(wr1 - wr0, ww)[r0 - wr0:r1 - wr0, c0 - wc0:c1 - wc0]
+    return Layout(
+        r1 - r0, c1 - c0, texels, triangles[keep], np.ascontiguousarray(raster.barycentrics[keep], dtype=np.float64),
+        border[good], weights[good], extra_texels, extra_triangles, extra_barycentrics, counts.reshape(-1) > 0,
+        _tile_overlaps(raster.overlaps, bounds, window, work, samples), items,
+    )
+
+
+def _tile_overlaps(overlaps: int, bounds, window, work: TileWork, samples) -> int:
+    """The overlapping samples of the tile alone: those of its widened window less those of the strips around it
+    (rasterized again only when the window has any)."""
+    from ..raster import rasterize_uv
+
+    if overlaps == 0 or bounds == window:
+        return int(overlaps)
+    (r0, r1, c0, c1), (wr0, wr1, wc0, wc1) = bounds, window
+    for strip in ((wr0, r0, wc0, wc1), (r1, wr1, wc0, wc1), (r0, r1, wc0, c0), (r0, r1, c1, wc1)):
+        if strip[0] < strip[1] and strip[2] < strip[3]:
+            per_texel = None if samples is None else samples[strip[0] - wr0:strip[1] - wr0, strip[2] - wc0:strip[3] - wc0]
+            overlaps -= rasterize_uv(work.uvs, work.faces, *work.size, samples=work.samples if per_texel is None else per_texel, window=strip).overlaps
+    return int(overlaps)
 
 
 def bake_tile(tile, *, work: TileWork):
-    """One tile's partial result: ``tile`` is (bounds, Layout) of :func:`split`; returns (bounds, Accumulated)."""
+    """One tile, from its raster to its values: ``tile`` is (bounds, per-texel samples of its widened window or
+    None); returns (bounds, Accumulated, covered, overlaps, samples) of the tile's texels alone."""
     from .._executor import local, task_slot
 
-    bounds, lay = tile
+    bounds, samples = tile
     with task_slot():  # one tile at a time uses this process's threads
+        lay = tile_layout(bounds, work, samples)
         threads = work.threads or local().threads
-        return bounds, run(lay, work.source, work.instances(), threads=threads, progress=False)
+        acc = run(lay, work.source, work.instances(), threads=threads, progress=False)
+    return bounds, acc, lay.covered, lay.overlaps, lay.samples
 
 
-def run_tiled(lay: Layout, work: TileWork, tiles: tuple[int, int], pool, *, progress: bool, label: str = "baking") -> Accumulated:
-    """Step 2 by tiles: each tile of :func:`split` cast by :func:`bake_tile` through the executor ``pool``,
-    and the partial results stitched into the Accumulated of the whole map."""
+def run_tiled(work: TileWork, tiles: tuple[int, int], pool, *, samples=None, progress: bool, label: str = "baking") -> tuple[Accumulated, Stitched]:
+    """Steps 1 and 2 by tiles: each tile of the ``tiles`` grid rasterized and cast by :func:`bake_tile` through the
+    executor ``pool``, the partial results stitched into the Accumulated of the whole map. ``samples``: the
+    (h, w) per-texel counts when ``work.samples`` is None (each tile is sent its own window of them)."""
     from .._progress import progress as progress_bar
 
-    n_texels = lay.height * lay.width
+    height, width = work.size
     maps = work.instances()
     images = {}
     for m in maps:
-        image = np.empty((lay.height, lay.width, m.channels), dtype=np.float32)
+        image = np.empty((height, width, m.channels), dtype=np.float32)
         image[:] = m.background
         images[m.name] = image
-    hits = np.zeros((lay.height, lay.width), dtype=np.int32)
-    distances = np.full((lay.height, lay.width), np.nan, dtype=np.float32)
-    parts = split(lay, tiles)
-    totals = [0, 0, 0.0, 0.0]
+    hits = np.zeros((height, width), dtype=np.int32)
+    distances = np.full((height, width), np.nan, dtype=np.float32)
+    covered = np.zeros((height, width), dtype=bool)
+    bounds = tile_bounds(height, width, tiles)
+    parts = []
+    for b in bounds:
+        r0, r1, c0, c1 = _window(b, work.rings, work.size)
+        parts.append((b, None if samples is None else np.ascontiguousarray(samples[r0:r1, c0:c1])))
+    totals = [0, 0, 0.0, 0.0, 0, 0]
     if pool.kind == "threads":  # tiles one after the other, each on all of the pool's threads
         from .._executor import Threads
 
         pool = Threads(1)
         work.threads = work.threads or 1
-    with progress_bar(lay.samples, label, enabled=progress, unit="ray") as bar:
-        for (_, part), ((r0, r1, c0, c1), acc) in zip(parts, pool.map(bake_tile, parts, work=work)):
+    with progress_bar(height * width, label, enabled=progress, unit="texel") as bar:
+        for (r0, r1, c0, c1), acc, mask, overlaps, count in pool.map(bake_tile, parts, work=work):
             for m in maps:
                 images[m.name][r0:r1, c0:c1] = acc.images[m.name].reshape(r1 - r0, c1 - c0, m.channels)
             hits[r0:r1, c0:c1] = acc.hits.reshape(r1 - r0, c1 - c0)
             distances[r0:r1, c0:c1] = acc.distances.reshape(r1 - r0, c1 - c0)
-            for i, value in enumerate((acc.fallbacks, acc.singular, acc.cast, acc.maps)):
+            covered[r0:r1, c0:c1] = mask.reshape(r1 - r0, c1 - c0)
+            for i, value in enumerate((acc.fallbacks, acc.singular, acc.cast, acc.maps, overlaps, count)):
                 totals[i] += value
-            bar.update(part.samples)
-    return Accumulated(
-        {name: image.reshape(n_texels, -1) for name, image in images.items()}, hits.reshape(-1), distances.reshape(-1),
+            bar.update((r1 - r0) * (c1 - c0))
+    acc = Accumulated(
+        {name: image.reshape(height * width, -1) for name, image in images.items()}, hits.reshape(-1), distances.reshape(-1),
         int(totals[0]), int(totals[1]), float(totals[2]), float(totals[3]),
     )
+    return acc, Stitched(height, width, covered.reshape(-1), int(totals[4]), int(totals[5]))
