@@ -120,6 +120,11 @@ def jobs_rows(pairs: Path, names: list[str], size: int, runs: int, skip_blender:
     return lines
 
 
+def _load() -> str:
+    """The machine's 1-minute load average when a row ends (2 cores: above 2, other work shared them)."""
+    return f"{os.getloadavg()[0]:.1f}"
+
+
 def tile_rows(size: int, runs: int):
     """Yields the table's lines as they are measured."""
     import tangentkit as tk
@@ -129,7 +134,7 @@ def tile_rows(size: int, runs: int):
     scene = bumped_torus(high_resolution=(720, 360), low_resolution=(32, 16), amplitude=0.02)
     yield from [
         f"## one {size}x{size} normal map, {scene.high.n_faces:,}-triangle bumped torus onto {scene.low.n_faces:,} triangles; medians of {runs} run(s)",
-        f"{'executor':<34} {'tiles':>6} {'bake s':>8} {'Mrays/s':>8} {'speed-up':>9}  equal to untiled",
+        f"{'executor':<34} {'tiles':>6} {'bake s':>8} {'Mrays/s':>8} {'speed-up':>9}  {'load 1 min':>10}  equal to untiled",
     ]
     caster = tk.RayCaster(scene.high)
     tk.bake(scene.high, scene.low, size=64, caster=caster)  # kernels loaded
@@ -140,7 +145,7 @@ def tile_rows(size: int, runs: int):
         seconds.append(time.perf_counter() - start)
     base = statistics.median(seconds)
     rays = reference.rays
-    yield (f"{'threads (this process, 2 threads)':<34} {1:>6} {base:8.2f} {rays / base / 1e6:8.2f} {1.0:9.2f}  (the reference)")
+    yield (f"{'threads (this process, 2 threads)':<34} {1:>6} {base:8.2f} {rays / base / 1e6:8.2f} {1.0:9.2f}  {_load():>10}  (the reference)")
     image = reference.maps["normal"]
     del reference
     for workers in (1, 2):
@@ -156,7 +161,7 @@ def tile_rows(size: int, runs: int):
                 del result
                 median = statistics.median(seconds)
                 yield (
-                    f"{f'Dask LocalCluster, {workers} worker(s)':<34} {tiles * tiles:>6} {median:8.2f} {rays / median / 1e6:8.2f} {base / median:9.2f}  {'yes' if equal else 'NO'}"
+                    f"{f'Dask LocalCluster, {workers} worker(s)':<34} {tiles * tiles:>6} {median:8.2f} {rays / median / 1e6:8.2f} {base / median:9.2f}  {_load():>10}  {'yes' if equal else 'NO'}"
                 )
 
 

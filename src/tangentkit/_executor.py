@@ -53,13 +53,18 @@ class Threads:
 
 
 class Dask:
-    """Tasks on the cluster of a ``dask.distributed.Client``; ``retries`` reruns of a task that raised."""
+    """Tasks on the cluster of a ``dask.distributed.Client``; ``retries`` reruns of a task that raised.
+
+    Data goes straight between this process and the workers (``direct``), not through the scheduler, which
+    on loopback moved a tile's results several times slower when tried here; a client made
+    with ``direct_to_workers=False`` (workers it cannot reach) keeps the scheduler in between."""
 
     kind = "dask"
 
     def __init__(self, client, *, retries: int = 0) -> None:
         self.client = client
         self.retries = int(retries)
+        self.direct = client.direct_to_workers is not False
 
     @property
     def threads(self) -> int:
@@ -72,12 +77,12 @@ class Dask:
     def map(self, function, items, **shared):
         """``function(item, **shared)`` for each item as a task; each ``shared`` value is sent to every worker
         once (``Client.scatter``), not once per task. Results in order."""
-        shared = {name: self.client.scatter(value, broadcast=True, hash=False) for name, value in shared.items()}
-        inputs = self.client.scatter(list(items), hash=False)  # data, not part of the task graph
+        shared = {name: self.client.scatter(value, broadcast=True, hash=False, direct=self.direct) for name, value in shared.items()}
+        inputs = self.client.scatter(list(items), hash=False, direct=self.direct)  # data, not part of the task graph
         futures = self.client.map(function, inputs, pure=False, retries=self.retries, **shared)
         try:
             for future in futures:
-                yield future.result()
+                yield self.client.gather(future, direct=self.direct)
         finally:
             self.client.cancel(futures + inputs)
 

@@ -375,20 +375,22 @@ def bake(
     mark = time.perf_counter()
     if not tiled:
         acc = run(lay, source, instances, threads=threads, progress=progress)
-    else:  # each tile rasterized and cast where it runs; only the bake's shared parts and its bounds travel
-        from .driver import EXTEND_RINGS, TileWork, run_tiled
+        timings["rays_wall"] = time.perf_counter() - mark
+        mark = time.perf_counter()
+        done = finish(lay, acc, instances, padding=padding)
+        timings["dilate"] = time.perf_counter() - mark
+    else:  # each tile rasterized, cast and padded where it runs; only the bake's shared parts and the tiles' bounds travel
+        from .driver import TileWork, run_tiled
 
         per_texel = np.ndim(samples) != 0
         work = TileWork(
             source, ctx, classes, uvs=low.uvs, faces=low.faces, size=(height, width), samples=None if per_texel else samples,
-            rings=min(EXTEND_RINGS, padding), threads=threads if pool.kind == "threads" else None, instances=instances,
+            padding=padding, threads=threads if pool.kind == "threads" else None, instances=instances,
         )
-        acc, lay = run_tiled(work, grid, pool, samples=samples if per_texel else None, progress=progress)
+        done, lay = run_tiled(work, grid, pool, samples=samples if per_texel else None, progress=progress)
+        acc = lay  # its counts and seconds, summed over the tiles
+        timings["rays_wall"], timings["dilate"] = time.perf_counter() - mark, lay.dilate
     timings["cast"], timings["encode"] = acc.cast, acc.maps
-    timings["rays_wall"] = time.perf_counter() - mark
-    mark = time.perf_counter()
-    done = finish(lay, acc, instances, padding=padding)
-    timings["dilate"] = time.perf_counter() - mark
     timings["total"] = time.perf_counter() - start
 
     scales = {m.name: m.file_scale(done.images[m.name], done.padded) for m in instances if hasattr(m, "file_scale")}

@@ -212,12 +212,13 @@ def finish(lay: Layout, acc: Accumulated, maps: list, *, padding: int) -> Finish
     return Finished(images, covered.reshape(h, w), missed.reshape(h, w), padded, distances.reshape(h, w))
 
 
-# Tiles: one map cut into rectangles of texels, each a task of its own (a Dask task, say) that rasterizes its
-# own texels, casts them and returns only their values; the driver stitches the tiles into the whole map.
-# A tile's texels have the entries they have in the whole map's raster (the rasterizer's window keeps the
-# map's coordinates), and its chart extension rings are grown in its window widened by EXTEND_RINGS texels
-# (what a ring texel's label reads is at most that far away), so each texel's samples, rays and means are
-# the untiled bake's; the masks and the dilation are made once, by :func:`finish` on the stitched map.
+# Tiles: one map cut into rectangles of texels, each a task of its own (a Dask task, say) that rasterizes, casts
+# and pads its own texels and returns only their finished values; the driver stitches them into the map.
+# What a texel of the untiled bake holds reaches only so far: its raster entries are its own (the rasterizer's
+# window keeps the map's coordinates), its extension ring entries read the raster up to EXTEND_RINGS texels
+# away, and its dilated value the baked texels up to the dilation's rings away. So a tile casts its texels
+# widened by the dilation's rings (a halo), from a raster widened by EXTEND_RINGS more, finishes that window
+# as :func:`finish` finishes the map, and keeps its own texels: each is the untiled bake's, bit for bit.
 
 
 def tile_bounds(height: int, width: int, tiles: tuple[int, int]) -> list[tuple[int, int, int, int]]:
@@ -229,31 +230,42 @@ def tile_bounds(height: int, width: int, tiles: tuple[int, int]) -> list[tuple[i
 
 @dataclass(frozen=True, eq=False)
 class Stitched:
-    """What :func:`finish` and the bake's warnings read of a tiled bake's layout (the tiles' own layouts stay
-    in the tasks that made them): coverage, overlapping samples and samples cast, summed over the tiles."""
+    """What a tiled bake's caller reads besides the finished maps (the tiles' layouts stay in the tasks that
+    made them), summed over the tiles: coverage, overlapping samples, samples cast, degenerate samples and
+    seconds (of the tiles' own texels; a halo's rays are counted only in the seconds)."""
 
     height: int
     width: int
     covered: np.ndarray  # (h * w,) bool
     overlaps: int
     samples: int
+    fallbacks: int
+    singular: int
+    cast: float
+    maps: float
+    dilate: float
 
 
 class TileWork:
     """What every tile of one bake shares, picklable and sent to each worker once: the low mesh's UVs and faces
-    and the map's raster options (``size`` (h, w), ``samples`` per axis (None: per texel, given with each tile)
-    and ``rings`` of chart extension), the ``source`` of hits (the ray model, caster and high surface, or the
-    bake groups' rays; a caster's copy on a worker builds its Embree scene once, at its first ray), the maps'
-    context and their classes. Pickled arrays keep their read-only flag, so a worker's kernels see the types
-    the caller's saw.
+    and the map's options (``size`` (h, w), ``samples`` per axis (None: per texel, given with each tile),
+    ``padding``), the ``source`` of hits (the ray model, caster and high surface, or the bake groups' rays; a
+    caster's copy on a worker builds its Embree scene once, at its first ray), the maps' context and their
+    classes. Pickled arrays keep their read-only flag, so a worker's kernels see the types the caller's saw.
 
     ``threads``: threads per tile; None takes the threads of the process the tile runs in."""
 
-    def __init__(self, source, ctx, classes, *, uvs, faces, size, samples, rings, threads=None, instances=None):
+    def __init__(self, source, ctx, classes, *, uvs, faces, size, samples, padding, threads=None, instances=None):
         self.source, self.ctx, self.classes, self.threads = source, ctx, classes, threads
-        self.uvs, self.faces, self.size, self.samples, self.rings = uvs, faces, size, samples, rings
+        self.uvs, self.faces, self.size, self.samples, self.padding = uvs, faces, size, samples, padding
         self._instances = instances  # the maps made from ctx (made again, once, in the process of a copy)
         self._lock = threading.Lock()
+
+    @property
+    def halos(self) -> tuple[int, int]:
+        """Texels a tile casts beyond its own (the dilation's rings), and rasterizes beyond those (the extension's)."""
+        rings = min(EXTEND_RINGS, self.padding)
+        return self.padding - rings, rings
 
     def instances(self) -> list:
         with self._lock:
@@ -271,68 +283,96 @@ class TileWork:
         self._instances, self._lock = None, threading.Lock()
 
 
-def _window(bounds, halo: int, size) -> tuple[int, int, int, int]:
+def _widened(bounds, halo: int, size) -> tuple[int, int, int, int]:
     r0, r1, c0, c1 = bounds
     return max(r0 - halo, 0), min(r1 + halo, size[0]), max(c0 - halo, 0), min(c1 + halo, size[1])
 
 
-def tile_layout(bounds, work: TileWork, samples=None) -> Layout:
-    """The :class:`Layout` of one tile's texels, flat within the tile: :func:`layout`'s entries of those texels,
-    in its order, from a raster of the tile widened by ``work.rings`` texels. ``samples``: per-texel counts
-    of that widened window when ``work.samples`` is None."""
+def tile_layouts(bounds, work: TileWork, samples=None):
+    """The cast window of a tile (``bounds`` widened by the dilation's rings) and two :class:`Layout` of it, flat
+    within it: the entries of the tile's own texels and those of the halo around them, each :func:`layout`'s
+    entries of those texels in its order, from a raster of the window widened by the extension's rings;
+    also the overlapping samples of the tile's texels. ``samples``: per-texel counts of that raster window
+    when ``work.samples`` is None."""
     from ..raster import rasterize_uv
     from ._kernels import grow_labels
     from .padding import _unclamped_barycentrics
 
-    (height, width), rings = work.size, work.rings
-    r0, r1, c0, c1 = bounds
-    wr0, wr1, wc0, wc1 = window = _window(bounds, rings, work.size)
-    ww = wc1 - wc0
-    raster = rasterize_uv(work.uvs, work.faces, height, width, samples=work.samples if samples is None else samples, window=window)
+    (height, width), (halo, rings) = work.size, work.halos
+    window = _widened(bounds, halo, work.size)
+    raster_window = _widened(window, rings, work.size)
+    (r0, r1, c0, c1), (wr0, wr1, wc0, wc1), (rr0, rr1, rc0, rc1) = bounds, window, raster_window
+    ww, rw = wc1 - wc0, rc1 - rc0
+    raster = rasterize_uv(work.uvs, work.faces, height, width, samples=work.samples if samples is None else samples, window=raster_window)
     texels = np.asarray(raster.texels, dtype=np.int64)
     triangles = np.asarray(raster.triangles, dtype=np.int64)
-    rows, cols = texels // ww + wr0, texels % ww + wc0
-
-    def mine(r, c):
-        return (r >= r0) & (r < r1) & (c >= c0) & (c < c1)
-
-    def local(r, c):
-        return (r - r0) * (c1 - c0) + (c - c0)
-
-    keep = np.flatnonzero(mine(rows, cols))  # ascending: the tile's texels in raster order
-    # border entries re-aimed at their texel centre, as padding.extend does, in the map's texel coordinates
-    border = np.flatnonzero(raster.conservative[keep])
-    weights, good = _unclamped_barycentrics(work.uvs, work.faces, triangles[keep[border]], (rows * width + cols)[keep[border]], height, width)
-    extra_texels = np.zeros(0, dtype=np.int64)
-    extra_triangles, extra_barycentrics = extra_texels, np.zeros((0, 3))
+    counts = np.asarray(raster.counts).reshape(rr1 - rr0, rw)[wr0 - rr0:wr1 - rr0, wc0 - rc0:wc1 - rc0]
+    covered = counts.reshape(-1) > 0
+    extension = None
     if rings:
-        labels = np.full((wr1 - wr0) * ww, -1, dtype=np.int32)
+        labels = np.full((rr1 - rr0) * rw, -1, dtype=np.int32)
         labels[texels] = triangles  # any entry's triangle will do (the same one padding.extend takes)
-        extra = np.sort(grow_labels(labels.reshape(wr1 - wr0, ww), int(rings))).astype(np.int64)
-        extra_rows, extra_cols = extra // ww + wr0, extra % ww + wc0
-        inside = mine(extra_rows, extra_cols)
-        extra, extra_rows, extra_cols = extra[inside], extra_rows[inside], extra_cols[inside]
-        extra_triangles = labels[extra].astype(np.int64)
-        extension, ok = _unclamped_barycentrics(work.uvs, work.faces, extra_triangles, extra_rows * width + extra_cols, height, width)
-        extra_texels, extra_triangles = local(extra_rows[ok], extra_cols[ok]), extra_triangles[ok]
-        extra_barycentrics = np.ascontiguousarray(extension[ok])
-    texels = local(rows[keep], cols[keep])
-    items = [(False, a, b) for a, b in _chunks(texels, CHUNK)]
-    items += [(True, a, min(a + CHUNK, extra_texels.size)) for a in range(0, extra_texels.size, CHUNK)]
-    counts = np.asarray(raster.counts).reshape(wr1 - wr0, ww)[r0 - wr0:r1 - wr0, c0 - wc0:c1 - wc0]
-    return Layout(
-        r1 - r0, c1 - c0, texels, triangles[keep], np.ascontiguousarray(raster.barycentrics[keep], dtype=np.float64),
-        border[good], weights[good], extra_texels, extra_triangles, extra_barycentrics, counts.reshape(-1) > 0,
-        _tile_overlaps(raster.overlaps, bounds, window, work, samples), items,
-    )
+        extra = np.sort(grow_labels(labels.reshape(rr1 - rr0, rw), int(rings))).astype(np.int64)
+        extension = (extra // rw + rr0, extra % rw + rc0, labels[extra].astype(np.int64))
+
+    def to_map(flat):  # window-flat texels to the map's flat texels
+        return (flat // ww + wr0) * width + flat % ww + wc0
+
+    def part(spans, chosen) -> Layout:
+        """The entries of the texels of ``spans`` (row, col0, col1), in raster order (one run of entries each),
+        and the extension entries ``chosen``."""
+        rows, first, last = (np.asarray(v, dtype=np.int64) for v in spans)
+        starts = np.searchsorted(texels, (rows - rr0) * rw + first - rc0)
+        lengths = np.searchsorted(texels, (rows - rr0) * rw + last - rc0) - starts
+        total = int(lengths.sum())
+        if total and total == starts[-1] + lengths[-1] - starts[0]:  # one run: views, not copies
+            keep = slice(int(starts[0]), int(starts[0]) + total)
+        else:
+            keep = np.arange(total) + np.repeat(starts - (np.cumsum(lengths) - lengths), lengths)
+        # window-flat texel = raster-window-flat texel + a constant per row (one constant without side halos)
+        shift = (rows - wr0) * ww - (rows - rr0) * rw + rc0 - wc0
+        flat = texels[keep] + (shift[0] if shift.size and (shift == shift[0]).all() else np.repeat(shift, lengths))
+        own_triangles = triangles[keep]
+        # border entries re-aimed at their texel centre, as padding.extend does, in the map's texel coordinates
+        border = np.flatnonzero(raster.conservative[keep])
+        weights, good = _unclamped_barycentrics(work.uvs, work.faces, own_triangles[border], to_map(flat[border]), height, width)
+        extra_texels, extra_triangles, extra_barycentrics = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, 3))
+        if extension is not None:
+            er, ec, et = extension
+            pick = np.flatnonzero(chosen)
+            extended, ok = _unclamped_barycentrics(work.uvs, work.faces, et[pick], er[pick] * width + ec[pick], height, width)
+            pick = pick[ok]
+            extra_texels, extra_triangles = (er[pick] - wr0) * ww + ec[pick] - wc0, et[pick]
+            extra_barycentrics = np.ascontiguousarray(extended[ok])
+        items = [(False, a, b) for a, b in _chunks(flat, CHUNK)]
+        items += [(True, a, min(a + CHUNK, extra_texels.size)) for a in range(0, extra_texels.size, CHUNK)]
+        return Layout(
+            wr1 - wr0, ww, flat, own_triangles, np.ascontiguousarray(raster.barycentrics[keep], dtype=np.float64),
+            border[good], weights[good], extra_texels, extra_triangles, extra_barycentrics, covered, 0, items,
+        )
+
+    def inside(box):
+        er, ec, _ = extension
+        return (er >= box[0]) & (er < box[1]) & (ec >= box[2]) & (ec < box[3])
+
+    own = [np.arange(r0, r1), np.full(r1 - r0, c0), np.full(r1 - r0, c1)]
+    around = [[], [], []]  # the halo: whole rows of the window above and below the tile, two spans beside it
+    for r in range(wr0, wr1):
+        for a, b in ([(wc0, c0), (c1, wc1)] if r0 <= r < r1 else [(wc0, wc1)]):
+            if a < b:
+                for column, value in zip(around, (r, a, b)):
+                    column.append(value)
+    mine = None if extension is None else inside(bounds)
+    theirs = None if extension is None else inside(window) & ~mine
+    return window, part(own, mine), part(around, theirs), _tile_overlaps(raster.overlaps, bounds, raster_window, work, samples)
 
 
 def _tile_overlaps(overlaps: int, bounds, window, work: TileWork, samples) -> int:
-    """The overlapping samples of the tile alone: those of its widened window less those of the strips around it
-    (rasterized again only when the window has any)."""
+    """The overlapping samples of the tile alone: those of its raster window less those of the strips around
+    it (rasterized again only when the window has any)."""
     from ..raster import rasterize_uv
 
-    if overlaps == 0 or bounds == window:
+    if overlaps == 0 or tuple(bounds) == tuple(window):
         return int(overlaps)
     (r0, r1, c0, c1), (wr0, wr1, wc0, wc1) = bounds, window
     for strip in ((wr0, r0, wc0, wc1), (r1, wr1, wc0, wc1), (r0, r1, wc0, c0), (r0, r1, c1, wc1)):
@@ -343,57 +383,74 @@ def _tile_overlaps(overlaps: int, bounds, window, work: TileWork, samples) -> in
 
 
 def bake_tile(tile, *, work: TileWork):
-    """One tile, from its raster to its values: ``tile`` is (bounds, per-texel samples of its widened window or
-    None); returns (bounds, Accumulated, covered, overlaps, samples) of the tile's texels alone."""
+    """One tile, from its raster to its padded values: ``tile`` is (bounds, per-texel samples of its raster
+    window or None). Returns what the driver stitches, plain arrays of the tile's texels alone: (bounds,
+    {map: (h, w, c) float32}, mask, miss_mask, padded, distances, (overlaps, samples, fallbacks,
+    singular, cast, maps, dilate seconds))."""
     from .._executor import local, task_slot
 
     bounds, samples = tile
+    maps = work.instances()
     with task_slot():  # one tile at a time uses this process's threads
-        lay = tile_layout(bounds, work, samples)
         threads = work.threads or local().threads
-        acc = run(lay, work.source, work.instances(), threads=threads, progress=False)
-    return bounds, acc, lay.covered, lay.overlaps, lay.samples
+        window, own, halo, overlaps = tile_layouts(bounds, work, samples)
+        acc = run(own, work.source, maps, threads=threads, progress=False)
+        cast, encode = acc.cast, acc.maps
+        if halo.samples:  # the halo's values go into the tile's images, its counts nowhere
+            around = run(halo, work.source, maps, threads=threads, progress=False)
+            texels = np.unique(np.concatenate([halo.texels, halo.extra_texels]))
+            for m in maps:
+                acc.images[m.name][texels] = around.images[m.name][texels]
+            acc.hits[texels], acc.distances[texels] = around.hits[texels], around.distances[texels]
+            cast, encode = cast + around.cast, encode + around.maps
+        mark = time.perf_counter()
+        done = finish(own, acc, maps, padding=work.padding)
+        dilate = time.perf_counter() - mark
+    r0, r1, c0, c1 = bounds
+    rows, cols = slice(r0 - window[0], r1 - window[0]), slice(c0 - window[2], c1 - window[2])
+
+    def crop(image):
+        return np.ascontiguousarray(image[rows, cols])
+
+    return (
+        bounds, {name: crop(image) for name, image in done.images.items()}, crop(done.mask), crop(done.miss_mask),
+        crop(done.padded), crop(done.distances),
+        (overlaps, own.samples, acc.fallbacks, acc.singular, cast, encode, dilate),
+    )
 
 
-def run_tiled(work: TileWork, tiles: tuple[int, int], pool, *, samples=None, progress: bool, label: str = "baking") -> tuple[Accumulated, Stitched]:
-    """Steps 1 and 2 by tiles: each tile of the ``tiles`` grid rasterized and cast by :func:`bake_tile` through the
-    executor ``pool``, the partial results stitched into the Accumulated of the whole map. ``samples``: the
-    (h, w) per-texel counts when ``work.samples`` is None (each tile is sent its own window of them)."""
+def run_tiled(work: TileWork, tiles: tuple[int, int], pool, *, samples=None, progress: bool, label: str = "baking") -> tuple[Finished, Stitched]:
+    """All three steps by tiles: each tile of the ``tiles`` grid rasterized, cast and padded by :func:`bake_tile`
+    through the executor ``pool``, and stitched into the map. ``samples``: the (h, w) per-texel counts when
+    ``work.samples`` is None (each tile is sent its own window of them)."""
     from .._progress import progress as progress_bar
 
     height, width = work.size
-    maps = work.instances()
     images = {}
-    for m in maps:
+    for m in work.instances():
         image = np.empty((height, width, m.channels), dtype=np.float32)
         image[:] = m.background
         images[m.name] = image
-    hits = np.zeros((height, width), dtype=np.int32)
+    masks = np.zeros((3, height, width), dtype=bool)  # mask (the covered texels), miss_mask, padded
     distances = np.full((height, width), np.nan, dtype=np.float32)
-    covered = np.zeros((height, width), dtype=bool)
-    bounds = tile_bounds(height, width, tiles)
     parts = []
-    for b in bounds:
-        r0, r1, c0, c1 = _window(b, work.rings, work.size)
-        parts.append((b, None if samples is None else np.ascontiguousarray(samples[r0:r1, c0:c1])))
-    totals = [0, 0, 0.0, 0.0, 0, 0]
+    for bounds in tile_bounds(height, width, tiles):
+        r0, r1, c0, c1 = _widened(_widened(bounds, work.halos[0], work.size), work.halos[1], work.size)
+        parts.append((bounds, None if samples is None else np.ascontiguousarray(samples[r0:r1, c0:c1])))
+    totals = [0, 0, 0, 0, 0.0, 0.0, 0.0]
     if pool.kind == "threads":  # tiles one after the other, each on all of the pool's threads
         from .._executor import Threads
 
         pool = Threads(1)
         work.threads = work.threads or 1
     with progress_bar(height * width, label, enabled=progress, unit="texel") as bar:
-        for (r0, r1, c0, c1), acc, mask, overlaps, count in pool.map(bake_tile, parts, work=work):
-            for m in maps:
-                images[m.name][r0:r1, c0:c1] = acc.images[m.name].reshape(r1 - r0, c1 - c0, m.channels)
-            hits[r0:r1, c0:c1] = acc.hits.reshape(r1 - r0, c1 - c0)
-            distances[r0:r1, c0:c1] = acc.distances.reshape(r1 - r0, c1 - c0)
-            covered[r0:r1, c0:c1] = mask.reshape(r1 - r0, c1 - c0)
-            for i, value in enumerate((acc.fallbacks, acc.singular, acc.cast, acc.maps, overlaps, count)):
+        for (r0, r1, c0, c1), tile_images, mask, missed, padded, tile_distances, stats in pool.map(bake_tile, parts, work=work):
+            for name, image in tile_images.items():
+                images[name][r0:r1, c0:c1] = image
+            for i, value in enumerate((mask, missed, padded)):
+                masks[i, r0:r1, c0:c1] = value
+            distances[r0:r1, c0:c1] = tile_distances
+            for i, value in enumerate(stats):
                 totals[i] += value
             bar.update((r1 - r0) * (c1 - c0))
-    acc = Accumulated(
-        {name: image.reshape(height * width, -1) for name, image in images.items()}, hits.reshape(-1), distances.reshape(-1),
-        int(totals[0]), int(totals[1]), float(totals[2]), float(totals[3]),
-    )
-    return acc, Stitched(height, width, covered.reshape(-1), int(totals[4]), int(totals[5]))
+    return Finished(images, masks[0], masks[1], masks[2], distances), Stitched(height, width, masks[0].reshape(-1), *totals)
