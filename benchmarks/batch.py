@@ -20,14 +20,18 @@ byte for byte (decoded) with the single ``tangentkit bake`` runs'.
 Tiles: one ``--tile-size`` normal map of a 518,400-triangle bumped torus onto the 1,024-triangle torus,
 ``tangentkit.bake(..., tiles=T, executor=client)`` on a LocalCluster of 1 and 2 worker processes, one thread
 each, T = 1, 2 (2 x 2 tiles) and 4 (4 x 4); kernels warm, and every bake includes what a cluster bake
-costs: each worker unpickles the bake's context and builds its own Embree scene of the high mesh at its
-first tile; the in-process threaded bake of the same map (scene built beforehand) beside them; every tiled
-map checked equal to the untiled one.
+costs: each worker unpickles the bake's context (sent once per bake, not per tile) and builds its own
+Embree scene of the high mesh at its first tile, and each tile rasterizes, casts and pads its own texels
+(with a halo for the padding) and sends back only their finished values; the in-process threaded bake of
+the same map (scene built beforehand) beside them; every tiled map checked equal to the untiled one. Both
+clusters run side by side and the modes alternate within each run; beside each row, the machine's 1-minute
+load average at the end of each of its runs (2 cores: above 2, other work shared them).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 import platform
@@ -120,11 +124,6 @@ def jobs_rows(pairs: Path, names: list[str], size: int, runs: int, skip_blender:
     return lines
 
 
-def _load() -> str:
-    """The machine's 1-minute load average when a row ends (2 cores: above 2, other work shared them)."""
-    return f"{os.getloadavg()[0]:.1f}"
-
-
 def tile_rows(size: int, runs: int):
     """Yields the table's lines as they are measured."""
     import tangentkit as tk
@@ -138,31 +137,44 @@ def tile_rows(size: int, runs: int):
     ]
     caster = tk.RayCaster(scene.high)
     tk.bake(scene.high, scene.low, size=64, caster=caster)  # kernels loaded
-    seconds, reference = [], None
-    for _ in range(runs):
-        start = time.perf_counter()
-        reference = tk.bake(scene.high, scene.low, size=size, caster=caster)
-        seconds.append(time.perf_counter() - start)
-    base = statistics.median(seconds)
-    rays = reference.rays
-    yield (f"{'threads (this process, 2 threads)':<34} {1:>6} {base:8.2f} {rays / base / 1e6:8.2f} {1.0:9.2f}  {_load():>10}  (the reference)")
-    image = reference.maps["normal"]
-    del reference
-    for workers in (1, 2):
-        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
-            tk.bake(scene.high, scene.low, size=256, tiles=2 * workers, executor=client, caster=caster)  # workers' kernels loaded
-            for tiles in (1, 2, 4):
-                seconds = []
-                for _ in range(runs):
+    # both clusters up at once and the modes alternated within each run, so the shared machine's load falls
+    # on all of them alike
+    with contextlib.ExitStack() as stack:
+        clients = {}
+        for workers in (1, 2):
+            cluster = stack.enter_context(LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR))
+            clients[workers] = stack.enter_context(Client(cluster))
+            tk.bake(scene.high, scene.low, size=256, tiles=2 * workers, executor=clients[workers], caster=caster)  # workers' kernels loaded
+        seconds, loads, equal, image, rays = {}, {}, {}, None, 0
+        for _ in range(runs):
+            start = time.perf_counter()
+            reference = tk.bake(scene.high, scene.low, size=size, caster=caster)
+            seconds.setdefault("threads", []).append(time.perf_counter() - start)
+            loads.setdefault("threads", []).append(os.getloadavg()[0])
+            image, rays = reference.maps["normal"], reference.rays
+            del reference
+            for workers in (1, 2):
+                for tiles in (1, 2, 4):
                     start = time.perf_counter()
-                    result = tk.bake(scene.high, scene.low, size=size, tiles=tiles, executor=client, caster=caster)
-                    seconds.append(time.perf_counter() - start)
-                equal = np.array_equal(result.maps["normal"], image)
-                del result
-                median = statistics.median(seconds)
-                yield (
-                    f"{f'Dask LocalCluster, {workers} worker(s)':<34} {tiles * tiles:>6} {median:8.2f} {rays / median / 1e6:8.2f} {base / median:9.2f}  {_load():>10}  {'yes' if equal else 'NO'}"
-                )
+                    result = tk.bake(scene.high, scene.low, size=size, tiles=tiles, executor=clients[workers], caster=caster)
+                    seconds.setdefault((workers, tiles), []).append(time.perf_counter() - start)
+                    loads.setdefault((workers, tiles), []).append(os.getloadavg()[0])
+                    equal[(workers, tiles)] = equal.get((workers, tiles), True) and np.array_equal(result.maps["normal"], image)
+                    del result
+                    print(f"# run {_ + 1}: {workers} worker(s), {tiles * tiles} tiles: {seconds[(workers, tiles)][-1]:.2f} s", file=sys.stderr, flush=True)
+    base = statistics.median(seconds["threads"])
+
+    def load(key) -> str:
+        return "/".join(f"{value:.1f}" for value in loads[key])
+
+    yield (f"{'threads (this process, 2 threads)':<34} {1:>6} {base:8.2f} {rays / base / 1e6:8.2f} {1.0:9.2f}  {load('threads'):>10}  (the reference)")
+    for workers in (1, 2):
+        for tiles in (1, 2, 4):
+            median = statistics.median(seconds[(workers, tiles)])
+            yield (
+                f"{f'Dask LocalCluster, {workers} worker(s)':<34} {tiles * tiles:>6} {median:8.2f} {rays / median / 1e6:8.2f} {base / median:9.2f}  "
+                f"{load((workers, tiles)):>10}  {'yes' if equal[(workers, tiles)] else 'NO'}"
+            )
 
 
 def main(argv=None) -> None:

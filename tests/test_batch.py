@@ -154,13 +154,14 @@ def _edge_case_pair():
     return high, low
 
 
-def test_tiles_cut_through_charts_their_borders_and_their_padding_exactly():
+@pytest.mark.parametrize("padding", [5, 1, 0])
+def test_tiles_cut_through_charts_their_borders_and_their_padding_exactly(padding):
     """A triangle over many tiles, overlapping UVs, a sliver and a sub-texel chart on a tile corner, per-texel
-    samples, padding across tile borders: texel for texel the untiled bake, on threads and with the same
-    overlap count in its warning."""
+    samples, padding across tile borders (extension rings and dilation, the extension alone, none): texel for
+    texel the untiled bake, with the same overlap count in its warning."""
     high, low = _edge_case_pair()
     samples = np.random.default_rng(5).integers(1, 4, size=(37, 43))
-    options = dict(maps=("normal", "height", "ao"), size=(37, 43), samples=samples, padding=5, rays=4)
+    options = dict(maps=("normal", "height", "ao"), size=(37, 43), samples=samples, padding=padding, rays=4)
     with pytest.warns(tk.bake.BakeWarning) as said_whole:
         whole = tk.bake(high, low, **options)
     with pytest.warns(tk.bake.BakeWarning) as said_tiled:
@@ -168,8 +169,8 @@ def test_tiles_cut_through_charts_their_borders_and_their_padding_exactly():
     overlap = [str(w.message) for w in said_whole if "overlap" in str(w.message)]
     assert overlap and overlap == [str(w.message) for w in said_tiled if "overlap" in str(w.message)]
     # the sub-texel chart: texels of four tiles around rows 18, columns 17, baked and padded from it
-    assert whole.mask[17:19, 16:18].any() and whole.padded[14:22, 13:21].all()
-    assert whole.padded.sum() > whole.mask.sum() > 0 and whole.misses == 0
+    assert whole.mask[17:19, 16:18].any() and whole.padded[19 - padding:17 + padding, 18 - padding:16 + padding].all()
+    assert (whole.padded.sum() > whole.mask.sum() or padding == 0) and whole.mask.sum() > 0 and whole.misses == 0
     for name in whole.maps:
         assert np.array_equal(tiled.maps[name], whole.maps[name]), name
     for field in ("mask", "miss_mask", "padded"):

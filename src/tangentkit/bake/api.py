@@ -218,9 +218,10 @@ def bake(
         (``benchmarks/maps.py --only groups`` compares this with one scene and re-cast rays).
 
     tiles : int or (int, int)
-        Cut the map into ``tiles x tiles`` (or ``(rows, columns)``) rectangles of texels, each cast as one
-        task of ``executor``; the result is the untiled bake's, texel for texel (1 to 64 per axis, at most
-        the map's side; default 1).
+        Cut the map into ``tiles x tiles`` (or ``(rows, columns)``) rectangles of texels, each one task of
+        ``executor`` that rasterizes, casts and pads its own texels (and, to pad them exactly, a halo of
+        ``padding - 2`` texels around them: the rings of plain dilation); the result is the untiled bake's,
+        texel for texel (1 to 64 per axis, at most the map's side; default 1).
     executor : optional
         Where tiles run (:func:`tangentkit._executor.executor`): ``"threads"`` (default: one after the
         other on ``threads`` threads of this process) or a ``dask.distributed.Client`` (one task per tile;
