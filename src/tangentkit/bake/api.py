@@ -220,7 +220,7 @@ def bake(
     tiles : int or (int, int)
         Cut the map into ``tiles x tiles`` (or ``(rows, columns)``) rectangles of texels, each one task of
         ``executor`` that rasterizes, casts and pads its own texels (and, to pad them exactly, a halo of
-        ``padding - 2`` texels around them: the rings of plain dilation); the result is the untiled bake's,
+        ``padding - 2`` texels around them, when positive: the rings of plain dilation); the result is the untiled bake's,
         texel for texel (1 to 64 per axis, at most the map's side; default 1).
     executor : optional
         Where tiles run (:func:`tangentkit._executor.executor`): ``"threads"`` (default: one after the
