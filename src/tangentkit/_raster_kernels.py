@@ -62,9 +62,13 @@ def _sample_weights(tri, f, px, py, out):
 
 
 @njit(cache=True, nogil=True)
-def sample_pass(tri, height, width, samples, texel_samples, owner, row0, row1):
+def sample_pass(tri, height, width, samples, texel_samples, owner, top, left, row0, row1):
     """Assign every sample point of rows ``row0 <= r < row1`` inside a triangle to the first such triangle;
     return the overlap count.
+
+    The grid is the ``height x width`` window of texels whose first is (``top``, ``left``) of the map
+    (0, 0: the whole map), and ``row0``, ``row1`` count from ``top``; coordinates stay the map's, so each
+    texel's entries are the whole map's.
 
     Texel ``t`` has ``texel_samples[t] <= samples`` stratified samples per axis; its slots in ``owner``
     are the first ``texel_samples[t] ** 2`` of its ``samples ** 2``, the rest stay -1.
@@ -82,14 +86,14 @@ def sample_pass(tri, height, width, samples, texel_samples, owner, row0, row1):
         if area == 0.0:
             continue  # zero UV area: no sample can be inside
         sign = 1.0 if area > 0.0 else -1.0
-        c0 = max(int(math.floor(min(x0, x1, x2))), 0)
-        c1 = min(int(math.floor(max(x0, x1, x2))), width - 1)
-        r0 = max(int(math.floor(min(y0, y1, y2))), row0)
-        r1 = min(int(math.floor(max(y0, y1, y2))), row1 - 1)
+        c0 = max(int(math.floor(min(x0, x1, x2))), left)
+        c1 = min(int(math.floor(max(x0, x1, x2))), left + width - 1)
+        r0 = max(int(math.floor(min(y0, y1, y2))), top + row0)
+        r1 = min(int(math.floor(max(y0, y1, y2))), top + row1 - 1)
         for r in range(r0, r1 + 1):
             for c in range(c0, c1 + 1):
-                base = (r * width + c) * sub
-                n = texel_samples[r * width + c]
+                base = ((r - top) * width + c - left) * sub
+                n = texel_samples[(r - top) * width + c - left]
                 for b in range(n):
                     py = r + (b + 0.5) / n
                     for a in range(n):
@@ -155,9 +159,9 @@ def _covered(owner, texel, sub):
 
 
 @njit(cache=True, nogil=True)
-def conservative_pass(tri, height, width, sub, owner, extra_owner, distance, row0, row1):
+def conservative_pass(tri, height, width, sub, owner, extra_owner, distance, top, left, row0, row1):
     """Give each uncovered texel of rows ``row0 <= r < row1`` that a triangle touches the nearest such
-    triangle (extra_owner, distance).
+    triangle (extra_owner, distance); the window and rows as in :func:`sample_pass`.
 
     ``distance`` may be uninitialized: it is read only where ``extra_owner`` is set.
     """
@@ -172,13 +176,13 @@ def conservative_pass(tri, height, width, sub, owner, extra_owner, distance, row
         xmax = max(tri[f, 0, 0], tri[f, 1, 0], tri[f, 2, 0])
         ymin = min(tri[f, 0, 1], tri[f, 1, 1], tri[f, 2, 1])
         ymax = max(tri[f, 0, 1], tri[f, 1, 1], tri[f, 2, 1])
-        c0 = max(int(math.floor(xmin - reach)), 0)
-        c1 = min(int(math.floor(xmax + reach)), width - 1)
-        r0 = max(int(math.floor(ymin - reach)), row0)
-        r1 = min(int(math.floor(ymax + reach)), row1 - 1)
+        c0 = max(int(math.floor(xmin - reach)), left)
+        c1 = min(int(math.floor(xmax + reach)), left + width - 1)
+        r0 = max(int(math.floor(ymin - reach)), top + row0)
+        r1 = min(int(math.floor(ymax + reach)), top + row1 - 1)
         for r in range(r0, r1 + 1):
             for c in range(c0, c1 + 1):
-                texel = r * width + c
+                texel = (r - top) * width + c - left
                 if _covered(owner, texel, sub):
                     continue
                 d = _closest(tri, f, c + 0.5, r + 0.5, scratch)
@@ -205,9 +209,9 @@ def count_entries(owner, sub, extra_owner, counts, texel0, texel1):
 
 
 @njit(cache=True, nogil=True)
-def compact(tri, owner, samples, texel_samples, width, extra_owner, counts, texel0, texel1, start, texels, triangles, barycentrics, conservative):
-    """The entries of texels ``texel0 <= t < texel1`` (counted by :func:`count_entries`) written in texel
-    order from row ``start`` of the flat output arrays.
+def compact(tri, owner, samples, texel_samples, width, extra_owner, counts, top, left, texel0, texel1, start, texels, triangles, barycentrics, conservative):
+    """The entries of texels ``texel0 <= t < texel1`` (counted by :func:`count_entries`; flat in the window
+    of :func:`sample_pass`) written in texel order from row ``start`` of the flat output arrays.
 
     Weights are computed here, for the entries only, with the arithmetic of the passes that chose them.
     """
@@ -217,7 +221,7 @@ def compact(tri, owner, samples, texel_samples, width, extra_owner, counts, texe
     for t in range(texel0, texel1):
         if counts[t] == 0:
             continue
-        r, c = t // width, t % width
+        r, c = top + t // width, left + t % width
         n = texel_samples[t]
         found = False
         for s in range(t * sub, t * sub + n * n):
@@ -241,11 +245,11 @@ def compact(tri, owner, samples, texel_samples, width, extra_owner, counts, texe
 
 
 @njit(cache=True, nogil=True)
-def rasterize(tri, height, width, samples, texel_samples, owner, extra_owner, distance, counts, row0, row1):
-    """The passes of rows ``row0 <= r < row1`` in one call: samples, conservative entries and the entry
-    counts, so one band of rows runs on its own thread (no GIL between passes: a concurrent thread holding
-    it would stall their hand-offs). Each texel sees the triangles in face order whatever the bands, so the
-    result does not depend on them. Returns (overlaps, entries)."""
-    overlaps = sample_pass(tri, height, width, samples, texel_samples, owner, row0, row1)
-    conservative_pass(tri, height, width, samples * samples, owner, extra_owner, distance, row0, row1)
+def rasterize(tri, height, width, samples, texel_samples, owner, extra_owner, distance, counts, top, left, row0, row1):
+    """The passes of rows ``row0 <= r < row1`` (of the window at ``top``, ``left``) in one call: samples,
+    conservative entries and the entry counts, so one band of rows runs on its own thread (no GIL between
+    passes: a concurrent thread holding it would stall their hand-offs). Each texel sees the triangles in
+    face order whatever the bands, so the result does not depend on them. Returns (overlaps, entries)."""
+    overlaps = sample_pass(tri, height, width, samples, texel_samples, owner, top, left, row0, row1)
+    conservative_pass(tri, height, width, samples * samples, owner, extra_owner, distance, top, left, row0, row1)
     return overlaps, count_entries(owner, samples * samples, extra_owner, counts, row0 * width, row1 * width)

@@ -62,7 +62,7 @@ class UVRaster:
         return (self.counts > 0).reshape(self.height, self.width)
 
 
-def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1, threads: int | None = None) -> UVRaster:
+def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1, threads: int | None = None, window=None) -> UVRaster:
     """Rasterize the UV triangles of a mesh onto a texel grid.
 
     Parameters
@@ -79,6 +79,11 @@ def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1, threa
     threads : int, optional
         Threads to rasterize bands of rows on (default: the executor's, ``os.cpu_count()``); the result
         is the same for any number.
+    window : (row0, row1, col0, col1), optional
+        Rasterize only the texels of rows ``row0:row1`` and columns ``col0:col1`` of the ``height x width``
+        map (a tile of a bake): the result describes that window as a grid of its own (``height``,
+        ``width``, flat ``texels`` and ``counts`` within it; per-texel ``samples`` of its shape), and each of
+        its texels has the entries, in the same order and to the bit, that it has in the whole map's raster.
 
     Returns
     -------
@@ -99,6 +104,17 @@ def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1, threa
     uvs = float_array("uvs", uvs, 2)
     faces = index_array("faces", faces, 3, uvs.shape[0])
     height, width = count("height", height), count("width", width)
+    row0, col0 = 0, 0
+    size = (height, width)  # the map's: texel coordinates are the map's even in a window
+    if window is not None:
+        try:
+            row0, row1, col0, col1 = (int(b) for b in window)
+        except (TypeError, ValueError):
+            row0 = row1 = col0 = col1 = -1
+        if not (0 <= row0 < row1 <= height and 0 <= col0 < col1 <= width):
+            raise OptionError(f"window must be (row0, row1, col0, col1) of texels inside the {height}x{width} map, got {window!r}")
+        height, width = row1 - row0, col1 - col0
+    top, left = row0, col0  # the window's first texel in the map
     per_texel = None
     if np.ndim(samples) == 0:
         samples = count("samples", samples)
@@ -111,7 +127,7 @@ def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1, threa
     from ._raster_kernels import compact, rasterize
 
     # texel-space coordinates: x right, y down, texel (r, c) spans [c, c+1] x [r, r+1]
-    points = np.column_stack([uvs[:, 0] * width, (1.0 - uvs[:, 1]) * height])
+    points = np.column_stack([uvs[:, 0] * size[1], (1.0 - uvs[:, 1]) * size[0]])
     tri = np.ascontiguousarray(points[faces])  # (m, 3, 2)
     owner = np.full(height * width * samples * samples, -1, dtype=np.int32 if faces.shape[0] < 2**31 else np.int64)
     extra_owner = np.full(height * width, -1, dtype=owner.dtype)
@@ -122,7 +138,7 @@ def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1, threa
     # bands of rows, one per thread, each rasterized and compacted on its own (at least 64 rows a band)
     edges = np.linspace(0, height, max(1, min(pool.threads, height // 64)) + 1).round().astype(int)
     bands = list(zip(edges[:-1].tolist(), edges[1:].tolist()))
-    passes = list(pool.map(lambda band: rasterize(tri, height, width, samples, per_axis, owner, extra_owner, extra_distance, counts, *band), bands))
+    passes = list(pool.map(lambda band: rasterize(tri, height, width, samples, per_axis, owner, extra_owner, extra_distance, counts, top, left, *band), bands))
     starts = np.cumsum([0] + [entries for _, entries in passes]).tolist()
     total = starts[-1]
     texels, triangles = np.empty(total, dtype=np.int64), np.empty(total, dtype=np.int64)
@@ -130,7 +146,7 @@ def rasterize_uv(uvs, faces, height: int, width: int, *, samples: int = 1, threa
 
     def fill(i):
         row0, row1 = bands[i]
-        compact(tri, owner, samples, per_axis, width, extra_owner, counts, row0 * width, row1 * width, starts[i], texels, triangles, barycentrics, conservative)
+        compact(tri, owner, samples, per_axis, width, extra_owner, counts, top, left, row0 * width, row1 * width, starts[i], texels, triangles, barycentrics, conservative)
 
     list(pool.map(fill, range(len(bands))))
     overlaps = sum(o for o, _ in passes)

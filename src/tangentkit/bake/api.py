@@ -240,9 +240,10 @@ def bake(
         turn, the bake's warning names it.
 
     tiles : int or (int, int)
-        Cut the map into ``tiles x tiles`` (or ``(rows, columns)``) rectangles of texels, each cast as one
-        task of ``executor``; the result is the untiled bake's, texel for texel (1 to 64 per axis, at most
-        the map's side; default 1).
+        Cut the map into ``tiles x tiles`` (or ``(rows, columns)``) rectangles of texels, each one task of
+        ``executor`` that rasterizes, casts and pads its own texels (and, to pad them exactly, a halo of
+        ``padding - 2`` texels around them, when positive: the rings of plain dilation); the result is the untiled bake's,
+        texel for texel (1 to 64 per axis, at most the map's side; default 1).
     executor : optional
         Where tiles run (:func:`tangentkit._executor.executor`): ``"threads"`` (default: one after the
         other on ``threads`` threads of this process) or a ``dask.distributed.Client`` (one task per tile;
@@ -363,8 +364,9 @@ def bake(
 
         builder = ThreadPoolExecutor(1)
         building = builder.submit(build)
+    tiled = grid != (1, 1) or pool.kind != "threads"
     mark = time.perf_counter()
-    lay = layout(low.uvs, low.faces, height, width, samples=samples, padding=padding)
+    lay = None if tiled else layout(low.uvs, low.faces, height, width, samples=samples, padding=padding)  # tiles: each its own
     timings["raster"] = time.perf_counter() - mark
     mark = time.perf_counter()
     if builder is not None:
@@ -395,18 +397,24 @@ def bake(
     timings["extents"] = time.perf_counter() - mark
 
     mark = time.perf_counter()
-    if grid == (1, 1) and pool.kind == "threads":
+    if not tiled:
         acc = run(lay, source, instances, threads=threads, progress=progress)
-    else:
+        timings["rays_wall"] = time.perf_counter() - mark
+        mark = time.perf_counter()
+        done = finish(lay, acc, instances, padding=padding)
+        timings["dilate"] = time.perf_counter() - mark
+    else:  # each tile rasterized, cast and padded where it runs; only the bake's shared parts and the tiles' bounds travel
         from .driver import TileWork, run_tiled
 
-        work = TileWork(source, ctx, classes, threads=threads if pool.kind == "threads" else None, instances=instances)
-        acc = run_tiled(lay, work, grid, pool, progress=progress)
+        per_texel = np.ndim(samples) != 0
+        work = TileWork(
+            source, ctx, classes, uvs=low.uvs, faces=low.faces, size=(height, width), samples=None if per_texel else samples,
+            padding=padding, threads=threads if pool.kind == "threads" else None, instances=instances,
+        )
+        done, lay = run_tiled(work, grid, pool, samples=samples if per_texel else None, progress=progress)
+        acc = lay  # its counts and seconds, summed over the tiles
+        timings["rays_wall"], timings["dilate"] = time.perf_counter() - mark, lay.dilate
     timings["cast"], timings["encode"] = acc.cast, acc.maps
-    timings["rays_wall"] = time.perf_counter() - mark
-    mark = time.perf_counter()
-    done = finish(lay, acc, instances, padding=padding)
-    timings["dilate"] = time.perf_counter() - mark
     timings["total"] = time.perf_counter() - start
 
     scales = {m.name: m.file_scale(done.images[m.name], done.padded) for m in instances if hasattr(m, "file_scale")}
