@@ -9,6 +9,7 @@ your own has its scheduler's setting). A job that still fails is reported with i
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
 import uuid
@@ -72,6 +73,7 @@ def run_jobs(jobs: list[Job], *, scheduler: str | None = None, workers: int | No
                         n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR,
                     )
                     client = Client(cluster)
+                    _clean_up_on_interrupt(pending)
                 else:
                     try:
                         client = Client(scheduler, timeout="20s")
@@ -108,3 +110,33 @@ def run_jobs(jobs: list[Job], *, scheduler: str | None = None, workers: int | No
                     if cluster is not None:
                         cluster.close()
     return [outcomes[job.name] for job in jobs], where, time.perf_counter() - start
+
+
+def _clean_up_on_interrupt(jobs) -> None:
+    """On SIGINT / SIGTERM of the batch command: end our LocalCluster's processes (its workers take the signal
+    too, but a worker's writer thread can recreate a temporary that the worker's handler removed), then
+    remove the temporaries of every job's outputs, which nothing writes any more."""
+    from ..cli import _signals
+    from .jobs import outputs_of, record_path
+    from .work import _remove_stale_temporaries
+
+    paths = []
+    for job in jobs:
+        with contextlib.suppress(Exception):
+            paths += [*outputs_of(job.args()), record_path(job)]
+
+    def clean_up() -> None:
+        import psutil
+
+        children = psutil.Process().children(recursive=True)
+        for child in children:
+            with contextlib.suppress(psutil.Error):
+                child.terminate()
+        _, alive = psutil.wait_procs(children, timeout=5)
+        for child in alive:
+            with contextlib.suppress(psutil.Error):
+                child.kill()
+        psutil.wait_procs(alive, timeout=2)
+        _remove_stale_temporaries(paths)
+
+    _signals.on_interrupt(clean_up)

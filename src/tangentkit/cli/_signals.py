@@ -56,9 +56,26 @@ def install(command: str) -> bool:
     return True
 
 
+_ON_INTERRUPT: list = []  # callables run after abort_all, before the process ends (tangentkit batch's clean-up)
+
+
+def on_interrupt(callback) -> None:
+    """Run ``callback()`` when a signal ends the process, after this process's own temporaries are gone.
+
+    ``tangentkit batch`` ends its workers there and removes what they were writing: a worker's own signal
+    handler cannot, since a writer thread of that worker may create its temporary's file again after the
+    handler removed it."""
+    _ON_INTERRUPT.append(callback)
+
+
 def _watch(command: str, stderr: int) -> None:
     number = signal.sigwait(_SIGNALS)
     committed = _atomic.abort_all()  # holds the lock from here on: nothing is created or renamed after
+    for callback in _ON_INTERRUPT:
+        try:
+            callback()
+        except Exception:  # noqa: BLE001 - the process ends anyway; one line is all it prints
+            pass
     if committed:
         what = "every output had already been written"
     else:
