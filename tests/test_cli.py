@@ -202,6 +202,16 @@ def test_a_command_process_ends_without_teardown_but_with_its_output_and_exit_co
     assert failed.returncode == 2 and failed.stdout == "" and len(failed.stderr.splitlines()) == 1, failed.stderr
 
 
+def test_a_profiled_command_process_still_ends_normally_so_the_profiler_reports(torus, tmp_path):
+    out = tmp_path / "map.png"
+    run = subprocess.run(
+        [sys.executable, "-m", "cProfile", "-s", "tottime", "-m", "tangentkit", "bake", str(torus / "high.ply"), str(torus / "low.obj"), "-o", str(out), "--size", "16"],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert run.returncode == 0, run.stderr
+    assert "function calls" in run.stdout and "Ordered by: internal time" in run.stdout, run.stdout[-500:]
+
+
 def test_a_libraries_own_message_on_stderr_is_not_a_second_line(tmp_path):
     """libpng writes 'libpng error: ...' straight to file descriptor 2 before OpenImageIO reports the error."""
     tk.write_image(tmp_path / "h.png", np.random.default_rng(0).random((64, 64)).astype(np.float32))

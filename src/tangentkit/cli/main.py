@@ -294,10 +294,12 @@ def entry() -> None:
     that numba, OpenImageIO and the command left alive: 0.2-0.4 s of CPU after a bake, seconds of wall
     clock on a loaded machine), since every output is written, renamed and closed by then. ``gc.freeze``
     would skip the collection alone, but then OpenImageIO's bindings report every object still alive as a
-    leak on stderr. ``batch`` ends normally: its Dask cluster shuts down in atexit handlers."""
+    leak on stderr. ``batch`` ends normally (its Dask cluster shuts down in atexit handlers), and so does a
+    process under a profiler, debugger or coverage tool (``python -m cProfile -m tangentkit ...``), which
+    reports at exit."""
     code = main()
-    if next((word for word in sys.argv[1:] if word in COMMANDS), "") == "batch":
-        raise SystemExit(code)
+    if next((word for word in sys.argv[1:] if word in COMMANDS), "") == "batch" or sys.getprofile() or sys.gettrace():
+        raise SystemExit(code)  # batch, or a profiler, debugger or coverage tool that reports at exit
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
