@@ -5,6 +5,7 @@ import pytest
 
 import tangentkit as tk
 from tangentkit.bake.rays import match_groups
+from cli_run import run_cli as _cli
 
 
 def grid(origin, edge_u, edge_v, uv_origin, uv_size, cells, lift=None):
@@ -139,16 +140,6 @@ def test_groups_that_match_nothing_say_which_names_were_seen():
 
 # ----------------------------------------------------------------------------------------------------
 # the command line: bad input is one line, exit 2, no file of any map; --glb carries the colour map
-
-
-def _cli(capsys, argv):
-    from tangentkit.cli.main import main
-
-    try:
-        code = main(argv)
-    except SystemExit as exit_:
-        code = exit_.code
-    return code, capsys.readouterr()
 
 
 def _write_pair(folder, *, high_names=("A_high",), low_names=("A_low",)):

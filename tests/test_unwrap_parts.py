@@ -10,6 +10,7 @@ from test_groups import grid, joined
 from test_unwrap import box, messages, run_cli
 
 import tangentkit as tk
+from cli_run import run_cli as _cli
 
 
 def write_two_objects(path, names, *, colours=True):
@@ -72,15 +73,6 @@ def test_library_unwrap_keeps_parts_colours_and_colour_space():
     plain = tk.unwrap(tk.Mesh(positions, mesh.faces, name="scene"), resolution=128, padding=2).mesh
     assert plain.parts is None and plain.part_names == () and plain.name == "scene" and plain.colors is None
 
-
-def _cli(capsys, argv):
-    from tangentkit.cli.main import main
-
-    try:
-        code = main(argv)
-    except SystemExit as exit_:
-        code = exit_.code
-    return code, capsys.readouterr()
 
 
 def bump(s, t):

@@ -74,6 +74,20 @@ def box_angles(uv, order, starts):
     return angles
 
 
+@njit(cache=True, inline="always")
+def _rows_in_column(px, py, qx, qy, i):
+    """Rows (j0, j1) that the edge from p to q (px <= qx) touches in column ``i``, each grown by _EPS."""
+    run = qx - px
+    if run > 0.0:
+        a = max(i - _EPS, px)
+        b = min(i + 1.0 + _EPS, qx)
+        ya = py + (a - px) / run * (qy - py)
+        yb = py + (b - px) / run * (qy - py)
+    else:
+        ya, yb = py, qy
+    return int(math.floor(min(ya, yb) - _EPS)), int(math.floor(max(ya, yb) + _EPS))
+
+
 @njit(cache=True)
 def _edge_profile(px, py, qx, qy, base, size, lo_out, hi_out):
     """Narrow the ranges of the columns an edge crosses (x across columns, y along them) to include it."""
@@ -81,17 +95,8 @@ def _edge_profile(px, py, qx, qy, base, size, lo_out, hi_out):
         px, py, qx, qy = qx, qy, px, py
     first = max(int(math.floor(px - _EPS)), 0)
     last = min(int(math.floor(qx + _EPS)), size - 1)
-    run = qx - px
     for i in range(first, last + 1):
-        if run > 0.0:
-            a = max(i - _EPS, px)
-            b = min(i + 1.0 + _EPS, qx)
-            ya = py + (a - px) / run * (qy - py)
-            yb = py + (b - px) / run * (qy - py)
-        else:
-            ya, yb = py, qy
-        j0 = int(math.floor(min(ya, yb) - _EPS))
-        j1 = int(math.floor(max(ya, yb) + _EPS))
+        j0, j1 = _rows_in_column(px, py, qx, qy, i)
         s = base + i
         if j0 < lo_out[s]:
             lo_out[s] = j0
@@ -268,15 +273,7 @@ def _column_range(px, py, qx, qy, i):
         px, py, qx, qy = qx, qy, px, py
     if i < int(math.floor(px - _EPS)) or i > int(math.floor(qx + _EPS)):
         return 1, 0
-    run = qx - px
-    if run > 0.0:
-        a = max(i - _EPS, px)
-        b = min(i + 1.0 + _EPS, qx)
-        ya = py + (a - px) / run * (qy - py)
-        yb = py + (b - px) / run * (qy - py)
-    else:
-        ya, yb = py, qy
-    return int(math.floor(min(ya, yb) - _EPS)), int(math.floor(max(ya, yb) + _EPS))
+    return _rows_in_column(px, py, qx, qy, i)
 
 
 @njit(cache=True)
