@@ -683,3 +683,48 @@ def test_gltf_writes_vertex_colours_as_linear_color_0(tmp_path):
     linear = np.where(srgb <= 0.04045, srgb / 12.92, ((srgb + 0.055) / 1.055) ** 2.4)  # the sRGB curve, by its definition
     np.testing.assert_allclose(back.colors[:, :3], linear, atol=1e-7)
     assert np.allclose(linear[0], [0.0, 0.21404114, 1.0], atol=1e-7)
+
+
+@pytest.mark.parametrize("suffix", [".glb", ".gltf"])
+def test_gltf_writes_one_node_per_part_and_reads_the_parts_back(tmp_path, suffix):
+    """A mesh with parts (an unwrapped `scene_low.obj`, say) keeps them through glTF: one node per part,
+    named after it, with its own vertices; parts in order with their vertices in order read back exactly."""
+    rng = np.random.default_rng(5)
+    positions = np.vstack([rng.random((4, 3)), rng.random((3, 3)) + 2.0])
+    faces = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6]])
+    tangents = np.column_stack([np.tile([1.0, 0.0, 0.0], (7, 1)), [1, 1, -1, 1, -1, -1, 1]])
+    mesh = tk.Mesh(positions, faces, uvs=rng.random((7, 2)), tangents=tangents, parts=[0, 0, 1], part_names=("bolt_low", "nut_low"))
+    tk.save(mesh, tmp_path / f"parts{suffix}")
+    back = tk.load(tmp_path / f"parts{suffix}")
+    assert back.part_names == ("bolt_low", "nut_low") and back.parts.tolist() == [0, 0, 1]
+    assert back.faces.tolist() == faces.tolist()
+    np.testing.assert_allclose(back.positions, positions, atol=1e-6)  # float32 in the file
+    np.testing.assert_allclose(back.uvs, mesh.uvs, atol=1e-6)
+    assert back.tangents[:, 3].tolist() == tangents[:, 3].tolist()
+    # a part with no faces gets no node; a mesh without parts stays one node named after the mesh
+    empty = mesh.replace(parts=[0, 0, 2], part_names=("bolt_low", "unused", "nut_low"))
+    tk.save(empty, tmp_path / f"empty{suffix}")
+    assert tk.load(tmp_path / f"empty{suffix}").part_names == ("bolt_low", "nut_low")
+    tk.save(tk.Mesh(positions, faces, name="scene"), tmp_path / f"one{suffix}")
+    assert tk.load(tmp_path / f"one{suffix}").part_names == ("scene",)
+
+
+def test_tangents_and_the_bakes_glb_mesh_keep_the_parts(tmp_path):
+    """``vertex_tangents`` (tangentkit tangents) and ``corner_mesh`` (bake --glb) re-weld vertices; the
+    faces keep their order, so each keeps its part (and vertex_tangents, whose vertices each come from one
+    input vertex, its colour)."""
+    from tangentkit.bake import corner_mesh
+
+    positions = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [3, 0, 0], [4, 0, 0], [4, 1, 0]], float)
+    faces = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6]])
+    uvs = positions[:, :2] / 4.0
+    colors = np.column_stack([np.linspace(0, 1, 7), np.zeros(7), np.ones(7), np.ones(7)])
+    mesh = tk.Mesh(positions, faces, normals=np.tile([0.0, 0.0, 1.0], (7, 1)), uvs=uvs, colors=colors, parts=[0, 0, 1], part_names=("A_low", "B_low"))
+    with_tangents = tk.vertex_tangents(mesh)
+    assert with_tangents.part_names == ("A_low", "B_low") and with_tangents.parts.tolist() == [0, 0, 1]
+    corners = with_tangents.faces.reshape(-1)
+    np.testing.assert_array_equal(with_tangents.colors[corners], colors[faces.reshape(-1)])
+    glb = corner_mesh(mesh, tk.corner_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.faces))
+    assert glb.part_names == ("A_low", "B_low") and glb.parts.tolist() == [0, 0, 1]
+    tk.save(glb, tmp_path / "low.glb")
+    assert tk.load(tmp_path / "low.glb").part_names == ("A_low", "B_low")

@@ -334,7 +334,8 @@ def weld(mesh: Mesh) -> Mesh:
     -------
     Mesh
         The same triangles on the first vertex of each bit-identical class, in order of first
-        appearance; vertices that no face uses are dropped. ``-0.0`` and ``0.0`` count as equal.
+        appearance, with their parts; vertices that no face uses are dropped. ``-0.0`` and ``0.0`` count
+        as equal. Vertex colours are not compared, and not kept.
     """
     if not isinstance(mesh, Mesh):
         raise MeshError(f"weld needs a tangentkit.Mesh, got {type(mesh).__name__}")
@@ -347,7 +348,7 @@ def weld(mesh: Mesh) -> Mesh:
     kept = np.flatnonzero(keep)
     faces = new_index[representative].reshape(-1, 3)
     pick = {name: (None if getattr(mesh, name) is None else getattr(mesh, name)[kept]) for name in ("normals", "uvs", "tangents")}
-    return Mesh(mesh.positions[kept], faces, name=mesh.name, **pick)
+    return Mesh(mesh.positions[kept], faces, name=mesh.name, parts=mesh.parts, part_names=mesh.part_names, **pick)
 
 
 def vertex_tangents(mesh: Mesh, *, method="mikktspace", surface=None) -> Mesh:
@@ -393,4 +394,8 @@ def vertex_tangents(mesh: Mesh, *, method="mikktspace", surface=None) -> Mesh:
         uvs=mesh.uvs[source],
         tangents=tangents[kept],
         name=mesh.name,
+        colors=None if mesh.colors is None else mesh.colors[source],  # each new vertex is one input vertex's
+        color_space=mesh.color_space,
+        parts=mesh.parts,
+        part_names=mesh.part_names,
     )

@@ -689,5 +689,7 @@ def corner_mesh(low: Mesh, tangents: np.ndarray) -> Mesh:
         uvs=None if low.uvs is None else low.uvs[corners],
         tangents=np.asarray(tangents, dtype=np.float64),
         name=low.name,
+        parts=low.parts,
+        part_names=low.part_names,
     )
     return weld(unwelded)

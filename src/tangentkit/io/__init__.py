@@ -147,7 +147,8 @@ def save(mesh: Mesh, path, *, normal_map=None, base_color=None, occlusion=None) 
     glTF gets POSITION, NORMAL, TEXCOORD_0 (flipped to v down), TANGENT and COLOR_0 (linear: sRGB
     colours are decoded) when the mesh has them, and uint32 indices; OBJ keeps sRGB vertex colours and
     parts (``o`` lines); PLY keeps vertex colours (sRGB: uchar when exact, else double; linear ones encoded
-    to sRGB); parts are not written to glTF or PLY, and no format gets the texture
+    to sRGB); glTF gets one node per part (named after it, each with the vertices its faces use), PLY no
+    parts, and no format gets the texture
     reference. NORMAL and TANGENT's xyz are renormalized in float64 before the float32 cast
     (after dividing by their largest component, so normals of length 1e-200 or 1e200 stay finite).
     Vertices are written as they are: nothing is merged or reordered.

@@ -452,31 +452,52 @@ def write(mesh, path: Path, *, binary: bool, normals=None, textures=()) -> None:
         accessors.append(spec)
         return len(accessors) - 1
 
-    attributes = {"POSITION": add_accessor(float32("positions", mesh.positions), "VEC3", 5126, 34962, bounds=True)}
-    if normals is not None:
-        attributes["NORMAL"] = add_accessor(normals.astype("<f4"), "VEC3", 5126, 34962)
-    if mesh.uvs is not None:
-        uv = np.column_stack([mesh.uvs[:, 0], 1.0 - mesh.uvs[:, 1]])
-        attributes["TEXCOORD_0"] = add_accessor(float32("uvs", uv), "VEC2", 5126, 34962)
-    if mesh.tangents is not None:
-        xyz, _ = unit_rows(mesh.tangents[:, :3])
-        attributes["TANGENT"] = add_accessor(np.column_stack([xyz, mesh.tangents[:, 3]]).astype("<f4"), "VEC4", 5126, 34962)
+    if mesh.n_vertices > 2**32 - 1:
+        raise FileFormatError(f"glTF indices are uint32; the mesh has {mesh.n_vertices} vertices")
+    xyz = None if mesh.tangents is None else unit_rows(mesh.tangents[:, :3])[0]
+    colors = None
     if mesh.colors is not None:  # glTF's COLOR_0 is linear: sRGB colours are decoded (IEC 61966-2-1)
         colors = mesh.colors.copy()
         if mesh.color_space == "sRGB":
             rgb = colors[:, :3]
             colors[:, :3] = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
-        attributes["COLOR_0"] = add_accessor(colors.astype("<f4"), "VEC4", 5126, 34962)
-    if mesh.n_vertices > 2**32 - 1:
-        raise FileFormatError(f"glTF indices are uint32; the mesh has {mesh.n_vertices} vertices")
-    indices = add_accessor(mesh.faces.reshape(-1, 1).astype("<u4"), "SCALAR", 5125, 34963)
-    primitive = {"attributes": attributes, "indices": indices, "mode": 4}
+
+    def primitive_of(used, faces) -> dict:
+        """A primitive of the vertices ``used`` (None: all of them) and ``faces`` (indices into them)."""
+        def rows(values):
+            return values if used is None else values[used]
+
+        attributes = {"POSITION": add_accessor(float32("positions", rows(mesh.positions)), "VEC3", 5126, 34962, bounds=True)}
+        if normals is not None:
+            attributes["NORMAL"] = add_accessor(rows(normals).astype("<f4"), "VEC3", 5126, 34962)
+        if mesh.uvs is not None:
+            uv = rows(mesh.uvs)
+            attributes["TEXCOORD_0"] = add_accessor(float32("uvs", np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])), "VEC2", 5126, 34962)
+        if xyz is not None:
+            attributes["TANGENT"] = add_accessor(np.column_stack([rows(xyz), rows(mesh.tangents[:, 3])]).astype("<f4"), "VEC4", 5126, 34962)
+        if colors is not None:
+            attributes["COLOR_0"] = add_accessor(rows(colors).astype("<f4"), "VEC4", 5126, 34962)
+        indices = add_accessor(faces.reshape(-1, 1).astype("<u4"), "SCALAR", 5125, 34963)
+        return {"attributes": attributes, "indices": indices, "mode": 4}
+
+    # one node per part (named after it, with its own vertices, so the file reads back with its parts), or
+    # one node for a mesh without parts
+    named = []
+    if mesh.parts is None:
+        named.append((mesh.name or "mesh", primitive_of(None, mesh.faces)))
+    else:
+        for index, name in enumerate(mesh.part_names):
+            faces = mesh.faces[mesh.parts == index]
+            if len(faces):
+                used = np.unique(faces)
+                named.append((name, primitive_of(used, np.searchsorted(used, faces))))
+    primitives = [primitive for _, primitive in named]
     document: dict = {
         "asset": {"version": "2.0", "generator": "tangentkit"},
         "scene": 0,
-        "scenes": [{"nodes": [0]}],
-        "nodes": [{"mesh": 0, "name": mesh.name or "mesh"}],
-        "meshes": [{"primitives": [primitive], "name": mesh.name or "mesh"}],
+        "scenes": [{"nodes": list(range(len(named)))}],
+        "nodes": [{"mesh": i, "name": name} for i, (name, _) in enumerate(named)],
+        "meshes": [{"primitives": [primitive], "name": name} for name, primitive in named],
     }
     textures = list(textures)
     if textures:
@@ -491,7 +512,8 @@ def write(mesh, path: Path, *, binary: bool, normals=None, textures=()) -> None:
             else:
                 material["pbrMetallicRoughness"]["baseColorTexture"] = {"index": i}
         document["materials"] = [material]
-        primitive["material"] = 0
+        for primitive in primitives:
+            primitive["material"] = 0
     payload = b"".join(chunks)
     payload += b"\0" * ((-len(payload)) % 4)
     document["buffers"] = [{"byteLength": len(payload)}]
