@@ -79,6 +79,16 @@ def test_caster_pickles_without_its_scene_and_rebuilds_it_at_the_first_ray(scene
     np.testing.assert_array_equal(got.distances, expected.distances)
 
 
+def _assert_same_bake(tiled, whole):
+    """Texel for texel: every map, the masks, the distances, and the ray count and scales."""
+    for name in whole.maps:
+        assert np.array_equal(tiled.maps[name], whole.maps[name]), name
+    for field in ("mask", "miss_mask", "padded"):
+        assert np.array_equal(getattr(tiled, field), getattr(whole, field)), field
+    assert np.array_equal(tiled.distances, whole.distances, equal_nan=True)
+    assert tiled.scales == whole.scales and tiled.rays == whole.rays
+
+
 @pytest.mark.parametrize("tiles", [2, (3, 5), 7])
 def test_tiled_bake_equals_untiled_texel_for_texel(scene, tiles):
     options = dict(maps=("normal", "height", "ao"), size=(90, 96), rays=4, padding=12)
@@ -86,12 +96,7 @@ def test_tiled_bake_equals_untiled_texel_for_texel(scene, tiles):
     tiled = tk.bake(scene.high, scene.low, tiles=tiles, **options)
     # the charts cross tile borders and the padding grows across them: both must match exactly
     assert whole.padded.sum() > whole.mask.sum() > 0
-    for name in whole.maps:
-        assert np.array_equal(tiled.maps[name], whole.maps[name]), name
-    for field in ("mask", "miss_mask", "padded"):
-        assert np.array_equal(getattr(tiled, field), getattr(whole, field)), field
-    assert np.array_equal(tiled.distances, whole.distances, equal_nan=True)
-    assert tiled.scales == whole.scales and tiled.rays == whole.rays
+    _assert_same_bake(tiled, whole)
 
 
 def test_tiles_on_dask_workers_equal_the_untiled_bake(scene, client):
@@ -171,12 +176,7 @@ def test_tiles_cut_through_charts_their_borders_and_their_padding_exactly(paddin
     # the sub-texel chart: texels of four tiles around rows 18, columns 17, baked and padded from it
     assert whole.mask[17:19, 16:18].any() and whole.padded[19 - padding:17 + padding, 18 - padding:16 + padding].all()
     assert (whole.padded.sum() > whole.mask.sum() or padding == 0) and whole.mask.sum() > 0 and whole.misses == 0
-    for name in whole.maps:
-        assert np.array_equal(tiled.maps[name], whole.maps[name]), name
-    for field in ("mask", "miss_mask", "padded"):
-        assert np.array_equal(getattr(tiled, field), getattr(whole, field)), field
-    assert np.array_equal(tiled.distances, whole.distances, equal_nan=True)
-    assert tiled.rays == whole.rays and tiled.scales == whole.scales
+    _assert_same_bake(tiled, whole)
 
 
 @pytest.mark.parametrize("tiles", [0, 65, (2, 0), "4", (1, 2, 3), True])
