@@ -174,8 +174,6 @@ def _import_numba_without_yaml() -> None:
     numba's config module imports ``yaml`` (0.025-0.035 s here) only to read that file, which it looks for
     in the working directory alone; without the file numba never uses yaml, so while numba is imported
     ``yaml`` reads as absent, and it stays importable afterwards. With the file, numba reads it as always."""
-    import os
-
     if os.path.exists(".numba_config.yaml") or "yaml" in sys.modules:
         return
     sys.modules["yaml"] = None
@@ -288,6 +286,11 @@ def _native_messages_as_lines(command: str, outcome: list):
                     sys.stderr.write(f"tangentkit {command}: warning: {line}\n")
 
 
+def _command_in(argv) -> str:
+    """The subcommand named in ``argv`` (its first word that is one), or ``""``."""
+    return next((word for word in argv if word in COMMANDS), "")
+
+
 def entry() -> None:
     """The installed ``tangentkit`` command and ``python -m tangentkit``: :func:`main`, then the end of the
     process without the interpreter's teardown (module clean-up and its final garbage collection over all
@@ -298,7 +301,7 @@ def entry() -> None:
     process under a profiler, debugger or coverage tool (``python -m cProfile -m tangentkit ...``), which
     reports at exit."""
     code = main()
-    if next((word for word in sys.argv[1:] if word in COMMANDS), "") == "batch" or sys.getprofile() or sys.gettrace():
+    if _command_in(sys.argv[1:]) == "batch" or sys.getprofile() or sys.gettrace():
         raise SystemExit(code)  # batch, or a profiler, debugger or coverage tool that reports at exit
     for stream in (sys.stdout, sys.stderr):
         try:
@@ -320,7 +323,7 @@ def main(argv=None, *, standalone: bool | None = None) -> int:
     if standalone is None:
         standalone = argv is None
     signals = standalone
-    command = next((word for word in (sys.argv[1:] if argv is None else argv) if word in COMMANDS), "")
+    command = _command_in(sys.argv[1:] if argv is None else argv)
     if signals:  # first of all, before any thread exists: every later thread inherits the blocked signals
         from . import _signals
 
