@@ -62,6 +62,7 @@ def output_paths(output: Path, maps: tuple[str, ...]) -> dict:
 
 
 def register(subparsers) -> None:
+    from .._axes import AXES
     from ..bake import DEFAULT_PADDING, MAPS
 
     parser = subparsers.add_parser(
@@ -128,7 +129,7 @@ def register(subparsers) -> None:
         "and no pair at all is an error; off: everything against everything (default: auto)",
     )
     parser.add_argument(
-        "--high-axes", choices=("as-is", "y-up-to-z-up", "z-up-to-y-up"), default="as-is",
+        "--high-axes", choices=tuple(AXES), default="as-is",
         help="turn HIGH 90 degrees about x before baking, for files exported with different up axes (Blender's OBJ "
         "and glTF are y-up, its PLY z-up); the maps and --glb keep LOW's axes; a bake that misses 2%% or more of "
         "its texels and lines up after a turn says which (default: as-is)",

@@ -12,6 +12,8 @@ from ._types import count, distance, input_file, number
 
 
 def register(subparsers) -> None:
+    from .._axes import AXES
+
     parser = subparsers.add_parser(
         "check",
         help="check a tangent-space normal map against the high mesh it was baked from (exit 0 pass, 1 fail)",
@@ -40,7 +42,7 @@ def register(subparsers) -> None:
     parser.add_argument("--front", type=distance, default=None, help="texel rays start this far above LOW, mesh units >= 0 (default: measured from how far HIGH lies outside LOW)")
     parser.add_argument("--rear", type=distance, default=None, help="texel rays reach this far below LOW, mesh units >= 0 (default: measured from how far HIGH lies inside LOW)")
     parser.add_argument(
-        "--high-axes", choices=("as-is", "y-up-to-z-up", "z-up-to-y-up"), default="as-is",
+        "--high-axes", choices=tuple(AXES), default="as-is",
         help="turn HIGH 90 degrees about x first, as tangentkit bake --high-axes does",
     )
     add_tangent_option(parser)
