@@ -23,6 +23,7 @@ process by default; a caster sent to a Dask worker casts with that worker's thre
 from __future__ import annotations
 
 import ctypes
+import functools
 import gc
 import threading
 from dataclasses import dataclass
@@ -247,8 +248,10 @@ class RayCaster:
 _TRIANGLE, _INDEX, _VERTEX, _UINT3, _FLOAT3, _ROBUST = 0, 0, 1, 0x5003, 0x9003, 1 << 2
 
 
+@functools.cache
 def _embree_library():
-    """The Embree library embreex's extension modules are linked with (already loaded), or None."""
+    """The Embree library embreex's extension modules are linked with (already loaded), or None; found and
+    declared once per process (a bake with groups builds a scene per group)."""
     import glob
     import os
 
