@@ -120,11 +120,6 @@ def _clean_up_on_interrupt(jobs) -> None:
     from .jobs import outputs_of, record_path
     from .work import _remove_stale_temporaries
 
-    paths = []
-    for job in jobs:
-        with contextlib.suppress(Exception):
-            paths += [*outputs_of(job.args()), record_path(job)]
-
     def clean_up() -> None:
         import psutil
 
@@ -137,6 +132,10 @@ def _clean_up_on_interrupt(jobs) -> None:
             with contextlib.suppress(psutil.Error):
                 child.kill()
         psutil.wait_procs(alive, timeout=2)
+        paths = []
+        for job in jobs:  # found only now: a run that is not interrupted never needs them
+            with contextlib.suppress(Exception):
+                paths += [*outputs_of(job.args()), record_path(job)]
         _remove_stale_temporaries(paths)
 
     _signals.on_interrupt(clean_up)
