@@ -223,20 +223,18 @@ def run(args) -> int:
             executor=getattr(args, "executor", None),
         )
     result = baked.result if adaptive else baked
-    axes = [w for w in caught if issubclass(w.category, AxesWarning)]
+    fix = next((w.message.fix for w in caught if issubclass(w.category, AxesWarning)), None)  # --auto: once a pass
+    turned = f"only when turned {fix} (exported with different up axes?): try --high-axes {fix}"
     if result.miss_ratio > 0.5:
         raise OptionError(
             f"{100 * result.miss_ratio:.1f}% of the {result.texels} texels missed {args.high.name}: "
-            + (f"it lines up with {args.low.name} only when turned {axes[0].message.fix} (different up axes?): "
-               f"try --high-axes {axes[0].message.fix}; nothing written" if axes else
-               f"do the meshes overlap in space? (front {result.front:.4g}, rear {result.rear:.4g}; try larger --front/--rear); nothing written")
+            + (f"it lines up with {args.low.name} {turned}" if fix else
+               f"do the meshes overlap in space? (front {result.front:.4g}, rear {result.rear:.4g}; try larger --front/--rear)")
+            + "; nothing written"
         )
     texts = [str(w.message) for w in caught if not (issubclass(w.category, BakeWarning) and "missed" in str(w.message))]
-    texts += [
-        f"{100 * result.miss_ratio:.1f}% of the texels missed {args.high.name}, which lines up with {args.low.name} only when "
-        f"turned {w.message.fix} (exported with different up axes?): try --high-axes {w.message.fix}"
-        for w in axes
-    ]
+    if fix:  # the library's words name high_axes=; here, the option
+        texts.append(f"{100 * result.miss_ratio:.1f}% of the texels missed {args.high.name}, which lines up with {args.low.name} {turned}")
     for text in dict.fromkeys(texts):
         sys.stderr.write(f"tangentkit bake: warning: {text}\n")  # once each: --auto's two passes raise the same ones
 
