@@ -272,9 +272,11 @@ def _base_color(result):
     """The colour map as glTF's baseColorTexture wants it: sRGB-encoded (a linear source is encoded here)."""
     import numpy as np
 
+    from .. import _srgb
+
     image = np.clip(result.maps["color"].astype(np.float64), 0.0, 1.0)
-    if result.color_spaces.get("color") == "linear":  # the sRGB transfer function (IEC 61966-2-1)
-        image = np.where(image <= 0.0031308, 12.92 * image, 1.055 * image ** (1 / 2.4) - 0.055)
+    if result.color_spaces.get("color") == "linear":
+        image = _srgb.encode(image)
     return image.astype(np.float32)
 
 

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _srgb
 from .._errors import FileFormatError
 
 _COMPONENT = {5120: "i1", 5121: "u1", 5122: "<i2", 5123: "<u2", 5125: "<u4", 5126: "<f4"}
@@ -459,8 +460,7 @@ def write(mesh, path: Path, *, binary: bool, normals=None, textures=()) -> None:
     if mesh.colors is not None:  # glTF's COLOR_0 is linear: sRGB colours are decoded (IEC 61966-2-1)
         colors = mesh.colors.copy()
         if mesh.color_space == "sRGB":
-            rgb = colors[:, :3]
-            colors[:, :3] = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+            colors[:, :3] = _srgb.decode(colors[:, :3])
 
     def primitive_of(used, faces) -> dict:
         """A primitive of the vertices ``used`` (None: all of them) and ``faces`` (indices into them)."""

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import _srgb
 from .._errors import FileFormatError
 from ._polygons import triangulate
 
@@ -295,9 +296,8 @@ def write(path, mesh) -> None:
     kinds = ["<f8"] * len(fields)
     if mesh.colors is not None:
         colors = mesh.colors.copy()
-        if mesh.color_space == "linear":  # IEC 61966-2-1, the inverse of the glTF writer's decode
-            rgb = colors[:, :3]
-            colors[:, :3] = np.where(rgb <= 0.0031308, rgb * 12.92, 1.055 * np.power(rgb, 1 / 2.4) - 0.055).clip(0.0, 1.0)
+        if mesh.color_space == "linear":
+            colors[:, :3] = _srgb.encode(colors[:, :3]).clip(0.0, 1.0)
         levels = colors * 255.0
         exact = bool(np.array_equal(levels, np.round(levels)))
         fields += [(name, levels[:, i] if exact else colors[:, i]) for i, name in enumerate(("red", "green", "blue", "alpha"))]
