@@ -60,6 +60,13 @@ def _chunks(texels: np.ndarray, size: int) -> list[tuple[int, int]]:
     return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
+def _items(texels: np.ndarray, extras: int) -> list:
+    """A layout's work items: (extension, begin, end) chunks of its raster entries (sorted ``texels``), then
+    of its ``extras`` extension entries."""
+    items = [(False, a, b) for a, b in _chunks(texels, CHUNK)]
+    return items + [(True, a, min(a + CHUNK, extras)) for a in range(0, extras, CHUNK)]
+
+
 def layout(uvs: np.ndarray, faces: np.ndarray, height: int, width: int, *, samples: int, padding: int) -> Layout:
     """Step 1: rasterize the UV layout and add the chart extension entries (none when ``padding`` is 0)."""
     from ..raster import rasterize_uv
@@ -68,11 +75,10 @@ def layout(uvs: np.ndarray, faces: np.ndarray, height: int, width: int, *, sampl
     replaced, replacement, extra_texels, extra_triangles, extra_barycentrics = extend(raster, uvs, faces, min(EXTEND_RINGS, padding))
     texels = np.ascontiguousarray(raster.texels, dtype=np.int64)
     barycentrics = np.ascontiguousarray(raster.barycentrics, dtype=np.float64)
-    items = [(False, a, b) for a, b in _chunks(texels, CHUNK)]
-    items += [(True, a, min(a + CHUNK, extra_texels.size)) for a in range(0, extra_texels.size, CHUNK)]
     return Layout(
         height, width, texels, np.ascontiguousarray(raster.triangles, dtype=np.int64), barycentrics, replaced, replacement,
-        extra_texels, extra_triangles, extra_barycentrics, np.asarray(raster.counts) > 0, int(raster.overlaps), items,
+        extra_texels, extra_triangles, extra_barycentrics, np.asarray(raster.counts) > 0, int(raster.overlaps),
+        _items(texels, extra_texels.size),
     )
 
 
@@ -414,11 +420,10 @@ def tile_layouts(bounds, work: TileWork, samples=None):
             pick = pick[ok]
             extra_texels, extra_triangles = (er[pick] - wr0) * ww + ec[pick] - wc0, et[pick]
             extra_barycentrics = np.ascontiguousarray(extended[ok])
-        items = [(False, a, b) for a, b in _chunks(flat, CHUNK)]
-        items += [(True, a, min(a + CHUNK, extra_texels.size)) for a in range(0, extra_texels.size, CHUNK)]
         return Layout(
             wr1 - wr0, ww, flat, own_triangles, np.ascontiguousarray(raster.barycentrics[keep], dtype=np.float64),
-            border[good], weights[good], extra_texels, extra_triangles, extra_barycentrics, covered, 0, items,
+            border[good], weights[good], extra_texels, extra_triangles, extra_barycentrics, covered, 0,
+            _items(flat, extra_texels.size),
         )
 
     def inside(box):
