@@ -135,7 +135,7 @@ class MapImages:
     over a share of the maps, with several threads). Each image is a C-contiguous view of ``flat``
     (:meth:`image`; the bake's result holds these views); a pickled copy carries ``flat`` once."""
 
-    def __init__(self, maps: list, n_texels: int) -> None:
+    def __init__(self, maps: list, n_texels: int, *, threads: int = 1) -> None:
         self.names = [m.name for m in maps]
         channels = [m.channels for m in maps] + [1]  # the distances last
         first = np.concatenate([[0], np.cumsum(channels)])
@@ -148,9 +148,29 @@ class MapImages:
         # costs several times this fill (np.zeros leaves them untouched: 0.6-0.7 s against 0.35 s for the
         # scatter of 12 rows at 2048, the fill 0.05 s)
         self.flat = np.empty(self.rows * n_texels, dtype=np.float32)
-        for m in maps:
-            self.image(m.name)[:] = m.background
-        self.distances[:] = np.nan
+        self._backgrounds = [tuple(float(v) for v in m.background) for m in maps] + [(np.nan,)]
+        size = self.flat.size
+        cuts = [size * i // max(1, threads) for i in range(max(1, threads) + 1)]
+        if threads > 1 and size >= 1 << 20:
+            from .._executor import Threads
+
+            list(Threads(threads).map(lambda i: self._fill(cuts[i], cuts[i + 1]), range(threads)))
+        else:
+            self._fill(0, size)
+
+    def _fill(self, lo: int, hi: int) -> None:
+        """Every map's background (and NaN distances) written into ``flat[lo:hi]``: a contiguous fill per
+        image, then a strided one per channel that differs from its first (a broadcast of the (c,) background
+        over the (h * w, c) view costs four times that: 0.16 s against 0.04 s for 12 rows at 2048)."""
+        for (_, channels, offset, _), background in zip(self.spans.tolist(), self._backgrounds):
+            a, b = max(lo, offset), min(hi, offset + channels * self.n_texels)
+            if a >= b:
+                continue
+            part = self.flat[a:b]
+            part.fill(background[0])
+            for c in range(1, channels):
+                if background[c] != background[0]:
+                    part[(c - (a - offset)) % channels :: channels] = background[c]
 
     def image(self, name: str) -> np.ndarray:
         """The (h * w, c) view of map ``name``."""
@@ -215,7 +235,7 @@ def run(lay: Layout, source, maps: list, *, threads: int, progress: bool, label:
     from .._executor import Threads
     from .._progress import progress as progress_bar
 
-    store = MapImages(maps, lay.height * lay.width)
+    store = MapImages(maps, lay.height * lay.width, threads=threads)
     hits_per_texel = np.zeros(lay.height * lay.width, dtype=np.int32)
     stats = []  # (fallbacks, singular, cast seconds, map seconds) per item; list.append is atomic
 
