@@ -194,6 +194,25 @@ def scatter(texels, values, hit, extension, spans, images, hits):
         i = j
 
 
+@njit(cache=True, inline="always")
+def _raster_order(texels, begin, end, w, h, scratch, counts):
+    """Sort the distinct flat texels ``texels[begin:end]`` of a (h, w) grid in place (raster order), in O(n + h + w):
+    by column, then stably by row (two counting passes; numba's np.sort took four times as long on the rings of
+    a 2048 map)."""
+    for key in range(2):
+        size = w if key == 0 else h
+        source, target = (texels, scratch) if key == 0 else (scratch, texels)
+        counts[: size + 1] = 0
+        for f in range(begin, end):
+            counts[(source[f] % w if key == 0 else source[f] // w) + 1] += 1
+        for c in range(size):
+            counts[c + 1] += counts[c]
+        for f in range(begin, end):
+            c = source[f] % w if key == 0 else source[f] // w
+            target[begin + counts[c]] = source[f]
+            counts[c] += 1
+
+
 @njit(cache=True, nogil=True)
 def ring_levels(filled, rings):
     """The rings of a dilation (see :func:`tangentkit.bake.dilate`) of the texels under ``filled`` (h, w),
@@ -205,6 +224,8 @@ def ring_levels(filled, rings):
     order = np.empty(h * w, np.int32)
     bounds = np.zeros(rings + 1, np.int64)
     frontier = np.empty(h * w, np.int32)
+    scratch = np.empty(h * w, np.int32)
+    counts = np.empty(max(h, w) + 1, np.int64)
     count = 0
     for i in range(h):
         for j in range(w):
@@ -239,18 +260,38 @@ def ring_levels(filled, rings):
             for q in range(r + 1, rings + 1):
                 bounds[q] = total
             break
-        order[start:total] = np.sort(order[start:total])  # raster order within a ring: neighbours near in memory
+        _raster_order(order, start, total, w, h, scratch, counts)  # within a ring: neighbours near in memory
         frontier[: total - start] = order[start:total]
         count = total - start
     return level, order[:total].copy(), bounds
 
 
 @njit(cache=True, nogil=True)
-def dilate_levels(images, spans, level, order, bounds):
-    """Fill the texels of ``order`` in every image, ring by ring, each with the weighted mean of its
-    neighbours of a lower ring (orthogonal weight 1, diagonal 1/2); see :func:`ring_levels`. ``images``: one
-    flat float32 array holding (h * w, c) images, ``spans`` (M, 2) int64 the offset and channels c of each."""
+def dilate_ring(images, spans, level, order, begin, end, r, units):
+    """Fill the texels ``order[begin:end]``, all of ring ``r`` (see :func:`ring_levels`), in every image, each
+    with the weighted mean of its neighbours of a lower ring (orthogonal weight 1, diagonal 1/2); a ring's
+    texels read only lower rings, so the texels of one ring may be split between calls on several threads.
+    ``images``: one flat float32 array holding (h * w, c) images, ``spans`` (M, 2) int64 the offset and
+    channels c of each.
+
+    With ``r == 0``, instead: the texels ``order[begin:end]`` of every unit map (``units``, offsets of
+    3-channel images holding ``(v + 1) / 2``) made unit again (a mean of unit vectors is shorter), in
+    float64: ``v = 2 x - 1``, ``(v / |v| + 1) / 2`` (a zero vector kept as it is)."""
     h, w = level.shape
+    if r == 0:
+        for u in range(units.shape[0]):
+            base = units[u]
+            for f in range(begin, end):
+                o = base + np.int64(order[f]) * 3
+                x = 2.0 * np.float64(images[o]) - 1.0
+                y = 2.0 * np.float64(images[o + 1]) - 1.0
+                z = 2.0 * np.float64(images[o + 2]) - 1.0
+                length = np.sqrt(x * x + y * y + z * z)
+                if length > 0:
+                    images[o] = (x / length + 1.0) / 2.0
+                    images[o + 1] = (y / length + 1.0) / 2.0
+                    images[o + 2] = (z / length + 1.0) / 2.0
+        return
     rows = 0
     for m in range(spans.shape[0]):
         rows += spans[m, 1]
@@ -261,25 +302,24 @@ def dilate_levels(images, spans, level, order, bounds):
             offset[q], stride[q] = spans[m, 0] + c, spans[m, 1]
             q += 1
     near, share = np.empty(8, np.int64), np.empty(8)
-    for r in range(1, bounds.shape[0]):
-        for f in range(bounds[r - 1] if r > 1 else 0, bounds[r]):
-            p = np.int64(order[f])
-            i, j = p // w, p % w
-            count = 0
-            weight = 0.0
-            for di in range(-1, 2):
-                for dj in range(-1, 2):
-                    a, b = i + di, j + dj
-                    if 0 <= a < h and 0 <= b < w and 0 <= level[a, b] < r:
-                        s = 1.0 if (di == 0 or dj == 0) else 0.5
-                        near[count], share[count] = a * w + b, s
-                        count += 1
-                        weight += s
-            for q in range(rows):
-                total = 0.0
-                for u in range(count):
-                    total += share[u] * images[offset[q] + near[u] * stride[q]]
-                images[offset[q] + p * stride[q]] = total / weight
+    for f in range(begin, end):
+        p = np.int64(order[f])
+        i, j = p // w, p % w
+        count = 0
+        weight = 0.0
+        for di in range(-1, 2):
+            for dj in range(-1, 2):
+                a, b = i + di, j + dj
+                if 0 <= a < h and 0 <= b < w and 0 <= level[a, b] < r:
+                    s = 1.0 if (di == 0 or dj == 0) else 0.5
+                    near[count], share[count] = a * w + b, s
+                    count += 1
+                    weight += s
+        for q in range(rows):
+            total = 0.0
+            for u in range(count):
+                total += share[u] * images[offset[q] + near[u] * stride[q]]
+            images[offset[q] + p * stride[q]] = total / weight
 
 
 @njit(cache=True, nogil=True)

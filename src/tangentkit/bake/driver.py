@@ -131,8 +131,8 @@ def _cast_item(item, lay: Layout, source):
 class MapImages:
     """Every map's flat (h * w, c) float32 image, and the distances, held one after the other in one flat
     array, so that one pass of :func:`tangentkit.bake._kernels.scatter` writes a chunk's texels into every
-    map and one pass of :func:`tangentkit.bake._kernels.dilate_levels` pads every map (one per thread, each
-    over a share of the maps, with several threads). Each image is a C-contiguous view of ``flat``
+    map and one pass of :func:`tangentkit.bake._kernels.dilate_ring` over each ring pads every map (its texels
+    split between the bake's threads). Each image is a C-contiguous view of ``flat``
     (:meth:`image`; the bake's result holds these views); a pickled copy carries ``flat`` once."""
 
     def __init__(self, maps: list, n_texels: int, *, threads: int = 1) -> None:
@@ -267,20 +267,12 @@ class Finished:
     distances: np.ndarray
 
 
-def _pad(rings: Rings, store: MapImages, threads: int) -> None:
-    """Dilate every map of ``store`` along ``rings``: one pass over the rings for all of them, or with several
-    maps and threads, one pass per thread over a share of the maps (channels are independent; the shares
-    balanced by channels)."""
-    from .._executor import Threads
-
+def _pad(rings: Rings, store: MapImages, maps: list, threads: int) -> None:
+    """Dilate every map of ``store`` along ``rings`` (one pass over each ring for all of them, its texels split
+    between ``threads``), then make the grown texels of the unit maps unit again."""
     spans = store.spans[: len(store.names)][:, [2, 1]]  # every map's offset and channels, not the distances
-    shares = [[] for _ in range(max(1, min(threads, spans.shape[0])))]
-    load = [0] * len(shares)
-    for i in sorted(range(spans.shape[0]), key=lambda i: -spans[i, 1]):
-        least = load.index(min(load))
-        shares[least].append(i)
-        load[least] += int(spans[i, 1])
-    list(Threads(len(shares)).map(lambda share: rings.apply_flat(store.flat, spans[sorted(share)]), shares))
+    units = [int(spans[i, 0]) for i, m in enumerate(maps) if m.unit]
+    rings.apply_flat(store.flat, np.ascontiguousarray(spans), units=units, threads=threads)
 
 
 def finish(lay: Layout, acc: Accumulated, maps: list, *, padding: int) -> Finished:
@@ -293,17 +285,9 @@ def finish(lay: Layout, acc: Accumulated, maps: list, *, padding: int) -> Finish
     # (the rings found once, every map grown along them at once)
     rings = Rings.of(baked, padding - min(EXTEND_RINGS, padding))
     padded = rings.filled
-    grown = padded & ~baked
-    _pad(rings, acc.store, acc.threads)
+    _pad(rings, acc.store, maps, acc.threads)  # means of unit vectors are shorter than 1: their padding made unit again
     store = acc.store
-    images = {}
-    for m in maps:
-        image = store.image(m.name).reshape(h, w, m.channels)
-        if m.unit and grown.any():  # means of unit vectors are shorter than 1: make the padding unit again
-            vectors = 2.0 * image[grown].astype(np.float64) - 1.0
-            length = np.linalg.norm(vectors, axis=1, keepdims=True)
-            image[grown] = (vectors / np.where(length > 0, length, 1.0) + 1.0) / 2.0
-        images[m.name] = image
+    images = {m.name: store.image(m.name).reshape(h, w, m.channels) for m in maps}
     distances = np.where(covered & (acc.hits > 0), acc.distances, np.nan).astype(np.float32)
     return Finished(images, covered.reshape(h, w), missed.reshape(h, w), padded, distances.reshape(h, w))
 

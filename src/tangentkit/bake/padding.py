@@ -89,13 +89,41 @@ class Rings:
             raise ValueError("Rings.apply needs a C-contiguous image")
         self.apply_flat(image.reshape(-1), np.array([[0, image.shape[2]]], dtype=np.int64))
 
-    def apply_flat(self, images: np.ndarray, spans: np.ndarray) -> None:
-        """Dilate, in place and in one pass, the (h * w, c) float32 images held in the flat array ``images``,
-        ``spans`` (M, 2) int64 the offset and channels of each."""
-        if self._level is not None and spans.shape[0]:
-            from ._kernels import dilate_levels
+    def apply_flat(self, images: np.ndarray, spans: np.ndarray, *, units=(), threads: int = 1) -> None:
+        """Dilate, in place, the (h * w, c) float32 images held in the flat array ``images``, ``spans`` (M, 2)
+        int64 the offset and channels of each, ring by ring, every image in one pass over a ring; then make
+        the grown texels of the unit maps (``units``: offsets of 3-channel ``(v + 1) / 2`` images) unit again.
+        With ``threads``, each ring's texels are split between them (a ring reads only the rings before it)."""
+        if self._level is None:
+            return
+        from ._kernels import dilate_ring
 
-            dilate_levels(images, spans, self._level, self._order, self._bounds)
+        units = np.asarray(units, dtype=np.int64).reshape(-1)
+        bounds = self._bounds.tolist()
+        steps = [(r, bounds[r - 1], bounds[r]) for r in range(1, len(bounds)) if bounds[r] > bounds[r - 1] and spans.shape[0]]
+        if units.size and bounds[-1]:
+            steps.append((0, 0, bounds[-1]))  # r = 0: the unit maps made unit again, after every ring
+        pieces = max(1, min(int(threads), bounds[-1] // _TEXELS_PER_THREAD))
+
+        def step(r, begin, end):
+            dilate_ring(images, spans, self._level, self._order, begin, end, r, units)
+
+        if pieces == 1:
+            for r, begin, end in steps:
+                step(r, begin, end)
+            return
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(pieces - 1) as pool:  # the caller takes the first piece of every step
+            for r, begin, end in steps:
+                cuts = [begin + (end - begin) * i // pieces for i in range(pieces + 1)]
+                others = [pool.submit(step, r, cuts[i], cuts[i + 1]) for i in range(1, pieces)]
+                step(r, cuts[0], cuts[1])
+                for other in others:
+                    other.result()
+
+
+_TEXELS_PER_THREAD = 16384  # padding texels below which one thread pads them all (a ring's hand-over costs more)
 
 
 def _unclamped_barycentrics(uvs, faces, triangles, texels, height, width):
