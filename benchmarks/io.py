@@ -194,10 +194,11 @@ def main() -> None:
     cases = [
         (".png", "-", "-", 16, "16-bit, OpenImageIO default (zlib 6, adaptive filter)"),
         (".png", "png:compressionLevel", "1", 16, "16-bit, zlib 1, adaptive filter"),
-        (".png", "png:compressionLevel,png:filter", "1,16", 16, "16-bit, zlib 1, sub filter (tangentkit)"),
+        (".png", "png:compressionLevel,png:filter", "1,16", 16, "16-bit, zlib 1, sub filter"),
+        (".png", "png:compressionLevel,png:filter", "1,32", 16, "16-bit, zlib 1, up filter (tangentkit)"),
         (".png", "png:compressionLevel,png:filter", "0,8", 16, "16-bit, uncompressed"),
         (".png", "-", "-", 8, "8-bit, OpenImageIO default"),
-        (".png", "png:compressionLevel,png:filter", "1,16", 8, "8-bit, zlib 1, sub filter (tangentkit)"),
+        (".png", "png:compressionLevel,png:filter", "1,32", 8, "8-bit, zlib 1, up filter (tangentkit)"),
         (".tif", "compression", "zip", 16, "16-bit, zip (tangentkit)"),
         (".exr", "compression", "zip", 32, "float, zip"),
         (".exr", "compression", "zip:1", 32, "float, zip level 1 (tangentkit)"),

@@ -14,13 +14,16 @@ IMAGE_FORMATS = (".png", ".tif", ".tiff", ".exr", ".tga", ".jpg", ".jpeg")
 _EIGHT_BIT_ONLY = (".tga", ".jpg", ".jpeg")
 
 # Write settings (benchmarks/io.py measures them, benchmarks/results/io.txt). PNG: zlib level 1 and
-# the fixed "sub" row filter instead of OpenImageIO's default (level 6 and libpng's adaptive filter
+# the fixed "up" row filter instead of OpenImageIO's default (level 6 and libpng's adaptive filter
 # choice, which tries every filter on every row): about 3x faster for a 2048 x 2048 16-bit map, files
-# about 15% larger. EXR: zip at zlib level 1, lossless, files within 1% of the default's, a little
+# about 15% larger. Of the fixed filters, "up" (each row less the row above) gave the smallest files and
+# the fastest 16-bit writes on the baked maps of benchmarks/cli.py's three scenes (2026-12-17: 0.50 s
+# against "sub"'s 0.53 s for Suzanne's 2048 map, 0.35 against 0.43 for the sphere's; "none" and "paeth"
+# no faster and larger). EXR: zip at zlib level 1, lossless, files within 1% of the default's, a little
 # faster; the much faster EXR settings cost much more disk ("rle" about 45%, "none" about 70%).
 # TIFF keeps zip. JPEG quality 95 (JPEG is lossy).
 PNG_COMPRESSION_LEVEL = 1
-PNG_FILTER_SUB = 0x10  # libpng's PNG_FILTER_SUB
+PNG_FILTER_UP = 0x20  # libpng's PNG_FILTER_UP
 EXR_COMPRESSION = "zip:1"
 JPEG_QUALITY = 95
 
@@ -191,7 +194,7 @@ def _settings(spec, suffix: str, color_space: str = "linear") -> None:
         spec.attribute("compression", EXR_COMPRESSION)
     elif suffix == ".png":
         spec.attribute("png:compressionLevel", PNG_COMPRESSION_LEVEL)
-        spec.attribute("png:filter", PNG_FILTER_SUB)
+        spec.attribute("png:filter", PNG_FILTER_UP)
     elif suffix in (".tif", ".tiff"):
         spec.attribute("compression", "zip")
     elif suffix in (".jpg", ".jpeg"):
