@@ -107,14 +107,15 @@ def _die_with_parent() -> None:
 
 def worker_setup(worker) -> None:
     """What each worker process does once (:mod:`tangentkit.batch._plugin`): the signal handling of the module
-    notes, and the command line's skip of numba's BLAS probe and of its registry refresh on cache loads (the
-    worker runs only tangentkit's kernels)."""
+    notes, and the command line's skip of numba's BLAS probe, of its registry refresh on cache loads and of its
+    event callbacks around LLVM calls (the worker runs only tangentkit's kernels)."""
     import threading
 
-    from ..cli.main import _cache_loads_without_refresh, _numba_without_blas
+    from ..cli.main import _cache_loads_without_refresh, _llvm_calls_without_events, _numba_without_blas
 
     _numba_without_blas()
     _cache_loads_without_refresh()  # as a command process: cached kernels load without numba's registry refresh
+    _llvm_calls_without_events()
     if threading.current_thread() is threading.main_thread():
         for number in (signal.SIGINT, signal.SIGTERM):
             signal.signal(number, _end_here)

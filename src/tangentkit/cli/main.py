@@ -107,6 +107,7 @@ def _first_run_notice(command: str, args=None, *, standalone: bool = False) -> N
     if standalone and command != "batch":  # batch runs its kernels in its workers, which skip the probe themselves
         _numba_without_blas()
         _cache_loads_without_refresh()
+        _llvm_calls_without_events()
     try:
         import importlib.util
 
@@ -218,6 +219,25 @@ def _cache_loads_without_refresh() -> None:
 
     load_overload._tangentkit = True
     caching.Cache.load_overload = load_overload
+
+
+def _llvm_calls_without_events() -> None:
+    """Spare a command process numba's event callbacks around every llvmlite call.
+
+    numba registers a pair of callbacks on llvmlite's library lock that report each LLVM call to numba's
+    event system (``numba:llvm_lock``: compile-time statistics, for listeners that a command never
+    installs); a cached kernel's load makes several hundred such calls, and the callbacks cost about as much
+    as the calls themselves (a 2-triangle bake's kernel loads: 0.28-0.33 s with them, 0.13-0.14 s
+    without). Only numba's own callbacks are removed; numba's private layout, so anything unexpected
+    leaves them in place. Library callers never go through this."""
+    try:
+        from llvmlite.binding import ffi
+
+        for acquire, release in list(ffi.lib._lock._cblist):
+            if getattr(acquire, "__module__", "") == "numba.core.base":
+                ffi.unregister_lock_callback(acquire, release)
+    except Exception:
+        return
 
 
 def _one_line(command: str):
