@@ -30,6 +30,8 @@ class Context:
         Normal-like maps' encoding.
     options : dict
         Per-map options (``rays``, ``max_distance``, ``cone``).
+    precomputed : dict
+        Per map name, what its class's ``prepare(high)`` made ahead (the bake runs it beside the UV layout).
     """
 
     low_positions: np.ndarray

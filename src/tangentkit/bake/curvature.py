@@ -62,10 +62,15 @@ class CurvatureMap:
 
     def __init__(self, ctx) -> None:
         self.ctx = ctx
-        high = ctx.high
+        prepared = ctx.precomputed.get(self.name)
+        self.vertex_curvature = self.prepare(ctx.high) if prepared is None else prepared
+
+    @staticmethod
+    def prepare(high) -> np.ndarray:
+        """The high surface's vertex curvature (read-only): what the bake makes ahead, on a thread of its own."""
         from .rays import frozen
 
-        self.vertex_curvature = frozen(mean_curvature(Mesh(high.positions, high.faces), high.normals))
+        return frozen(mean_curvature(Mesh(high.positions, high.faces), high.normals))
 
     def values(self, chunk) -> tuple[np.ndarray, int]:
         from ._kernels import lerp_found
