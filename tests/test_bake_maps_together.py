@@ -71,3 +71,35 @@ def test_dilating_channels_together_equals_each_channel_alone(rng):
         np.testing.assert_array_equal(bits(grown[:, :, c : c + 1]), bits(alone))
         assert np.array_equal(filled, alone_filled)
     assert np.array_equal(grown[~filled], image[~filled])  # beyond the padding nothing changes
+
+
+def test_padding_split_between_threads_equals_one_thread(rng):
+    """Each ring's texels are split between threads (a ring reads only the rings before it): the same bits as
+    one thread, and the unit map's grown texels are unit again (|2 rgb - 1| = 1) after the last ring."""
+    from tangentkit.bake.padding import _TEXELS_PER_THREAD, Rings
+
+    h, w = 300, 320
+    mask = rng.random((h, w)) < 0.002  # scattered texels: many padding texels per ring
+    rings = Rings.of(mask, 12)
+    grown = rings.filled & ~mask
+    assert grown.sum() > 4 * _TEXELS_PER_THREAD  # enough for every thread to get a share of a ring
+    order, bounds = rings._order, rings._bounds
+    for r in range(1, len(bounds)):  # each ring in raster order (the counting passes' output)
+        assert (np.diff(order[bounds[r - 1]:bounds[r]].astype(np.int64)) > 0).all()
+    assert np.array_equal(np.sort(order), np.flatnonzero(grown))
+    vectors = rng.normal(size=(h * w, 3))
+    unit = ((vectors / np.linalg.norm(vectors, axis=1, keepdims=True) + 1.0) / 2.0).astype(np.float32)
+    flat = np.concatenate([unit.reshape(-1), rng.random(h * w * 2).astype(np.float32)])  # a unit map, then a 2-channel map
+    spans = np.array([[0, 3], [3 * h * w, 2]], dtype=np.int64)
+    results = []
+    for threads in (1, 2, 3):
+        images = flat.copy()
+        rings.apply_flat(images, spans, units=[0], threads=threads)
+        results.append(images)
+    for other in results[1:]:
+        np.testing.assert_array_equal(bits(other), bits(results[0]))
+    padded = results[0][: 3 * h * w].reshape(h * w, 3)[grown.reshape(-1)].astype(np.float64)
+    np.testing.assert_allclose(np.linalg.norm(2.0 * padded - 1.0, axis=1), 1.0, atol=1e-6)
+    # the 2-channel map is not unit, and is not made unit; outside the padding nothing changed
+    assert np.abs(np.linalg.norm(2.0 * results[0][3 * h * w:].reshape(h * w, 2)[grown.reshape(-1)] - 1.0, axis=1) - 1.0).max() > 0.1
+    np.testing.assert_array_equal(results[0][: 3 * h * w].reshape(h * w, 3)[~grown.reshape(-1)], unit[~grown.reshape(-1)])

@@ -251,7 +251,8 @@ def test_a_command_process_loads_cached_kernels_without_numbas_registry_refresh(
     """A bake whose kernels all load from numba's cache never imports the registries numba's refresh
     installs (``numba.np.random.generator_methods`` is one of them), and its map equals the library's.
     In the same process a kernel that is not cached yet still compiles (the refresh runs then) and
-    computes the right value, as does one without a cache."""
+    computes the right value, as does one without a cache. The command process also runs without numba's
+    event callbacks around LLVM calls, which a library process keeps."""
     pair = flat_quad()
     tk.save(pair, tmp_path / "pair.obj")
     tk.bake_normal_map(tk.load(tmp_path / "pair.obj"), tk.load(tmp_path / "pair.obj"), size=8)  # every kernel cached
@@ -265,6 +266,8 @@ def test_a_command_process_loads_cached_kernels_without_numbas_registry_refresh(
         "import sys; sys.argv = ['tangentkit', *sys.argv[1:]]\n"
         "from tangentkit.cli.main import main\ncode = main()  # the command's own process, as entry() runs it, without entry's os._exit\nassert code == 0, code\n"
         "print('refreshed' if 'numba.np.random.generator_methods' in sys.modules else 'not refreshed')\n"
+        "from llvmlite.binding import ffi\n"
+        "print(sum(getattr(a, '__module__', '') == 'numba.core.base' for a, _ in ffi.lib._lock._cblist), 'event callbacks')\n"
         f"sys.path.insert(0, {str(tmp_path)!r})\n"
         "import numpy as np, fresh_kernel\n"
         "print(fresh_kernel.cached(np.arange(4.0)), fresh_kernel.uncached(np.arange(4.0)))\n"
@@ -273,7 +276,9 @@ def test_a_command_process_loads_cached_kernels_without_numbas_registry_refresh(
     args = ["bake", str(tmp_path / "pair.obj"), str(tmp_path / "pair.obj"), "-o", str(tmp_path / "map.png"), "--size", "8", "--padding", "0"]
     done = subprocess.run([sys.executable, "-c", after, *args], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.splitlines()[1:] == ["not refreshed", "18.0 4.0", "refreshed"], done.stdout
+    assert done.stdout.splitlines()[1:] == ["not refreshed", "0 event callbacks", "18.0 4.0", "refreshed"], done.stdout
+    library = "import numba\nfrom llvmlite.binding import ffi\nprint(sum(getattr(a, '__module__', '') == 'numba.core.base' for a, _ in ffi.lib._lock._cblist))"
+    assert subprocess.run([sys.executable, "-c", library], capture_output=True, text=True, timeout=120).stdout.split() == ["1"]
     library = tk.bake_normal_map(tk.load(tmp_path / "pair.obj"), tk.load(tmp_path / "pair.obj"), size=8, padding=0)
     expected = np.round(np.clip(library.image, 0, 1) * 65535) / 65535
     assert np.array_equal(tk.read_image(tmp_path / "map.png"), expected.astype(np.float32))
