@@ -335,7 +335,11 @@ def bake(
     # what a map derives from the high mesh alone (curvature's vertex values) is made on a thread of its own
     # while the low mesh's frames, the Embree scene and the UV layout are made
     preparing = [c for c in classes if hasattr(c, "prepare")]
-    prepared = _Background(lambda: {c.name: c.prepare(surface) for c in preparing}) if preparing else None
+    prepared = None
+    if preparing:
+        prepare_pool = ThreadPoolExecutor(1)
+        prepared = prepare_pool.submit(lambda: {c.name: c.prepare(surface) for c in preparing})
+        prepare_pool.shutdown(wait=False)  # its one task still runs; a bake that fails before asking leaves it to end
     low_normals = low.normals if low.normals is not None else low.vertex_normals()
     unit_low_normals = np.asarray(low_normals, dtype=np.float64)
     length = np.linalg.norm(unit_low_normals, axis=1, keepdims=True)
@@ -425,7 +429,7 @@ def bake(
     from .._executor import Threads
 
     scaled = [m for m in instances if hasattr(m, "file_scale")]  # each map's on a thread (curvature's percentile is the costly one)
-    scales = dict(zip([m.name for m in scaled], Threads(min(threads, max(1, len(scaled)))).map(lambda m: m.file_scale(done.images[m.name], done.padded), scaled)))
+    scales = dict(zip([m.name for m in scaled], Threads(threads).map(lambda m: m.file_scale(done.images[m.name], done.padded), scaled)))
     result = BakedMaps(
         maps=done.images, mask=done.mask, miss_mask=done.miss_mask, padded=done.padded, distances=done.distances,
         tangents=tangents, front=extents[0], rear=extents[1], space=space, y=y, singular=acc.singular,
@@ -434,31 +438,6 @@ def bake(
     )
     _warn(lay, result, high, low, high_axes)
     return result
-
-
-class _Background:
-    """``function()`` on a daemon thread of its own, started at once; :meth:`result` waits for its value (or
-    raises what it raised). Nothing to shut down: a bake that fails before it asks leaves the thread to end."""
-
-    def __init__(self, function) -> None:
-        import threading
-
-        self._value, self._error = None, None
-
-        def target():
-            try:
-                self._value = function()
-            except BaseException as exc:  # handed to the caller of result()
-                self._error = exc
-
-        self._thread = threading.Thread(target=target, daemon=True)
-        self._thread.start()
-
-    def result(self):
-        self._thread.join()
-        if self._error is not None:
-            raise self._error
-        return self._value
 
 
 def _tiles(tiles, height: int, width: int) -> tuple[int, int]:

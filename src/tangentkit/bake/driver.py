@@ -148,21 +148,21 @@ class MapImages:
         # costs several times this fill (np.zeros leaves them untouched: 0.6-0.7 s against 0.35 s for the
         # scatter of 12 rows at 2048, the fill 0.05 s)
         self.flat = np.empty(self.rows * n_texels, dtype=np.float32)
-        self._backgrounds = [tuple(float(v) for v in m.background) for m in maps] + [(np.nan,)]
+        backgrounds = [tuple(float(v) for v in m.background) for m in maps] + [(np.nan,)]
         size = self.flat.size
-        cuts = [size * i // max(1, threads) for i in range(max(1, threads) + 1)]
         if threads > 1 and size >= 1 << 20:
             from .._executor import Threads
 
-            list(Threads(threads).map(lambda i: self._fill(cuts[i], cuts[i + 1]), range(threads)))
+            cuts = [size * i // threads for i in range(threads + 1)]
+            list(Threads(threads).map(lambda i: self._fill(backgrounds, cuts[i], cuts[i + 1]), range(threads)))
         else:
-            self._fill(0, size)
+            self._fill(backgrounds, 0, size)
 
-    def _fill(self, lo: int, hi: int) -> None:
+    def _fill(self, backgrounds: list, lo: int, hi: int) -> None:
         """Every map's background (and NaN distances) written into ``flat[lo:hi]``: a contiguous fill per
         image, then a strided one per channel that differs from its first (a broadcast of the (c,) background
         over the (h * w, c) view costs four times that: 0.16 s against 0.04 s for 12 rows at 2048)."""
-        for (_, channels, offset, _), background in zip(self.spans.tolist(), self._backgrounds):
+        for (_, channels, offset, _), background in zip(self.spans.tolist(), backgrounds):
             a, b = max(lo, offset), min(hi, offset + channels * self.n_texels)
             if a >= b:
                 continue
