@@ -111,11 +111,9 @@ def worker_setup(worker) -> None:
     event callbacks around LLVM calls (the worker runs only tangentkit's kernels)."""
     import threading
 
-    from ..cli.main import _cache_loads_without_refresh, _llvm_calls_without_events, _numba_without_blas
+    from ..cli.main import numba_as_a_command
 
-    _numba_without_blas()
-    _cache_loads_without_refresh()  # as a command process: cached kernels load without numba's registry refresh
-    _llvm_calls_without_events()
+    numba_as_a_command()  # as a command process
     if threading.current_thread() is threading.main_thread():
         for number in (signal.SIGINT, signal.SIGTERM):
             signal.signal(number, _end_here)

@@ -104,10 +104,8 @@ def _first_run_notice(command: str, args=None, *, standalone: bool = False) -> N
     inputs += list(getattr(args, "meshes", None) or ())
     if any(str(path).lower().endswith(".obj") for path in inputs if path is not None):
         kernels[command] = [*kernels[command], "io._obj_kernels:read"]
-    if standalone and command != "batch":  # batch runs its kernels in its workers, which skip the probe themselves
-        _numba_without_blas()
-        _cache_loads_without_refresh()
-        _llvm_calls_without_events()
+    if standalone and command != "batch":  # batch runs its kernels in its workers, which do this themselves
+        numba_as_a_command()
     try:
         import importlib.util
 
@@ -138,6 +136,15 @@ def _first_run_notice(command: str, args=None, *, standalone: bool = False) -> N
         return
     if not cached:
         sys.stderr.write(f"tangentkit {command}: first run: compiling the numba kernels (about half a minute, once; cached afterwards)\n")
+
+
+def numba_as_a_command() -> None:
+    """numba set up for a process that runs only tangentkit's cached kernels (a command, a batch worker):
+    :func:`_numba_without_blas` (and numba imported without PyYAML), :func:`_cache_loads_without_refresh`,
+    :func:`_llvm_calls_without_events`."""
+    _numba_without_blas()
+    _cache_loads_without_refresh()
+    _llvm_calls_without_events()
 
 
 def _numba_without_blas() -> None:
