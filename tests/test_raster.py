@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -104,3 +106,57 @@ def test_bands_of_rows_give_the_one_band_result(rng, samples):
 def test_threads_must_be_a_positive_integer():
     with pytest.raises(tk.TangentkitError, match="threads"):
         rasterize_uv([[0, 0], [1, 0], [0, 1]], [[0, 1, 2]], 4, 4, threads=0)
+
+
+def _passes(tri, size, samples, exhaustive, window=(0, 0)):
+    """The sample and conservative passes of a (size x size) grid, each row scanned over its span or exhaustively."""
+    from tangentkit._raster_kernels import conservative_pass, sample_pass
+
+    n = size * size
+    owner = np.full(n * samples * samples, -1, dtype=np.int32)
+    extra, distance = np.full(n, -1, dtype=np.int32), np.full(n, np.nan)
+    top, left = window
+    overlaps = sample_pass(tri, size, size, samples, np.full(n, samples, np.int32), owner, top, left, 0, size, exhaustive)
+    conservative_pass(tri, size, size, samples * samples, owner, extra, distance, top, left, 0, size, exhaustive)
+    return owner, extra, distance, overlaps
+
+
+def _hard_triangles(rng, size):
+    """Triangles in texel units that put the span scan's margins to the test: vertices on texel corners and
+    centres (ties on every row), exactly and nearly horizontal edges, slivers, huge and far coordinates, and a
+    tiling whose shared edges run through texel centres."""
+    kinds = [
+        rng.random((150, 3, 2)) * size,
+        np.round(rng.random((150, 3, 2)) * size),  # on texel corners
+        np.round(rng.random((150, 3, 2)) * size * 2) / 2,  # on corners and centres
+        (rng.random((100, 3, 2)) - 0.5) * size * rng.choice([1.0, 10.0, 1e6], (100, 1, 1)) + size / 2,
+    ]
+    flat = rng.random((150, 3, 2)) * size
+    flat[:, 1, 1] = flat[:, 0, 1] + rng.choice([0.0, 1e-12, 1e-300, -1e-9], 150)  # (nearly) horizontal edges
+    flat[:50, 2] = flat[:50, 0] + rng.normal(0.0, 1e-6, (50, 2))  # slivers
+    kinds.append(flat)
+    step = size / 6
+    corners = [(i * step, j * step) for j in range(7) for i in range(7)]
+    tiling = [[corners[j * 7 + i], corners[j * 7 + i + 1], corners[(j + 1) * 7 + i + 1]] for j in range(6) for i in range(6)]
+    tiling += [[corners[j * 7 + i], corners[(j + 1) * 7 + i + 1], corners[(j + 1) * 7 + i]] for j in range(6) for i in range(6)]
+    kinds.append(np.array(tiling) + 0.5)  # every shared edge through texel centres
+    return [np.ascontiguousarray(k, dtype=np.float64) for k in kinds]
+
+
+@pytest.mark.parametrize("samples", [1, 2])
+def test_the_span_scan_gives_the_exhaustive_scan_to_the_bit(rng, samples):
+    """Each row of a triangle is scanned only near its edges (the rest taken or skipped by margins on its
+    crossings): every owner, conservative owner, distance and overlap count is the exhaustive scan's."""
+    for size in (37, 96):
+        for tri in _hard_triangles(rng, size):
+            for window in ((0, 0), (5, 11)):
+                fast, full = _passes(tri, size, samples, False, window), _passes(tri, size, samples, True, window)
+                assert fast[3] == full[3]
+                assert np.array_equal(fast[0], full[0]) and np.array_equal(fast[1], full[1])
+                assert np.array_equal(fast[2], full[2], equal_nan=True)
+    # and a real layout: Blender's Suzanne as its exporter wrote it (its own UVs)
+    mesh = tk.load(Path(__file__).parent / "data" / "corpus" / "suzanne_split_normals.obj")
+    tri = np.ascontiguousarray(np.stack([mesh.uvs[:, 0] * 256, (1 - mesh.uvs[:, 1]) * 256], axis=1)[mesh.faces])
+    fast, full = _passes(tri, 256, samples, False), _passes(tri, 256, samples, True)
+    assert (full[0] >= 0).sum() > 10000 and (full[1] >= 0).any()  # coverage, and conservative entries
+    assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(fast[:3], full[:3])) and fast[3] == full[3]

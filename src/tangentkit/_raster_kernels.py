@@ -61,8 +61,69 @@ def _sample_weights(tri, f, px, py, out):
     return _inside(x0, y0, x1, y1, x2, y2, sign, px, py, out)
 
 
+_EPS = 2.220446049250313e-16
+
+
+@njit(cache=True, inline="always")
+def _row_bounds(x0, y0, x1, y1, x2, y2, sign, py, reach, bounds):
+    """Where the row ``py`` crosses a triangle of signed area ``sign``, for scans that test only near its edges.
+
+    Fills ``bounds`` with ``(outside_below, inside_above, inside_below, outside_above)`` in x: a point of the
+    row left of the first or right of the last is farther than ``reach`` from the triangle (``reach`` 0: not
+    inside it, under :func:`_inside`'s tie rule); one strictly between the middle two is inside it, with all
+    three edge functions positive, by :func:`_inside`'s own arithmetic. Points between are left to the exact
+    tests. Each crossing's margin bounds the rounding of both evaluations (the edge function of coordinates of
+    magnitude ``m`` is off by less than ``64 eps m^2``). Returns False when no point of the row can qualify.
+    """
+    m = max(abs(x0), abs(y0), abs(x1), abs(y1), abs(x2), abs(y2), abs(py)) + 2.0
+    error = 64.0 * _EPS * m * m
+    far = reach * (1.0 + 1e-9) + 1e-9 + error / m if reach > 0.0 else 0.0  # and a distance's own rounding
+    lo_out, lo_in, hi_in, hi_out = -math.inf, -math.inf, math.inf, math.inf
+    for e in range(3):
+        if e == 0:
+            ax, ay, bx, by = x1, y1, x2, y2
+        elif e == 1:
+            ax, ay, bx, by = x2, y2, x0, y0
+        else:
+            ax, ay, bx, by = x0, y0, x1, y1
+        dx, dy = bx - ax, by - ay
+        if dy == 0.0:  # constant along the row, and exactly so: decided once, with the tie rule
+            s = sign * _edge(ax, ay, bx, by, ax, py)
+            if s < 0.0 or (s == 0.0 and not _owns_edge(sign * dx, sign * dy)):
+                if reach == 0.0 or -s > far * abs(dx) + error:
+                    return False
+                lo_in = math.inf  # outside, but within reach: nothing here is surely inside
+            continue
+        q = dx * (py - ay) / dy
+        crossing = ax + q
+        margin = 2.0 * error / abs(dy) + 16.0 * _EPS * (abs(ax) + abs(q) + abs(crossing)) + 1e-12
+        widen = far * math.sqrt(dx * dx + dy * dy) / abs(dy)
+        if not (math.isfinite(crossing) and math.isfinite(margin) and math.isfinite(widen)):
+            lo_in = math.inf  # no usable crossing: this edge bounds nothing, so every point is tested
+            continue
+        if sign * dy < 0.0:  # the edge function grows with x: the inside is right of the crossing
+            lo_out = max(lo_out, crossing - margin - widen)
+            lo_in = max(lo_in, crossing + margin)
+        else:
+            hi_out = min(hi_out, crossing + margin + widen)
+            hi_in = min(hi_in, crossing - margin)
+    bounds[0], bounds[1], bounds[2], bounds[3] = lo_out, lo_in, hi_in, hi_out
+    return lo_out <= hi_out
+
+
+@njit(cache=True, inline="always")
+def _column_range(bounds, c0, c1):
+    """The columns ``c0 <= c <= c1`` whose centre ``c + 0.5`` is not left of ``bounds[0]`` nor right of ``bounds[3]``."""
+    first, last = c0, c1
+    if bounds[0] - 0.5 > c0:
+        first = int(math.floor(bounds[0] - 0.5)) if bounds[0] - 0.5 < c1 else c1 + 1
+    if bounds[3] - 0.5 < c1:
+        last = int(math.ceil(bounds[3] - 0.5)) if bounds[3] - 0.5 > c0 else c0 - 1
+    return first, last
+
+
 @njit(cache=True, nogil=True)
-def sample_pass(tri, height, width, samples, texel_samples, owner, top, left, row0, row1):
+def sample_pass(tri, height, width, samples, texel_samples, owner, top, left, row0, row1, exhaustive=False):
     """Assign every sample point of rows ``row0 <= r < row1`` inside a triangle to the first such triangle;
     return the overlap count.
 
@@ -74,10 +135,15 @@ def sample_pass(tri, height, width, samples, texel_samples, owner, top, left, ro
     are the first ``texel_samples[t] ** 2`` of its ``samples ** 2``, the rest stay -1.
     Only the owner is stored: full-size weight arrays cost more in page faults than recomputing the
     weights of the covered samples (compact does, with the same arithmetic).
+
+    With one sample per texel each row of a triangle is scanned over its span only (:func:`_row_bounds`):
+    the texel centres surely inside are taken without a test, and only those near an edge are tested.
+    ``exhaustive`` tests every centre of the bounding box instead (the same result: the tests' reference).
     """
     sub = samples * samples
     overlaps = 0
     scratch = np.empty(3)
+    bounds = np.empty(4)
     for f in range(tri.shape[0]):
         x0, y0 = tri[f, 0, 0], tri[f, 0, 1]
         x1, y1 = tri[f, 1, 0], tri[f, 1, 1]
@@ -90,6 +156,23 @@ def sample_pass(tri, height, width, samples, texel_samples, owner, top, left, ro
         c1 = min(int(math.floor(max(x0, x1, x2))), left + width - 1)
         r0 = max(int(math.floor(min(y0, y1, y2))), top + row0)
         r1 = min(int(math.floor(max(y0, y1, y2))), top + row1 - 1)
+        if samples == 1 and not exhaustive:  # texel centres: each row's span, exact tests only near the edges
+            for r in range(r0, r1 + 1):
+                py = r + 0.5
+                if not _row_bounds(x0, y0, x1, y1, x2, y2, sign, py, 0.0, bounds):
+                    continue
+                first, last = _column_range(bounds, c0, c1)
+                for c in range(first, last + 1):
+                    px = c + 0.5
+                    if px < bounds[0] or px > bounds[3]:
+                        continue
+                    if (bounds[1] < px < bounds[2]) or _inside(x0, y0, x1, y1, x2, y2, sign, px, py, scratch):
+                        index = (r - top) * width + c - left
+                        if owner[index] >= 0:
+                            overlaps += 1
+                        else:
+                            owner[index] = f
+            continue
         for r in range(r0, r1 + 1):
             for c in range(c0, c1 + 1):
                 base = ((r - top) * width + c - left) * sub
@@ -159,14 +242,17 @@ def _covered(owner, texel, sub):
 
 
 @njit(cache=True, nogil=True)
-def conservative_pass(tri, height, width, sub, owner, extra_owner, distance, top, left, row0, row1):
+def conservative_pass(tri, height, width, sub, owner, extra_owner, distance, top, left, row0, row1, exhaustive=False):
     """Give each uncovered texel of rows ``row0 <= r < row1`` that a triangle touches the nearest such
     triangle (extra_owner, distance); the window and rows as in :func:`sample_pass`.
 
-    ``distance`` may be uninitialized: it is read only where ``extra_owner`` is set.
+    ``distance`` may be uninitialized: it is read only where ``extra_owner`` is set. Each row is scanned only
+    where a texel centre may be within reach and (one sample per texel) not surely inside the triangle
+    (:func:`_row_bounds`); ``exhaustive`` scans the whole box (the same result: the tests' reference).
     """
     reach = math.sqrt(0.5)  # a triangle within this of the centre touches the texel's circumcircle
     scratch = np.empty(3)
+    bounds = np.empty(4)
     for f in range(tri.shape[0]):
         x0, y0 = tri[f, 0, 0], tri[f, 0, 1]
         area = (tri[f, 1, 0] - x0) * (tri[f, 2, 1] - y0) - (tri[f, 1, 1] - y0) * (tri[f, 2, 0] - x0)
@@ -180,8 +266,19 @@ def conservative_pass(tri, height, width, sub, owner, extra_owner, distance, top
         c1 = min(int(math.floor(xmax + reach)), left + width - 1)
         r0 = max(int(math.floor(ymin - reach)), top + row0)
         r1 = min(int(math.floor(ymax + reach)), top + row1 - 1)
+        sign = 1.0 if area > 0.0 else -1.0
         for r in range(r0, r1 + 1):
-            for c in range(c0, c1 + 1):
+            first, last = c0, c1
+            if not exhaustive:  # only the columns near the triangle's edges: farther out none is in reach,
+                # and (one sample per texel) farther in every one is covered
+                if not _row_bounds(x0, y0, tri[f, 1, 0], tri[f, 1, 1], tri[f, 2, 0], tri[f, 2, 1], sign, r + 0.5, reach, bounds):
+                    continue
+                first, last = _column_range(bounds, c0, c1)
+            for c in range(first, last + 1):
+                if not exhaustive:
+                    px = c + 0.5
+                    if px < bounds[0] or px > bounds[3] or (sub == 1 and bounds[1] < px < bounds[2]):
+                        continue
                 texel = (r - top) * width + c - left
                 if _covered(owner, texel, sub):
                     continue
