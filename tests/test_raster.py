@@ -160,3 +160,28 @@ def test_the_span_scan_gives_the_exhaustive_scan_to_the_bit(rng, samples):
     fast, full = _passes(tri, 256, samples, False), _passes(tri, 256, samples, True)
     assert (full[0] >= 0).sum() > 10000 and (full[1] >= 0).any()  # coverage, and conservative entries
     assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(fast[:3], full[:3])) and fast[3] == full[3]
+
+
+def test_compacting_whole_rows_of_centres_gives_the_general_compaction_to_the_bit(rng):
+    """One sample per texel over whole rows takes a row-by-row compaction; texel ranges that start or end
+    inside a row take the general one: the same entries, weights and flags."""
+    from tangentkit._raster_kernels import compact, count_entries
+
+    size = 96
+    kinds = set()
+    for tri in _hard_triangles(rng, size):
+        owner, extra, _, _ = _passes(tri, size, 1, True)
+        counts = np.empty(size * size, dtype=np.int32)
+        total = count_entries(owner, 1, extra, counts, 0, size * size)
+        assert total > 0
+        outputs = []
+        for cuts in ((0, size * size), (0, 37, 4000, size * size)):  # whole rows; then ranges cut inside rows
+            out = (np.empty(total, np.int64), np.empty(total, np.int64), np.empty((total, 3)), np.empty(total, np.bool_))
+            start = 0
+            for a, b in zip(cuts[:-1], cuts[1:]):
+                compact(tri, owner, 1, np.ones(size * size, np.int32), size, extra, counts, 0, 0, a, b, start, *out)
+                start += int(counts[a:b].sum())
+            outputs.append(out)
+        assert all(np.array_equal(x, y) for x, y in zip(*outputs))
+        kinds |= set(outputs[0][3].tolist())
+    assert kinds == {False, True}  # sample entries and conservative ones

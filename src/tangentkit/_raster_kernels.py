@@ -315,6 +315,9 @@ def compact(tri, owner, samples, texel_samples, width, extra_owner, counts, top,
     sub = samples * samples
     scratch = np.empty(3)
     k = start
+    if sub == 1 and texel0 % width == 0 and texel1 % width == 0:  # whole rows of texel centres
+        _compact_centres(tri, owner, width, extra_owner, counts, top, left, texel0 // width, texel1 // width, k, texels, triangles, barycentrics, conservative)
+        return
     for t in range(texel0, texel1):
         if counts[t] == 0:
             continue
@@ -339,6 +342,42 @@ def compact(tri, owner, samples, texel_samples, width, extra_owner, counts, top,
             barycentrics[k, :] = scratch
             conservative[k] = True
             k += 1
+
+
+@njit(cache=True, nogil=True)
+def _compact_centres(tri, owner, width, extra_owner, counts, top, left, row0, row1, k, texels, triangles, barycentrics, conservative):
+    """:func:`compact` of whole rows with one sample (the centre) per texel, row by row: the same entries and
+    weights, with each triangle's corners and orientation read once per run of texels it owns."""
+    scratch = np.empty(3)
+    last = -1
+    x0 = y0 = x1 = y1 = x2 = y2 = sign = 0.0
+    for row in range(row0, row1):
+        py = top + row + 0.5
+        for col in range(width):
+            t = row * width + col
+            if counts[t] == 0:
+                continue
+            f = owner[t]
+            px = left + col + 0.5
+            if f >= 0:
+                if f != last:
+                    x0, y0 = tri[f, 0, 0], tri[f, 0, 1]
+                    x1, y1 = tri[f, 1, 0], tri[f, 1, 1]
+                    x2, y2 = tri[f, 2, 0], tri[f, 2, 1]
+                    area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0)
+                    sign = 1.0 if area > 0.0 else -1.0  # never 0: the sample pass skips zero-area triangles
+                    last = f
+                _inside(x0, y0, x1, y1, x2, y2, sign, px, py, scratch)
+                conservative[k] = False
+            else:
+                f = extra_owner[t]
+                _closest(tri, f, px, py, scratch)
+                conservative[k] = True
+            texels[k] = t
+            triangles[k] = f
+            barycentrics[k, 0], barycentrics[k, 1], barycentrics[k, 2] = scratch[0], scratch[1], scratch[2]
+            k += 1
+    return k
 
 
 @njit(cache=True, nogil=True)
