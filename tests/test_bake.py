@@ -159,6 +159,25 @@ def test_dilate_takes_the_nearer_chart():
     assert grown[0, :5, 0].tolist() == [1.0] * 5 and grown[0, 5:, 0].tolist() == [3.0] * 5
 
 
+@pytest.mark.parametrize("shape, share, rings", [((41, 57), 0.01, 6), ((23, 9), 0.3, 3), ((30, 30), 0.001, 40), ((7, 64), 0.9, 2)])
+def test_the_rings_are_the_chessboard_distance_in_raster_order(rng, shape, share, rings):
+    """ring_levels against the closed form: each texel's ring is its Chebyshev distance to the nearest filled
+    texel (brute force over every pair), -1 beyond ``rings``; each ring's texels listed in raster order."""
+    from tangentkit.bake._kernels import ring_levels
+
+    filled = rng.random(shape) < share
+    filled[0, -1] = True  # one at a corner: rings clipped by the map's edges
+    level, order, bounds = ring_levels(filled, rings)
+    rows, cols = np.indices(shape)
+    seeds = np.argwhere(filled)
+    distance = np.max(np.abs(np.stack([rows, cols], -1)[:, :, None, :] - seeds[None, None]), axis=-1).min(axis=-1)
+    assert np.array_equal(level, np.where(distance <= rings, distance, -1))
+    assert bounds[0] == 0 and bounds.shape == (rings + 1,)
+    for r in range(1, rings + 1):
+        ring = order[bounds[r - 1] : bounds[r]]
+        assert np.array_equal(ring, np.flatnonzero(level.reshape(-1) == r))  # all of it, ascending = raster order
+
+
 def test_bake_pads_every_chart():
     scene = bumped_torus(high_resolution=(96, 48), low_resolution=(16, 8))
     result = tk.bake_normal_map(scene.high, scene.low, size=128, tangents=mikktspace(scene.low), padding=3)

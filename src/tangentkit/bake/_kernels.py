@@ -194,76 +194,64 @@ def scatter(texels, values, hit, extension, spans, images, hits):
         i = j
 
 
-@njit(cache=True, inline="always")
-def _raster_order(texels, begin, end, w, h, scratch, counts):
-    """Sort the distinct flat texels ``texels[begin:end]`` of a (h, w) grid in place (raster order), in O(n + h + w):
-    by column, then stably by row (two counting passes; numba's np.sort took four times as long on the rings of
-    a 2048 map)."""
-    for key in range(2):
-        size = w if key == 0 else h
-        source, target = (texels, scratch) if key == 0 else (scratch, texels)
-        counts[: size + 1] = 0
-        for f in range(begin, end):
-            counts[(source[f] % w if key == 0 else source[f] // w) + 1] += 1
-        for c in range(size):
-            counts[c + 1] += counts[c]
-        for f in range(begin, end):
-            c = source[f] % w if key == 0 else source[f] // w
-            target[begin + counts[c]] = source[f]
-            counts[c] += 1
-
-
 @njit(cache=True, nogil=True)
 def ring_levels(filled, rings):
     """The rings of a dilation (see :func:`tangentkit.bake.dilate`) of the texels under ``filled`` (h, w),
     computed once for any number of images: ``level`` (h, w) int32, 0 under ``filled``, r for the texels
     ring r reaches (8-neighbourhood), -1 beyond; ``order`` the flat texels of rings 1, 2, ... in turn (each
-    ring in raster order) and ``bounds`` (rings + 1,) where each ring starts in ``order``."""
+    ring in raster order) and ``bounds`` (rings + 1,) where each ring starts in ``order``.
+
+    The ring of a texel is its chessboard distance to the filled texels, which the two raster passes of a
+    3 x 3 chamfer mask of unit weights give exactly (Rosenfeld and Pfaltz 1966), capped at ``rings + 1``;
+    the rings are then read off in raster order. Every pass runs through memory in order, where growing the
+    rings one by one visits each ring's texels scattered over the map."""
     h, w = filled.shape
-    level = np.full((h, w), -1, np.int32)
-    order = np.empty(h * w, np.int32)
-    bounds = np.zeros(rings + 1, np.int64)
-    frontier = np.empty(h * w, np.int32)
-    scratch = np.empty(h * w, np.int32)
-    counts = np.empty(max(h, w) + 1, np.int64)
-    count = 0
-    for i in range(h):
+    cap = rings + 1
+    level = np.empty((h, w), np.int32)
+    for i in range(h):  # forward: the neighbours above and to the left
         for j in range(w):
             if filled[i, j]:
                 level[i, j] = 0
+                continue
+            d = cap
+            if j > 0:
+                d = min(d, level[i, j - 1] + 1)
+            if i > 0:
+                d = min(d, level[i - 1, j] + 1)
+                if j > 0:
+                    d = min(d, level[i - 1, j - 1] + 1)
+                if j < w - 1:
+                    d = min(d, level[i - 1, j + 1] + 1)
+            level[i, j] = d
+    counts = np.zeros(cap + 1, np.int64)
+    for i in range(h - 1, -1, -1):  # backward: below and to the right
+        for j in range(w - 1, -1, -1):
+            d = level[i, j]
+            if d > 0:
+                if j < w - 1:
+                    d = min(d, level[i, j + 1] + 1)
+                if i < h - 1:
+                    d = min(d, level[i + 1, j] + 1)
+                    if j < w - 1:
+                        d = min(d, level[i + 1, j + 1] + 1)
+                    if j > 0:
+                        d = min(d, level[i + 1, j - 1] + 1)
+                level[i, j] = d
+            counts[d] += 1  # final here: 0, the rings, or cap (beyond them)
+    bounds = np.zeros(rings + 1, np.int64)
+    for r in range(1, rings + 1):
+        bounds[r] = bounds[r - 1] + counts[r]
+    order = np.empty(bounds[rings], np.int32)
+    place = bounds.copy()
     for i in range(h):
         for j in range(w):
-            if level[i, j] == 0:
-                edge = False
-                for di in range(-1, 2):
-                    for dj in range(-1, 2):
-                        a, b = i + di, j + dj
-                        if 0 <= a < h and 0 <= b < w and level[a, b] < 0:
-                            edge = True
-                if edge:
-                    frontier[count] = i * w + j
-                    count += 1
-    total = 0
-    for r in range(1, rings + 1):
-        start = total
-        for f in range(count):
-            i, j = frontier[f] // w, frontier[f] % w
-            for di in range(-1, 2):
-                for dj in range(-1, 2):
-                    a, b = i + di, j + dj
-                    if 0 <= a < h and 0 <= b < w and level[a, b] < 0:
-                        level[a, b] = r
-                        order[total] = a * w + b
-                        total += 1
-        bounds[r] = total
-        if total == start:
-            for q in range(r + 1, rings + 1):
-                bounds[q] = total
-            break
-        _raster_order(order, start, total, w, h, scratch, counts)  # within a ring: neighbours near in memory
-        frontier[: total - start] = order[start:total]
-        count = total - start
-    return level, order[:total].copy(), bounds
+            r = level[i, j]
+            if r == cap:
+                level[i, j] = -1
+            elif r > 0:
+                order[place[r - 1]] = i * w + j
+                place[r - 1] += 1
+    return level, order, bounds
 
 
 @njit(cache=True, nogil=True)
