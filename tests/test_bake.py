@@ -178,6 +178,53 @@ def test_the_rings_are_the_chessboard_distance_in_raster_order(rng, shape, share
         assert np.array_equal(ring, np.flatnonzero(level.reshape(-1) == r))  # all of it, ascending = raster order
 
 
+def test_the_extension_weights_rebuild_the_texel_centres(rng):
+    """The unclamped barycentrics of texel centres in their triangles' UV planes give back the centres, and
+    are flagged usable exactly where the triangle has UV area and no weight is below -1."""
+    from tangentkit.bake.padding import _unclamped_barycentrics
+
+    uvs = rng.random((60, 2))
+    faces = rng.integers(0, 60, (40, 3))
+    faces[0] = [5, 5, 7]  # no UV area
+    height, width = 48, 64
+    triangles = rng.integers(0, 40, 500)
+    triangles[:3] = 0
+    texels = rng.integers(0, height * width, 500)
+    weights, good = _unclamped_barycentrics(uvs, faces, triangles, texels, height, width)
+    centres = np.column_stack([(texels % width + 0.5) / width, 1.0 - (texels // width + 0.5) / height])
+    corners = uvs[faces[triangles]]
+    e1, e2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
+    area = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] != 0
+    rebuilt = np.einsum("kc,kcj->kj", weights, corners)
+    assert np.allclose(rebuilt[area], centres[area], atol=1e-9) and np.allclose(weights[area].sum(axis=1), 1.0)
+    assert np.array_equal(good, area & (weights.min(axis=1) >= -1.0)) and not good[:3].any() and good.any() and not good[area].all()
+
+
+@pytest.mark.parametrize("rings, share", [(1, 0.5), (2, 0.02), (2, 0.7), (5, 0.02)])
+def test_grown_labels_reach_the_chessboard_rings_from_a_neighbour_one_ring_in(rng, rings, share):
+    """grow_labels labels exactly the empty texels within ``rings`` (Chebyshev distance) of a labelled one,
+    each with the label of an 8-neighbour one ring nearer, and lists them ring by ring."""
+    from tangentkit.bake._kernels import grow_labels
+
+    labels = np.where(rng.random((37, 45)) < share, rng.integers(0, 9, (37, 45)), -1).astype(np.int32)
+    labels[-1, 0] = 3  # at a corner
+    before = labels.copy()
+    added = grow_labels(labels, rings)
+    rows, cols = np.indices(labels.shape)
+    seeds = np.argwhere(before >= 0)
+    distance = np.max(np.abs(np.stack([rows, cols], -1)[:, :, None, :] - seeds[None, None]), axis=-1).min(axis=-1)
+    expected = (distance >= 1) & (distance <= rings)
+    assert sorted(added.tolist()) == np.flatnonzero(expected).tolist()
+    assert np.all(np.diff(distance.reshape(-1)[added]) >= 0)  # ring by ring
+    assert np.array_equal(labels[before >= 0], before[before >= 0]) and (labels[~expected & (before < 0)] == -1).all()
+    padded_labels, padded_distance = np.pad(labels, 1, constant_values=-1), np.pad(distance, 1, constant_values=10**6)
+    for t in added:
+        i, j = divmod(int(t), labels.shape[1])
+        window = (slice(i, i + 3), slice(j, j + 3))
+        nearer = padded_distance[window] == distance[i, j] - 1
+        assert labels[i, j] in padded_labels[window][nearer]
+
+
 def test_bake_pads_every_chart():
     scene = bumped_torus(high_resolution=(96, 48), low_resolution=(16, 8))
     result = tk.bake_normal_map(scene.high, scene.low, size=128, tangents=mikktspace(scene.low), padding=3)

@@ -311,24 +311,53 @@ def dilate_ring(images, spans, level, order, begin, end, r, units):
 
 
 @njit(cache=True, nogil=True)
+def plane_weights(uvs, faces, triangles, texels, height, width, extrapolate, weights, good):
+    """Barycentrics of the centres of ``texels`` (flat, of a ``height x width`` map) in the UV planes of
+    ``triangles``, unclamped, into ``weights`` (k, 3); ``good`` where the triangle has UV area and no weight is
+    below ``-extrapolate``. Texel space: x = u * width, y = (1 - v) * height."""
+    for k in range(texels.shape[0]):
+        f = triangles[k]
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        x0, y0 = uvs[a, 0] * width, (1.0 - uvs[a, 1]) * height
+        x1, y1 = uvs[b, 0] * width, (1.0 - uvs[b, 1]) * height
+        x2, y2 = uvs[c, 0] * width, (1.0 - uvs[c, 1]) * height
+        px, py = (texels[k] % width) + 0.5, (texels[k] // width) + 0.5
+        ex1, ey1, ex2, ey2 = x1 - x0, y1 - y0, x2 - x0, y2 - y0
+        qx, qy = px - x0, py - y0
+        area = ex1 * ey2 - ey1 * ex2
+        ok = area != 0.0
+        if not ok:
+            area = 1.0
+        b1 = (qx * ey2 - qy * ex2) / area
+        b2 = (ex1 * qy - ey1 * qx) / area
+        w0 = 1.0 - b1 - b2
+        weights[k, 0], weights[k, 1], weights[k, 2] = w0, b1, b2
+        good[k] = ok and min(w0, b1, b2) >= -extrapolate
+
+
+@njit(cache=True, nogil=True)
 def grow_labels(labels, rings):
     """Label empty texels (-1) up to ``rings`` rings out with a nearest labelled neighbour's label, in place
     (orthogonal neighbours first); return the newly labelled texels (flat indices, ring by ring)."""
     h, w = labels.shape
     frontier = np.empty(h * w, np.int32)
     count = 0
+    # the labelled texels with an empty 8-neighbour, in raster order: per row, whether each column of the
+    # three rows around it has an empty texel, then whether one of the three columns around a texel has
+    empty = np.empty(w + 2, np.bool_)
+    empty[0] = empty[w + 1] = False  # outside the map counts as labelled
     for i in range(h):
         for j in range(w):
-            if labels[i, j] >= 0:
-                edge = False
-                for di in range(-1, 2):
-                    for dj in range(-1, 2):
-                        a, b = i + di, j + dj
-                        if 0 <= a < h and 0 <= b < w and labels[a, b] < 0:
-                            edge = True
-                if edge:
-                    frontier[count] = i * w + j
-                    count += 1
+            e = labels[i, j] < 0
+            if i > 0:
+                e = e or labels[i - 1, j] < 0
+            if i < h - 1:
+                e = e or labels[i + 1, j] < 0
+            empty[j + 1] = e
+        for j in range(w):
+            if labels[i, j] >= 0 and (empty[j] or empty[j + 1] or empty[j + 2]):
+                frontier[count] = i * w + j
+                count += 1
     added = np.empty(h * w, np.int32)
     total = 0
     for _ in range(rings):

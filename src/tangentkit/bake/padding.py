@@ -128,20 +128,20 @@ _TEXELS_PER_THREAD = 16384  # padding texels below which one thread pads them al
 
 def _unclamped_barycentrics(uvs, faces, triangles, texels, height, width):
     """Barycentrics (not clamped to the triangle) of texel centres in their triangles' UV planes, and validity."""
-    corners = uvs[faces[triangles]]  # (k, 3, 2)
-    x = corners[:, :, 0] * width
-    y = (1.0 - corners[:, :, 1]) * height
-    px = (texels % width) + 0.5
-    py = (texels // width) + 0.5
-    ex1, ey1, ex2, ey2 = x[:, 1] - x[:, 0], y[:, 1] - y[:, 0], x[:, 2] - x[:, 0], y[:, 2] - y[:, 0]
-    qx, qy = px - x[:, 0], py - y[:, 0]
-    area = ex1 * ey2 - ey1 * ex2
-    good = area != 0
-    area = np.where(good, area, 1.0)
-    b1 = (qx * ey2 - qy * ex2) / area
-    b2 = (ex1 * qy - ey1 * qx) / area
-    weights = np.column_stack([1.0 - b1 - b2, b1, b2])
-    return weights, good & (weights.min(axis=1) >= -_EXTRAPOLATE)
+    from ._kernels import plane_weights
+
+    def read_only(array, dtype):  # one signature of the kernel, whether the caller's arrays are writable or not
+        view = np.ascontiguousarray(array, dtype=dtype).view()
+        view.setflags(write=False)
+        return view
+
+    weights = np.empty((len(texels), 3))
+    good = np.empty(len(texels), dtype=bool)
+    plane_weights(
+        read_only(uvs, np.float64), read_only(faces, np.int64), read_only(triangles, np.int64), read_only(texels, np.int64),
+        height, width, _EXTRAPOLATE, weights, good,
+    )
+    return weights, good
 
 
 def extend(raster, uvs, faces, rings):
