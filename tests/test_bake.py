@@ -430,6 +430,12 @@ def test_fused_encoding_equals_the_two_step_reference(rng):
         a.flags.writeable = False
     got, _ = encode_at(*frozen, triangles.astype(np.int32), np.asfortranarray(barycentrics))
     assert np.abs(got - encode_at(targets, tangents, corner_normals, triangles, barycentrics)[0]).max() == 0
+    # the baker's corner normals, made unit once (zero rows kept): taken as they are, the same encoding
+    length = np.linalg.norm(corner_normals, axis=1, keepdims=True)
+    unit = np.divide(corner_normals, length, out=np.zeros_like(corner_normals), where=length > 0)
+    got, singular = encode_at(targets, tangents, unit, triangles, barycentrics, unit_normals=True)
+    expected, expected_singular = encode_normals(targets, interpolate_frames(tangents, corner_normals, triangles, barycentrics))
+    assert np.array_equal(singular, expected_singular) and np.abs(got - expected).max() < 1e-9
     assert len(encode.signatures) == 1, encode.signatures
 
 

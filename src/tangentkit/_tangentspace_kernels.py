@@ -1,4 +1,4 @@
-"""numba kernel of :func:`tangentkit.tangentspace.encode_at` (see there for the meaning)."""
+"""numba kernels of :func:`tangentkit.tangentspace.encode_at` (see there for the meaning)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,22 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
-def encode(targets, tangents, corner_normals, triangles, barycentrics, sign_y, threshold):
+def unit_rows(vectors):
+    """(n, 3) rows of ``vectors`` made unit; zero rows stay zero."""
+    out = np.zeros(vectors.shape)
+    for i in range(vectors.shape[0]):
+        x, y, z = vectors[i, 0], vectors[i, 1], vectors[i, 2]
+        length = np.sqrt(x * x + y * y + z * z)
+        if length > 0:
+            out[i, 0], out[i, 1], out[i, 2] = x / length, y / length, z / length
+    return out
+
+
+@njit(cache=True, nogil=True)
+def encode(targets, tangents, unit_normals, triangles, barycentrics, sign_y, threshold):
     """Tangent-space coefficients of ``targets`` in the frames interpolated at (triangle, barycentrics).
 
+    ``unit_normals``: the per-corner normals, unit or zero (:func:`unit_rows`), interpolated as they are.
     Called with read-only C-contiguous float64 arrays (triangles int64) and two floats: one signature.
     Returns (k, 3) unit coefficients (green times ``sign_y``) and a (k,) bool mask of singular frames,
     encoded in a frame made from the interpolated normal alone.
@@ -27,12 +40,9 @@ def encode(targets, tangents, corner_normals, triangles, barycentrics, sign_y, t
             ty += weight * tangents[corner, 1]
             tz += weight * tangents[corner, 2]
             w += weight * tangents[corner, 3]
-            ax, ay, az = corner_normals[corner, 0], corner_normals[corner, 1], corner_normals[corner, 2]
-            length = np.sqrt(ax * ax + ay * ay + az * az)
-            if length > 0:
-                nx += weight * ax / length
-                ny += weight * ay / length
-                nz += weight * az / length
+            nx += weight * unit_normals[corner, 0]
+            ny += weight * unit_normals[corner, 1]
+            nz += weight * unit_normals[corner, 2]
         s = -1.0 if w < 0 else 1.0
         bx, by, bz = s * (ny * tz - nz * ty), s * (nz * tx - nx * tz), s * (nx * ty - ny * tx)
         # rows of the adjugate of [t b n]

@@ -165,7 +165,9 @@ def from_rgb(rgb: np.ndarray) -> np.ndarray:
     return 2.0 * np.asarray(rgb, dtype=np.float64) - 1.0
 
 
-def encode_at(normals, tangents, corner_normals, triangles, barycentrics, *, y: Literal["+", "-"] = "+") -> tuple[np.ndarray, np.ndarray]:
+def encode_at(
+    normals, tangents, corner_normals, triangles, barycentrics, *, y: Literal["+", "-"] = "+", unit_normals: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """``encode_normals(normals, interpolate_frames(tangents, corner_normals, triangles, barycentrics), y=y)``, fused.
 
     The same arithmetic, one point at a time in a compiled loop (no (k, 3, 3) temporaries), for the
@@ -182,21 +184,27 @@ def encode_at(normals, tangents, corner_normals, triangles, barycentrics, *, y: 
     triangles : (k,) int
     barycentrics : (k, 3) float
     y : {'+', '-'}
+    unit_normals : bool
+        True when every corner normal is already unit or zero (the baker's, made unit once per bake): they
+        are then interpolated as they are, not made unit again on each call.
 
     Returns
     -------
     coefficients : (k, 3) float64
     singular : (k,) bool
     """
-    from ._tangentspace_kernels import encode
+    from ._tangentspace_kernels import encode, unit_rows
 
     sign_y = _sign_y(y)
     # read-only C-contiguous views (no copy where the dtype and layout fit): one kernel signature,
     # whether the caller's arrays are writable or frozen Mesh arrays
+    corner_normals = _frozen(corner_normals, np.float64)
+    if not unit_normals:
+        corner_normals = _frozen(unit_rows(corner_normals), np.float64)  # once per call, not per sample and corner
     return encode(
         _frozen(normals, np.float64),
         _frozen(tangents, np.float64),
-        _frozen(corner_normals, np.float64),
+        corner_normals,
         _frozen(triangles, np.int64),
         _frozen(barycentrics, np.float64),
         float(sign_y),

@@ -17,7 +17,7 @@ class Context:
     unit_low_normals : (n, 3) float64
         The low mesh's unit vertex normals (the shading normals N).
     corner_normals : (3m, 3) float64
-        The same per corner (the frames' N).
+        The same per corner (the frames' N): unit or zero, as :func:`tangentkit.tangentspace.encode_at` takes them with ``unit_normals=True``.
     tangents : (3m, 4) float64 or None
         The low mesh's per-corner tangents (None when no map needs them).
     caster : RayCaster or None

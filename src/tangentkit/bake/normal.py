@@ -26,7 +26,7 @@ def encode_directions(ctx: Context, chunk: Chunk, directions: np.ndarray, found:
     if ctx.space == "tangent":
         from ..tangentspace import encode_at
 
-        encoded, bad = encode_at(directions, ctx.tangents, ctx.corner_normals, chunk.triangles, chunk.weights, y=ctx.y)
+        encoded, bad = encode_at(directions, ctx.tangents, ctx.corner_normals, chunk.triangles, chunk.weights, y=ctx.y, unit_normals=True)
         encoded[~found] = FLAT
         return encoded, int(np.count_nonzero(bad & found))
     encoded = np.array(directions, dtype=np.float64)
