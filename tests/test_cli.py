@@ -252,7 +252,8 @@ def test_a_command_process_loads_cached_kernels_without_numbas_registry_refresh(
     installs (``numba.np.random.generator_methods`` is one of them), and its map equals the library's.
     In the same process a kernel that is not cached yet still compiles (the refresh runs then) and
     computes the right value, as does one without a cache. The command process also runs without numba's
-    event callbacks around LLVM calls, which a library process keeps."""
+    event callbacks around LLVM calls, which a library process keeps, and loads cached kernels without their
+    bitcode, which it parses only when a new kernel links a cached one."""
     pair = flat_quad()
     tk.save(pair, tmp_path / "pair.obj")
     tk.bake_normal_map(tk.load(tmp_path / "pair.obj"), tk.load(tmp_path / "pair.obj"), size=8)  # every kernel cached
@@ -260,8 +261,12 @@ def test_a_command_process_loads_cached_kernels_without_numbas_registry_refresh(
         "from numba import njit\n\n"
         f"# {os.urandom(8).hex()}: a kernel no cache holds\n"
         "@njit(cache=True)\ndef cached(x):\n    return (x * 3.0).sum()\n\n"
-        "@njit\ndef uncached(x):\n    return (x + 1.0).max()\n"
+        "@njit\ndef uncached(x):\n    return (x + 1.0).max()\n\n"
+        "@njit(cache=True)\ndef base(x):\n    return (x * 2.0).sum()\n\n"
+        "@njit\ndef linked(x):  # compiled in the command process, linking base's cached code\n    return base(x) + 1.0\n"
     )
+    cache_base = f"import sys; sys.path.insert(0, {str(tmp_path)!r})\nimport numpy as np, fresh_kernel\nfresh_kernel.base(np.arange(4.0))\n"
+    subprocess.run([sys.executable, "-c", cache_base], check=True, timeout=300)  # base is in numba's cache now
     after = (
         "import sys; sys.argv = ['tangentkit', *sys.argv[1:]]\n"
         "from tangentkit.cli.main import main\ncode = main()  # the command's own process, as entry() runs it, without entry's os._exit\nassert code == 0, code\n"
@@ -271,12 +276,14 @@ def test_a_command_process_loads_cached_kernels_without_numbas_registry_refresh(
         f"sys.path.insert(0, {str(tmp_path)!r})\n"
         "import numpy as np, fresh_kernel\n"
         "print(fresh_kernel.cached(np.arange(4.0)), fresh_kernel.uncached(np.arange(4.0)))\n"
+        "print(fresh_kernel.base(np.arange(4.0)), fresh_kernel.linked(np.arange(4.0)), len(fresh_kernel.base.stats.cache_hits))\n"
         "print('refreshed' if 'numba.np.random.generator_methods' in sys.modules else 'not refreshed')\n"
     )
     args = ["bake", str(tmp_path / "pair.obj"), str(tmp_path / "pair.obj"), "-o", str(tmp_path / "map.png"), "--size", "8", "--padding", "0"]
     done = subprocess.run([sys.executable, "-c", after, *args], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.splitlines()[1:] == ["not refreshed", "0 event callbacks", "18.0 4.0", "refreshed"], done.stdout
+    # base loaded from the cache without its bitcode, then linked into a new kernel (the bitcode parsed then)
+    assert done.stdout.splitlines()[1:] == ["not refreshed", "0 event callbacks", "18.0 4.0", "12.0 13.0 1", "refreshed"], done.stdout
     library = "import numba\nfrom llvmlite.binding import ffi\nprint(sum(getattr(a, '__module__', '') == 'numba.core.base' for a, _ in ffi.lib._lock._cblist))"
     assert subprocess.run([sys.executable, "-c", library], capture_output=True, text=True, timeout=120).stdout.split() == ["1"]
     library = tk.bake_normal_map(tk.load(tmp_path / "pair.obj"), tk.load(tmp_path / "pair.obj"), size=8, padding=0)
@@ -335,3 +342,34 @@ def test_the_first_run_notice_counts_the_obj_readers_kernel_for_obj_inputs(monke
     cli._first_run_notice("bake", args)
     err = capsys.readouterr().err
     assert ("first run: compiling" in err) == (suffix == ".obj"), err
+
+
+def test_the_elf_symbols_of_a_kernels_object_code_are_the_ones_its_bitcode_defines():
+    """What a command process reads instead of parsing a cached kernel's bitcode names the same symbols:
+    the object code of a kernel compiled here (an array allocated, a loop, a call of another kernel)."""
+    import llvmlite.binding as ll
+    import numpy as np
+    from numba import njit
+
+    from tangentkit.cli.main import _elf_defined_symbols
+
+    @njit
+    def inner(x):
+        return np.sqrt(x) + 1.0
+
+    @njit
+    def outer(n):
+        out = np.empty(n)
+        for i in range(n):
+            out[i] = inner(float(i))
+        return out
+
+    assert outer(4)[3] == np.sqrt(3.0) + 1.0
+    library = outer.overloads[outer.signatures[0]].library
+    object_code = library._codegen._tm.emit_object(library._final_module)  # what numba's cache stores beside the bitcode
+    module = ll.parse_bitcode(library._get_module_for_linking().as_bitcode())
+    defined = {g.name for group in (module.functions, module.global_variables) for g in group if not g.is_declaration}
+    assert len(defined) > 3
+    assert _elf_defined_symbols(object_code) == defined
+    with pytest.raises(ValueError, match="ELF"):
+        _elf_defined_symbols(b"MZ not an ELF file")

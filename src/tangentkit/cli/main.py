@@ -141,9 +141,10 @@ def _first_run_notice(command: str, args=None, *, standalone: bool = False) -> N
 def numba_as_a_command() -> None:
     """numba set up for a process that runs only tangentkit's cached kernels (a command, a batch worker):
     :func:`_numba_without_blas` (and numba imported without PyYAML), :func:`_cache_loads_without_refresh`,
-    :func:`_llvm_calls_without_events`."""
+    :func:`_cached_code_without_bitcode`, :func:`_llvm_calls_without_events`."""
     _numba_without_blas()
     _cache_loads_without_refresh()
+    _cached_code_without_bitcode()
     _llvm_calls_without_events()
 
 
@@ -226,6 +227,80 @@ def _cache_loads_without_refresh() -> None:
 
     load_overload._tangentkit = True
     caching.Cache.load_overload = load_overload
+
+
+def _cached_code_without_bitcode() -> None:
+    """Spare a command process the LLVM bitcode that numba keeps beside each cached kernel's object code.
+
+    A kernel loaded from numba's cache is its object code, run as it is, and a copy of its LLVM module in
+    bitcode, which numba parses at once (about 8 ms a kernel here) only to list the symbols the object
+    defines (6 ms more, walking the module) and to have it ready in case a later compilation links the
+    kernel into another one. A command compiles nothing once its kernels are cached, so here the bitcode is
+    parsed only when a compilation asks for the module (:meth:`_get_module_for_linking`), and the symbols
+    are read from the object's own ELF symbol table (:func:`_elf_defined_symbols`; the same names). A 12
+    kernel bake's loads: 0.16 s of their 0.18 s was these two. numba's private API: anything unexpected
+    (another object format, a changed layout) takes numba's own path. Library callers never go through this."""
+    try:
+        import llvmlite.binding as ll
+        from numba.core import codegen
+
+        library_class = codegen.CPUCodeLibrary
+        original_unserialize = library_class.__dict__["_unserialize"].__func__
+        original_linking = library_class._get_module_for_linking
+    except Exception:
+        return
+    if getattr(original_linking, "_tangentkit", False):
+        return
+
+    def _unserialize(cls, generator, state):
+        name, kind, data = state
+        try:
+            if kind != "object":
+                raise ValueError(kind)
+            object_code, shared_bitcode = data
+            symbols = _elf_defined_symbols(object_code)
+        except Exception:
+            return original_unserialize(cls, generator, state)
+        self = generator.create_library(name)
+        self.enable_object_caching()
+        self._set_compiled_object(object_code)
+        self._tangentkit_bitcode = shared_bitcode  # parsed if a compilation links this kernel into another
+        self._finalize_final_module()
+        self._codegen._engine._defined_symbols |= symbols
+        return self
+
+    def _get_module_for_linking(self):
+        bitcode = self.__dict__.pop("_tangentkit_bitcode", None)
+        if bitcode is not None and self._shared_module is None:
+            self._shared_module = ll.parse_bitcode(bitcode)
+        return original_linking(self)
+
+    _get_module_for_linking._tangentkit = True
+    library_class._unserialize = classmethod(_unserialize)
+    library_class._get_module_for_linking = _get_module_for_linking
+
+
+def _elf_defined_symbols(code: bytes) -> set:
+    """The names of the functions and data an ELF64 little-endian relocatable object defines: its symbol
+    table's entries with a section (not undefined, not absolute), other than section and file symbols."""
+    import struct
+
+    if code[:4] != b"\x7fELF" or code[4] != 2 or code[5] != 1:
+        raise ValueError("not an ELF64 little-endian object")
+    (section_table,) = struct.unpack_from("<Q", code, 0x28)
+    entry_size, count = struct.unpack_from("<HH", code, 0x3A)
+    sections = [struct.unpack_from("<IIQQQQIIQQ", code, section_table + i * entry_size) for i in range(count)]
+    names = set()
+    for _, kind, _, _, offset, size, link, _, _, symbol_size in sections:
+        if kind != 2:  # SHT_SYMTAB
+            continue
+        strings_offset, strings_size = sections[link][4], sections[link][5]
+        strings = code[strings_offset : strings_offset + strings_size]
+        for k in range(1, size // symbol_size):
+            name, info, _, section, _, _ = struct.unpack_from("<IBBHQQ", code, offset + k * symbol_size)
+            if name and section not in (0, 0xFFF1) and info & 0xF not in (3, 4):  # SHN_UNDEF, SHN_ABS; STT_SECTION, STT_FILE
+                names.add(strings[name : strings.index(b"\0", name)].decode())
+    return names
 
 
 def _llvm_calls_without_events() -> None:
