@@ -110,15 +110,34 @@ def _checked(image) -> np.ndarray:
     if array.ndim != 3 or array.shape[2] not in (1, 2, 3, 4) or array.shape[0] == 0 or array.shape[1] == 0:
         raise FileFormatError(f"image must have shape (h, w, c) with 1 to 4 channels, got {array.shape}")
     if array.dtype.kind == "f":
-        finite = np.isfinite(array)
-        if not finite.all():
+        # two reductions, no temporaries: a NaN makes both NaN, an Inf one of them infinite
+        low, high = (float(array.min()), float(array.max())) if array.size else (0.0, 0.0)
+        if not (np.isfinite(low) and np.isfinite(high)):
+            finite = np.isfinite(array)
             row, column, _ = np.argwhere(~finite)[0]
             kind = "NaN" if np.isnan(array).any() else "Inf"
             count = int((~finite).any(axis=2).sum())
             raise FileFormatError(f"image contains {kind} ({count} pixels, first at row {row}, column {column}); no file format here stores it")
-        if np.abs(array).max() > np.finfo(np.float32).max:
+        if max(-low, high) > float(np.finfo(np.float32).max):
             raise FileFormatError("image values exceed float32's range (3.4e38)")
     return np.asarray(array, dtype=np.float32)
+
+
+def _quantized(image: np.ndarray, bits: int) -> np.ndarray:
+    """``rint(clip(image, 0, 1) * (2^bits - 1))`` as uint8 or uint16, in float32 as numpy computes it, a block
+    of rows at a time (one scratch block that stays in cache, instead of three image-sized temporaries)."""
+    top = np.float32(255 if bits == 8 else 65535)
+    pixels = np.empty(image.shape, dtype=np.uint8 if bits == 8 else np.uint16)
+    rows = max(1, (1 << 18) // max(1, image.shape[1] * image.shape[2]))  # about 1 MB of float32 a block
+    scratch = np.empty((min(rows, image.shape[0]),) + image.shape[1:], dtype=np.float32)
+    for first in range(0, image.shape[0], rows):
+        block = image[first : first + rows]
+        part = scratch[: block.shape[0]]
+        np.clip(block, 0.0, 1.0, out=part)
+        np.multiply(part, top, out=part)
+        np.rint(part, out=part)
+        pixels[first : first + rows] = part
+    return pixels
 
 
 def write_image(path, image, *, bits: int | None = None, color_space: str = "linear") -> None:
@@ -166,8 +185,7 @@ def write_image(path, image, *, bits: int | None = None, color_space: str = "lin
             raise FileFormatError(f"bits must be 8 or 16, got {bits}")
         if suffix in (".jpg", ".jpeg") and image.shape[2] not in (1, 3):
             raise FileFormatError(f"JPEG stores 1 or 3 channels, got {image.shape[2]} (use PNG or TGA for alpha)")
-        top = 255 if bits == 8 else 65535
-        pixels = np.rint(np.clip(image, 0.0, 1.0) * top).astype(np.uint8 if bits == 8 else np.uint16)
+        pixels = _quantized(image, bits)
         fmt = oiio.UINT8 if bits == 8 else oiio.UINT16
     height, width, channels = image.shape
     with atomic_path(path) as temporary:
