@@ -212,3 +212,19 @@ def test_the_scale_bar_writes_the_value_of_each_tick_beside_it():
     # every glyph of the numbers differs from every other: the numbers can be read
     digits = [text_mask(str(d)) for d in range(10)]
     assert all(not np.array_equal(a, b) for i, a in enumerate(digits) for b in digits[i + 1 :])
+
+
+
+@pytest.mark.parametrize("side", [1, 2, 6])
+def test_cli_report_of_a_map_a_few_texels_high(tmp_path, scene, capsys, side):
+    # a map lower than one glyph of the scale bar's numbers (7 rows) made the texel picture raise IndexError
+    flat = np.broadcast_to(np.float32([0.5, 0.5, 1.0]), (side, side, 3)).copy()
+    files = write_scene(tmp_path, scene, flat)
+    report = tmp_path / "report"
+    code = main(["check", *files, "--report", str(report), "--size", "16", "--views", "1"])
+    out = capsys.readouterr().out
+    assert code in (0, 1), out
+    texels = tk.read_image(report / "texels.png")
+    assert texels.shape[0] == side and texels.shape[1] > side
+    assert (report / "report.json").is_file() and "view_0.png" in out
+

@@ -172,14 +172,15 @@ def scale_bar(height: int, max_angle: float, *, marker: float | None = None, wid
     def row_of(value: float) -> int:
         return int(np.clip(round((1.0 - value / max_angle) * (height - 1)), 0, height - 1))
 
-    # a label is drawn only where it does not overlap the one below it (short bars drop some numbers)
+    # a label is drawn only where it does not overlap the one below it (short bars drop some numbers; a bar
+    # lower than one glyph, as beside the texel picture of a map a few texels high, has none)
     room = HEIGHT * scale + 1
     last = height + room
     for value, label in zip(ticks, labels):
         row = row_of(value)
         image[row, strip_width : strip_width + tick] = 0.0
         top = int(np.clip(row - (HEIGHT * scale) // 2, 0, height - HEIGHT * scale))
-        if last - top >= room:
+        if height >= HEIGHT * scale and last - top >= room:
             mask = text_mask(label, scale=scale)
             left = strip_width + tick + 2
             image[top : top + mask.shape[0], left : left + mask.shape[1]][mask] = 0.0
