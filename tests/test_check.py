@@ -228,3 +228,23 @@ def test_cli_report_of_a_map_a_few_texels_high(tmp_path, scene, capsys, side):
     assert texels.shape[0] == side and texels.shape[1] > side
     assert (report / "report.json").is_file() and "view_0.png" in out
 
+
+def test_cli_report_json_is_strict_json_when_figures_have_no_value(tmp_path, capsys):
+    # a flat quad checked against itself: the bare low mesh has no error (ratio 0 / 0), and a 1x1 map whose
+    # texel centre no chart covers has no texel angles: report.json wrote both as NaN, which is not JSON
+    positions = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    quad = tk.Mesh(positions=positions, faces=np.array([[0, 1, 2], [0, 2, 3]]), normals=np.tile([0.0, 0.0, 1.0], (4, 1)), uvs=positions[:, :2] * 0.3)
+    tk.save(quad, tmp_path / "quad.obj")
+    tk.write_image(tmp_path / "map.png", np.float32([[[0.5, 0.5, 1.0]]]))
+    report = tmp_path / "report"
+    code = main(["check", str(tmp_path / "quad.obj"), str(tmp_path / "quad.obj"), str(tmp_path / "map.png"), "--report", str(report), "--size", "16", "--views", "4"])
+    capsys.readouterr()
+    assert code in (0, 1)
+
+    def refuse(constant):
+        raise ValueError(f"report.json holds {constant}, which is not JSON")
+
+    figures = json.loads((report / "report.json").read_text(), parse_constant=refuse)
+    assert figures["texel_coverage"] == 0.0 and figures["texel_mean_angle"] is None and figures["texel_p95_angle"] is None
+    assert figures["plain_mean_angle"] == 0.0 and figures["error_ratio"] is None
+    assert isinstance(figures["passed"], bool) and isinstance(figures["compared_pixels"], int) and figures["compared_pixels"] > 0

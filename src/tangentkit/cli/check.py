@@ -101,9 +101,28 @@ def run(args) -> int:
         figures["thresholds"] = result.thresholds
         figures["views"] = len(result.cameras)
         figures["scale_max_angle"] = top
-        with io.atomic_path(report / "report.json") as temporary:
-            temporary.write_text(json.dumps(figures, indent=2, default=float) + "\n")
+        with io.atomic_path(report / "report.json") as temporary:  # strict JSON: a figure with no value is null
+            temporary.write_text(json.dumps(_finite(figures), indent=2, allow_nan=False) + "\n")
         views = ", ".join(f"view_{index}.png" for index in range(len(result.cameras)))
         print(f"check: wrote {views}, texels.png and report.json in {report}")
     print(f"check {result.summary()} ({time.perf_counter() - started:.1f} s)")
     return 0 if result.passed else 1
+
+
+def _finite(value):
+    """``value`` for strict JSON: numbers as floats, NaN and Inf (a mean over no texels, the ratio to a bare low
+    mesh without error) as None, in dicts and lists too."""
+    import math
+    import numbers
+
+    if isinstance(value, dict):
+        return {key: _finite(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(item) for item in value]
+    if isinstance(value, bool) or getattr(getattr(value, "dtype", None), "kind", "") == "b":
+        return bool(value)
+    if isinstance(value, numbers.Integral):  # numpy's integers too
+        return int(value)
+    if isinstance(value, numbers.Real):
+        return float(value) if math.isfinite(value) else None
+    return value
