@@ -79,6 +79,41 @@ def test_two_outputs_of_bake_at_one_path_are_refused_and_nothing_is_written(toru
     assert list(tmp_path.iterdir()) == []
 
 
+
+def test_tga_and_jpeg_outputs_are_8_bit_without_bits_and_16_is_refused_before_any_work(torus, tmp_path, capsys):
+    # --bits defaulted to 16, so `-o map.jpg` without --bits baked the whole map and then failed to write it
+    import OpenImageIO as oiio
+
+    high, low = str(torus / "high.ply"), str(torus / "low.obj")
+    tk.write_image(tmp_path / "height.png", np.linspace(0, 1, 64, dtype=np.float32).reshape(8, 8, 1))
+    runs = {
+        "map.jpg": ["bake", high, low, "-o", str(tmp_path / "map.jpg"), "--size", "16"],
+        "map.tga": ["bake", high, low, "-o", str(tmp_path / "map.tga"), "--size", "16", "--maps", "normal,height"],
+        "bump.jpg": ["bump", low, "-o", str(tmp_path / "bump.jpg"), "--size", "16"],
+        "normal.tga": ["height2normal", str(tmp_path / "height.png"), "-o", str(tmp_path / "normal.tga")],
+    }
+    for name, argv in runs.items():
+        assert main(argv) == 0, capsys.readouterr()
+        capsys.readouterr()
+        spec = oiio.ImageInput.open(str(tmp_path / name))
+        assert spec.spec().format == oiio.UINT8 and spec.spec().width == (16 if name != "normal.tga" else 8), name
+        spec.close()
+    assert (tmp_path / "map_height.tga").is_file()
+    before = sorted(p.name for p in tmp_path.iterdir())
+    for argv in (
+        ["bake", high, low, "-o", str(tmp_path / "other.jpg"), "--size", "16", "--bits", "16"],
+        ["bump", low, "-o", str(tmp_path / "other.tga"), "--size", "16", "--bits", "16"],
+        ["height2normal", str(tmp_path / "height.png"), "-o", str(tmp_path / "other.jpg"), "--bits", "16"],
+    ):
+        _one_error(capsys, argv, "files are 8 bit here, got bits=16")
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+    # PNG keeps its 16-bit default
+    assert main(["height2normal", str(tmp_path / "height.png"), "-o", str(tmp_path / "normal.png")]) == 0
+    spec = oiio.ImageInput.open(str(tmp_path / "normal.png"))
+    assert spec.spec().format == oiio.UINT16
+    spec.close()
+
+
 def test_degenerate_geometry_warnings_are_one_clean_line_in_unwrap_and_bump(tmp_path, capsys):
     quad = flat_quad()
     degenerate = tk.Mesh(

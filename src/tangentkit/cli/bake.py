@@ -83,7 +83,7 @@ def register(subparsers) -> None:
     parser.add_argument("low", type=input_file, help="low-poly mesh with UVs (OBJ, PLY, glTF, GLB)")
     parser.add_argument(
         "-o", "--output", type=Path, required=True,
-        help="map to write: .png, .tif (8/16 bit) or .exr (float); with several --maps, {map} in it is replaced by each "
+        help="map to write: .png, .tif (8/16 bit), .tga, .jpg (8 bit) or .exr (float); with several --maps, {map} in it is replaced by each "
         "map's name, else maps after the first are written as <stem>_<map><ext> (required)",
     )
     parser.add_argument("--maps", type=map_names, default=("normal",), help=f"comma-separated maps to bake, of {', '.join(MAPS)} (default: normal)")
@@ -116,7 +116,7 @@ def register(subparsers) -> None:
         "--padding", type=count(0, MAX_PADDING), default=DEFAULT_PADDING,
         help=f"texels to grow each UV chart by (0 to {MAX_PADDING}; default: {DEFAULT_PADDING}, enough for mip level 3)",
     )
-    parser.add_argument("--bits", type=int, choices=(8, 16), default=16, help="bit depth of PNG and TIFF maps, bits per channel (default: 16; EXR is float)")
+    parser.add_argument("--bits", type=int, choices=(8, 16), default=None, help="bit depth of PNG and TIFF maps, bits per channel (default: 16; TGA and JPEG are 8 bit, EXR is float)")
     parser.add_argument(
         "--glb", type=Path, default=None,
         help="also write LOW with its tangents, the normal map as normalTexture and, with ao among --maps, the AO map as "
@@ -155,14 +155,14 @@ def run(args) -> int:
     from .._errors import FileFormatError, OptionError
     from .. import _progress
     from ..bake import AxesWarning, BakeWarning, bake, corner_mesh
-    from ..io import IMAGE_FORMATS, _suffix, atomic_path, load, save, write_image
+    from ..io import IMAGE_FORMATS, _suffix, atomic_path, image_bits, load, save, write_image
 
     # check every output before the (long) bake
     samples, adaptive = sampling(args)
     maps = tuple(args.maps)
     paths = output_paths(args.output, maps)
     for path in paths.values():
-        _suffix(path, IMAGE_FORMATS, "image")
+        image_bits(path, None if path.suffix.lower() == ".exr" else args.bits)  # the format, and --bits it can hold
     if args.miss_map is not None:
         _suffix(args.miss_map, IMAGE_FORMATS, "image")
     if args.glb is not None:

@@ -21,14 +21,14 @@ def register(subparsers) -> None:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("mesh", metavar="MESH", type=input_file, help="mesh file with UVs (OBJ, PLY, glTF, GLB)")
-    parser.add_argument("-o", "--output", required=True, type=Path, metavar="OUT", help="output normal map image (.png, .tif, .exr)")
+    parser.add_argument("-o", "--output", required=True, type=Path, metavar="OUT", help="output normal map image (.png, .tif, .tga, .jpg, .exr)")
     parser.add_argument("--size", type=count(1, MAX_IMAGE_SIZE), default=1024, help=f"map width and height, texels (1 to {MAX_IMAGE_SIZE})")
     parser.add_argument("--depth", type=number(0.0, 1e6), default=0.2, help="amplitude added to the unit normal, dimensionless, 0 to 1e6 (0.2 tilts by up to about 11 degrees per axis)")
     parser.add_argument("--width", type=number(0.0, 1e6, low_open=True), default=10.0, help="angular frequency of the bumps, radians per mesh unit (period 2*pi/WIDTH mesh units), above 0 up to 1e6")
     parser.add_argument("--samples", type=count(1, 16), default=2, help="samples per texel and axis, samples^2 per texel (1 to 16)")
     parser.add_argument("--padding", type=count(0, 1024), default=4, help="texels to grow each UV chart by (0 to 1024)")
     parser.add_argument("--y", choices=("+", "-"), default="+", help="green convention of OUT: + OpenGL/glTF/Blender, - DirectX")
-    parser.add_argument("--bits", type=int, choices=(8, 16), default=16, help="bit depth of PNG/TIFF output")
+    parser.add_argument("--bits", type=int, choices=(8, 16), default=None, help="bit depth of PNG and TIFF output, bits per channel (default: 16; TGA and JPEG are 8 bit, EXR is float)")
     add_tangent_option(parser)
     parser.set_defaults(run=run)
 
@@ -42,7 +42,7 @@ def run(args) -> int:
     from ..bump import procedural_bump
 
     started = time.perf_counter()
-    io._suffix(args.output, io.IMAGE_FORMATS, "image")
+    bits = io.image_bits(args.output, None if args.output.suffix.lower() == ".exr" else args.bits)  # before any work
     mesh = io.load(args.mesh)
     if mesh.uvs is None:
         raise MeshError(f"{args.mesh} has no UVs; a normal map needs them (make them with `tangentkit unwrap {args.mesh} -o WITH_UVS.glb`)")
@@ -57,7 +57,7 @@ def run(args) -> int:
         padding=args.padding,
         progress=wanted(),
     )
-    io.write_image(args.output, image, bits=None if args.output.suffix.lower() == ".exr" else args.bits)
+    io.write_image(args.output, image, bits=bits)
     print(
         f"bump: wrote {args.output} ({args.size}x{args.size}, depth {args.depth:g}, width {args.width:g} rad/unit, "
         f"{mesh.n_faces} triangles) in {time.perf_counter() - started:.2f} s"

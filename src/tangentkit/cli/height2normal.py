@@ -17,7 +17,7 @@ def register(subparsers) -> None:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("input", metavar="IN", type=input_file, help="height map or photo (PNG, TIFF, EXR); colour images use Rec. 709 luminance")
-    parser.add_argument("-o", "--output", required=True, type=Path, metavar="OUT", help="output normal map image (.png, .tif, .exr)")
+    parser.add_argument("-o", "--output", required=True, type=Path, metavar="OUT", help="output normal map image (.png, .tif, .tga, .jpg, .exr)")
     parser.add_argument("--strength", type=number(-1e6, 1e6), default=4.0, help="height units per texel: the slope of a height step of 1.0 between neighbours, -1e6 to 1e6 (negative inverts the relief)")
     border = parser.add_mutually_exclusive_group()
     # store_const options show no "(default: ...)": the help says which one is the default
@@ -25,7 +25,7 @@ def register(subparsers) -> None:
     border.add_argument("--clamp", dest="boundary", action="store_const", const="clamp", default=None, help="borders repeat the edge texel (default: --wrap)")
     parser.add_argument("--method", choices=("sobel", "central"), default="sobel", help="difference stencil")
     parser.add_argument("--y", choices=("+", "-"), default="+", help="green convention of OUT: + OpenGL/glTF/Blender, - DirectX")
-    parser.add_argument("--bits", type=int, choices=(8, 16), default=16, help="bit depth of PNG/TIFF output")
+    parser.add_argument("--bits", type=int, choices=(8, 16), default=None, help="bit depth of PNG and TIFF output, bits per channel (default: 16; TGA and JPEG are 8 bit, EXR is float)")
     parser.set_defaults(run=run)
 
 
@@ -36,11 +36,11 @@ def run(args) -> int:
     from ..bump import height_to_normal
 
     started = time.perf_counter()
-    io._suffix(args.output, io.IMAGE_FORMATS, "image")
+    bits = io.image_bits(args.output, None if args.output.suffix.lower() == ".exr" else args.bits)  # before any work
     args.boundary = args.boundary or "wrap"
     height = io.read_image(args.input)
     image = height_to_normal(height, strength=args.strength, boundary=args.boundary, method=args.method, y=args.y)
-    io.write_image(args.output, image, bits=None if args.output.suffix.lower() == ".exr" else args.bits)
+    io.write_image(args.output, image, bits=bits)
     print(
         f"height2normal: wrote {args.output} ({image.shape[1]}x{image.shape[0]}, {args.method}, strength {args.strength:g} per texel, "
         f"{args.boundary}, {args.y}Y) in {time.perf_counter() - started:.2f} s"

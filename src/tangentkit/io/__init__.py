@@ -18,7 +18,7 @@ from .._validate import warn_degenerate
 from ..mesh import Mesh
 from ._files import as_path, existing_file, read_bytes
 from ._files import suffix_of as _suffix
-from ._images import IMAGE_FORMATS, png_bytes, read_image, read_texture, write_image
+from ._images import IMAGE_FORMATS, image_bits, png_bytes, read_image, read_texture, write_image
 
 __all__ = ["load", "save", "read_image", "read_texture", "write_image", "atomic_path", "MESH_FORMATS", "IMAGE_FORMATS"]
 

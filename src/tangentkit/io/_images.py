@@ -121,6 +121,25 @@ def _checked(image) -> np.ndarray:
     return np.asarray(array, dtype=np.float32)
 
 
+def image_bits(path, bits: int | None = None) -> int | None:
+    """The bit depth ``write_image`` writes ``path`` with: None for EXR (float; ``bits`` must be None), 8 for
+    TGA and JPEG (``bits`` None or 8), else ``bits`` (8 or 16; default 16). Commands call it before their
+    work, so a ``--bits`` that the output's format cannot hold is refused before anything is computed."""
+    suffix = suffix_of(path, IMAGE_FORMATS, "image")
+    if suffix == ".exr":
+        if bits is not None:
+            raise FileFormatError(f"EXR files are float; bits={bits} applies to PNG and TIFF only")
+        return None
+    if suffix in _EIGHT_BIT_ONLY:
+        if bits not in (None, 8):
+            raise FileFormatError(f"{path}: {suffix[1:].upper()} files are 8 bit here, got bits={bits}")
+        return 8
+    bits = 16 if bits is None else bits
+    if bits not in (8, 16):
+        raise FileFormatError(f"bits must be 8 or 16, got {bits}")
+    return bits
+
+
 def write_image(path, image, *, bits: int | None = None, color_space: str = "linear") -> None:
     """Write a float image ``(h, w, c)`` (or ``(h, w)``) atomically through OpenImageIO.
 
@@ -157,13 +176,7 @@ def write_image(path, image, *, bits: int | None = None, color_space: str = "lin
             raise FileFormatError(f"EXR files are float; bits={bits} applies to PNG and TIFF only")
         fmt, pixels = oiio.FLOAT, np.ascontiguousarray(image)
     else:
-        if suffix in _EIGHT_BIT_ONLY:
-            if bits not in (None, 8):
-                raise FileFormatError(f"{suffix[1:].upper()} files are 8 bit here, got bits={bits}")
-            bits = 8
-        bits = 16 if bits is None else bits
-        if bits not in (8, 16):
-            raise FileFormatError(f"bits must be 8 or 16, got {bits}")
+        bits = image_bits(path, bits)
         if suffix in (".jpg", ".jpeg") and image.shape[2] not in (1, 3):
             raise FileFormatError(f"JPEG stores 1 or 3 channels, got {image.shape[2]} (use PNG or TGA for alpha)")
         top = 255 if bits == 8 else 65535
