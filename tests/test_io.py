@@ -76,6 +76,26 @@ def test_obj_corners_with_different_uvs_become_different_vertices(tmp_path):
     assert mesh.normals is None
 
 
+
+@pytest.mark.parametrize("newline", ["\n", "\r\n"])
+def test_obj_and_its_material_library_with_a_utf8_byte_order_mark(tmp_path, newline):
+    # Notepad and other Windows editors save UTF-8 with a BOM: the first 'v' line was not read, so the
+    # file "had 3 'v' lines" and a face referring to v 4 was an error; a BOM-prefixed .mtl lost its first material
+    bom = b"\xef\xbb\xbf"
+    body = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nusemtl m\nf 1/1 2/2 3/3 4/4\n"
+    (tmp_path / "a.mtl").write_bytes(bom + "newmtl m\nmap_Kd skin.png\n".replace("\n", newline).encode())
+    for text in (body, "o part\n" + body, "mtllib a.mtl\no part\n" + body):  # the BOM before a v, o or mtllib line
+        data = text.replace("\n", newline).encode()
+        (tmp_path / "plain.obj").write_bytes(data)
+        (tmp_path / "bom.obj").write_bytes(bom + data)
+        mesh, plain = tk.load(tmp_path / "bom.obj"), tk.load(tmp_path / "plain.obj")
+        assert mesh.n_faces == 2 and np.array_equal(mesh.positions, plain.positions) and np.array_equal(mesh.faces, plain.faces)
+        assert np.array_equal(mesh.uvs, plain.uvs) and np.array_equal(mesh.parts, plain.parts)
+        assert mesh.part_names == (("part",) if "o part" in text else ("bom",))  # no object: the part is named after the file
+        if "mtllib" in text:
+            assert mesh.texture is not None and mesh.texture.path == str(tmp_path / "skin.png")
+
+
 def test_images_round_trip_in_every_format(tmp_path, rng):
     image = rng.random((5, 7, 3)).astype(np.float32)
     tk.write_image(tmp_path / "a.exr", image)

@@ -4,7 +4,8 @@ Reading rules
 -------------
 - ``v`` (first three numbers; a ``w`` after them is ignored), ``vt`` (u, v; a missing v is 0), ``vn``
   and ``f`` lines are read; ``s``, ``l``, ``p`` and comments are skipped. Several objects become one
-  mesh (their indices are global in OBJ).
+  mesh (their indices are global in OBJ). A UTF-8 byte-order mark before the first line (and the first
+  line of a ``mtllib`` file) is skipped.
 - Vertex colours: ``v x y z r g b`` (the common extension, written by Blender, ZBrush, MeshLab) on
   every ``v`` line, read as sRGB in [0, 1]; a file where some ``v`` lines have them and others not
   has no colours.
@@ -50,6 +51,7 @@ def read(data: bytes, path=None):
 
     if b"\0" in data[:65536]:
         raise FileFormatError("not a text OBJ file (it holds binary data)")
+    data = data.removeprefix(b"\xef\xbb\xbf")  # a UTF-8 byte-order mark (Windows editors write one)
     buf = np.frombuffer(data, dtype=np.uint8)
     labels = _labels(data)
     offsets = np.array([at for at, _, _ in labels], dtype=np.int64)
@@ -191,7 +193,7 @@ def _texture(libraries, material_faces, path):
         if not mtl.is_file():
             continue  # a missing material library is not a broken mesh (Blender imports without it)
         material = None
-        for line in mtl.read_bytes().decode("utf-8", "replace").splitlines():
+        for line in mtl.read_bytes().decode("utf-8-sig", "replace").splitlines():
             words = line.strip().split(None, 1)
             if not words:
                 continue
