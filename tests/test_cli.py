@@ -114,6 +114,42 @@ def test_tga_and_jpeg_outputs_are_8_bit_without_bits_and_16_is_refused_before_an
     spec.close()
 
 
+
+def _unwritable_folder(tmp_path):
+    """A folder in which no file can be made: read-only for a user; /proc (no new files) for root, whom
+    permissions do not stop."""
+    if os.geteuid() != 0:
+        folder = tmp_path / "read-only"
+        folder.mkdir()
+        folder.chmod(0o500)
+        return folder
+    assert Path("/proc").is_dir()
+    return Path("/proc")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the unwritable folder is Linux's /proc for root")
+def test_an_output_in_an_unwritable_folder_is_named_not_its_temporary(torus, tmp_path, capsys):
+    # the message named the hidden temporary ("No such file or directory: /proc/.map.0y1bq8pt.png"); a glTF
+    # output's named its path twice
+    folder = _unwritable_folder(tmp_path)
+    tk.write_image(tmp_path / "height.png", np.zeros((4, 4, 1), np.float32))
+    runs = [
+        ["bake", str(torus / "high.ply"), str(torus / "low.obj"), "-o", str(folder / "map.png"), "--size", "8"],
+        ["tangents", str(torus / "low.obj"), "-o", str(folder / "low.glb")],
+        ["unwrap", str(torus / "low.obj"), "-o", str(folder / "low.obj")],
+        ["height2normal", str(tmp_path / "height.png"), "-o", str(folder / "normal.png")],
+    ]
+    try:
+        for argv in runs:
+            output = argv[argv.index("-o") + 1]
+            err = _one_error(capsys, argv, f"error: cannot write {output}: ")
+            assert f"{output}: cannot write" not in err and f"{folder}/." not in err, err
+            assert not Path(output).exists()
+    finally:
+        if folder != Path("/proc"):
+            folder.chmod(0o700)
+
+
 def test_degenerate_geometry_warnings_are_one_clean_line_in_unwrap_and_bump(tmp_path, capsys):
     quad = flat_quad()
     degenerate = tk.Mesh(

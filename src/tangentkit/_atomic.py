@@ -65,7 +65,10 @@ def atomic_path(path):
             transaction = None
         if transaction is not None and _key(path) in transaction.outputs():
             raise OptionError(f"two outputs of this command would be written to {path}; give each output its own path")
-        handle, temporary = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=folder)
+        try:
+            handle, temporary = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=folder)
+        except OSError as exc:  # a read-only folder or file system: name the output, not the temporary
+            raise FileFormatError(f"cannot write {path}: {exc.strerror or exc} (in folder {folder})") from None
         temporary = os.path.realpath(temporary)
         _LIVE.add(temporary)
     os.close(handle)

@@ -177,11 +177,11 @@ def save(mesh: Mesh, path, *, normal_map=None, base_color=None, occlusion=None) 
             for key, image in (("normalTexture", normal_map), ("baseColorTexture", base_color), ("occlusionTexture", occlusion))
             if image is not None
         ]
-        try:
-            with atomic_path(path) as temporary:
+        with atomic_path(path) as temporary:  # its own errors name the path already
+            try:
                 _gltf.write(mesh, temporary, binary=suffix == ".glb", normals=normals, textures=textures)
-        except FileFormatError as exc:
-            raise FileFormatError(f"{path}: {exc}") from None
+            except FileFormatError as exc:
+                raise FileFormatError(f"{path}: {exc}") from None
         return
     if suffix == ".stl":
         from . import _gltf, _stl
