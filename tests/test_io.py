@@ -478,6 +478,23 @@ def test_glb_headers_that_ask_for_more_than_the_file_holds(tmp_path, accessor, v
         tk.load(tmp_path / "lie.glb")
 
 
+
+@pytest.mark.parametrize("extension", ["KHR_draco_mesh_compression", "EXT_meshopt_compression"])
+def test_a_gltf_whose_geometry_is_compressed_is_refused_by_the_extensions_name(tmp_path, extension):
+    # Blender's glTF export with Draco compression on writes accessors without a bufferView, the data in the
+    # primitive's extension: the reader said "accessor 0 (POSITION) has no bufferView (all zeros); not supported"
+    document = triangle_document(extensionsUsed=[extension], extensionsRequired=[extension])
+    document["accessors"][0].pop("bufferView")
+    document["meshes"][0]["primitives"][0]["extensions"] = {extension: {"bufferView": 0, "attributes": {"POSITION": 0}}}
+    (tmp_path / "packed.glb").write_bytes(glb_bytes(document, TRIANGLE))
+    with pytest.raises(tk.FileFormatError, match=f"packed.glb: its geometry is compressed .*{extension}.*export it without compression"):
+        tk.load(tmp_path / "packed.glb")
+    # an extension that is only used (the file keeps uncompressed data too) leaves the file readable
+    document = triangle_document(extensionsUsed=[extension])
+    (tmp_path / "fallback.glb").write_bytes(glb_bytes(document, TRIANGLE))
+    assert np.array_equal(tk.load(tmp_path / "fallback.glb").positions, np.frombuffer(TRIANGLE, "<f4").reshape(3, 3))
+
+
 @pytest.mark.parametrize("uri", ["../../../../../../etc/passwd", "/etc/passwd", "..%2F..%2Fsecret.bin", "file:///etc/passwd"])
 def test_gltf_buffer_uri_outside_the_asset_folder_is_refused_and_named(tmp_path, uri):
     (tmp_path / "secret.bin").write_bytes(TRIANGLE)

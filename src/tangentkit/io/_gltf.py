@@ -9,7 +9,8 @@ primitives is one part per primitive, ``node/material``, nodes of one name merge
 the glTF rule; RGB gets alpha 1), and the base-colour texture of the material that the most triangles
 use among those with a ``baseColorTexture`` (sRGB, the glTF rule; an image in the GLB's buffer or a data
 URI is kept as bytes, a file beside the asset as its path). Only ``TEXCOORD_0`` is read: a texture
-that names another set is not taken.
+that names another set is not taken. A file that requires a geometry compression extension (Draco,
+meshoptimizer) is refused by its name.
 """
 
 from __future__ import annotations
@@ -134,6 +135,7 @@ def read(path: Path, data: bytes):
     """Parse glTF/GLB bytes into (positions, faces, normals, uvs, tangents, extras); None for what is
     absent; ``extras`` holds ``colors``, ``color_space``, ``parts``, ``part_names`` and ``texture``."""
     document, binary = _document(path, data)
+    _refuse_compressed(document)
     buffers = _Buffers(path, document, binary)
     parts = {key: [] for key in ("positions", "faces", "normals", "uvs", "tangents", "colors")}
     labels, names, material_triangles = [], {}, {}
@@ -217,6 +219,22 @@ def read(path: Path, data: bytes):
     if texture is not None:
         extras["texture"] = texture
     return (*geometry, extras)
+
+
+# extensions that store the geometry compressed: a file that requires one has accessors without data
+_COMPRESSIONS = {"KHR_draco_mesh_compression": "Draco", "EXT_meshopt_compression": "meshoptimizer", "KHR_meshopt_compression": "meshoptimizer"}
+
+
+def _refuse_compressed(document) -> None:
+    """A file whose ``extensionsRequired`` names a geometry compression is refused by the extension's name
+    (its accessors hold no data of their own: reading them would fail on the first one, unexplained)."""
+    required = document.get("extensionsRequired")
+    names = [name for name in required if name in _COMPRESSIONS] if isinstance(required, list) else []
+    if names:
+        raise FileFormatError(
+            f"its geometry is compressed ({_COMPRESSIONS[names[0]]}, the required glTF extension {names[0]}), which tangentkit "
+            "does not read; export it without compression (Blender: glTF export, Data > Compression off)"
+        )
 
 
 def _material_name(document, primitive, number) -> str:
