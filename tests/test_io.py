@@ -684,6 +684,48 @@ def test_big_endian_ply_with_double_vertices_and_uint_lists(tmp_path):
     assert mesh.faces.tolist() == [[0, 1, 3], [1, 2, 3], [1, 4, 2]]
 
 
+
+@pytest.mark.parametrize("fmt", ["ascii", "binary_little_endian", "binary_big_endian"])
+def test_ply_per_corner_texcoord_lists_are_the_uvs(tmp_path, fmt):
+    # MeshLab writes UVs per face corner, as the face list 'texcoord': an ascii file with a fractional one was
+    # refused ("face has list items that are not integers"), and every such file loaded without UVs
+    positions = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    faces = [[0, 1, 2], [0, 2, 3]]
+    # vertex 0 and 2 are on a UV seam: their corners in the second face have other UVs
+    corner_uvs = [[[0.0, 0.0], [0.5, 0.0], [0.5, 0.5]], [[0.6, 0.1], [0.9, 0.6], [0.25, 0.75]]]
+    header = (
+        f"ply\nformat {fmt} 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+        "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+        "element face 2\nproperty list uchar int vertex_indices\nproperty list uchar float texcoord\nproperty int texnumber\nend_header\n"
+    )
+    colors = [[255, 0, 0], [0, 255, 0], [0, 0, 255], [255, 255, 255]]
+    if fmt == "ascii":
+        body = "".join(f"{x:g} {y:g} {z:g} {r} {g} {b}\n" for (x, y, z), (r, g, b) in zip(positions, colors))
+        body += "".join(f"3 {' '.join(map(str, f))} 6 {' '.join(f'{v:g}' for uv in uvs for v in uv)} 0\n" for f, uvs in zip(faces, corner_uvs))
+        data = header.encode() + body.encode()
+    else:
+        e = "<" if fmt == "binary_little_endian" else ">"
+        vertex = np.empty(4, dtype=[("p", e + "f4", 3), ("c", "u1", 3)])
+        vertex["p"], vertex["c"] = positions, colors
+        rows = [np.array([3], "u1").tobytes() + np.array(f, e + "i4").tobytes() + np.array([6], "u1").tobytes()
+                + np.array(uvs, e + "f4").tobytes() + np.array([0], e + "i4").tobytes() for f, uvs in zip(faces, corner_uvs)]
+        data = header.encode() + vertex.tobytes() + b"".join(rows)
+    (tmp_path / "wedge.ply").write_bytes(data)
+    mesh = tk.load(tmp_path / "wedge.ply")
+    # each distinct (vertex, uv) is a vertex, ordered by vertex then u: 0@(0,0) 0@(.6,.1) 1 2@(.5,.5) 2@(.9,.6) 3
+    assert mesh.positions.tolist() == positions[[0, 0, 1, 2, 2, 3]].tolist()
+    np.testing.assert_allclose(mesh.uvs, [[0, 0], [0.6, 0.1], [0.5, 0], [0.5, 0.5], [0.9, 0.6], [0.25, 0.75]], atol=1e-7)
+    assert mesh.faces.tolist() == [[0, 2, 3], [1, 4, 5]]  # each face's corners in file order
+    np.testing.assert_allclose(mesh.corners("uvs").reshape(2, 3, 2), corner_uvs, atol=1e-7)
+    np.testing.assert_array_equal(mesh.colors[:, :3] * 255, np.array(colors)[[0, 0, 1, 2, 2, 3]])
+    # a texcoord list that does not hold two values per corner is refused by face
+    bad = data.replace(b"6 0.6 0.1 0.9 0.6 0.25 0.75", b"4 0.6 0.1 0.9 0.6") if fmt == "ascii" else None
+    if bad is not None:
+        (tmp_path / "bad.ply").write_bytes(bad)
+        with pytest.raises(tk.FileFormatError, match="PLY face 1 has 3 corners but 4 texcoord values"):
+            tk.load(tmp_path / "bad.ply")
+
+
 def test_obj_writes_parts_and_srgb_colours_back(tmp_path):
     mesh = tk.Mesh(
         [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], [[0, 1, 2], [1, 3, 2], [0, 2, 3]],

@@ -7,7 +7,9 @@ Reading rules
   integers scaled by their type's largest value (uchar: 255), floats as stored, read as sRGB (Blender's
   PLY exporter's default); other properties are skipped. A PLY mesh is one part.
 - ``face``: the list ``vertex_indices`` (or ``vertex_index``); quads and larger polygons are split as in
-  :mod:`._polygons`. Other elements are skipped.
+  :mod:`._polygons`. Per-corner UVs, the float list ``texcoord`` (u, v of each corner: MeshLab's wedge
+  texture coordinates), are the mesh's UVs when the vertices have none: each distinct (vertex, u, v) of a
+  corner is one vertex, ordered by vertex, then u, then v. Other elements are skipped.
 - Every count is checked against the bytes that are present before anything is allocated.
 """
 
@@ -26,6 +28,7 @@ _TYPES = {
     "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
 }  # fmt: skip
 _UV_NAMES = (("s", "t"), ("u", "v"), ("texture_u", "texture_v"), ("texture_s", "texture_t"))
+_INDEX_NAMES = ("vertex_indices", "vertex_index")
 _MAX_HEADER = 1 << 20
 
 
@@ -93,7 +96,7 @@ def _mesh(values, types):
     vertex, face = values.get("vertex"), values.get("face")
     if vertex is None or not all(k in vertex for k in "xyz"):
         raise FileFormatError("PLY file has no vertex element with x, y, z")
-    if face is None or not ({"vertex_indices", "vertex_index"} & face.keys()):
+    if face is None or not (set(_INDEX_NAMES) & face.keys()):
         raise FileFormatError("PLY file has no face element with vertex_indices (a point cloud?)")
 
     def columns(names):
@@ -122,11 +125,31 @@ def _mesh(values, types):
     if indices.dtype.kind == "f":
         raise FileFormatError("PLY face indices are floats; they must be integers")
     indices = indices.astype(np.int64).reshape(-1)  # one copy; Mesh checks the range and names the index
-    if sizes.size and not (sizes == 3).all():
+    corner_uvs = face.get("texcoord") if uvs is None else None
+    if (sizes.size and not (sizes == 3).all()) or corner_uvs is not None:
         high = int(indices.max()) if indices.size else 0
         if indices.size and (indices.min() < 0 or high >= len(positions)):
             raise FileFormatError(f"PLY faces refer to vertex {int(indices.min()) if indices.min() < 0 else high} but there are {len(positions)} vertices")
+    if corner_uvs is not None:
+        positions, indices, normals, uvs, extras = _split_by_corner_uvs(positions, indices, sizes, normals, extras, corner_uvs)
     return positions, triangulate(indices, sizes, positions), normals, uvs, extras
+
+
+def _split_by_corner_uvs(positions, indices, sizes, normals, extras, corner_uvs):
+    """Per-corner UVs (the face list ``texcoord``: u, v for each corner, as MeshLab writes them) as vertex
+    UVs: each distinct (vertex, u, v) of a corner is one vertex, ordered by vertex, then u, then v (as OBJ's
+    v/vt pairs), so a UV seam becomes two vertices and nothing else is split."""
+    items, lengths = corner_uvs
+    if not np.array_equal(np.asarray(lengths), 2 * sizes):
+        bad = int(np.argmax(np.asarray(lengths) != 2 * sizes))
+        raise FileFormatError(f"PLY face {bad} has {int(sizes[bad])} corners but {int(lengths[bad])} texcoord values (two per corner needed)")
+    uv = np.asarray(items, dtype=np.float64).reshape(-1, 2)
+    keys = np.column_stack([indices.astype(np.float64), uv])
+    _, first, vertex = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    rows = indices[first]
+    if "colors" in extras:
+        extras = {**extras, "colors": extras["colors"][rows]}
+    return positions[rows], vertex.reshape(-1).astype(np.int64), None if normals is None else normals[rows], uv[first], extras
 
 
 # binary ------------------------------------------------------------------------------------------------
@@ -247,7 +270,7 @@ def _ascii_element(tokens, position, name, count, props):
             table = numbers(tokens[position : position + count * width], "a row").reshape(count, width)
             if (table[:, scalars] == length[0]).all():
                 out = {p[0]: table[:, j] for j, p in enumerate(props[:-1])}
-                out[props[-1][0]] = (_integral(table[:, scalars + 1 :].reshape(-1), name), np.full(count, width - scalars - 1, np.int64))
+                out[props[-1][0]] = (_list_items(table[:, scalars + 1 :].reshape(-1), name, props[-1]), np.full(count, width - scalars - 1, np.int64))
                 return out, position + count * width
     rows = {p[0]: [] for p in props}
     sizes = {p[0]: [] for p in props if len(p) == 3}
@@ -268,8 +291,16 @@ def _ascii_element(tokens, position, name, count, props):
     out = {}
     for p in props:
         values = numbers(rows[p[0]], p[0])
-        out[p[0]] = values if len(p) == 2 else (_integral(values, name), np.array(sizes[p[0]], np.int64))
+        out[p[0]] = values if len(p) == 2 else (_list_items(values, name, p), np.array(sizes[p[0]], np.int64))
     return out, position
+
+
+def _list_items(values, name, prop):
+    """An ascii list's items: integers for the face's index list and for lists of an integer type, floats
+    (as read) for a list of a float type (MeshLab's per-corner ``texcoord``)."""
+    if prop[0] in _INDEX_NAMES or np.dtype(prop[2]).kind in "iu":
+        return _integral(values, name)
+    return values
 
 
 def _integral(values, name):
