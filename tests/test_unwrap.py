@@ -457,6 +457,14 @@ def test_texels_per_unit_of_a_chart_larger_than_the_atlas_is_refused():
         unwrap(square(), resolution=64, padding=1, texels_per_unit=1000.0)
 
 
+@pytest.mark.parametrize("preset", ["balanced", "fast"])
+def test_a_huge_texels_per_unit_is_refused_before_the_packer_allocates_for_it(blob_mesh, preset):
+    # `unwrap --texels-per-unit 1e9` ended in MemoryError: the packer rasterized the charts' profiles (columns
+    # of a chart 1e9 texels across) before it found that no chart fits the atlas
+    with pytest.raises(OptionError, match=r"texels_per_unit=1000000000000.0 does not fit: a chart would be larger than the 256x256 atlas \(it fits at \d"):
+        unwrap(blob_mesh, resolution=256, padding=2, texels_per_unit=1e12, preset=preset)
+
+
 @pytest.mark.parametrize("preset", ["balanced", "quality"])
 def test_texels_per_unit_of_charts_that_need_two_atlases_is_refused(preset):
     # 16 separate unit squares of 40 x 40 texels each: every one fits alone, together they need

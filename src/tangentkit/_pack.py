@@ -197,6 +197,8 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
         return float((size.min(axis=1) if rotate else size.max(axis=1)).max()) if len(size) else 0.0
 
     if density is not None:
+        if largest(float(density)) > resolution:  # a chart larger than the atlas never fits: no profiles to make
+            return Packed(np.zeros_like(charts.uvs), float(density), False, largest(float(density)), 0)
         ratio, placement, _ = attempt(float(density), 1, gap=filling)
         fits = ratio <= 1.0
         pages = int(math.ceil(ratio)) if ratio < (1 << 30) else 0
