@@ -150,6 +150,24 @@ def test_an_output_in_an_unwritable_folder_is_named_not_its_temporary(torus, tmp
             folder.chmod(0o700)
 
 
+
+def test_a_bake_whose_uvs_miss_the_map_is_refused_and_the_library_warns(tmp_path, capsys):
+    # a low mesh whose UVs lie in the next tile (u, v in 1..2: a UDIM tile, or charts moved by one) baked
+    # 0 texels and wrote a map of background alone, exit 0, without a word
+    positions = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    quad = tk.Mesh(positions=positions, faces=np.array([[0, 1, 2], [0, 2, 3]]), uvs=positions[:, :2] + 1.0)
+    tk.save(quad, tmp_path / "tile.obj")
+    _one_error(
+        capsys, ["bake", str(tmp_path / "tile.obj"), str(tmp_path / "tile.obj"), "-o", str(tmp_path / "map.png"), "--size", "16", "--glb", str(tmp_path / "m.glb")],
+        "tile.obj: no texel of the 16x16 map lies in the low mesh's UV charts (its UVs span u 1 to 2, v 1 to 2; the map is the square 0 to 1); nothing written",
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tile.obj"]
+    with pytest.warns(tk.BakeWarning, match="no texel of the 8x8 map lies in the low mesh's UV charts .*: the maps hold their background only"):
+        result = tk.bake_normal_map(quad, quad, size=8)
+    assert result.texels == 0
+
+
+
 def test_degenerate_geometry_warnings_are_one_clean_line_in_unwrap_and_bump(tmp_path, capsys):
     quad = flat_quad()
     degenerate = tk.Mesh(
