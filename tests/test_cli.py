@@ -168,6 +168,12 @@ def test_a_bake_whose_uvs_miss_the_map_is_refused_and_the_library_warns(tmp_path
 
 
 
+def test_unwrap_refuses_an_stl_output_which_would_keep_none_of_its_uvs(torus, tmp_path, capsys):
+    # `unwrap IN -o OUT.stl` unwrapped, wrote a triangle soup without UVs and exited 0
+    _one_error(capsys, ["unwrap", str(torus / "low.obj"), "-o", str(tmp_path / "low.stl")], f"{tmp_path / 'low.stl'}: STL stores no UVs; use one of .obj, .ply, .glb, .gltf")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_degenerate_geometry_warnings_are_one_clean_line_in_unwrap_and_bump(tmp_path, capsys):
     quad = flat_quad()
     degenerate = tk.Mesh(

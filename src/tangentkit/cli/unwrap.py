@@ -16,14 +16,14 @@ def register(subparsers) -> None:
         help="unwrap a mesh into one UV atlas",
         description="Unwrap a mesh into one square UV atlas in which no texel is touched by two charts "
         "at the given padding. Faces keep their order and their parts (OBJ objects, glTF nodes: bake groups' X_low "
-        "names; a .glb output is written as one node); vertices are split only at the new seams, keeping their normals "
+        "names; a glTF/GLB output has one node per part); vertices are split only at the new seams, keeping their normals "
         "and colours. A mesh "
         "without normals gets smooth normals welded by position (the ones every other command computes), "
         "written with the output so the next command sees them.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    parser.add_argument("input", metavar="IN", help="mesh to unwrap (.obj, .ply, .glb, .gltf)")
-    parser.add_argument("-o", "--output", metavar="OUT", required=True, help="mesh to write (.obj, .ply, .glb, .gltf)")
+    parser.add_argument("input", metavar="IN", help="mesh to unwrap (.obj, .ply, .stl, .glb, .gltf)")
+    parser.add_argument("-o", "--output", metavar="OUT", required=True, help="mesh to write with its UVs (.obj, .ply, .glb, .gltf; STL stores no UVs)")
     parser.add_argument(
         "--resolution", type=int, default=1024,
         help=f"atlas width and height, in texels, 1 to {LARGEST_RESOLUTION} (the packer's bitmaps of a larger atlas need gigabytes)",
@@ -69,8 +69,10 @@ def run(args) -> int:
 
     # every option and output path is checked before the mesh is read
     output = Path(args.output)
-    if output.suffix.lower() not in io.MESH_FORMATS:
-        raise FileFormatError(f"{output}: unsupported mesh format {output.suffix.lower() or '(no extension)'!r}; use one of {', '.join(io.MESH_FORMATS)}")
+    with_uvs = [suffix for suffix in io.MESH_FORMATS if suffix != ".stl"]  # an STL would keep nothing of the unwrap
+    if output.suffix.lower() not in with_uvs:
+        kind = "STL stores no UVs" if output.suffix.lower() == ".stl" else f"unsupported mesh format {output.suffix.lower() or '(no extension)'!r}"
+        raise FileFormatError(f"{output}: {kind}; use one of {', '.join(with_uvs)}")
     check_atlas_size(args.resolution, args.padding, what=("--resolution", "--padding"))
     layout = None if args.layout is None else Path(args.layout)
     if layout is not None:
