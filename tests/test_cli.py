@@ -174,6 +174,45 @@ def test_unwrap_refuses_an_stl_output_which_would_keep_none_of_its_uvs(torus, tm
     assert list(tmp_path.iterdir()) == []
 
 
+
+def test_an_output_path_that_is_a_folder_is_refused_and_the_exit_code_is_2(torus, tmp_path, capsys):
+    # `-o out.png` where out.png is a folder: the command printed its summary, then an error naming its
+    # temporary ("Is a directory: .../.out.x1y2.png") when the end-of-command rename failed, and exited 0
+    (tmp_path / "out.png").mkdir()
+    (tmp_path / "out.glb").mkdir()
+    tk.write_image(tmp_path / "height.png", np.zeros((4, 4, 1), np.float32))
+    low = str(torus / "low.obj")
+    for argv in (
+        ["bake", str(torus / "high.ply"), low, "-o", str(tmp_path / "out.png"), "--size", "8"],
+        ["bake", str(torus / "high.ply"), low, "-o", str(tmp_path / "map.png"), "--size", "8", "--glb", str(tmp_path / "out.glb")],
+        ["render", low, "-o", str(tmp_path / "out.png"), "--size", "8"],
+        ["height2normal", str(tmp_path / "height.png"), "-o", str(tmp_path / "out.png")],
+        ["unwrap", low, "-o", str(tmp_path / "low.obj"), "--layout", str(tmp_path / "out.png")],
+    ):
+        folder = next(part for part in argv if part.endswith(("out.png", "out.glb")))
+        _one_error(capsys, argv, f"cannot write {folder}: it is a folder")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["height.png", "out.glb", "out.png"]
+
+
+def test_a_rename_that_fails_after_the_command_returned_makes_the_exit_code_2(tmp_path, capsys, monkeypatch):
+    # the outputs that replace files are renamed when the command has returned 0; a failure there printed an
+    # error line but the exit code stayed 0
+    tk.write_image(tmp_path / "height.png", np.zeros((4, 4, 1), np.float32))
+    (tmp_path / "normal.png").write_bytes(b"old")
+    replace = os.replace
+
+    def refused(source, target, *args, **kwargs):
+        if os.path.basename(target) == "normal.png":
+            raise PermissionError(13, "Permission denied", str(source), None, str(target))  # as os.replace names them
+        return replace(source, target, *args, **kwargs)
+
+    monkeypatch.setattr(os, "replace", refused)
+    assert main(["height2normal", str(tmp_path / "height.png"), "-o", str(tmp_path / "normal.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"error: cannot write {tmp_path / 'normal.png'}: Permission denied" in err, err
+    assert (tmp_path / "normal.png").read_bytes() == b"old" and sorted(p.name for p in tmp_path.iterdir()) == ["height.png", "normal.png"]
+
+
 def test_degenerate_geometry_warnings_are_one_clean_line_in_unwrap_and_bump(tmp_path, capsys):
     quad = flat_quad()
     degenerate = tk.Mesh(

@@ -59,6 +59,8 @@ def atomic_path(path):
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise FileFormatError(f"cannot write {path}: folder {folder} does not exist")
+    if path.is_dir():  # a rename onto it would fail only at the end, and name the temporary
+        raise FileFormatError(f"cannot write {path}: it is a folder")
     with _LOCK:
         transaction = _ACTIVE[-1] if _ACTIVE else None
         if _key(path) in _LIVE:  # writing onto another atomic_path's temporary: that one is the output
@@ -178,7 +180,10 @@ def transaction():
         _ACTIVE.remove(current)
         try:
             for final, temporary in current.pending.items():
-                os.replace(temporary, final)
+                try:
+                    os.replace(temporary, final)
+                except OSError as exc:  # named by the output, not by its temporary (os.replace's first name)
+                    raise FileFormatError(f"cannot write {final}: {exc.strerror or exc}") from None
                 _LIVE.discard(temporary)
         except BaseException:
             _abort(current)

@@ -185,6 +185,8 @@ def run(args) -> int:
     for path in outputs:
         if not (path.parent if str(path.parent) else Path(".")).is_dir():
             raise FileFormatError(f"cannot write {path}: folder {path.parent} does not exist")
+        if path.is_dir():
+            raise FileFormatError(f"cannot write {path}: it is a folder")
 
     low = load(args.low)
     if low.uvs is None:

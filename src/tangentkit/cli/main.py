@@ -370,12 +370,12 @@ def main(argv=None, *, standalone: bool | None = None) -> int:
             try:
                 with _warnings_as_lines(args.command), _atomic.transaction():
                     outcome.append(int(args.run(args) or 0))
-            except TangentkitError as exc:
+            except TangentkitError as exc:  # also from the transaction's renames, after the command returned 0
                 sys.stderr.write(f"tangentkit {args.command}: error: {' '.join(str(exc).split())}\n")
-                outcome.append(2)
+                outcome[:] = [2]
             except OSError as exc:
                 sys.stderr.write(f"tangentkit {args.command}: error: {exc.strerror or exc}: {exc.filename or ''}\n".rstrip() + "\n")
-                outcome.append(2)
+                outcome[:] = [2]
         return outcome[0]
     except KeyboardInterrupt:  # only without the signal handling (in-process callers)
         sys.stderr.write(f"tangentkit {args.command}: interrupted\n")
