@@ -96,6 +96,24 @@ def test_obj_and_its_material_library_with_a_utf8_byte_order_mark(tmp_path, newl
             assert mesh.texture is not None and mesh.texture.path == str(tmp_path / "skin.png")
 
 
+
+@pytest.mark.parametrize("newline", ["\n", "\r\n"])
+def test_obj_lines_continued_by_a_backslash(tmp_path, newline):
+    # the OBJ format (and Blender's importer) joins a line ending in a backslash with the next; tangentkit
+    # refused it: "line 5: a face corner is not of the form v, v/vt, v//vn or v/vt/vn: 'f 1/1 2/2 \\'"
+    plain = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3 4/4\n"
+    continued = plain.replace("v 1 1 0", "v 1 \\\n 1 0").replace("f 1/1 2/2 ", "f 1/1 2/2 \\\n")
+    (tmp_path / "plain.obj").write_bytes(plain.replace("\n", newline).encode())
+    (tmp_path / "continued.obj").write_bytes(continued.replace("\n", newline).encode())
+    mesh, reference = tk.load(tmp_path / "continued.obj"), tk.load(tmp_path / "plain.obj")
+    assert mesh.n_faces == 2 and np.array_equal(mesh.positions, reference.positions) and np.array_equal(mesh.faces, reference.faces)
+    assert np.array_equal(mesh.uvs, reference.uvs)
+    # errors still name the file's own line numbers
+    (tmp_path / "bad.obj").write_bytes((continued + "f 1/1 x 3/3\n").replace("\n", newline).encode())
+    with pytest.raises(tk.FileFormatError, match="line 12: a face corner is not of the form"):
+        tk.load(tmp_path / "bad.obj")
+
+
 def test_images_round_trip_in_every_format(tmp_path, rng):
     image = rng.random((5, 7, 3)).astype(np.float32)
     tk.write_image(tmp_path / "a.exr", image)

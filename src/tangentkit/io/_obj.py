@@ -5,7 +5,7 @@ Reading rules
 - ``v`` (first three numbers; a ``w`` after them is ignored), ``vt`` (u, v; a missing v is 0), ``vn``
   and ``f`` lines are read; ``s``, ``l``, ``p`` and comments are skipped. Several objects become one
   mesh (their indices are global in OBJ). A UTF-8 byte-order mark before the first line (and the first
-  line of a ``mtllib`` file) is skipped.
+  line of a ``mtllib`` file) is skipped; a backslash at the end of a line continues it on the next.
 - Vertex colours: ``v x y z r g b`` (the common extension, written by Blender, ZBrush, MeshLab) on
   every ``v`` line, read as sRGB in [0, 1]; a file where some ``v`` lines have them and others not
   has no colours.
@@ -52,6 +52,9 @@ def read(data: bytes, path=None):
     if b"\0" in data[:65536]:
         raise FileFormatError("not a text OBJ file (it holds binary data)")
     data = data.removeprefix(b"\xef\xbb\xbf")  # a UTF-8 byte-order mark (Windows editors write one)
+    original = data  # what error messages count lines in
+    if b"\\\n" in data or b"\\\r\n" in data:  # a backslash ending a line continues it on the next: both become spaces (offsets kept)
+        data = data.replace(b"\\\r\n", b"   ").replace(b"\\\n", b"  ")
     buf = np.frombuffer(data, dtype=np.uint8)
     labels = _labels(data)
     offsets = np.array([at for at, _, _ in labels], dtype=np.int64)
@@ -61,10 +64,10 @@ def read(data: bytes, path=None):
         raise FileFormatError(f"not an OBJ mesh: {nv} 'v' lines and {nf} 'f' lines (a mesh needs both)")
     status, at, n_slow, n_corners, n_faces, colored = (int(x) for x in parsed)
     if status:
-        line = data.count(b"\n", 0, at) + 1
+        line = original.count(b"\n", 0, at) + 1
         text = data[at : data.find(b"\n", at) if data.find(b"\n", at) >= 0 else len(data)][:60]
         raise FileFormatError(f"line {line}: {_MESSAGES[status]}: {text.decode('utf-8', 'replace').strip()!r}")
-    _convert_slow(data, slow[:n_slow], (v, vt, vn))
+    _convert_slow(data, slow[:n_slow], (v, vt, vn), original)
     corners, sizes = corners[:n_corners], sizes[:n_faces]
     positions, faces, normals, uvs, rows = _assemble(v, vt, vn, corners, sizes)
     extras = {}
@@ -211,7 +214,7 @@ def _texture(libraries, material_faces, path):
     return Texture(str(image), color_space=None)
 
 
-def _convert_slow(data: bytes, slow: np.ndarray, arrays) -> None:
+def _convert_slow(data: bytes, slow: np.ndarray, arrays, original: bytes) -> None:
     """Python's float for the tokens the compiled fast path left (long decimals, exponents, nan, typos)."""
     for kind, row, column, start in slow.tolist():
         end = start
@@ -221,7 +224,7 @@ def _convert_slow(data: bytes, slow: np.ndarray, arrays) -> None:
         try:
             arrays[kind][row, column] = float(token)
         except ValueError:
-            line = data.count(b"\n", 0, start) + 1
+            line = original.count(b"\n", 0, start) + 1
             raise FileFormatError(f"line {line}: {token.decode('utf-8', 'replace')[:40]!r} is not a number") from None
 
 
