@@ -661,6 +661,18 @@ def test_lying_ply_and_stl_counts(tmp_path):
         tk.load(tmp_path / "lie.stl")
 
 
+
+def test_ascii_stl_keywords_in_upper_case_and_several_solids(tmp_path):
+    # CAD tools that write "SOLID", "FACET NORMAL", "VERTEX": the file was refused ("has no 'vertex' lines")
+    facet = " facet normal 0 0 1\n  outer loop\n   vertex {}\n   vertex {}\n   vertex {}\n  endloop\n endfacet\n"
+    text = "solid a\n" + facet.format("0 0 0", "1 0 0", "1 1 0") + "endsolid a\nsolid b\n" + facet.format("0 0 2", "1.5E+00 0 2", "1 1 2") + "endsolid b\n"
+    expected = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 0, 2], [1.5, 0, 2], [1, 1, 2]]
+    for name, content in (("lower.stl", text), ("upper.stl", text.upper())):
+        (tmp_path / name).write_text(content)
+        mesh = tk.load(tmp_path / name)
+        assert mesh.positions.tolist() == expected and mesh.faces.tolist() == [[0, 1, 2], [3, 4, 5]], name
+
+
 def test_stl_round_trip_is_a_soup_without_normals(tmp_path):
     tk.save(seam_mesh(), tmp_path / "m.stl")
     back = tk.load(tmp_path / "m.stl")

@@ -1,7 +1,7 @@
 """STL, binary and ascii: a triangle soup (three vertices per triangle, none shared).
 
-STL's facet normals are not read: exporters often write zeros or stale values, and they are per face.
-An STL mesh has no normals, which means smooth position-welded normals (the README's conventions).
+ASCII keywords are read in any case (``VERTEX`` as ``vertex``). STL's facet normals are not read:
+exporters often write zeros or stale values, and they are per face. An STL mesh has no normals, which means smooth position-welded normals (the README's conventions).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def _ascii(data: bytes):
         raise FileFormatError("not an STL file (too short for binary, and no 'solid' line)")
     if b"\0" in data:
         raise FileFormatError("not an ascii STL file (it holds binary data)")
-    tokens = data.split()
+    tokens = data.lower().split()  # keywords in any case: some CAD tools write FACET NORMAL, VERTEX, ...
     words = np.array(tokens, dtype=object)
     at = np.flatnonzero(words == b"vertex")
     if at.size == 0:
