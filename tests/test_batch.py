@@ -255,6 +255,27 @@ def test_a_corrupt_input_fails_alone_with_a_clear_message(tmp_path, capsys):
     assert _temporaries(tmp_path) == []
 
 
+
+def test_the_command_reports_a_failed_job_in_one_line_and_makes_the_folders_of_output_patterns(tmp_path):
+    # the command (its stderr captured at file-descriptor level) turned the workers' "Compute Failed" log of a
+    # failed job into eight more warning lines, traceback included; and `output = "hero/{map}.png"`, as the
+    # README's manifest has it, failed with "folder .../hero does not exist"
+    names = _pairs(tmp_path, 2)
+    broken = tmp_path / f"{names[1]}_high.ply"
+    broken.write_bytes(broken.read_bytes()[: broken.stat().st_size // 2])
+    jobs = [
+        {"name": "hero", "high": f"{names[0]}_high.ply", "low": f"{names[0]}_low.obj", "output": "hero/{map}.png", "maps": ["normal", "height"]},
+        {"name": "broken", "high": broken.name, "low": f"{names[1]}_low.obj"},
+    ]
+    (tmp_path / "jobs.json").write_text(json.dumps({"defaults": {"size": 32}, "jobs": jobs}))
+    done = subprocess.run([COMMAND, "batch", str(tmp_path / "jobs.json"), "--workers", "1", "--retries", "0"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 1, done.stderr
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("tangentkit batch: error: job 'broken': ") and str(broken) in lines[0], done.stderr
+    assert "batch of 2 jobs: 1 done, 0 skipped, 1 failed" in done.stdout
+    assert tk.read_image(tmp_path / "hero" / "normal.png").shape == (32, 32, 3) and (tmp_path / "hero" / "height.json").is_file()
+
+
 @pytest.mark.parametrize(
     ("manifest", "message"),
     [

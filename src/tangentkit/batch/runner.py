@@ -70,7 +70,9 @@ def run_jobs(jobs: list[Job], *, scheduler: str | None = None, workers: int | No
             if client is None:
                 if scheduler is None:
                     cluster = LocalCluster(
-                        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR,
+                        # CRITICAL: a failed job is reported once, by the batch; the workers' own "Compute Failed" log
+                        # (an ERROR with the task's traceback) would be eight more lines on the command's stderr
+                        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=logging.CRITICAL,
                     )
                     client = Client(cluster)
                     _clean_up_on_interrupt(pending)

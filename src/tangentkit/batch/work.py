@@ -63,6 +63,8 @@ def bake_job(job) -> Outcome:
     outputs = outputs_of(args)
     record = record_path(job)
     _remove_stale_temporaries([*outputs, record])
+    for folder in {path.parent for path in (*outputs, record)}:  # an output pattern may name folders ("hero/{map}.exr")
+        folder.mkdir(parents=True, exist_ok=True)
     with contextlib.suppress(FileNotFoundError):
         record.unlink()  # from here until the new record exists, the job is not up to date
     captured, said = io.StringIO(), io.StringIO()  # its summary line, its warning lines (and no progress bar)
