@@ -513,6 +513,22 @@ def test_a_gltf_whose_geometry_is_compressed_is_refused_by_the_extensions_name(t
     assert np.array_equal(tk.load(tmp_path / "fallback.glb").positions, np.frombuffer(TRIANGLE, "<f4").reshape(3, 3))
 
 
+
+def test_a_gltf_that_loads_nothing_says_why(tmp_path):
+    # a file whose mesh no node places, and one of triangle strips, were both "the file has no triangle primitives"
+    document = triangle_document()
+    document.pop("nodes")
+    document.pop("scenes")
+    (tmp_path / "unplaced.glb").write_bytes(glb_bytes(document, TRIANGLE))
+    with pytest.raises(tk.FileFormatError, match=r"unplaced.glb: no node of the scene places any of its 1 meshes"):
+        tk.load(tmp_path / "unplaced.glb")
+    document = triangle_document()
+    document["meshes"][0]["primitives"][0]["mode"] = 5
+    (tmp_path / "strip.glb").write_bytes(glb_bytes(document, TRIANGLE))
+    with pytest.raises(tk.FileFormatError, match=r"strip.glb: the file has no triangle primitives \(its primitives have mode 5: points, lines, strips or fans"):
+        tk.load(tmp_path / "strip.glb")
+
+
 @pytest.mark.parametrize("uri", ["../../../../../../etc/passwd", "/etc/passwd", "..%2F..%2Fsecret.bin", "file:///etc/passwd"])
 def test_gltf_buffer_uri_outside_the_asset_folder_is_refused_and_named(tmp_path, uri):
     (tmp_path / "secret.bin").write_bytes(TRIANGLE)

@@ -203,7 +203,10 @@ def read(path: Path, data: bytes):
                 c = np.column_stack([c, np.ones(len(c))])
             parts["colors"].append(c)
     if not parts["positions"]:
-        raise FileFormatError("the file has no triangle primitives")
+        if meshes and not any(True for _ in _world_matrices(document)):  # meshes that no node of the scene shows
+            raise FileFormatError(f"no node of the scene places any of its {len(meshes) if isinstance(meshes, list) else 0} meshes (nothing to load)")
+        modes = _other_modes(meshes)
+        raise FileFormatError("the file has no triangle primitives" + (f" (its primitives have mode {', '.join(map(str, modes))}: points, lines, strips or fans, which tangentkit does not read)" if modes else ""))
 
     def joined(items):
         return None if any(item is None for item in items) else np.concatenate(items)
@@ -235,6 +238,13 @@ def _refuse_compressed(document) -> None:
             f"its geometry is compressed ({_COMPRESSIONS[names[0]]}, the required glTF extension {names[0]}), which tangentkit "
             "does not read; export it without compression (Blender: glTF export, Data > Compression off)"
         )
+
+
+def _other_modes(meshes) -> list:
+    """The primitive modes other than triangles (4) that the file's meshes use, for the message of a file without triangles."""
+    primitives = [p for m in (meshes if isinstance(meshes, list) else []) if isinstance(m, dict)
+                  for p in (m.get("primitives") if isinstance(m.get("primitives"), list) else []) if isinstance(p, dict)]
+    return sorted({p.get("mode", 4) for p in primitives if isinstance(p.get("mode", 4), int)} - {4})
 
 
 def _material_name(document, primitive, number) -> str:
