@@ -40,7 +40,7 @@ def register(subparsers) -> None:
         "--up",
         choices=("auto", "z", "y"),
         default="auto",
-        help="the mesh's up axis; auto: y for glTF/GLB (the glTF rule) and OBJ (what Blender, Maya and ZBrush export), z for PLY",
+        help="the mesh's up axis; auto: y for glTF/GLB (the glTF rule) and OBJ (what Blender, Maya and ZBrush export), z for PLY and STL",
     )
     parser.add_argument("--y", choices=("+", "-"), default="+", help="green convention of MAP: + OpenGL/glTF/Blender, - DirectX")
     parser.add_argument("--no-mipmaps", action="store_true", help="sample level 0 of the textures only (default: trilinear mip-mapping)")
