@@ -79,6 +79,140 @@ def test_two_outputs_of_bake_at_one_path_are_refused_and_nothing_is_written(toru
     assert list(tmp_path.iterdir()) == []
 
 
+
+def test_tga_and_jpeg_outputs_are_8_bit_without_bits_and_16_is_refused_before_any_work(torus, tmp_path, capsys):
+    # --bits defaulted to 16, so `-o map.jpg` without --bits baked the whole map and then failed to write it
+    import OpenImageIO as oiio
+
+    high, low = str(torus / "high.ply"), str(torus / "low.obj")
+    tk.write_image(tmp_path / "height.png", np.linspace(0, 1, 64, dtype=np.float32).reshape(8, 8, 1))
+    runs = {
+        "map.jpg": ["bake", high, low, "-o", str(tmp_path / "map.jpg"), "--size", "16"],
+        "map.tga": ["bake", high, low, "-o", str(tmp_path / "map.tga"), "--size", "16", "--maps", "normal,height"],
+        "bump.jpg": ["bump", low, "-o", str(tmp_path / "bump.jpg"), "--size", "16"],
+        "normal.tga": ["height2normal", str(tmp_path / "height.png"), "-o", str(tmp_path / "normal.tga")],
+    }
+    for name, argv in runs.items():
+        assert main(argv) == 0, capsys.readouterr()
+        capsys.readouterr()
+        spec = oiio.ImageInput.open(str(tmp_path / name))
+        assert spec.spec().format == oiio.UINT8 and spec.spec().width == (16 if name != "normal.tga" else 8), name
+        spec.close()
+    assert (tmp_path / "map_height.tga").is_file()
+    before = sorted(p.name for p in tmp_path.iterdir())
+    for argv in (
+        ["bake", high, low, "-o", str(tmp_path / "other.jpg"), "--size", "16", "--bits", "16"],
+        ["bump", low, "-o", str(tmp_path / "other.tga"), "--size", "16", "--bits", "16"],
+        ["height2normal", str(tmp_path / "height.png"), "-o", str(tmp_path / "other.jpg"), "--bits", "16"],
+    ):
+        _one_error(capsys, argv, "files are 8 bit here, got bits=16")
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+    # PNG keeps its 16-bit default
+    assert main(["height2normal", str(tmp_path / "height.png"), "-o", str(tmp_path / "normal.png")]) == 0
+    spec = oiio.ImageInput.open(str(tmp_path / "normal.png"))
+    assert spec.spec().format == oiio.UINT16
+    spec.close()
+
+
+
+def _unwritable_folder(tmp_path):
+    """A folder in which no file can be made: read-only for a user; /proc (no new files) for root, whom
+    permissions do not stop."""
+    if os.geteuid() != 0:
+        folder = tmp_path / "read-only"
+        folder.mkdir()
+        folder.chmod(0o500)
+        return folder
+    assert Path("/proc").is_dir()
+    return Path("/proc")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the unwritable folder is Linux's /proc for root")
+def test_an_output_in_an_unwritable_folder_is_named_not_its_temporary(torus, tmp_path, capsys):
+    # the message named the hidden temporary ("No such file or directory: /proc/.map.0y1bq8pt.png"); a glTF
+    # output's named its path twice
+    folder = _unwritable_folder(tmp_path)
+    tk.write_image(tmp_path / "height.png", np.zeros((4, 4, 1), np.float32))
+    runs = [
+        ["bake", str(torus / "high.ply"), str(torus / "low.obj"), "-o", str(folder / "map.png"), "--size", "8"],
+        ["tangents", str(torus / "low.obj"), "-o", str(folder / "low.glb")],
+        ["unwrap", str(torus / "low.obj"), "-o", str(folder / "low.obj")],
+        ["height2normal", str(tmp_path / "height.png"), "-o", str(folder / "normal.png")],
+    ]
+    try:
+        for argv in runs:
+            output = argv[argv.index("-o") + 1]
+            err = _one_error(capsys, argv, f"error: cannot write {output}: ")
+            assert f"{output}: cannot write" not in err and f"{folder}/." not in err, err
+            assert not Path(output).exists()
+    finally:
+        if folder != Path("/proc"):
+            folder.chmod(0o700)
+
+
+
+def test_a_bake_whose_uvs_miss_the_map_is_refused_and_the_library_warns(tmp_path, capsys):
+    # a low mesh whose UVs lie in the next tile (u, v in 1..2: a UDIM tile, or charts moved by one) baked
+    # 0 texels and wrote a map of background alone, exit 0, without a word
+    positions = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    quad = tk.Mesh(positions=positions, faces=np.array([[0, 1, 2], [0, 2, 3]]), uvs=positions[:, :2] + 1.0)
+    tk.save(quad, tmp_path / "tile.obj")
+    _one_error(
+        capsys, ["bake", str(tmp_path / "tile.obj"), str(tmp_path / "tile.obj"), "-o", str(tmp_path / "map.png"), "--size", "16", "--glb", str(tmp_path / "m.glb")],
+        "tile.obj: no texel of the 16x16 map lies in the low mesh's UV charts (its UVs span u 1 to 2, v 1 to 2; the map is the square 0 to 1); nothing written",
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tile.obj"]
+    with pytest.warns(tk.BakeWarning, match="no texel of the 8x8 map lies in the low mesh's UV charts .*: the maps hold their background only"):
+        result = tk.bake_normal_map(quad, quad, size=8)
+    assert result.texels == 0
+
+
+
+def test_unwrap_refuses_an_stl_output_which_would_keep_none_of_its_uvs(torus, tmp_path, capsys):
+    # `unwrap IN -o OUT.stl` unwrapped, wrote a triangle soup without UVs and exited 0
+    _one_error(capsys, ["unwrap", str(torus / "low.obj"), "-o", str(tmp_path / "low.stl")], f"{tmp_path / 'low.stl'}: STL stores no UVs; use one of .obj, .ply, .glb, .gltf")
+    assert list(tmp_path.iterdir()) == []
+
+
+
+def test_an_output_path_that_is_a_folder_is_refused_and_the_exit_code_is_2(torus, tmp_path, capsys):
+    # `-o out.png` where out.png is a folder: the command printed its summary, then an error naming its
+    # temporary ("Is a directory: .../.out.x1y2.png") when the end-of-command rename failed, and exited 0
+    (tmp_path / "out.png").mkdir()
+    (tmp_path / "out.glb").mkdir()
+    tk.write_image(tmp_path / "height.png", np.zeros((4, 4, 1), np.float32))
+    low = str(torus / "low.obj")
+    for argv in (
+        ["bake", str(torus / "high.ply"), low, "-o", str(tmp_path / "out.png"), "--size", "8"],
+        ["bake", str(torus / "high.ply"), low, "-o", str(tmp_path / "map.png"), "--size", "8", "--glb", str(tmp_path / "out.glb")],
+        ["render", low, "-o", str(tmp_path / "out.png"), "--size", "8"],
+        ["height2normal", str(tmp_path / "height.png"), "-o", str(tmp_path / "out.png")],
+        ["unwrap", low, "-o", str(tmp_path / "low.obj"), "--layout", str(tmp_path / "out.png")],
+    ):
+        folder = next(part for part in argv if part.endswith(("out.png", "out.glb")))
+        _one_error(capsys, argv, f"cannot write {folder}: it is a folder")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["height.png", "out.glb", "out.png"]
+
+
+def test_a_rename_that_fails_after_the_command_returned_makes_the_exit_code_2(tmp_path, capsys, monkeypatch):
+    # the outputs that replace files are renamed when the command has returned 0; a failure there printed an
+    # error line but the exit code stayed 0
+    tk.write_image(tmp_path / "height.png", np.zeros((4, 4, 1), np.float32))
+    (tmp_path / "normal.png").write_bytes(b"old")
+    replace = os.replace
+
+    def refused(source, target, *args, **kwargs):
+        if os.path.basename(target) == "normal.png":
+            raise PermissionError(13, "Permission denied", str(source), None, str(target))  # as os.replace names them
+        return replace(source, target, *args, **kwargs)
+
+    monkeypatch.setattr(os, "replace", refused)
+    assert main(["height2normal", str(tmp_path / "height.png"), "-o", str(tmp_path / "normal.png")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"error: cannot write {tmp_path / 'normal.png'}: Permission denied" in err, err
+    assert (tmp_path / "normal.png").read_bytes() == b"old" and sorted(p.name for p in tmp_path.iterdir()) == ["height.png", "normal.png"]
+
+
 def test_degenerate_geometry_warnings_are_one_clean_line_in_unwrap_and_bump(tmp_path, capsys):
     quad = flat_quad()
     degenerate = tk.Mesh(

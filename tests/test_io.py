@@ -76,6 +76,44 @@ def test_obj_corners_with_different_uvs_become_different_vertices(tmp_path):
     assert mesh.normals is None
 
 
+
+@pytest.mark.parametrize("newline", ["\n", "\r\n"])
+def test_obj_and_its_material_library_with_a_utf8_byte_order_mark(tmp_path, newline):
+    # Notepad and other Windows editors save UTF-8 with a BOM: the first 'v' line was not read, so the
+    # file "had 3 'v' lines" and a face referring to v 4 was an error; a BOM-prefixed .mtl lost its first material
+    bom = b"\xef\xbb\xbf"
+    body = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nusemtl m\nf 1/1 2/2 3/3 4/4\n"
+    (tmp_path / "a.mtl").write_bytes(bom + "newmtl m\nmap_Kd skin.png\n".replace("\n", newline).encode())
+    for text in (body, "o part\n" + body, "mtllib a.mtl\no part\n" + body):  # the BOM before a v, o or mtllib line
+        data = text.replace("\n", newline).encode()
+        (tmp_path / "plain.obj").write_bytes(data)
+        (tmp_path / "bom.obj").write_bytes(bom + data)
+        mesh, plain = tk.load(tmp_path / "bom.obj"), tk.load(tmp_path / "plain.obj")
+        assert mesh.n_faces == 2 and np.array_equal(mesh.positions, plain.positions) and np.array_equal(mesh.faces, plain.faces)
+        assert np.array_equal(mesh.uvs, plain.uvs) and np.array_equal(mesh.parts, plain.parts)
+        assert mesh.part_names == (("part",) if "o part" in text else ("bom",))  # no object: the part is named after the file
+        if "mtllib" in text:
+            assert mesh.texture is not None and mesh.texture.path == str(tmp_path / "skin.png")
+
+
+
+@pytest.mark.parametrize("newline", ["\n", "\r\n"])
+def test_obj_lines_continued_by_a_backslash(tmp_path, newline):
+    # the OBJ format (and Blender's importer) joins a line ending in a backslash with the next; tangentkit
+    # refused it: "line 5: a face corner is not of the form v, v/vt, v//vn or v/vt/vn: 'f 1/1 2/2 \\'"
+    plain = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3 4/4\n"
+    continued = plain.replace("v 1 1 0", "v 1 \\\n 1 0").replace("f 1/1 2/2 ", "f 1/1 2/2 \\\n")
+    (tmp_path / "plain.obj").write_bytes(plain.replace("\n", newline).encode())
+    (tmp_path / "continued.obj").write_bytes(continued.replace("\n", newline).encode())
+    mesh, reference = tk.load(tmp_path / "continued.obj"), tk.load(tmp_path / "plain.obj")
+    assert mesh.n_faces == 2 and np.array_equal(mesh.positions, reference.positions) and np.array_equal(mesh.faces, reference.faces)
+    assert np.array_equal(mesh.uvs, reference.uvs)
+    # errors still name the file's own line numbers
+    (tmp_path / "bad.obj").write_bytes((continued + "f 1/1 x 3/3\n").replace("\n", newline).encode())
+    with pytest.raises(tk.FileFormatError, match="line 12: a face corner is not of the form"):
+        tk.load(tmp_path / "bad.obj")
+
+
 def test_images_round_trip_in_every_format(tmp_path, rng):
     image = rng.random((5, 7, 3)).astype(np.float32)
     tk.write_image(tmp_path / "a.exr", image)
@@ -458,6 +496,39 @@ def test_glb_headers_that_ask_for_more_than_the_file_holds(tmp_path, accessor, v
         tk.load(tmp_path / "lie.glb")
 
 
+
+@pytest.mark.parametrize("extension", ["KHR_draco_mesh_compression", "EXT_meshopt_compression"])
+def test_a_gltf_whose_geometry_is_compressed_is_refused_by_the_extensions_name(tmp_path, extension):
+    # Blender's glTF export with Draco compression on writes accessors without a bufferView, the data in the
+    # primitive's extension: the reader said "accessor 0 (POSITION) has no bufferView (all zeros); not supported"
+    document = triangle_document(extensionsUsed=[extension], extensionsRequired=[extension])
+    document["accessors"][0].pop("bufferView")
+    document["meshes"][0]["primitives"][0]["extensions"] = {extension: {"bufferView": 0, "attributes": {"POSITION": 0}}}
+    (tmp_path / "packed.glb").write_bytes(glb_bytes(document, TRIANGLE))
+    with pytest.raises(tk.FileFormatError, match=f"packed.glb: its geometry is compressed .*{extension}.*export it without compression"):
+        tk.load(tmp_path / "packed.glb")
+    # an extension that is only used (the file keeps uncompressed data too) leaves the file readable
+    document = triangle_document(extensionsUsed=[extension])
+    (tmp_path / "fallback.glb").write_bytes(glb_bytes(document, TRIANGLE))
+    assert np.array_equal(tk.load(tmp_path / "fallback.glb").positions, np.frombuffer(TRIANGLE, "<f4").reshape(3, 3))
+
+
+
+def test_a_gltf_that_loads_nothing_says_why(tmp_path):
+    # a file whose mesh no node places, and one of triangle strips, were both "the file has no triangle primitives"
+    document = triangle_document()
+    document.pop("nodes")
+    document.pop("scenes")
+    (tmp_path / "unplaced.glb").write_bytes(glb_bytes(document, TRIANGLE))
+    with pytest.raises(tk.FileFormatError, match=r"unplaced.glb: no node of the scene places any of its 1 meshes"):
+        tk.load(tmp_path / "unplaced.glb")
+    document = triangle_document()
+    document["meshes"][0]["primitives"][0]["mode"] = 5
+    (tmp_path / "strip.glb").write_bytes(glb_bytes(document, TRIANGLE))
+    with pytest.raises(tk.FileFormatError, match=r"strip.glb: the file has no triangle primitives \(its primitives have mode 5: points, lines, strips or fans"):
+        tk.load(tmp_path / "strip.glb")
+
+
 @pytest.mark.parametrize("uri", ["../../../../../../etc/passwd", "/etc/passwd", "..%2F..%2Fsecret.bin", "file:///etc/passwd"])
 def test_gltf_buffer_uri_outside_the_asset_folder_is_refused_and_named(tmp_path, uri):
     (tmp_path / "secret.bin").write_bytes(TRIANGLE)
@@ -606,6 +677,18 @@ def test_lying_ply_and_stl_counts(tmp_path):
         tk.load(tmp_path / "lie.stl")
 
 
+
+def test_ascii_stl_keywords_in_upper_case_and_several_solids(tmp_path):
+    # CAD tools that write "SOLID", "FACET NORMAL", "VERTEX": the file was refused ("has no 'vertex' lines")
+    facet = " facet normal 0 0 1\n  outer loop\n   vertex {}\n   vertex {}\n   vertex {}\n  endloop\n endfacet\n"
+    text = "solid a\n" + facet.format("0 0 0", "1 0 0", "1 1 0") + "endsolid a\nsolid b\n" + facet.format("0 0 2", "1.5E+00 0 2", "1 1 2") + "endsolid b\n"
+    expected = [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 0, 2], [1.5, 0, 2], [1, 1, 2]]
+    for name, content in (("lower.stl", text), ("upper.stl", text.upper())):
+        (tmp_path / name).write_text(content)
+        mesh = tk.load(tmp_path / name)
+        assert mesh.positions.tolist() == expected and mesh.faces.tolist() == [[0, 1, 2], [3, 4, 5]], name
+
+
 def test_stl_round_trip_is_a_soup_without_normals(tmp_path):
     tk.save(seam_mesh(), tmp_path / "m.stl")
     back = tk.load(tmp_path / "m.stl")
@@ -645,6 +728,48 @@ def test_big_endian_ply_with_double_vertices_and_uint_lists(tmp_path):
     assert np.array_equal(mesh.positions, positions.astype(np.float64))
     # the square's diagonals tie: split along 1-3 like Blender's exporter; then the triangle as stored
     assert mesh.faces.tolist() == [[0, 1, 3], [1, 2, 3], [1, 4, 2]]
+
+
+
+@pytest.mark.parametrize("fmt", ["ascii", "binary_little_endian", "binary_big_endian"])
+def test_ply_per_corner_texcoord_lists_are_the_uvs(tmp_path, fmt):
+    # MeshLab writes UVs per face corner, as the face list 'texcoord': an ascii file with a fractional one was
+    # refused ("face has list items that are not integers"), and every such file loaded without UVs
+    positions = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
+    faces = [[0, 1, 2], [0, 2, 3]]
+    # vertex 0 and 2 are on a UV seam: their corners in the second face have other UVs
+    corner_uvs = [[[0.0, 0.0], [0.5, 0.0], [0.5, 0.5]], [[0.6, 0.1], [0.9, 0.6], [0.25, 0.75]]]
+    header = (
+        f"ply\nformat {fmt} 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+        "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+        "element face 2\nproperty list uchar int vertex_indices\nproperty list uchar float texcoord\nproperty int texnumber\nend_header\n"
+    )
+    colors = [[255, 0, 0], [0, 255, 0], [0, 0, 255], [255, 255, 255]]
+    if fmt == "ascii":
+        body = "".join(f"{x:g} {y:g} {z:g} {r} {g} {b}\n" for (x, y, z), (r, g, b) in zip(positions, colors))
+        body += "".join(f"3 {' '.join(map(str, f))} 6 {' '.join(f'{v:g}' for uv in uvs for v in uv)} 0\n" for f, uvs in zip(faces, corner_uvs))
+        data = header.encode() + body.encode()
+    else:
+        e = "<" if fmt == "binary_little_endian" else ">"
+        vertex = np.empty(4, dtype=[("p", e + "f4", 3), ("c", "u1", 3)])
+        vertex["p"], vertex["c"] = positions, colors
+        rows = [np.array([3], "u1").tobytes() + np.array(f, e + "i4").tobytes() + np.array([6], "u1").tobytes()
+                + np.array(uvs, e + "f4").tobytes() + np.array([0], e + "i4").tobytes() for f, uvs in zip(faces, corner_uvs)]
+        data = header.encode() + vertex.tobytes() + b"".join(rows)
+    (tmp_path / "wedge.ply").write_bytes(data)
+    mesh = tk.load(tmp_path / "wedge.ply")
+    # each distinct (vertex, uv) is a vertex, ordered by vertex then u: 0@(0,0) 0@(.6,.1) 1 2@(.5,.5) 2@(.9,.6) 3
+    assert mesh.positions.tolist() == positions[[0, 0, 1, 2, 2, 3]].tolist()
+    np.testing.assert_allclose(mesh.uvs, [[0, 0], [0.6, 0.1], [0.5, 0], [0.5, 0.5], [0.9, 0.6], [0.25, 0.75]], atol=1e-7)
+    assert mesh.faces.tolist() == [[0, 2, 3], [1, 4, 5]]  # each face's corners in file order
+    np.testing.assert_allclose(mesh.corners("uvs").reshape(2, 3, 2), corner_uvs, atol=1e-7)
+    np.testing.assert_array_equal(mesh.colors[:, :3] * 255, np.array(colors)[[0, 0, 1, 2, 2, 3]])
+    # a texcoord list that does not hold two values per corner is refused by face
+    bad = data.replace(b"6 0.6 0.1 0.9 0.6 0.25 0.75", b"4 0.6 0.1 0.9 0.6") if fmt == "ascii" else None
+    if bad is not None:
+        (tmp_path / "bad.ply").write_bytes(bad)
+        with pytest.raises(tk.FileFormatError, match="PLY face 1 has 3 corners but 4 texcoord values"):
+            tk.load(tmp_path / "bad.ply")
 
 
 def test_obj_writes_parts_and_srgb_colours_back(tmp_path):

@@ -59,13 +59,18 @@ def atomic_path(path):
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise FileFormatError(f"cannot write {path}: folder {folder} does not exist")
+    if path.is_dir():  # a rename onto it would fail only at the end, and name the temporary
+        raise FileFormatError(f"cannot write {path}: it is a folder")
     with _LOCK:
         transaction = _ACTIVE[-1] if _ACTIVE else None
         if _key(path) in _LIVE:  # writing onto another atomic_path's temporary: that one is the output
             transaction = None
         if transaction is not None and _key(path) in transaction.outputs():
             raise OptionError(f"two outputs of this command would be written to {path}; give each output its own path")
-        handle, temporary = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=folder)
+        try:
+            handle, temporary = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=folder)
+        except OSError as exc:  # a read-only folder or file system: name the output, not the temporary
+            raise FileFormatError(f"cannot write {path}: {exc.strerror or exc} (in folder {folder})") from None
         temporary = os.path.realpath(temporary)
         _LIVE.add(temporary)
     os.close(handle)
@@ -175,7 +180,10 @@ def transaction():
         _ACTIVE.remove(current)
         try:
             for final, temporary in current.pending.items():
-                os.replace(temporary, final)
+                try:
+                    os.replace(temporary, final)
+                except OSError as exc:  # named by the output, not by its temporary (os.replace's first name)
+                    raise FileFormatError(f"cannot write {final}: {exc.strerror or exc}") from None
                 _LIVE.discard(temporary)
         except BaseException:
             _abort(current)

@@ -9,7 +9,8 @@ primitives is one part per primitive, ``node/material``, nodes of one name merge
 the glTF rule; RGB gets alpha 1), and the base-colour texture of the material that the most triangles
 use among those with a ``baseColorTexture`` (sRGB, the glTF rule; an image in the GLB's buffer or a data
 URI is kept as bytes, a file beside the asset as its path). Only ``TEXCOORD_0`` is read: a texture
-that names another set is not taken.
+that names another set is not taken. A file that requires a geometry compression extension (Draco,
+meshoptimizer) is refused by its name.
 """
 
 from __future__ import annotations
@@ -134,6 +135,7 @@ def read(path: Path, data: bytes):
     """Parse glTF/GLB bytes into (positions, faces, normals, uvs, tangents, extras); None for what is
     absent; ``extras`` holds ``colors``, ``color_space``, ``parts``, ``part_names`` and ``texture``."""
     document, binary = _document(path, data)
+    _refuse_compressed(document)
     buffers = _Buffers(path, document, binary)
     parts = {key: [] for key in ("positions", "faces", "normals", "uvs", "tangents", "colors")}
     labels, names, material_triangles = [], {}, {}
@@ -201,7 +203,10 @@ def read(path: Path, data: bytes):
                 c = np.column_stack([c, np.ones(len(c))])
             parts["colors"].append(c)
     if not parts["positions"]:
-        raise FileFormatError("the file has no triangle primitives")
+        if meshes and not any(True for _ in _world_matrices(document)):  # meshes that no node of the scene shows
+            raise FileFormatError(f"no node of the scene places any of its {len(meshes) if isinstance(meshes, list) else 0} meshes (nothing to load)")
+        modes = _other_modes(meshes)
+        raise FileFormatError("the file has no triangle primitives" + (f" (its primitives have mode {', '.join(map(str, modes))}: points, lines, strips or fans, which tangentkit does not read)" if modes else ""))
 
     def joined(items):
         return None if any(item is None for item in items) else np.concatenate(items)
@@ -217,6 +222,29 @@ def read(path: Path, data: bytes):
     if texture is not None:
         extras["texture"] = texture
     return (*geometry, extras)
+
+
+# extensions that store the geometry compressed: a file that requires one has accessors without data
+_COMPRESSIONS = {"KHR_draco_mesh_compression": "Draco", "EXT_meshopt_compression": "meshoptimizer", "KHR_meshopt_compression": "meshoptimizer"}
+
+
+def _refuse_compressed(document) -> None:
+    """A file whose ``extensionsRequired`` names a geometry compression is refused by the extension's name
+    (its accessors hold no data of their own: reading them would fail on the first one, unexplained)."""
+    required = document.get("extensionsRequired")
+    names = [name for name in required if name in _COMPRESSIONS] if isinstance(required, list) else []
+    if names:
+        raise FileFormatError(
+            f"its geometry is compressed ({_COMPRESSIONS[names[0]]}, the required glTF extension {names[0]}), which tangentkit "
+            "does not read; export it without compression (Blender: glTF export, Data > Compression off)"
+        )
+
+
+def _other_modes(meshes) -> list:
+    """The primitive modes other than triangles (4) that the file's meshes use, for the message of a file without triangles."""
+    primitives = [p for m in (meshes if isinstance(meshes, list) else []) if isinstance(m, dict)
+                  for p in (m.get("primitives") if isinstance(m.get("primitives"), list) else []) if isinstance(p, dict)]
+    return sorted({p.get("mode", 4) for p in primitives if isinstance(p.get("mode", 4), int)} - {4})
 
 
 def _material_name(document, primitive, number) -> str:
