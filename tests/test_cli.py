@@ -507,3 +507,18 @@ def test_the_elf_symbols_of_a_kernels_object_code_are_the_ones_its_bitcode_defin
     assert _elf_defined_symbols(object_code) == defined
     with pytest.raises(ValueError, match="ELF"):
         _elf_defined_symbols(b"MZ not an ELF file")
+
+
+def test_running_out_of_memory_is_one_line_and_exit_2(tmp_path, monkeypatch, capsys):
+    """A command that cannot get the memory its options ask for says so in one line, exit 2, no traceback."""
+    import tangentkit.cli.bake as bake_command
+
+    def run(args):
+        raise MemoryError()
+
+    monkeypatch.setattr(bake_command, "run", run)
+    tk.save(flat_quad(), tmp_path / "pair.obj")
+    code = main(["bake", str(tmp_path / "pair.obj"), str(tmp_path / "pair.obj"), "-o", str(tmp_path / "map.png"), "--size", "8"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and err.startswith("tangentkit bake: error: out of memory") and "--size" in err
+    assert not (tmp_path / "map.png").exists()

@@ -451,6 +451,12 @@ def main(argv=None, *, standalone: bool | None = None) -> int:
             except OSError as exc:
                 sys.stderr.write(f"tangentkit {args.command}: error: {exc.strerror or exc}: {exc.filename or ''}\n".rstrip() + "\n")
                 outcome[:] = [2]
+            except MemoryError:  # a size or density this machine cannot hold: the outputs are left as they were
+                sys.stderr.write(
+                    f"tangentkit {args.command}: error: out of memory (the machine cannot hold what these options ask for; "
+                    "try a smaller --size, fewer --samples or maps, or tangentkit batch --tiles)\n"
+                )
+                outcome[:] = [2]
         return outcome[0]
     except KeyboardInterrupt:  # only without the signal handling (in-process callers)
         sys.stderr.write(f"tangentkit {args.command}: interrupted\n")
