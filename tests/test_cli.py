@@ -317,6 +317,30 @@ def test_a_progress_bar_appears_on_a_pseudo_terminal_without_a_window_size(torus
     assert text.rstrip().splitlines()[-1].lstrip("\r ").startswith("render: wrote"), text
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="pty")
+def test_tangents_shows_its_steps_under_a_terminal(torus, tmp_path):
+    """tangentkit tangents draws a bar over its steps (read, normals, tangents, write) on a terminal."""
+    import pty
+
+    pid, fd = pty.fork()
+    if pid == 0:
+        os.execv(COMMAND, [COMMAND, "tangents", str(torus / "low.obj"), "-o", str(tmp_path / "t.glb")])
+    output = b""
+    while True:
+        try:
+            chunk = os.read(fd, 4096)
+        except OSError:
+            break
+        if not chunk:
+            break
+        output += chunk
+    _, status = os.waitpid(pid, 0)
+    text = output.decode(errors="replace")
+    assert os.waitstatus_to_exitcode(status) == 0, text
+    assert "tangents:" in text and "/4 [" in text and "step" in text, text
+    assert text.rstrip().splitlines()[-1].lstrip("\r ").startswith("wrote"), text
+
+
 def test_no_progress_bar_when_stderr_is_not_a_terminal(torus, tmp_path):
     run = subprocess.run([COMMAND, "render", str(torus / "high.ply"), "-o", str(tmp_path / "r.png"), "--size", "32"], capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr

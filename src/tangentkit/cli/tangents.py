@@ -32,6 +32,7 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
+    from .. import _progress
     from .._errors import FileFormatError, MeshError
     from ..io import load, save
     from ..tangents import vertex_tangents
@@ -39,14 +40,24 @@ def run(args) -> int:
     output = Path(args.output)
     if output.suffix.lower() not in (".glb", ".gltf"):
         raise FileFormatError(f"{output}: only glTF stores tangents; use a .glb or .gltf output")
-    mesh = load(args.input)
-    if mesh.uvs is None:
-        raise MeshError(f"{args.input} has no UVs: tangents need them; make them with `tangentkit unwrap {args.input} -o WITH_UVS.glb`")
-    note = ""
-    if mesh.normals is None:
-        mesh = mesh.with_normals()
-        note = ", smooth normals computed"
-    result = vertex_tangents(mesh, method=args.method)  # warnings: one line each, by tangentkit.cli.main
-    save(result, output)
+    # a bar over the command's four steps (a million triangles take a second or two, ten million ten or more)
+    with _progress.progress(4, "tangents", enabled=_progress.wanted(), unit="step") as bar:
+        bar.set_postfix_str("reading")
+        mesh = load(args.input)
+        if mesh.uvs is None:
+            raise MeshError(f"{args.input} has no UVs: tangents need them; make them with `tangentkit unwrap {args.input} -o WITH_UVS.glb`")
+        bar.update(1)
+        note = ""
+        if mesh.normals is None:
+            bar.set_postfix_str("normals")
+            mesh = mesh.with_normals()
+            note = ", smooth normals computed"
+        bar.update(1)
+        bar.set_postfix_str(args.method)
+        result = vertex_tangents(mesh, method=args.method)  # warnings: one line each, by tangentkit.cli.main
+        bar.update(1)
+        bar.set_postfix_str("writing")
+        save(result, output)
+        bar.update(1)
     print(f"wrote {output}: {result.n_vertices} vertices (input {mesh.n_vertices}), {result.n_faces} triangles, {args.method} tangents{note}")
     return 0
