@@ -288,7 +288,8 @@ def finish(lay: Layout, acc: Accumulated, maps: list, *, padding: int) -> Finish
     _pad(rings, acc.store, maps, acc.threads)  # means of unit vectors are shorter than 1: their padding made unit again
     store = acc.store
     images = {m.name: store.image(m.name).reshape(h, w, m.channels) for m in maps}
-    distances = np.where(covered & (acc.hits > 0), acc.distances, np.nan).astype(np.float32)
+    distances = acc.distances  # in place, in the store: NaN but where a covered texel has a hit
+    np.copyto(distances, np.float32(np.nan), where=~(covered & (acc.hits > 0)))
     return Finished(images, covered.reshape(h, w), missed.reshape(h, w), padded, distances.reshape(h, w))
 
 
