@@ -293,14 +293,13 @@ def test_every_option_of_every_command_has_help_with_its_default(capsys):
                 assert "default" in text.lower(), f"{name} {action.option_strings} does not say what happens without it: {text}"
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="pty")
-def test_a_progress_bar_appears_on_a_pseudo_terminal_without_a_window_size(torus, tmp_path):
-    """pty.fork gives a terminal of 0 x 0 (as ``script -qc`` does): tqdm used to hide every bar there."""
+def _on_a_terminal(argv) -> tuple[int, str]:
+    """The installed command run on a pseudo-terminal of 0 x 0 (pty.fork, as ``script -qc`` gives): exit code, output."""
     import pty
 
     pid, fd = pty.fork()
     if pid == 0:  # the child: the installed command on the pty
-        os.execv(COMMAND, [COMMAND, "render", str(torus / "high.ply"), "-o", str(tmp_path / "r.png"), "--size", "256", "--samples", "2"])
+        os.execv(COMMAND, [COMMAND, *argv])
     output = b""
     while True:
         try:
@@ -311,8 +310,14 @@ def test_a_progress_bar_appears_on_a_pseudo_terminal_without_a_window_size(torus
             break
         output += chunk
     _, status = os.waitpid(pid, 0)
-    text = output.decode(errors="replace")
-    assert os.waitstatus_to_exitcode(status) == 0, text
+    return os.waitstatus_to_exitcode(status), output.decode(errors="replace")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="pty")
+def test_a_progress_bar_appears_on_a_pseudo_terminal_without_a_window_size(torus, tmp_path):
+    """pty.fork gives a terminal of 0 x 0 (as ``script -qc`` does): tqdm used to hide every bar there."""
+    code, text = _on_a_terminal(["render", str(torus / "high.ply"), "-o", str(tmp_path / "r.png"), "--size", "256", "--samples", "2"])
+    assert code == 0, text
     assert "render:" in text and "%|" in text and "row/s" in text, text  # tqdm's bar: "render:  40%|####  | 102/256 [...row/s]"
     assert text.rstrip().splitlines()[-1].lstrip("\r ").startswith("render: wrote"), text
 
@@ -320,23 +325,8 @@ def test_a_progress_bar_appears_on_a_pseudo_terminal_without_a_window_size(torus
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="pty")
 def test_tangents_shows_its_steps_under_a_terminal(torus, tmp_path):
     """tangentkit tangents draws a bar over its steps (read, normals, tangents, write) on a terminal."""
-    import pty
-
-    pid, fd = pty.fork()
-    if pid == 0:
-        os.execv(COMMAND, [COMMAND, "tangents", str(torus / "low.obj"), "-o", str(tmp_path / "t.glb")])
-    output = b""
-    while True:
-        try:
-            chunk = os.read(fd, 4096)
-        except OSError:
-            break
-        if not chunk:
-            break
-        output += chunk
-    _, status = os.waitpid(pid, 0)
-    text = output.decode(errors="replace")
-    assert os.waitstatus_to_exitcode(status) == 0, text
+    code, text = _on_a_terminal(["tangents", str(torus / "low.obj"), "-o", str(tmp_path / "t.glb")])
+    assert code == 0, text
     assert "tangents:" in text and "/4 [" in text and "step" in text, text
     assert text.rstrip().splitlines()[-1].lstrip("\r ").startswith("wrote"), text
 
