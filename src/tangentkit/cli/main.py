@@ -289,6 +289,8 @@ def _elf_defined_symbols(code: bytes) -> set:
         raise ValueError("not an ELF64 little-endian object")
     (section_table,) = struct.unpack_from("<Q", code, 0x28)
     entry_size, count = struct.unpack_from("<HH", code, 0x3A)
+    if entry_size != 64:
+        raise ValueError(f"unexpected ELF section header size {entry_size}")
     sections = [struct.unpack_from("<IIQQQQIIQQ", code, section_table + i * entry_size) for i in range(count)]
     names = set()
     for _, kind, _, _, offset, size, link, _, _, symbol_size in sections:
@@ -300,6 +302,8 @@ def _elf_defined_symbols(code: bytes) -> set:
             name, info, _, section, _, _ = struct.unpack_from("<IBBHQQ", code, offset + k * symbol_size)
             if name and section not in (0, 0xFFF1) and info & 0xF not in (3, 4):  # SHN_UNDEF, SHN_ABS; STT_SECTION, STT_FILE
                 names.add(strings[name : strings.index(b"\0", name)].decode())
+    if not names:  # e.g. a section table past e_shnum's 16 bits: let numba read the bitcode instead
+        raise ValueError("no defined symbols found in the ELF symbol table")
     return names
 
 
