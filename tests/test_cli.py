@@ -151,7 +151,7 @@ def test_an_output_in_an_unwritable_folder_is_named_not_its_temporary(torus, tmp
 
 
 
-def test_a_bake_whose_uvs_miss_the_map_is_refused_and_the_library_warns(tmp_path, capsys):
+def test_a_bake_or_bump_whose_uvs_miss_the_map_is_refused_and_the_library_warns(tmp_path, capsys):
     # a low mesh whose UVs lie in the next tile (u, v in 1..2: a UDIM tile, or charts moved by one) baked
     # 0 texels and wrote a map of background alone, exit 0, without a word
     positions = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float)
@@ -165,6 +165,15 @@ def test_a_bake_whose_uvs_miss_the_map_is_refused_and_the_library_warns(tmp_path
     with pytest.warns(tk.BakeWarning, match="no texel of the 8x8 map lies in the low mesh's UV charts .*: the maps hold their background only"):
         result = tk.bake_normal_map(quad, quad, size=8)
     assert result.texels == 0
+    # the procedural bump of such a mesh: the same refusal, and the library's warning
+    _one_error(
+        capsys, ["bump", str(tmp_path / "tile.obj"), "-o", str(tmp_path / "bump.png"), "--size", "16"],
+        "tile.obj: no texel of the 16x16 map lies in the mesh's UV charts (its UVs span u 1 to 2, v 1 to 2; the map is the square 0 to 1); nothing written",
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tile.obj"]
+    with pytest.warns(tk.BakeWarning, match="no texel of the 8x8 map lies in the mesh's UV charts .*: the map is flat"):
+        image = tk.procedural_bump(quad.replace(normals=np.tile([0.0, 0.0, 1.0], (4, 1))), size=8)
+    assert np.allclose(image, [0.5, 0.5, 1.0])
 
 
 

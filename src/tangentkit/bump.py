@@ -399,9 +399,15 @@ def procedural_bump(
         return normals / shrink + (depth / shrink) * np.sin(frequency * points)
 
     # the baker's driver: its layout, supersampling, chart-border extension and padding
-    image, _, singular = surface_normal_map(
+    image, mask, singular = surface_normal_map(
         mesh, bumped, size=(height, width_texels), samples=samples, padding=int(padding), tangents=corner_tangents, y=y, progress=progress
     )
+    if not mask.any() and mesh.n_faces:
+        import warnings
+
+        from .bake.api import BakeWarning, outside_charts
+
+        warnings.warn(f"{outside_charts(mesh, mask.shape, 'the mesh')}: the map is flat (0.5, 0.5, 1) only", BakeWarning, stacklevel=2)
     warn_degenerate(singular, "samples had a singular tangent frame", "encoded in an orthonormal frame around the normal")
     return image
 

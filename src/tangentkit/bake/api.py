@@ -453,19 +453,21 @@ def _tiles(tiles, height: int, width: int) -> tuple[int, int]:
     return rows, cols
 
 
+def outside_charts(mesh, shape, who: str) -> str:
+    """The words for a map of ``shape`` (h, w) none of whose texels lies in ``mesh``'s UV charts: where its UVs are."""
+    corners = mesh.uvs[mesh.faces].reshape(-1, 2)
+    low_uv, high_uv = corners.min(axis=0), corners.max(axis=0)
+    return (
+        f"no texel of the {shape[1]}x{shape[0]} map lies in {who}'s UV charts (its UVs span "
+        f"u {low_uv[0]:.4g} to {high_uv[0]:.4g}, v {low_uv[1]:.4g} to {high_uv[1]:.4g}; the map is the square 0 to 1)"
+    )
+
+
 def _warn(lay, result, high, low, high_axes) -> None:
     """The bake's warnings: no texel in the UV charts, overlapping UVs, misses (and up axes that disagree),
     degenerate geometry (one warning)."""
     if result.texels == 0 and low.n_faces:
-        corners = low.uvs[low.faces].reshape(-1, 2)
-        low_uv, high_uv = corners.min(axis=0), corners.max(axis=0)
-        warnings.warn(
-            f"no texel of the {result.mask.shape[1]}x{result.mask.shape[0]} map lies in the low mesh's UV charts (its UVs span "
-            f"u {low_uv[0]:.4g} to {high_uv[0]:.4g}, v {low_uv[1]:.4g} to {high_uv[1]:.4g}; the map is the square 0 to 1): "
-            "the maps hold their background only",
-            BakeWarning,
-            stacklevel=3,
-        )
+        warnings.warn(f"{outside_charts(low, result.mask.shape, 'the low mesh')}: the maps hold their background only", BakeWarning, stacklevel=3)
     if lay.overlaps:
         warnings.warn(
             f"the low mesh's UVs overlap: {lay.overlaps} samples lie in more than one triangle (the first face wins)", BakeWarning, stacklevel=3

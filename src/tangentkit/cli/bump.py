@@ -36,8 +36,10 @@ def register(subparsers) -> None:
 def run(args) -> int:
     import time
 
+    import warnings
+
     from .. import io
-    from .._errors import MeshError
+    from .._errors import MeshError, OptionError
     from .._progress import wanted
     from ..bump import procedural_bump
 
@@ -46,17 +48,24 @@ def run(args) -> int:
     mesh = io.load(args.mesh)
     if mesh.uvs is None:
         raise MeshError(f"{args.mesh} has no UVs; a normal map needs them (make them with `tangentkit unwrap {args.mesh} -o WITH_UVS.glb`)")
-    image = procedural_bump(
-        mesh,
-        size=args.size,
-        depth=args.depth,
-        width=args.width,
-        tangents=corner_tangents_for(mesh, args.tangents),
-        y=args.y,
-        samples=args.samples,
-        padding=args.padding,
-        progress=wanted(),
-    )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        image = procedural_bump(
+            mesh,
+            size=args.size,
+            depth=args.depth,
+            width=args.width,
+            tangents=corner_tangents_for(mesh, args.tangents),
+            y=args.y,
+            samples=args.samples,
+            padding=args.padding,
+            progress=wanted(),
+        )
+    for warning in caught:
+        text = str(warning.message)
+        if text.startswith("no texel of the"):  # a flat map and nothing else: refused, as tangentkit bake refuses one
+            raise OptionError(f"{args.mesh.name}: {text.removesuffix(': the map is flat (0.5, 0.5, 1) only')}; nothing written")
+        warnings.warn_explicit(warning.message, warning.category, warning.filename, warning.lineno)
     io.write_image(args.output, image, bits=bits)
     print(
         f"bump: wrote {args.output} ({args.size}x{args.size}, depth {args.depth:g}, width {args.width:g} rad/unit, "
