@@ -40,9 +40,11 @@ def _one_error(capsys, argv, message):
         code = exit_.code
     captured = capsys.readouterr()
     assert code == 2, captured
-    assert captured.err.count("\n") == 1, captured.err
-    assert message in captured.err, captured.err
-    return captured.err
+    # the documented first-run notice (numba's cache still empty for a kernel the command runs) is not the error
+    err = "".join(line for line in captured.err.splitlines(keepends=True) if "first run: compiling the numba kernels" not in line)
+    assert err.count("\n") == 1, captured.err
+    assert message in err, captured.err
+    return err
 
 
 @pytest.mark.parametrize(
