@@ -270,7 +270,7 @@ def test_the_command_reports_a_failed_job_in_one_line_and_makes_the_folders_of_o
     (tmp_path / "jobs.json").write_text(json.dumps({"defaults": {"size": 32}, "jobs": jobs}))
     done = subprocess.run([COMMAND, "batch", str(tmp_path / "jobs.json"), "--workers", "1", "--retries", "0"], capture_output=True, text=True, timeout=300)
     assert done.returncode == 1, done.stderr
-    lines = done.stderr.splitlines()
+    lines = [line for line in done.stderr.splitlines() if "first run: compiling the numba kernels" not in line]  # the documented notice
     assert len(lines) == 1 and lines[0].startswith("tangentkit batch: error: job 'broken': ") and str(broken) in lines[0], done.stderr
     assert "batch of 2 jobs: 1 done, 0 skipped, 1 failed" in done.stdout
     assert tk.read_image(tmp_path / "hero" / "normal.png").shape == (32, 32, 3) and (tmp_path / "hero" / "height.json").is_file()
