@@ -173,16 +173,22 @@ def scatter(texels, values, hit, extension, spans, images, hits):
         if n == 0 and extension:
             i = j
             continue
-        for r in range(rows):
-            total[r] = 0.0
-        for e in range(i, j):
-            if n == 0 or hit[e]:
-                for r in range(rows):
-                    total[r] += values[r, e]
-        count = n if n > 0 else j - i
-        for r in range(rows):
-            if mode[r] == 0 or (mode[r] == 2 and n > 0):
-                images[offset[r] + t * stride[r]] = total[r] / count
+        if j - i == 1:  # one entry (one sample a texel): its values are the mean, exactly, with no division
+            for r in range(rows):
+                total[r] = values[r, i]
+                if mode[r] == 0 or (mode[r] == 2 and n > 0):
+                    images[offset[r] + t * stride[r]] = total[r]
+        else:
+            for r in range(rows):
+                total[r] = 0.0
+            for e in range(i, j):
+                if n == 0 or hit[e]:
+                    for r in range(rows):
+                        total[r] += values[r, e]
+            count = n if n > 0 else j - i
+            for r in range(rows):
+                if mode[r] == 0 or (mode[r] == 2 and n > 0):
+                    images[offset[r] + t * stride[r]] = total[r] / count
         for u in range(n_units):
             first, base = spans[units[u], 0], spans[units[u], 2] + t * 3
             x, y, z = total[first], total[first + 1], total[first + 2]
