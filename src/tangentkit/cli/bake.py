@@ -194,6 +194,7 @@ def run(args) -> int:
     high = load(args.high)
     cage = load(args.cage) if args.cage is not None else None
 
+    _import_writers_meanwhile()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         if adaptive:
@@ -271,6 +272,21 @@ def run(args) -> int:
     written = ", ".join(str(p) for p in outputs)
     print(f"{baked.summary()} -> {written}")
     return 0
+
+
+def _import_writers_meanwhile() -> None:
+    """Import OpenImageIO (0.05 s here) on a thread of its own while the bake runs, for the writes that follow
+    it: the bake's threads spend their time in compiled code without the GIL, so the import overlaps them
+    instead of delaying the first write. A failed import is left for the write to report."""
+    import threading
+
+    def load():
+        try:
+            import OpenImageIO  # noqa: F401
+        except Exception:
+            pass
+
+    threading.Thread(target=load, name="tangentkit-import-writers", daemon=True).start()
 
 
 def _base_color(result):
