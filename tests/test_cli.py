@@ -465,7 +465,7 @@ def test_version_is_printed_on_stdout_and_looked_up_only_when_asked(capsys):
 def test_a_command_process_imports_yaml_only_for_a_numba_config_file(tmp_path, config):
     """numba imports PyYAML only to read ``.numba_config.yaml`` from the working directory: a command
     process without that file never imports yaml (and can import it afterwards); with the file, numba
-    still reads it (here: 1 thread)."""
+    still reads it (here: 1 thread). SciPy, which numba imports only to check its version, is never imported."""
     pair = flat_quad()
     tk.save(pair, tmp_path / "pair.obj")
     if config:
@@ -473,15 +473,15 @@ def test_a_command_process_imports_yaml_only_for_a_numba_config_file(tmp_path, c
     after = (
         "import sys; sys.argv = ['tangentkit', *sys.argv[1:]]\n"
         "from tangentkit.cli.main import main\ncode = main()  # the command's own process, as entry() runs it, without entry's os._exit\nassert code == 0, code\n"
-        "print('yaml' in sys.modules)\n"
-        "import numba, yaml\nprint(numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_DEFAULT_NUM_THREADS)\n"
+        "print('yaml' in sys.modules, 'scipy' in sys.modules)\n"
+        "import numba, yaml, scipy\nprint(numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_DEFAULT_NUM_THREADS)\n"
     )
     args = ["bake", "pair.obj", "pair.obj", "-o", "map.png", "--size", "8"]
     env = {key: value for key, value in os.environ.items() if key != "NUMBA_NUM_THREADS"}
     done = subprocess.run([sys.executable, "-c", after, *args], capture_output=True, text=True, timeout=300, cwd=tmp_path, env=env)
     assert done.returncode == 0, done.stderr
     imported, threads = done.stdout.splitlines()[1:]
-    assert imported == str(config)
+    assert imported == f"{config} False"  # yaml only for the config file; scipy never (it stays importable)
     threads, default = (int(word) for word in threads.split())
     assert threads == (1 if config else default)
 

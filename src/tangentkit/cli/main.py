@@ -140,7 +140,7 @@ def _first_run_notice(command: str, args=None, *, standalone: bool = False) -> N
 
 def numba_as_a_command() -> None:
     """numba set up for a process that runs only tangentkit's cached kernels (a command, a batch worker):
-    :func:`_numba_without_blas` (and numba imported without PyYAML), :func:`_cache_loads_without_refresh`,
+    :func:`_numba_without_blas` (and numba imported without PyYAML and SciPy), :func:`_cache_loads_without_refresh`,
     :func:`_cached_code_without_bitcode`, :func:`_llvm_calls_without_events`."""
     _numba_without_blas()
     _cache_loads_without_refresh()
@@ -154,7 +154,7 @@ def _numba_without_blas() -> None:
     find a BLAS for ``np.dot`` and ``np.linalg``. No tangentkit kernel uses either, so while that module is
     imported, ``scipy.linalg.cython_blas`` reads as absent; SciPy itself stays importable afterwards.
     Library callers (who may compile their own kernels that need BLAS) never go through this. numba
-    itself is imported first, without PyYAML where it would not read a config file with it."""
+    itself is imported first, without PyYAML where it would not read a config file with it, and without SciPy."""
     import importlib.util
 
     if "numba.np.arraymath" in sys.modules:
@@ -178,20 +178,27 @@ def _numba_without_blas() -> None:
 
 
 def _import_numba_without_yaml() -> None:
-    """Import numba without PyYAML when there is no ``.numba_config.yaml`` in the working directory.
+    """Import numba without PyYAML when there is no ``.numba_config.yaml`` in the working directory, and
+    without SciPy.
 
     numba's config module imports ``yaml`` (0.025-0.035 s here) only to read that file, which it looks for
-    in the working directory alone; without the file numba never uses yaml, so while numba is imported
-    ``yaml`` reads as absent, and it stays importable afterwards. With the file, numba reads it as always."""
-    if os.path.exists(".numba_config.yaml") or "yaml" in sys.modules:
-        return
-    sys.modules["yaml"] = None
+    in the working directory alone; without the file numba never uses yaml. numba's ``__init__`` imports
+    ``scipy`` (0.015-0.028 s) only to check its version, when it is installed; the one use of SciPy a
+    kernel load would make, the BLAS probe, :func:`_numba_without_blas` turns away. So while numba is
+    imported both read as absent, and both stay importable afterwards. With the config file, numba reads
+    it as always."""
+    hidden = [name for name in ("yaml", "scipy") if name not in sys.modules]
+    if os.path.exists(".numba_config.yaml") and "yaml" in hidden:
+        hidden.remove("yaml")
+    for name in hidden:
+        sys.modules[name] = None
     try:
         import numba  # noqa: F401
     except Exception:
         pass  # numba's own import errors surface at the first kernel call, with its message
     finally:
-        del sys.modules["yaml"]
+        for name in hidden:
+            del sys.modules[name]
 
 
 def _cache_loads_without_refresh() -> None:
