@@ -338,6 +338,41 @@ def smoothed_normals(normals, areas, adjacency, passes, crease):
 
 
 @njit(cache=True)
+def triangle_areas(points, faces):
+    """Area of every triangle of ``faces`` (m, 3) on ``points`` (n, 2) or (n, 3), without the (m, 3, d) copies."""
+    m = faces.shape[0]
+    out = np.empty(m)
+    planar = points.shape[1] == 2
+    for f in range(m):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        if planar:
+            d1u, d1v = points[b, 0] - points[a, 0], points[b, 1] - points[a, 1]
+            d2u, d2v = points[c, 0] - points[a, 0], points[c, 1] - points[a, 1]
+            out[f] = 0.5 * abs(d1u * d2v - d1v * d2u)
+        else:
+            e1x, e1y, e1z = points[b, 0] - points[a, 0], points[b, 1] - points[a, 1], points[b, 2] - points[a, 2]
+            e2x, e2y, e2z = points[c, 0] - points[a, 0], points[c, 1] - points[a, 1], points[c, 2] - points[a, 2]
+            nx = e1y * e2z - e1z * e2y
+            ny = e1z * e2x - e1x * e2z
+            nz = e1x * e2y - e1y * e2x
+            out[f] = 0.5 * math.sqrt(nx * nx + ny * ny + nz * nz)
+    return out
+
+
+@njit(cache=True)
+def edge_lengths(points, faces):
+    """Length of every face's every edge (3m,): corner k - 1 to k of face f at 3 f + k."""
+    m = faces.shape[0]
+    out = np.empty(3 * m)
+    for f in range(m):
+        for k in range(3):
+            a, b = faces[f, k], faces[f, k - 1 if k else 2]
+            dx, dy, dz = points[a, 0] - points[b, 0], points[a, 1] - points[b, 1], points[a, 2] - points[b, 2]
+            out[3 * f + k] = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return out
+
+
+@njit(cache=True)
 def seam_sum(points, welded, corner_uvs):
     """Sum of the lengths of the edges (shared by two or more faces) whose faces do not all give both ends the same UVs.
 

@@ -273,7 +273,7 @@ def unwrap(
         center, scale, unit = _unit_positions(mesh.positions, mesh.faces[~degenerate])
         positions32 = unit.astype(np.float32)
         good = np.flatnonzero(~degenerate)
-        surface = _face_areas(unit[mesh.faces[good]]).sum() if good.size else 0.0
+        surface = _areas(unit, mesh.faces[good]).sum() if good.size else 0.0
         from ._charts import _weld
 
         geometry = _Units(unit, scale, _weld(unit))  # one id per position: charts and seams
@@ -293,10 +293,11 @@ def unwrap(
             # on float32-rounded positions, as xatlas gets them: the last bits of unwrap's units differ between
             # a mesh and the same mesh scaled by 1e300, and the conformal relaxation's stopping test (and so the
             # packer's discrete choices) would amplify them
-            layout = _charts.chart_mesh(positions32.astype(np.float64), faces, weld=geometry.weld, **own)
+            positions64 = positions32.astype(np.float64)
+            layout = _charts.chart_mesh(positions64, faces, weld=geometry.weld, **own)
             bar.update(1)
             bar.set_postfix_str("pack")
-            texels = _pack_own(layout, positions32.astype(np.float64)[faces], resolution, padding, rotate, user_density, tier, texels_per_unit)
+            texels = _pack_own(layout, positions64, faces, resolution, padding, rotate, user_density, tier, texels_per_unit)
             bar.update(1)
             bar.set_postfix_str("attributes")
             uv = texels / resolution
@@ -421,8 +422,9 @@ def _unit_positions(positions: np.ndarray, faces: np.ndarray):
     if not (extent > 0 and math.isfinite(extent)):
         extent = 1.0
     boxed = (positions - center) / extent
-    corners = boxed[faces]
-    lengths = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).reshape(-1)
+    from . import _chart_kernels
+
+    lengths = _chart_kernels.edge_lengths(boxed, np.ascontiguousarray(faces, dtype=np.int64))
     lengths = lengths[lengths > 0]
     median = float(np.median(lengths)) if lengths.size else 1.0
     return center, extent * median, boxed / median
@@ -603,17 +605,16 @@ def _fit(xatlas, atlas, charted, positions32, grid, density, rotate, user_densit
     return final, final_charted, grid_found
 
 
-def _pack_own(layout, corners, resolution, padding, rotate, user_density, tier, user_value):
+def _pack_own(layout, positions, faces, resolution, padding, rotate, user_density, tier, user_value):
     """Atlas texels (x right, y up) of tangentkit's charts packed by ``_pack`` into exactly resolution^2.
 
-    Each chart is first scaled so that its UV area is its surface area (``corners``: the faces' positions
-    in unwrap's units), so one density in texels per unit holds for every chart.
+    Each chart is first scaled so that its UV area is its surface area (``positions[faces]``: the faces'
+    corners in unwrap's units), so one density in texels per unit holds for every chart.
     """
     from . import _pack
 
-    uv = layout.uvs[layout.faces]
-    uv_area = np.bincount(layout.face_charts, _face_areas(uv), minlength=layout.charts)
-    surface = np.bincount(layout.face_charts, _face_areas(corners), minlength=layout.charts)
+    uv_area = np.bincount(layout.face_charts, _areas(layout.uvs, layout.faces), minlength=layout.charts)
+    surface = np.bincount(layout.face_charts, _areas(positions, faces), minlength=layout.charts)
     factor = np.sqrt(np.divide(surface, uv_area, out=np.ones_like(surface), where=uv_area > 0))
     vertex_chart = np.zeros(len(layout.uvs), dtype=np.int64)
     vertex_chart[layout.faces.reshape(-1)] = np.repeat(layout.face_charts, 3)
@@ -647,8 +648,8 @@ def _check_density(geometry, input_faces, corner_vertex, uv, indices, good, vert
     """Raise if xatlas scaled a chart down to fit the atlas (it does so silently for a given density)."""
     chart = vertex_chart[indices[:, 0]]
     keep = chart >= 0
-    surface = np.bincount(chart[keep], _face_areas(geometry.positions[input_faces[good[keep]]]))
-    uv_area = np.bincount(chart[keep], _face_areas(uv[indices[keep]]), minlength=len(surface))
+    surface = np.bincount(chart[keep], _areas(geometry.positions, input_faces[good[keep]]))
+    uv_area = np.bincount(chart[keep], _areas(uv, indices[keep]), minlength=len(surface))
     measured = resolution * np.sqrt(uv_area[surface > 0] / surface[surface > 0]) / geometry.scale
     if measured.size and measured.min() < 0.95 * texels_per_unit:
         raise OptionError(
@@ -663,10 +664,15 @@ def _check_density(geometry, input_faces, corner_vertex, uv, indices, good, vert
 
 def _face_areas(corners: np.ndarray) -> np.ndarray:
     """Areas of triangles ``(m, 3, 3)`` or ``(m, 3, 2)``."""
-    e1, e2 = corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]
-    if corners.shape[2] == 2:
-        return 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
-    return 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
+    corners = np.asarray(corners, dtype=np.float64)
+    return _areas(corners.reshape(-1, corners.shape[2]), np.arange(3 * len(corners)).reshape(-1, 3))
+
+
+def _areas(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Areas of the triangles ``faces`` (m, 3) on ``points`` (n, 2) or (n, 3), in one kernel (no corner copies)."""
+    from . import _chart_kernels
+
+    return _chart_kernels.triangle_areas(np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(faces, dtype=np.int64))
 
 
 def _degenerate_faces(positions, faces) -> np.ndarray:
@@ -676,7 +682,7 @@ def _degenerate_faces(positions, faces) -> np.ndarray:
     extent = float((high / 2 - low / 2).max()) * 2
     if not (extent > 0 and math.isfinite(extent)):
         extent = 1.0
-    area = _face_areas((positions[faces] - (low / 2 + high / 2)) / extent)
+    area = _areas((positions - (low / 2 + high / 2)) / extent, faces)
     return repeated | ~(area > 1e-12)
 
 
@@ -725,7 +731,7 @@ def seam_length(positions, faces, corner_uvs, *, weld=None) -> float:
         weld = _weld(p)
     weld = np.asarray(weld, dtype=np.int64).reshape(-1)
     welded = weld[faces]
-    area = _face_areas(p[faces]).sum()
+    area = _areas(p, faces).sum()
     if not area > 0:
         return 0.0
     from . import _chart_kernels
@@ -777,11 +783,14 @@ def _finish(mesh, geometry, corner_vertex, uv, indices, good, degenerate, charts
         uvs.append(np.repeat(point, 3, axis=0))
     vertex_map = np.concatenate(vertex_map)
     uvs = np.concatenate(uvs)
-    # drop vertices no face uses (xatlas's vertices of faces it left out)
-    used, faces_compact = np.unique(faces.reshape(-1), return_inverse=True)
-    faces = faces_compact.reshape(m, 3).astype(np.int64)
-    vertex_map = vertex_map[used].astype(np.int64)
-    uvs = np.clip(uvs[used], 0.0, 1.0)
+    # drop vertices no face uses (xatlas's vertices of faces it left out), keeping the others' order
+    used = np.zeros(len(vertex_map), dtype=bool)
+    used[faces.reshape(-1)] = True
+    if not used.all():
+        faces = (np.cumsum(used) - 1)[faces]
+        vertex_map, uvs = vertex_map[used], uvs[used]
+    vertex_map = vertex_map.astype(np.int64)
+    uvs = np.clip(uvs, 0.0, 1.0)
     # per-vertex attributes go with their vertex (a vertex split at a seam keeps its normal and colour);
     # faces keep their order, so the parts (bake groups, OBJ objects) stay as they were
     normals = None if mesh.normals is None else mesh.normals[vertex_map]
@@ -792,8 +801,8 @@ def _finish(mesh, geometry, corner_vertex, uv, indices, good, degenerate, charts
     )
     resolution = options["resolution"]
     kept = ~collapsed
-    surface = _face_areas(geometry.positions[mesh.faces[kept]]).sum() if kept.any() else 0.0
-    uv_area = _face_areas(uvs[faces[kept]]).sum() if kept.any() else 0.0
+    surface = _areas(geometry.positions, mesh.faces[kept]).sum() if kept.any() else 0.0
+    uv_area = _areas(uvs, faces[kept]).sum() if kept.any() else 0.0
     area_stretch, angle_stretch = _stretch(geometry.positions[vertex_map], faces[kept], uvs) if kept.any() else (1.0, 1.0)
     seams = seam_length(geometry.positions, mesh.faces[kept], uvs[faces[kept]], weld=geometry.weld) if kept.any() else 0.0
     count = int(collapsed.sum())
