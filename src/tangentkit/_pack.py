@@ -170,7 +170,7 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
     ``refine``. At each density the charts are placed in each of ``orders`` (see _Charts.pack) until one
     fits: a fit is not monotone in the density, so more orders find denser fits. The orders at one density
     share one profile of the charts (computed once, the costly part of a gap-filling pack). ``polish``: after the
-    search, factors of the found density tried once more (with every order of 0-3), since a denser fit can
+    search, factors of the found density tried once more (in each of ``orders``), since a denser fit can
     follow a failed one. ``gaps``: factors of the found density, rising, each packed by the gap-filling
     placement (_Charts.pack's ``gaps``) in each of ``orders`` until one fits in none; when given, a user
     density is packed that way too. ``refine``: passes of (factor, steps), each packing on cells of that
@@ -230,7 +230,7 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
         value = best[0] * step
         if too_large is not None and value >= too_large * 1.04:
             break
-        ratio, placement, _ = attempt(value, factor, (0, 1, 2, 3))
+        ratio, placement, _ = attempt(value, factor)
         if ratio <= 1.0:
             best = (value, placement, ratio)
     found, final = best[0], best[1]

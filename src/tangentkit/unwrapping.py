@@ -38,7 +38,9 @@ _BALANCED_CHARTS = {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 
 # gap-filling packs at these factors of the skyline's density, rising, until one fails: measured on the
 # 1k benchmark meshes, utilization 0.519 -> 0.606 on the scan, 0.598 -> 0.647 on Suzanne (none lower)
 _GAPS = (1.02, 1.04, 1.06, 1.08, 1.1, 1.12, 1.14, 1.16, 1.18, 1.2, 1.22, 1.25, 1.3)
-_BALANCED_PACK = {"fill": 0.6, "search": 6, "cells": 4, "orders": (0, 2, 1, 3), "polish": (1.01, 1.02, 1.03, 1.05), "gaps": _GAPS}
+# no polish: its skyline packs just above the found density (12 per unwrap) never fit where the
+# gap-filling packs did not fit denser, on any of the 15 benchmark meshes (1k to 100k)
+_BALANCED_PACK = {"fill": 0.6, "search": 6, "cells": 4, "orders": (0, 2, 1, 3), "gaps": _GAPS}
 PRESETS = {
     "quality": ((None, {"xatlas": {}, "fill": 0.72, "search": 8}),),
     "balanced": (
@@ -168,8 +170,8 @@ def unwrap(
     preset : {"balanced", "quality", "fast"}
         How the charts are made and packed (see ``PRESETS``). ``"balanced"``: tangentkit's own charts (see
         Notes), normal cones of 60 degrees, each curved chart relaxed to a conformal map, packed by
-        tangentkit's packer (see Notes) with a search of about 20 skyline packs and a few gap-filling ones.
-        ``"fast"``: the same charts mapped by projection onto their plane, a search of about 10 skyline packs. ``"quality"``: xatlas's default chart
+        tangentkit's packer (see Notes) with a search of 10-25 skyline packs and 4-10 gap-filling ones.
+        ``"fast"``: the same charts mapped by projection onto their plane, a search of 10-18 skyline packs. ``"quality"``: xatlas's default chart
         options on the whole mesh, packed by xatlas with up to 8 extra packs.
         Measured in benchmarks/unwrap.py: balanced and fast have shorter seams than xatlas's defaults on
         every benchmark mesh, in a fraction of their time.
