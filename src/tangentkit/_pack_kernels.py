@@ -220,18 +220,28 @@ def skyline(sequence, widths, heights, col_start, row_start, col_lo, col_hi, row
             deepest = 0
             for e in range(width):
                 deepest = max(deepest, bottom[e])
+            binding = -1  # the atlas column that set the last position's height
             for x in range(positions):
                 if max(window[x] - deepest, 0) + peak_top >= best_peak:
                     continue
+                # y = max over e of sky[x + e] - bottom[e], given up as soon as it cannot beat the best; the
+                # columns are visited in an order that meets a high one early (the last binding column, then
+                # every 8th), which only changes how soon a hopeless position is given up
                 y = 0
-                stop = False
-                for e in range(width):
-                    need = sky[x + e] - bottom[e]
-                    if need > y:
-                        y = need
-                        if y + peak_top >= best_peak:
-                            stop = True
-                            break
+                if x <= binding < x + width:
+                    y = max(sky[binding] - bottom[binding - x], 0)
+                stop = y + peak_top >= best_peak
+                for phase in range(8):
+                    if stop:
+                        break
+                    for e in range(phase, width, 8):
+                        need = sky[x + e] - bottom[e]
+                        if need > y:
+                            y = need
+                            binding = x + e
+                            if y + peak_top >= best_peak:
+                                stop = True
+                                break
                 if stop:
                     continue
                 best_peak = y + peak_top
@@ -449,28 +459,39 @@ def gap_skyline(sequence, widths, heights, col_start, row_start, col_ptr, col_iv
             width = size + 2 * padding
             if width > span or peak_top >= best_peak:
                 continue
+            binding = -1  # the atlas column whose taken interval raised y last
             for x in range(span - width + 1):
+                if peak_top >= best_peak:
+                    break  # not even y = 0 beats the best (ties go to the leftmost)
+                # the lowest y at which none of the chart's intervals meets a taken one: every conflict
+                # raises y to the least value that clears it (no lower y clears it), so the columns may be
+                # checked in any order; they are walked round, from the column that raised y last, until
+                # all of them in a row raise nothing (or y can no longer beat the best)
                 y = 0
                 failed = False
-                moved = True
-                while moved:
+                e = binding - x if x <= binding < x + width else 0
+                clean = 0
+                while clean < width:
+                    column = x + e
                     moved = False
-                    for e in range(width):
-                        column = x + e
-                        for q in range(out_ptr[e], out_ptr[e + 1]):
-                            b, t = out_iv[q, 0], out_iv[q, 1]
-                            for z in range(taken_n[column]):
-                                if taken_hi[column, z] < y + b:
-                                    continue
-                                if taken_lo[column, z] > y + t:
-                                    break
-                                y = taken_hi[column, z] - b + 1
-                                moved = True
+                    for q in range(out_ptr[e], out_ptr[e + 1]):
+                        b, t = out_iv[q, 0], out_iv[q, 1]
+                        for z in range(taken_n[column]):
+                            if taken_hi[column, z] < y + b:
+                                continue
+                            if taken_lo[column, z] > y + t:
+                                break
+                            y = taken_hi[column, z] - b + 1
+                            moved = True
+                    if moved:
+                        clean = 0
+                        binding = column
                         if y + peak_top >= best_peak:
                             failed = True
                             break
-                    if failed:
-                        break
+                    else:
+                        clean += 1
+                    e = e + 1 if e + 1 < width else 0
                 if failed:
                     continue
                 best_peak = y + peak_top
