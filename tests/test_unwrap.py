@@ -652,7 +652,7 @@ def test_conformal_relaxation_removes_most_of_a_projections_shear():
     positions, faces = icosphere(3)
     keep = (positions[faces][:, :, 2] > np.cos(np.radians(55))).all(axis=1)
     faces = faces[keep]
-    planar = _charts._planar(positions, np.tile([0.0, 0.0, 1.0], (len(positions), 1)))
+    planar = _charts._planar(positions, np.array([[0.0, 0.0, 1.0]]), np.zeros(len(positions), dtype=np.int64))
     relaxed = planar.copy()
     pinned = np.zeros(len(positions), dtype=bool)
     used = np.unique(faces)
@@ -663,6 +663,31 @@ def test_conformal_relaxation_removes_most_of_a_projections_shear():
     after = unwrapping._stretch(positions, faces, relaxed)[1]
     assert before > 1.1 and after - 1.0 < 0.25 * (before - 1.0)
     np.testing.assert_array_equal(relaxed[pinned], planar[pinned])
+
+
+def test_split_vertices_numbers_vertex_chart_pairs_as_sorted_unique_keys():
+    # the reference: np.unique of vertex * count + chart (sorted by vertex, then chart)
+    from tangentkit import _chart_kernels
+
+    rng = np.random.default_rng(5)
+    vertex = rng.integers(0, 40, 600)
+    chart = rng.integers(0, 4, 600)
+    corner_out, pair_vertex, pair_chart = _chart_kernels.split_vertices(vertex, chart, 45)
+    keys, inverse = np.unique(vertex * 4 + chart, return_inverse=True)
+    np.testing.assert_array_equal(corner_out, inverse.reshape(-1))
+    np.testing.assert_array_equal(pair_vertex, keys // 4)
+    np.testing.assert_array_equal(pair_chart, keys % 4)
+
+
+def test_triangle_areas_of_right_triangles_in_2d_and_3d():
+    from tangentkit import _chart_kernels
+
+    faces = np.array([[0, 1, 2], [0, 2, 1], [0, 1, 1]])
+    flat = np.array([[0.0, 0.0], [3.0, 0.0], [0.0, 4.0]])
+    np.testing.assert_allclose(_chart_kernels.triangle_areas(flat, faces), [6.0, 6.0, 0.0])
+    # the same triangle standing in the plane x + y = 0 (legs of lengths 3 and 4)
+    tilted = np.array([[0.0, 0.0, 0.0], [3.0 / np.sqrt(2), -3.0 / np.sqrt(2), 0.0], [0.0, 0.0, 4.0]])
+    np.testing.assert_allclose(_chart_kernels.triangle_areas(tilted, faces), [6.0, 6.0, 0.0])
 
 
 def test_chart_kernels_are_cached_module_level_functions():

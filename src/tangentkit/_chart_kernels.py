@@ -338,6 +338,92 @@ def smoothed_normals(normals, areas, adjacency, passes, crease):
 
 
 @njit(cache=True)
+def face_frames(positions, faces):
+    """(unit normals (m, 3), areas (m,), centroids (m, 3)) of the faces; a zero-area face gets a zero normal."""
+    m = faces.shape[0]
+    normals = np.zeros((m, 3))
+    areas = np.empty(m)
+    centroids = np.empty((m, 3))
+    for f in range(m):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        e1x, e1y, e1z = positions[b, 0] - positions[a, 0], positions[b, 1] - positions[a, 1], positions[b, 2] - positions[a, 2]
+        e2x, e2y, e2z = positions[c, 0] - positions[a, 0], positions[c, 1] - positions[a, 1], positions[c, 2] - positions[a, 2]
+        nx = e1y * e2z - e1z * e2y
+        ny = e1z * e2x - e1x * e2z
+        nz = e1x * e2y - e1y * e2x
+        doubled = math.sqrt(nx * nx + ny * ny + nz * nz)
+        if doubled > 0.0:
+            normals[f, 0], normals[f, 1], normals[f, 2] = nx / doubled, ny / doubled, nz / doubled
+        areas[f] = 0.5 * doubled
+        for k in range(3):
+            centroids[f, k] = (positions[a, k] + positions[b, k] + positions[c, k]) / 3.0
+    return normals, areas, centroids
+
+
+@njit(cache=True)
+def split_vertices(corner_vertex, corner_chart, vertices):
+    """Number the distinct (vertex, chart) pairs of the corners in sorted order, as np.unique of vertex * count + chart would.
+
+    corner_vertex, corner_chart (k,) int64, vertices: how many vertex ids there are. Returns (the pair's
+    number of every corner (k,), the vertex of every pair, the chart of every pair).
+    """
+    k = corner_vertex.shape[0]
+    start = np.zeros(vertices + 1, dtype=np.int64)
+    for i in range(k):
+        start[corner_vertex[i] + 1] += 1
+    for v in range(vertices):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    members = np.empty(k, dtype=np.int64)
+    for i in range(k):
+        v = corner_vertex[i]
+        members[fill[v]] = i
+        fill[v] += 1
+    corner_out = np.empty(k, dtype=np.int64)
+    pair_vertex = np.empty(k, dtype=np.int64)
+    pair_chart = np.empty(k, dtype=np.int64)
+    charts = np.empty(k, dtype=np.int64)
+    pairs = 0
+    for v in range(vertices):
+        lo, hi = start[v], start[v + 1]
+        distinct = 0
+        for r in range(lo, hi):  # the vertex's charts, sorted, each once (a vertex is in few charts)
+            c = corner_chart[members[r]]
+            z = distinct
+            while z > 0 and charts[z - 1] > c:
+                z -= 1
+            if z > 0 and charts[z - 1] == c:
+                continue
+            for y in range(distinct, z, -1):
+                charts[y] = charts[y - 1]
+            charts[z] = c
+            distinct += 1
+        for z in range(distinct):
+            pair_vertex[pairs + z] = v
+            pair_chart[pairs + z] = charts[z]
+        for r in range(lo, hi):
+            i = members[r]
+            c = corner_chart[i]
+            z = 0
+            while charts[z] != c:
+                z += 1
+            corner_out[i] = pairs + z
+        pairs += distinct
+    return corner_out, pair_vertex[:pairs].copy(), pair_chart[:pairs].copy()
+
+
+@njit(cache=True)
+def axis_cosines(normals, axes, chart):
+    """Cosine between every face's normal and its chart's axis (m,)."""
+    m = normals.shape[0]
+    out = np.empty(m)
+    for f in range(m):
+        c = chart[f]
+        out[f] = normals[f, 0] * axes[c, 0] + normals[f, 1] * axes[c, 1] + normals[f, 2] * axes[c, 2]
+    return out
+
+
+@njit(cache=True)
 def triangle_areas(points, faces):
     """Area of every triangle of ``faces`` (m, 3) on ``points`` (n, 2) or (n, 3), without the (m, 3, d) copies."""
     m = faces.shape[0]

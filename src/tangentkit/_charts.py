@@ -90,12 +90,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     m = len(faces)
     weld = _weld(positions) if weld is None else np.asarray(weld, dtype=np.int64)
-    corners = positions[faces]
-    cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    doubled = np.linalg.norm(cross, axis=1)
-    normals = np.divide(cross, doubled[:, None], out=np.zeros_like(cross), where=doubled[:, None] > 0)
-    areas = 0.5 * doubled
-    centroids = corners.mean(axis=1)
+    normals, areas, centroids = kernels.face_frames(positions, faces)
     adjacency = _adjacency(weld[faces])
 
     growth = _smoothed_normals(normals, areas, adjacency)
@@ -121,7 +116,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
         chart, count = _compact(chart)
         axes = kernels.chart_axes(normals, areas, chart, count)
     # a face too tilted for its chart's plane (after smoothing moved the axes) becomes a chart of its own
-    tilted = np.flatnonzero(np.einsum("mj,mj->m", normals, axes[chart]) <= _MIN_PLANAR_COSINE)
+    tilted = np.flatnonzero(kernels.axis_cosines(normals, axes, chart) <= _MIN_PLANAR_COSINE)
     if tilted.size:
         chart[tilted] = count + np.arange(tilted.size)
         chart, count = _compact(chart)
@@ -130,28 +125,26 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
     # chart vertices: (input vertex, chart) for the output; (welded vertex, chart) for the map, so that
     # vertices the input split at one position get one UV within a chart
     corner_chart = np.repeat(chart, 3)
-    keys = faces.reshape(-1) * count + corner_chart
-    out_keys, corner_out = np.unique(keys, return_inverse=True)
-    map_keys, corner_map = np.unique(weld[faces.reshape(-1)] * count + corner_chart, return_inverse=True)
-    map_vertex = _representatives(weld, map_keys // count)
-    map_chart = map_keys % count
+    corner_out, out_vertex, _ = kernels.split_vertices(faces.reshape(-1), corner_chart, len(positions))
+    corner_map, map_welded, map_chart = kernels.split_vertices(weld[faces.reshape(-1)], corner_chart, int(weld.max()) + 1)
+    map_vertex = _representatives(weld, map_welded)
     map_positions = positions[map_vertex]
     map_faces = corner_map.reshape(m, 3)
-    uvs = _planar(map_positions, axes[map_chart])
+    uvs = _planar(map_positions, axes, map_chart)
     if conformal:
         # a flat chart's projection is already conformal: relax only the charts with a face off their plane
         curved = np.zeros(count, dtype=bool)
-        curved[chart[np.einsum("mj,mj->m", normals, axes[chart]) < _FLAT_COSINE]] = True
+        curved[chart[kernels.axis_cosines(normals, axes, chart) < _FLAT_COSINE]] = True
         if curved.any():
             faces_in = np.flatnonzero(curved[chart])
             used, local = np.unique(map_faces[faces_in], return_inverse=True)
             relaxed = _conformal(map_positions[used], local.reshape(-1, 3), uvs[used], map_chart[used], chart[faces_in], count,
                                  int(lscm_iterations))
             uvs[used] = relaxed
-    out_map = np.empty(len(out_keys), dtype=np.int64)
-    out_map[corner_out.reshape(-1)] = corner_map.reshape(-1)
+    out_map = np.empty(len(out_vertex), dtype=np.int64)
+    out_map[corner_out] = corner_map
     return ChartLayout(
-        vertex_map=(out_keys // count).astype(np.int64),
+        vertex_map=out_vertex,
         faces=corner_out.reshape(m, 3).astype(np.int64),
         uvs=uvs[out_map],
         face_charts=chart,
@@ -221,12 +214,13 @@ def _compact(chart):
     return chart.reshape(-1).astype(np.int64), int(len(labels))
 
 
-def _planar(positions, axes) -> np.ndarray:
+def _planar(positions, axes, vertex_chart) -> np.ndarray:
     """Every vertex projected onto the plane through the origin normal to its chart's axis (n, 2)."""
     helper = np.where(np.abs(axes[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
     first = np.cross(axes, helper)
     first /= np.linalg.norm(first, axis=1, keepdims=True)
     second = np.cross(axes, first)
+    first, second = first[vertex_chart], second[vertex_chart]
     return np.stack([np.einsum("ij,ij->i", positions, first), np.einsum("ij,ij->i", positions, second)], axis=1)
 
 
