@@ -161,6 +161,16 @@ def _normal_product(gx, gy, faces, pinned, x, out):
             out[i, 1] = 0.0
 
 
+@njit(cache=True, inline="always")
+def _dot(a, b):
+    """Sum of a * b over (n, 2) arrays, in row order (the order numba's np.sum(a * b) adds in, without the temporary)."""
+    total = 0.0
+    for i in range(a.shape[0]):
+        total += a[i, 0] * b[i, 0]
+        total += a[i, 1] * b[i, 1]
+    return total
+
+
 @njit(cache=True)
 def lscm(positions, faces, uvs, pinned, iterations, tolerance):
     """Relax ``uvs`` (n, 2) towards the least-squares conformal map of the triangles, in place.
@@ -218,7 +228,7 @@ def lscm(positions, faces, uvs, pinned, iterations, tolerance):
         z[i, 1] = residual[i, 1] / diagonal[i]
     p = z.copy()
     q = np.empty((n, 2))
-    rz = np.sum(residual * z)
+    rz = _dot(residual, z)
     # a typical squared gradient: a chart that is already conformal (a flat one) stops at once
     reference = 0.0
     for i in range(n):
@@ -228,7 +238,7 @@ def lscm(positions, faces, uvs, pinned, iterations, tolerance):
     steps = 0
     while steps < iterations and rz > tolerance * tolerance * start and rz > floor:
         _normal_product(gx, gy, faces, pinned, p, q)
-        pq = np.sum(p * q)
+        pq = _dot(p, q)
         if pq <= 0.0:
             break
         alpha = rz / pq
@@ -239,7 +249,7 @@ def lscm(positions, faces, uvs, pinned, iterations, tolerance):
             residual[i, 1] -= alpha * q[i, 1]
             z[i, 0] = residual[i, 0] / diagonal[i]
             z[i, 1] = residual[i, 1] / diagonal[i]
-        rz_next = np.sum(residual * z)
+        rz_next = _dot(residual, z)
         beta = rz_next / rz
         rz = rz_next
         for i in range(n):
