@@ -690,6 +690,50 @@ def test_triangle_areas_of_right_triangles_in_2d_and_3d():
     np.testing.assert_allclose(_chart_kernels.triangle_areas(tilted, faces), [6.0, 6.0, 0.0])
 
 
+def _cylinder_patch(around=12, rings=8, degrees=120.0):
+    """A 120-degree strip of a unit cylinder's side (12 x 8 quads, 192 faces), counter-clockwise seen from outside."""
+    angle = np.radians(np.linspace(0.0, degrees, around + 1))
+    z = np.linspace(0.0, 1.0, rings + 1)
+    positions = np.stack(np.broadcast_arrays(np.cos(angle)[None], np.sin(angle)[None], z[:, None]), -1).reshape(-1, 3)
+    index = np.arange((rings + 1) * (around + 1)).reshape(rings + 1, around + 1)
+    a, b, c, d = index[:-1, :-1], index[:-1, 1:], index[1:, 1:], index[1:, :-1]
+    return positions, np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+
+
+def test_a_developable_chart_starts_from_its_unfolding_and_is_not_relaxed_further():
+    # a cylinder's side unrolls without stretch: its conformal map keeps every edge's length up to one scale
+    from tangentkit import _charts
+
+    positions, faces = _cylinder_patch()
+    layout = _charts.chart_mesh(positions, faces, cone_degrees=80.0, conformal=True, lscm_iterations=0)
+    assert layout.charts == 1
+    flat = layout.uvs[layout.faces]
+    corners = positions[layout.vertex_map][layout.faces]
+    ratio = np.linalg.norm(flat - np.roll(flat, 1, axis=1), axis=2) / np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2)
+    # with no relaxation step at all, only the unfolding can have made the projection's ratios equal
+    assert ratio.max() / ratio.min() - 1.0 < 1e-9
+
+
+def test_a_curved_chart_is_not_unfolded():
+    from tangentkit import _chart_kernels
+
+    # a spherical cap has no flat unfolding: the kernel leaves its UVs alone
+    positions, faces = icosphere(3)
+    faces = faces[(positions[faces][:, :, 2] > 0.3).all(axis=1)]
+    used, local = np.unique(faces, return_inverse=True)
+    positions, faces = positions[used], local.reshape(-1, 3)
+    from tangentkit._charts import _adjacency
+
+    neighbours = _adjacency(faces)
+    uvs = positions[:, :2].copy()
+    before = uvs.copy()
+    low, high = np.argmin(uvs[:, 0]), np.argmax(uvs[:, 0])
+    unfolded = _chart_kernels.unfold_developable(positions, faces, neighbours, np.zeros(len(faces), dtype=np.int64), np.zeros(len(positions), dtype=np.int64),
+                                                 np.array([low]), np.array([high]), uvs, 1e-6, 64)
+    assert unfolded == 0
+    np.testing.assert_array_equal(uvs, before)
+
+
 def test_chart_kernels_are_cached_module_level_functions():
     # closures made in a factory compile again in every process; module-level cached kernels load
     from tangentkit import _chart_kernels, _layout_kernels

@@ -161,6 +161,140 @@ def _normal_product(gx, gy, faces, pinned, x, out):
             out[i, 1] = 0.0
 
 
+@njit(cache=True)
+def unfold_developable(positions, faces, neighbours, face_chart, vertex_chart, pin_low, pin_high, uvs, tolerance, min_faces):
+    """Replace the UVs of every chart of ``min_faces`` or more that unfolds flat without stretch by that unfolding; returns how many.
+
+    positions (n, 3), faces (m, 3) into them, neighbours (m, 3): the face of the same chart across each edge
+    (-1: none), face_chart (m,), vertex_chart (n,), pin_low / pin_high (count,): the chart's two pinned
+    vertices (-1: no chart), uvs (n, 2) in and out. Each chart's faces are laid flat one by one from a seed
+    across its edges (every face keeps its edge lengths); where every face of the unfolding keeps its
+    3D edge lengths to ``tolerance`` (relative) with a positive orientation, the chart is developable (a
+    cylinder, a cone, a folded sheet) and the unfolding is conformal: moved by the similarity that puts
+    the two pinned vertices where ``uvs`` has them, it is the least-squares conformal map with those pins,
+    which ``lscm`` then need not iterate towards.
+    """
+    m = faces.shape[0]
+    n = positions.shape[0]
+    count = pin_low.shape[0]
+    flat = np.zeros((n, 2))
+    placed = np.zeros(n, dtype=np.bool_)
+    seen = np.zeros(m, dtype=np.bool_)
+    seeded = np.zeros(count, dtype=np.bool_)
+    queue = np.empty(m, dtype=np.int64)
+    size = np.zeros(count, dtype=np.int64)
+    for f in range(m):
+        size[face_chart[f]] += 1
+    for seed in range(m):
+        chart = face_chart[seed]
+        if seeded[chart] or size[chart] < min_faces:
+            continue
+        seeded[chart] = True
+        a, b, c = faces[seed, 0], faces[seed, 1], faces[seed, 2]
+        e1 = positions[b] - positions[a]
+        e2 = positions[c] - positions[a]
+        l1 = math.sqrt(e1[0] ** 2 + e1[1] ** 2 + e1[2] ** 2)
+        if l1 == 0.0:
+            continue
+        x2 = (e2[0] * e1[0] + e2[1] * e1[1] + e2[2] * e1[2]) / l1
+        y2 = math.sqrt(max(e2[0] ** 2 + e2[1] ** 2 + e2[2] ** 2 - x2 * x2, 0.0))
+        flat[a, 0], flat[a, 1] = 0.0, 0.0
+        flat[b, 0], flat[b, 1] = l1, 0.0
+        flat[c, 0], flat[c, 1] = x2, y2
+        placed[a] = placed[b] = placed[c] = True
+        seen[seed] = True
+        head, tail = 0, 1
+        queue[0] = seed
+        while head < tail:
+            f = queue[head]
+            head += 1
+            for k in range(3):
+                g = neighbours[f, k]
+                if g < 0 or seen[g]:
+                    continue
+                seen[g] = True
+                queue[tail] = g
+                tail += 1
+                p, q = faces[f, k], faces[f, (k + 1) % 3]
+                j = 0
+                while faces[g, j] == p or faces[g, j] == q:
+                    j += 1
+                r, s1, s2 = faces[g, j], faces[g, (j + 1) % 3], faces[g, (j + 2) % 3]
+                if placed[r] or not (placed[s1] and placed[s2]):
+                    continue
+                # r goes to the left of s1 -> s2 (g is counter-clockwise in UV, as (r, s1, s2)), at its 3D
+                # distance along and across that edge
+                dx, dy, dz = positions[s2, 0] - positions[s1, 0], positions[s2, 1] - positions[s1, 1], positions[s2, 2] - positions[s1, 2]
+                length = math.sqrt(dx * dx + dy * dy + dz * dz)
+                if length == 0.0:
+                    continue
+                rx, ry, rz = positions[r, 0] - positions[s1, 0], positions[r, 1] - positions[s1, 1], positions[r, 2] - positions[s1, 2]
+                along = (rx * dx + ry * dy + rz * dz) / length
+                across = math.sqrt(max(rx * rx + ry * ry + rz * rz - along * along, 0.0))
+                u, v = flat[s2, 0] - flat[s1, 0], flat[s2, 1] - flat[s1, 1]
+                flat_length = math.sqrt(u * u + v * v)
+                if flat_length == 0.0:
+                    continue
+                u, v = u / flat_length, v / flat_length
+                flat[r, 0] = flat[s1, 0] + along * u - across * v
+                flat[r, 1] = flat[s1, 1] + along * v + across * u
+                placed[r] = True
+    # developable: every face of the chart reached, all of its edges at their 3D lengths, turned counter-clockwise
+    good = seeded.copy()
+    for f in range(m):
+        chart = face_chart[f]
+        if not good[chart]:
+            continue
+        if not seen[f]:
+            good[chart] = False
+            continue
+        signed = 0.0
+        for k in range(3):
+            a, b = faces[f, k], faces[f, (k + 1) % 3]
+            if not (placed[a] and placed[b]):
+                good[chart] = False
+                break
+            dx, dy, dz = positions[b, 0] - positions[a, 0], positions[b, 1] - positions[a, 1], positions[b, 2] - positions[a, 2]
+            true_length = math.sqrt(dx * dx + dy * dy + dz * dz)
+            u, v = flat[b, 0] - flat[a, 0], flat[b, 1] - flat[a, 1]
+            if abs(math.sqrt(u * u + v * v) - true_length) > tolerance * true_length:
+                good[chart] = False
+                break
+            signed += flat[a, 0] * flat[b, 1] - flat[b, 0] * flat[a, 1]
+        if good[chart] and not signed > 0.0:
+            good[chart] = False
+    # the similarity w -> alpha w + beta (complex numbers) that takes the pins of the unfolding to their UVs
+    alpha_re = np.zeros(count)
+    alpha_im = np.zeros(count)
+    beta_re = np.zeros(count)
+    beta_im = np.zeros(count)
+    unfolded = 0
+    for chart in range(count):
+        low, high = pin_low[chart], pin_high[chart]
+        if not good[chart] or low < 0 or high < 0 or low == high:
+            good[chart] = False
+            continue
+        wr, wi = flat[high, 0] - flat[low, 0], flat[high, 1] - flat[low, 1]
+        zr, zi = uvs[high, 0] - uvs[low, 0], uvs[high, 1] - uvs[low, 1]
+        norm = wr * wr + wi * wi
+        if norm == 0.0:
+            good[chart] = False
+            continue
+        ar, ai = (zr * wr + zi * wi) / norm, (zi * wr - zr * wi) / norm
+        alpha_re[chart], alpha_im[chart] = ar, ai
+        beta_re[chart] = uvs[low, 0] - (ar * flat[low, 0] - ai * flat[low, 1])
+        beta_im[chart] = uvs[low, 1] - (ar * flat[low, 1] + ai * flat[low, 0])
+        unfolded += 1
+    for i in range(n):
+        chart = vertex_chart[i]
+        if good[chart] and placed[i] and i != pin_low[chart] and i != pin_high[chart]:  # the pins stay exactly
+            ar, ai = alpha_re[chart], alpha_im[chart]
+            x, y = flat[i, 0], flat[i, 1]
+            uvs[i, 0] = ar * x - ai * y + beta_re[chart]
+            uvs[i, 1] = ar * y + ai * x + beta_im[chart]
+    return unfolded
+
+
 @njit(cache=True, inline="always")
 def _dot(a, b):
     """Sum of a * b over (n, 2) arrays, in row order (the order numba's np.sum(a * b) adds in, without the temporary)."""

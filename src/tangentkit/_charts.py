@@ -22,6 +22,11 @@ _MIN_PLANAR_COSINE = 0.05
 _FLAT_COSINE = 0.9999
 # charts of fewer faces are merged into a neighbour when its plane takes them
 _SMALL_CHART = 8
+# relative error of an edge's length up to which a chart's unfolding counts as keeping it (developable)
+_DEVELOPABLE = 1e-6
+# only charts of this many faces are unfolded: a smaller one relaxes in a few steps anyway, and a strip of
+# faces with no inner vertex always unfolds (nothing to gain, and its relaxed map would change by rounding)
+_DEVELOPABLE_FACES = 64
 
 
 @dataclass(frozen=True)
@@ -138,8 +143,14 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
         if curved.any():
             faces_in = np.flatnonzero(curved[chart])
             used, local = np.unique(map_faces[faces_in], return_inverse=True)
+            # the neighbour of every relaxed face across each edge within its chart, numbered among them
+            local_face = np.full(m, -1, dtype=np.int64)
+            local_face[faces_in] = np.arange(faces_in.size)
+            across = adjacency[faces_in]
+            inside = (across >= 0) & (chart[np.maximum(across, 0)] == chart[faces_in, None])
+            neighbours = np.where(inside, local_face[np.maximum(across, 0)], -1)
             relaxed = _conformal(map_positions[used], local.reshape(-1, 3), uvs[used], map_chart[used], chart[faces_in], count,
-                                 int(lscm_iterations))
+                                 int(lscm_iterations), neighbours)
             uvs[used] = relaxed
     out_map = np.empty(len(out_vertex), dtype=np.int64)
     out_map[corner_out] = corner_map
@@ -224,8 +235,14 @@ def _planar(positions, axes, vertex_chart) -> np.ndarray:
     return np.stack([np.einsum("ij,ij->i", positions, first), np.einsum("ij,ij->i", positions, second)], axis=1)
 
 
-def _conformal(positions, faces, planar, vertex_chart, face_chart, count, iterations) -> np.ndarray:
-    """LSCM relaxation of all charts at once (pinned: each chart's vertices of least and greatest u)."""
+def _conformal(positions, faces, planar, vertex_chart, face_chart, count, iterations, neighbours) -> np.ndarray:
+    """LSCM relaxation of all charts at once (pinned: each chart's vertices of least and greatest u).
+
+    A developable chart (one that unfolds flat keeping every edge length: a cylinder's side, a cone) starts
+    from its unfolding, moved onto the pins: that is already its conformal map, so the relaxation spends
+    its steps on the other charts (a 7k-face box and cylinder: 400 steps before, none now).
+    ``neighbours`` (m, 3): the face across each edge within the same chart, -1 where none.
+    """
     pinned = np.zeros(len(positions), dtype=bool)
     order = np.lexsort((planar[:, 0], vertex_chart))
     boundaries = np.flatnonzero(np.diff(vertex_chart[order])) + 1
@@ -234,6 +251,11 @@ def _conformal(positions, faces, planar, vertex_chart, face_chart, count, iterat
     pinned[order[starts]] = True
     pinned[order[ends]] = True
     uvs = planar.copy()
+    pin_low = np.full(count, -1, dtype=np.int64)
+    pin_high = np.full(count, -1, dtype=np.int64)
+    pin_low[vertex_chart[order[starts]]] = order[starts]
+    pin_high[vertex_chart[order[ends]]] = order[ends]
+    kernels.unfold_developable(positions, faces, np.ascontiguousarray(neighbours), face_chart, vertex_chart, pin_low, pin_high, uvs, _DEVELOPABLE, _DEVELOPABLE_FACES)
     kernels.lscm(positions, faces, uvs, pinned, iterations, 1e-4)
     # keep the planar map of every chart in which the relaxed map folds a triangle
     t = uvs[faces]
