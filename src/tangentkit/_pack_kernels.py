@@ -153,20 +153,24 @@ def _oriented(lo, hi, start, size, other, reverse, flip, padding, bottom, top):
 
 
 @njit(cache=True)
-def _window_max(values, width, out):
-    """out[x] = max(values[x : x + width]) for every x with a whole window (a monotone queue)."""
+def _window_max(values, width, out, ahead, behind):
+    """out[x] = max(values[x : x + width]) for every x with a whole window (van Herk / Gil-Werman).
+
+    ``ahead`` and ``behind`` are scratch arrays as long as ``values``: the running maxima from the start of
+    each block of ``width`` and back from its end; a window covers the end of one block and the start of
+    the next, so its maximum is one of each.
+    """
     n = values.shape[0]
-    queue = np.empty(n, dtype=np.int64)
-    head, tail = 0, 0
-    for i in range(n):
-        while tail > head and values[queue[tail - 1]] <= values[i]:
-            tail -= 1
-        queue[tail] = i
-        tail += 1
-        if queue[head] <= i - width:
-            head += 1
-        if i >= width - 1:
-            out[i - width + 1] = values[queue[head]]
+    for start in range(0, n, width):
+        end = min(start + width, n)
+        ahead[start] = values[start]
+        for i in range(start + 1, end):
+            ahead[i] = max(ahead[i - 1], values[i])
+        behind[end - 1] = values[end - 1]
+        for i in range(end - 2, start - 1, -1):
+            behind[i] = max(behind[i + 1], values[i])
+    for x in range(n - width + 1):
+        out[x] = max(behind[x], ahead[x + width - 1])
 
 
 @njit(cache=True)
@@ -181,7 +185,9 @@ def skyline(sequence, widths, heights, col_start, row_start, col_lo, col_hi, row
     (texel (0, 0) of the atlas is skyline (padding, padding)). Returns the skyline's height.
     """
     sky = np.zeros(span, dtype=np.int64)
-    window = np.empty(span, dtype=np.int64)
+    windows = np.empty((2, span), dtype=np.int64)  # the window maxima for the chart's two widths (turns 0, 2 and 1, 3)
+    ahead = np.empty(span, dtype=np.int64)
+    behind = np.empty(span, dtype=np.int64)
     most = 0
     for s in range(sequence.shape[0]):
         c = sequence[s]
@@ -191,6 +197,7 @@ def skyline(sequence, widths, heights, col_start, row_start, col_lo, col_hi, row
         best_peak = 1 << 62
         best_x, best_y, best_o = 0, 0, 0
         for o in range(orientations):
+            window = windows[o % 2]
             # 0: columns as they are; 1: turned 90 degrees counterclockwise, (x, y) -> (h - y, x);
             # 2: 180 degrees, (x, y) -> (w - x, h - y); 3: 270 degrees, (x, y) -> (y, w - x)
             if o == 0:
@@ -216,7 +223,8 @@ def skyline(sequence, widths, heights, col_start, row_start, col_lo, col_hi, row
             # the chart cannot rest lower than the window's highest sky minus its deepest bottom: places
             # whose bound already ends higher than the best so far are skipped
             positions = span - width + 1
-            _window_max(sky, width, window)
+            if o < 2:
+                _window_max(sky, width, window, ahead, behind)
             deepest = 0
             for e in range(width):
                 deepest = max(deepest, bottom[e])
