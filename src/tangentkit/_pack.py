@@ -129,20 +129,11 @@ class _Charts:
 
     def _profile(self, value, gaps):
         """Texel coordinates, boxes and column/row profiles of every chart at ``value`` cells per unit."""
-        texels = self.uvs * value
-        origin = np.floor(self.low * value - kernels._EPS).astype(np.int64)
-        size = (np.floor(self.high * value + kernels._EPS).astype(np.int64) - origin + 1).clip(1)
-        widths, heights = np.ascontiguousarray(size[:, 0]), np.ascontiguousarray(size[:, 1])
-        col_start = np.concatenate([[0], np.cumsum(widths)]).astype(np.int64)
-        row_start = np.concatenate([[0], np.cumsum(heights)]).astype(np.int64)
-        large = np.int64(1) << 40
+        texels, origin, widths, heights, col_start, row_start = kernels.chart_boxes(self.uvs, self.low, self.high, float(value))
         if gaps:
             profile = kernels.interval_profiles(texels, self.faces, self.face_charts, origin, widths, heights, col_start, row_start)
         else:
-            col_lo, col_hi = np.full(col_start[-1], large), np.full(col_start[-1], -1, dtype=np.int64)
-            row_lo, row_hi = np.full(row_start[-1], large), np.full(row_start[-1], -1, dtype=np.int64)
-            kernels.profiles(texels, self.edges, self.edge_charts, origin, col_start, row_start, col_lo, col_hi, row_lo, row_hi)
-            profile = (col_lo, col_hi, row_lo, row_hi)
+            profile = kernels.range_profiles(texels, self.edges, self.edge_charts, origin, col_start, row_start)
         return texels, origin, widths, heights, col_start, row_start, profile
 
     def place(self, placement):

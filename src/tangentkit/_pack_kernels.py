@@ -126,6 +126,47 @@ def profiles(texels, edges, edge_chart, origin, col_start, row_start, col_lo, co
 
 
 @njit(cache=True)
+def chart_boxes(uvs, low, high, value):
+    """(texels (n, 2), origin (count, 2), widths, heights, col_start, row_start) of the charts at ``value`` cells per unit.
+
+    texels = uvs * value; each chart's box runs from the cell of its lowest corner to that of its highest
+    (each grown by _EPS), at least one cell; col_start / row_start (count + 1,) slice the flat profiles.
+    """
+    n = uvs.shape[0]
+    count = low.shape[0]
+    texels = np.empty((n, 2))
+    for i in range(n):
+        texels[i, 0] = uvs[i, 0] * value
+        texels[i, 1] = uvs[i, 1] * value
+    origin = np.empty((count, 2), dtype=np.int64)
+    widths = np.empty(count, dtype=np.int64)
+    heights = np.empty(count, dtype=np.int64)
+    col_start = np.zeros(count + 1, dtype=np.int64)
+    row_start = np.zeros(count + 1, dtype=np.int64)
+    for c in range(count):
+        for k in range(2):
+            origin[c, k] = int(math.floor(low[c, k] * value - _EPS))
+        widths[c] = max(int(math.floor(high[c, 0] * value + _EPS)) - origin[c, 0] + 1, 1)
+        heights[c] = max(int(math.floor(high[c, 1] * value + _EPS)) - origin[c, 1] + 1, 1)
+        col_start[c + 1] = col_start[c] + widths[c]
+        row_start[c + 1] = row_start[c] + heights[c]
+    return texels, origin, widths, heights, col_start, row_start
+
+
+@njit(cache=True)
+def range_profiles(texels, edges, edge_chart, origin, col_start, row_start):
+    """``profiles`` into new arrays: (col_lo, col_hi, row_lo, row_hi)."""
+    large = np.int64(1) << 40
+    columns, rows = col_start[col_start.shape[0] - 1], row_start[row_start.shape[0] - 1]
+    col_lo = np.full(columns, large)
+    col_hi = np.full(columns, -1)
+    row_lo = np.full(rows, large)
+    row_hi = np.full(rows, -1)
+    profiles(texels, edges, edge_chart, origin, col_start, row_start, col_lo, col_hi, row_lo, row_hi)
+    return col_lo, col_hi, row_lo, row_hi
+
+
+@njit(cache=True)
 def _oriented(lo, hi, start, size, other, reverse, flip, padding, bottom, top):
     """The profile of one orientation, grown by ``padding`` in the 8 directions, into bottom / top.
 
