@@ -68,7 +68,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
     (round charts); straighten the staircase boundaries; map every chart by projection onto the plane of
     its mean normal (flip-free: every face's normal has a positive component along it), then, with
     ``conformal``, relax each chart towards its least-squares conformal map (Lévy et al. 2002) with two
-    vertices pinned; a chart whose relaxed map folds a triangle keeps its planar map.
+    vertices pinned (a developable chart starts from its unfolding, already that map); a chart whose relaxed map folds a triangle keeps its planar map.
 
     Parameters
     ----------

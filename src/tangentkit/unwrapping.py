@@ -229,8 +229,9 @@ def unwrap(
     smoothly curved region for any other reason. Each chart is projected onto the plane of its mean
     normal (flip-free: every face's normal has a positive component along it; a face that would not
     becomes a chart of its own) and, for ``"balanced"``, unless flat (every normal within 0.8 degrees of its
-    axis), relaxed towards its least-squares conformal map with two vertices pinned; a chart whose relaxed
-    map would fold keeps its projection.
+    axis), relaxed towards its least-squares conformal map with two vertices pinned (a developable chart of
+    64 faces or more, such as a cylinder's side, starts from its unfolding, which already is that map); a
+    chart whose relaxed map would fold keeps its projection.
 
     Vertices are split only where a new seam runs: output vertices are (input vertex, chart) pairs.
     Normals and colours go with their vertex; the parts (``parts``, ``part_names``: OBJ objects, glTF
