@@ -152,7 +152,7 @@ class _Charts:
 
 
 def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, density=None, fill=0.6, search=8,
-         factor=1, refine=(), orders=(0, 2), polish=(), outline=None, gaps=()) -> Packed:
+         factor=1, refine=(), orders=(0, 2), polish=(), outline=None, gaps=(), gap_orders=()) -> Packed:
     """Pack charts (UVs in any units, each chart on its own) into one ``resolution`` x ``resolution`` atlas.
 
     ``density``: texels per UV unit to pack at, on texels (``fits`` says whether they fit). Without it, the
@@ -163,8 +163,8 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
     share one profile of the charts (computed once, the costly part of a gap-filling pack). ``polish``: after the
     search, factors of the found density tried once more (in each of ``orders``), since a denser fit can
     follow a failed one. ``gaps``: factors of the found density, rising, each packed by the gap-filling
-    placement (_Charts.pack's ``gaps``) in each of ``orders`` until one fits in none; when given, a user
-    density is packed that way too. ``refine``: passes of (factor, steps), each packing on cells of that
+    placement (_Charts.pack's ``gaps``) in each of ``gap_orders`` (default: ``orders``) until one fits in
+    none; when given, a user density is packed that way too. ``refine``: passes of (factor, steps), each packing on cells of that
     many texels at the densest found so far times each step (by the gap-filling placement, in its order,
     if that found it), keeping the densest that fits.
     ``outline`` (m, 3) bool: the edges on a chart's outline, when the caller knows them (see ChartLayout).
@@ -228,7 +228,7 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
     chosen = found
     filled = None  # the order of the densest gap-filling fit
     for step in gaps:
-        ratio, placement, order = attempt(found * step, factor, orders, True)
+        ratio, placement, order = attempt(found * step, factor, gap_orders or orders, True)
         if ratio > 1.0:
             break
         if found * step > chosen:

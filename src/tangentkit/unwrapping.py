@@ -40,7 +40,9 @@ _BALANCED_CHARTS = {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 
 _GAPS = (1.02, 1.04, 1.06, 1.08, 1.1, 1.12, 1.14, 1.16, 1.18, 1.2, 1.22, 1.25, 1.3)
 # no polish: its skyline packs just above the found density (12 per unwrap) never fit where the
 # gap-filling packs did not fit denser, on any of the 15 benchmark meshes (1k to 100k)
-_BALANCED_PACK = {"fill": 0.6, "search": 6, "cells": 4, "orders": (0, 2, 1, 3), "gaps": _GAPS}
+# the gap-filling packs in three of the four orders: the fourth (the larger chart's own area first) never
+# fit where the other three did not, on any of the 15 benchmark meshes (one pack fewer per unwrap)
+_BALANCED_PACK = {"fill": 0.6, "search": 6, "cells": 4, "orders": (0, 2, 1, 3), "gaps": _GAPS, "gap_orders": (0, 2, 1)}
 PRESETS = {
     "quality": ((None, {"xatlas": {}, "fill": 0.72, "search": 8}),),
     "balanced": (
@@ -170,7 +172,7 @@ def unwrap(
     preset : {"balanced", "quality", "fast"}
         How the charts are made and packed (see ``PRESETS``). ``"balanced"``: tangentkit's own charts (see
         Notes), normal cones of 60 degrees, each curved chart relaxed to a conformal map, packed by
-        tangentkit's packer (see Notes) with a search of 10-25 skyline packs and 4-10 gap-filling ones.
+        tangentkit's packer (see Notes) with a search of 10-25 skyline packs and 3-9 gap-filling ones.
         ``"fast"``: the same charts mapped by projection onto their plane, a search of 10-18 skyline packs. ``"quality"``: xatlas's default chart
         options on the whole mesh, packed by xatlas with up to 8 extra packs.
         Measured in benchmarks/unwrap.py: balanced and fast have shorter seams than xatlas's defaults on
@@ -628,7 +630,7 @@ def _pack_own(layout, positions, faces, resolution, padding, rotate, user_densit
                         density=user_density, fill=tier["fill"], search=tier["search"],
                         factor=min(tier.get("cells", 1), _coarse_factor(resolution)), refine=tier.get("refine", ()),
                         orders=tier.get("orders", (0, 2)), polish=tier.get("polish", ()), outline=layout.outline,
-                        gaps=tier.get("gaps", ()))
+                        gaps=tier.get("gaps", ()), gap_orders=tier.get("gap_orders", ()))
     if packed.fits:
         return packed.texels
     if user_density is None:
