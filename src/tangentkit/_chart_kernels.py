@@ -162,6 +162,150 @@ def _normal_product(gx, gy, faces, pinned, x, out):
 
 
 @njit(cache=True)
+def unfold_developable(positions, faces, neighbours, face_chart, vertex_chart, pin_low, pin_high, uvs, tolerance, min_faces):
+    """Replace the UVs of every chart of ``min_faces`` or more that unfolds flat without stretch by that unfolding; returns how many.
+
+    positions (n, 3), faces (m, 3) into them, neighbours (m, 3): the face of the same chart across each edge
+    (-1: none), face_chart (m,), vertex_chart (n,), pin_low / pin_high (count,): the chart's two pinned
+    vertices (-1: no chart), uvs (n, 2) in and out. Each chart's faces are laid flat one by one from a seed
+    across its edges (every face keeps its edge lengths); where every face of the unfolding keeps its
+    3D edge lengths to ``tolerance`` (relative) with a positive orientation, the chart is developable (a
+    cylinder, a cone, a folded sheet) and the unfolding is conformal: moved by the similarity that puts
+    the two pinned vertices where ``uvs`` has them, it is the least-squares conformal map with those pins,
+    which ``lscm`` then need not iterate towards.
+    """
+    m = faces.shape[0]
+    n = positions.shape[0]
+    count = pin_low.shape[0]
+    flat = np.zeros((n, 2))
+    placed = np.zeros(n, dtype=np.bool_)
+    seen = np.zeros(m, dtype=np.bool_)
+    seeded = np.zeros(count, dtype=np.bool_)
+    queue = np.empty(m, dtype=np.int64)
+    size = np.zeros(count, dtype=np.int64)
+    for f in range(m):
+        size[face_chart[f]] += 1
+    for seed in range(m):
+        chart = face_chart[seed]
+        if seeded[chart] or size[chart] < min_faces:
+            continue
+        seeded[chart] = True
+        a, b, c = faces[seed, 0], faces[seed, 1], faces[seed, 2]
+        e1 = positions[b] - positions[a]
+        e2 = positions[c] - positions[a]
+        l1 = math.sqrt(e1[0] ** 2 + e1[1] ** 2 + e1[2] ** 2)
+        if l1 == 0.0:
+            continue
+        x2 = (e2[0] * e1[0] + e2[1] * e1[1] + e2[2] * e1[2]) / l1
+        y2 = math.sqrt(max(e2[0] ** 2 + e2[1] ** 2 + e2[2] ** 2 - x2 * x2, 0.0))
+        flat[a, 0], flat[a, 1] = 0.0, 0.0
+        flat[b, 0], flat[b, 1] = l1, 0.0
+        flat[c, 0], flat[c, 1] = x2, y2
+        placed[a] = placed[b] = placed[c] = True
+        seen[seed] = True
+        head, tail = 0, 1
+        queue[0] = seed
+        while head < tail:
+            f = queue[head]
+            head += 1
+            for k in range(3):
+                g = neighbours[f, k]
+                if g < 0 or seen[g]:
+                    continue
+                seen[g] = True
+                queue[tail] = g
+                tail += 1
+                p, q = faces[f, k], faces[f, (k + 1) % 3]
+                j = 0
+                while faces[g, j] == p or faces[g, j] == q:
+                    j += 1
+                r, s1, s2 = faces[g, j], faces[g, (j + 1) % 3], faces[g, (j + 2) % 3]
+                if placed[r] or not (placed[s1] and placed[s2]):
+                    continue
+                # r goes to the left of s1 -> s2 (g is counter-clockwise in UV, as (r, s1, s2)), at its 3D
+                # distance along and across that edge
+                dx, dy, dz = positions[s2, 0] - positions[s1, 0], positions[s2, 1] - positions[s1, 1], positions[s2, 2] - positions[s1, 2]
+                length = math.sqrt(dx * dx + dy * dy + dz * dz)
+                if length == 0.0:
+                    continue
+                rx, ry, rz = positions[r, 0] - positions[s1, 0], positions[r, 1] - positions[s1, 1], positions[r, 2] - positions[s1, 2]
+                along = (rx * dx + ry * dy + rz * dz) / length
+                across = math.sqrt(max(rx * rx + ry * ry + rz * rz - along * along, 0.0))
+                u, v = flat[s2, 0] - flat[s1, 0], flat[s2, 1] - flat[s1, 1]
+                flat_length = math.sqrt(u * u + v * v)
+                if flat_length == 0.0:
+                    continue
+                u, v = u / flat_length, v / flat_length
+                flat[r, 0] = flat[s1, 0] + along * u - across * v
+                flat[r, 1] = flat[s1, 1] + along * v + across * u
+                placed[r] = True
+    # developable: every face of the chart reached, all of its edges at their 3D lengths, turned counter-clockwise
+    good = seeded.copy()
+    for f in range(m):
+        chart = face_chart[f]
+        if not good[chart]:
+            continue
+        if not seen[f]:
+            good[chart] = False
+            continue
+        signed = 0.0
+        for k in range(3):
+            a, b = faces[f, k], faces[f, (k + 1) % 3]
+            if not (placed[a] and placed[b]):
+                good[chart] = False
+                break
+            dx, dy, dz = positions[b, 0] - positions[a, 0], positions[b, 1] - positions[a, 1], positions[b, 2] - positions[a, 2]
+            true_length = math.sqrt(dx * dx + dy * dy + dz * dz)
+            u, v = flat[b, 0] - flat[a, 0], flat[b, 1] - flat[a, 1]
+            if abs(math.sqrt(u * u + v * v) - true_length) > tolerance * true_length:
+                good[chart] = False
+                break
+            signed += flat[a, 0] * flat[b, 1] - flat[b, 0] * flat[a, 1]
+        if good[chart] and not signed > 0.0:
+            good[chart] = False
+    # the similarity w -> alpha w + beta (complex numbers) that takes the pins of the unfolding to their UVs
+    alpha_re = np.zeros(count)
+    alpha_im = np.zeros(count)
+    beta_re = np.zeros(count)
+    beta_im = np.zeros(count)
+    unfolded = 0
+    for chart in range(count):
+        low, high = pin_low[chart], pin_high[chart]
+        if not good[chart] or low < 0 or high < 0 or low == high:
+            good[chart] = False
+            continue
+        wr, wi = flat[high, 0] - flat[low, 0], flat[high, 1] - flat[low, 1]
+        zr, zi = uvs[high, 0] - uvs[low, 0], uvs[high, 1] - uvs[low, 1]
+        norm = wr * wr + wi * wi
+        if norm == 0.0:
+            good[chart] = False
+            continue
+        ar, ai = (zr * wr + zi * wi) / norm, (zi * wr - zr * wi) / norm
+        alpha_re[chart], alpha_im[chart] = ar, ai
+        beta_re[chart] = uvs[low, 0] - (ar * flat[low, 0] - ai * flat[low, 1])
+        beta_im[chart] = uvs[low, 1] - (ar * flat[low, 1] + ai * flat[low, 0])
+        unfolded += 1
+    for i in range(n):
+        chart = vertex_chart[i]
+        if good[chart] and placed[i] and i != pin_low[chart] and i != pin_high[chart]:  # the pins stay exactly
+            ar, ai = alpha_re[chart], alpha_im[chart]
+            x, y = flat[i, 0], flat[i, 1]
+            uvs[i, 0] = ar * x - ai * y + beta_re[chart]
+            uvs[i, 1] = ar * y + ai * x + beta_im[chart]
+    return unfolded
+
+
+@njit(cache=True, inline="always")
+def _dot(a, b):
+    """Sum of a * b over (n, 2) arrays, in row order (the order numba's np.sum(a * b) adds in, without the temporary)."""
+    total = 0.0
+    for i in range(a.shape[0]):
+        total += a[i, 0] * b[i, 0]
+        total += a[i, 1] * b[i, 1]
+    return total
+
+
+@njit(cache=True)
 def lscm(positions, faces, uvs, pinned, iterations, tolerance):
     """Relax ``uvs`` (n, 2) towards the least-squares conformal map of the triangles, in place.
 
@@ -218,7 +362,7 @@ def lscm(positions, faces, uvs, pinned, iterations, tolerance):
         z[i, 1] = residual[i, 1] / diagonal[i]
     p = z.copy()
     q = np.empty((n, 2))
-    rz = np.sum(residual * z)
+    rz = _dot(residual, z)
     # a typical squared gradient: a chart that is already conformal (a flat one) stops at once
     reference = 0.0
     for i in range(n):
@@ -228,7 +372,7 @@ def lscm(positions, faces, uvs, pinned, iterations, tolerance):
     steps = 0
     while steps < iterations and rz > tolerance * tolerance * start and rz > floor:
         _normal_product(gx, gy, faces, pinned, p, q)
-        pq = np.sum(p * q)
+        pq = _dot(p, q)
         if pq <= 0.0:
             break
         alpha = rz / pq
@@ -239,7 +383,7 @@ def lscm(positions, faces, uvs, pinned, iterations, tolerance):
             residual[i, 1] -= alpha * q[i, 1]
             z[i, 0] = residual[i, 0] / diagonal[i]
             z[i, 1] = residual[i, 1] / diagonal[i]
-        rz_next = np.sum(residual * z)
+        rz_next = _dot(residual, z)
         beta = rz_next / rz
         rz = rz_next
         for i in range(n):
@@ -335,6 +479,127 @@ def smoothed_normals(normals, areas, adjacency, passes, crease):
             for k in range(3):
                 smooth[f, k] = total[f, k] / length if length > 0.0 else normals[f, k]
     return smooth
+
+
+@njit(cache=True)
+def face_frames(positions, faces):
+    """(unit normals (m, 3), areas (m,), centroids (m, 3)) of the faces; a zero-area face gets a zero normal."""
+    m = faces.shape[0]
+    normals = np.zeros((m, 3))
+    areas = np.empty(m)
+    centroids = np.empty((m, 3))
+    for f in range(m):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        e1x, e1y, e1z = positions[b, 0] - positions[a, 0], positions[b, 1] - positions[a, 1], positions[b, 2] - positions[a, 2]
+        e2x, e2y, e2z = positions[c, 0] - positions[a, 0], positions[c, 1] - positions[a, 1], positions[c, 2] - positions[a, 2]
+        nx = e1y * e2z - e1z * e2y
+        ny = e1z * e2x - e1x * e2z
+        nz = e1x * e2y - e1y * e2x
+        doubled = math.sqrt(nx * nx + ny * ny + nz * nz)
+        if doubled > 0.0:
+            normals[f, 0], normals[f, 1], normals[f, 2] = nx / doubled, ny / doubled, nz / doubled
+        areas[f] = 0.5 * doubled
+        for k in range(3):
+            centroids[f, k] = (positions[a, k] + positions[b, k] + positions[c, k]) / 3.0
+    return normals, areas, centroids
+
+
+@njit(cache=True)
+def split_vertices(corner_vertex, corner_chart, vertices):
+    """Number the distinct (vertex, chart) pairs of the corners in sorted order, as np.unique of vertex * count + chart would.
+
+    corner_vertex, corner_chart (k,) int64, vertices: how many vertex ids there are. Returns (the pair's
+    number of every corner (k,), the vertex of every pair, the chart of every pair).
+    """
+    k = corner_vertex.shape[0]
+    start = np.zeros(vertices + 1, dtype=np.int64)
+    for i in range(k):
+        start[corner_vertex[i] + 1] += 1
+    for v in range(vertices):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    members = np.empty(k, dtype=np.int64)
+    for i in range(k):
+        v = corner_vertex[i]
+        members[fill[v]] = i
+        fill[v] += 1
+    corner_out = np.empty(k, dtype=np.int64)
+    pair_vertex = np.empty(k, dtype=np.int64)
+    pair_chart = np.empty(k, dtype=np.int64)
+    charts = np.empty(k, dtype=np.int64)
+    pairs = 0
+    for v in range(vertices):
+        lo, hi = start[v], start[v + 1]
+        distinct = 0
+        for r in range(lo, hi):  # the vertex's charts, sorted, each once (a vertex is in few charts)
+            c = corner_chart[members[r]]
+            z = distinct
+            while z > 0 and charts[z - 1] > c:
+                z -= 1
+            if z > 0 and charts[z - 1] == c:
+                continue
+            for y in range(distinct, z, -1):
+                charts[y] = charts[y - 1]
+            charts[z] = c
+            distinct += 1
+        for z in range(distinct):
+            pair_vertex[pairs + z] = v
+            pair_chart[pairs + z] = charts[z]
+        for r in range(lo, hi):
+            i = members[r]
+            c = corner_chart[i]
+            z = 0
+            while charts[z] != c:
+                z += 1
+            corner_out[i] = pairs + z
+        pairs += distinct
+    return corner_out, pair_vertex[:pairs].copy(), pair_chart[:pairs].copy()
+
+
+@njit(cache=True)
+def axis_cosines(normals, axes, chart):
+    """Cosine between every face's normal and its chart's axis (m,)."""
+    m = normals.shape[0]
+    out = np.empty(m)
+    for f in range(m):
+        c = chart[f]
+        out[f] = normals[f, 0] * axes[c, 0] + normals[f, 1] * axes[c, 1] + normals[f, 2] * axes[c, 2]
+    return out
+
+
+@njit(cache=True)
+def triangle_areas(points, faces):
+    """Area of every triangle of ``faces`` (m, 3) on ``points`` (n, 2) or (n, 3), without the (m, 3, d) copies."""
+    m = faces.shape[0]
+    out = np.empty(m)
+    planar = points.shape[1] == 2
+    for f in range(m):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        if planar:
+            d1u, d1v = points[b, 0] - points[a, 0], points[b, 1] - points[a, 1]
+            d2u, d2v = points[c, 0] - points[a, 0], points[c, 1] - points[a, 1]
+            out[f] = 0.5 * abs(d1u * d2v - d1v * d2u)
+        else:
+            e1x, e1y, e1z = points[b, 0] - points[a, 0], points[b, 1] - points[a, 1], points[b, 2] - points[a, 2]
+            e2x, e2y, e2z = points[c, 0] - points[a, 0], points[c, 1] - points[a, 1], points[c, 2] - points[a, 2]
+            nx = e1y * e2z - e1z * e2y
+            ny = e1z * e2x - e1x * e2z
+            nz = e1x * e2y - e1y * e2x
+            out[f] = 0.5 * math.sqrt(nx * nx + ny * ny + nz * nz)
+    return out
+
+
+@njit(cache=True)
+def edge_lengths(points, faces):
+    """Length of every face's every edge (3m,): corner k - 1 to k of face f at 3 f + k."""
+    m = faces.shape[0]
+    out = np.empty(3 * m)
+    for f in range(m):
+        for k in range(3):
+            a, b = faces[f, k], faces[f, k - 1 if k else 2]
+            dx, dy, dz = points[a, 0] - points[b, 0], points[a, 1] - points[b, 1], points[a, 2] - points[b, 2]
+            out[3 * f + k] = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return out
 
 
 @njit(cache=True)

@@ -22,6 +22,11 @@ _MIN_PLANAR_COSINE = 0.05
 _FLAT_COSINE = 0.9999
 # charts of fewer faces are merged into a neighbour when its plane takes them
 _SMALL_CHART = 8
+# relative error of an edge's length up to which a chart's unfolding counts as keeping it (developable)
+_DEVELOPABLE = 1e-6
+# only charts of this many faces are unfolded: a smaller one relaxes in a few steps anyway, and a strip of
+# faces with no inner vertex always unfolds (nothing to gain, and its relaxed map would change by rounding)
+_DEVELOPABLE_FACES = 64
 
 
 @dataclass(frozen=True)
@@ -63,7 +68,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
     (round charts); straighten the staircase boundaries; map every chart by projection onto the plane of
     its mean normal (flip-free: every face's normal has a positive component along it), then, with
     ``conformal``, relax each chart towards its least-squares conformal map (Lévy et al. 2002) with two
-    vertices pinned; a chart whose relaxed map folds a triangle keeps its planar map.
+    vertices pinned (a developable chart starts from its unfolding, already that map); a chart whose relaxed map folds a triangle keeps its planar map.
 
     Parameters
     ----------
@@ -90,12 +95,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
     faces = np.ascontiguousarray(faces, dtype=np.int64)
     m = len(faces)
     weld = _weld(positions) if weld is None else np.asarray(weld, dtype=np.int64)
-    corners = positions[faces]
-    cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    doubled = np.linalg.norm(cross, axis=1)
-    normals = np.divide(cross, doubled[:, None], out=np.zeros_like(cross), where=doubled[:, None] > 0)
-    areas = 0.5 * doubled
-    centroids = corners.mean(axis=1)
+    normals, areas, centroids = kernels.face_frames(positions, faces)
     adjacency = _adjacency(weld[faces])
 
     growth = _smoothed_normals(normals, areas, adjacency)
@@ -121,7 +121,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
         chart, count = _compact(chart)
         axes = kernels.chart_axes(normals, areas, chart, count)
     # a face too tilted for its chart's plane (after smoothing moved the axes) becomes a chart of its own
-    tilted = np.flatnonzero(np.einsum("mj,mj->m", normals, axes[chart]) <= _MIN_PLANAR_COSINE)
+    tilted = np.flatnonzero(kernels.axis_cosines(normals, axes, chart) <= _MIN_PLANAR_COSINE)
     if tilted.size:
         chart[tilted] = count + np.arange(tilted.size)
         chart, count = _compact(chart)
@@ -130,28 +130,32 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
     # chart vertices: (input vertex, chart) for the output; (welded vertex, chart) for the map, so that
     # vertices the input split at one position get one UV within a chart
     corner_chart = np.repeat(chart, 3)
-    keys = faces.reshape(-1) * count + corner_chart
-    out_keys, corner_out = np.unique(keys, return_inverse=True)
-    map_keys, corner_map = np.unique(weld[faces.reshape(-1)] * count + corner_chart, return_inverse=True)
-    map_vertex = _representatives(weld, map_keys // count)
-    map_chart = map_keys % count
+    corner_out, out_vertex, _ = kernels.split_vertices(faces.reshape(-1), corner_chart, len(positions))
+    corner_map, map_welded, map_chart = kernels.split_vertices(weld[faces.reshape(-1)], corner_chart, int(weld.max()) + 1)
+    map_vertex = _representatives(weld, map_welded)
     map_positions = positions[map_vertex]
     map_faces = corner_map.reshape(m, 3)
-    uvs = _planar(map_positions, axes[map_chart])
+    uvs = _planar(map_positions, axes, map_chart)
     if conformal:
         # a flat chart's projection is already conformal: relax only the charts with a face off their plane
         curved = np.zeros(count, dtype=bool)
-        curved[chart[np.einsum("mj,mj->m", normals, axes[chart]) < _FLAT_COSINE]] = True
+        curved[chart[kernels.axis_cosines(normals, axes, chart) < _FLAT_COSINE]] = True
         if curved.any():
             faces_in = np.flatnonzero(curved[chart])
             used, local = np.unique(map_faces[faces_in], return_inverse=True)
+            # the neighbour of every relaxed face across each edge within its chart, numbered among them
+            local_face = np.full(m, -1, dtype=np.int64)
+            local_face[faces_in] = np.arange(faces_in.size)
+            across = adjacency[faces_in]
+            inside = (across >= 0) & (chart[np.maximum(across, 0)] == chart[faces_in, None])
+            neighbours = np.where(inside, local_face[np.maximum(across, 0)], -1)
             relaxed = _conformal(map_positions[used], local.reshape(-1, 3), uvs[used], map_chart[used], chart[faces_in], count,
-                                 int(lscm_iterations))
+                                 int(lscm_iterations), neighbours)
             uvs[used] = relaxed
-    out_map = np.empty(len(out_keys), dtype=np.int64)
-    out_map[corner_out.reshape(-1)] = corner_map.reshape(-1)
+    out_map = np.empty(len(out_vertex), dtype=np.int64)
+    out_map[corner_out] = corner_map
     return ChartLayout(
-        vertex_map=(out_keys // count).astype(np.int64),
+        vertex_map=out_vertex,
         faces=corner_out.reshape(m, 3).astype(np.int64),
         uvs=uvs[out_map],
         face_charts=chart,
@@ -221,17 +225,24 @@ def _compact(chart):
     return chart.reshape(-1).astype(np.int64), int(len(labels))
 
 
-def _planar(positions, axes) -> np.ndarray:
+def _planar(positions, axes, vertex_chart) -> np.ndarray:
     """Every vertex projected onto the plane through the origin normal to its chart's axis (n, 2)."""
     helper = np.where(np.abs(axes[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
     first = np.cross(axes, helper)
     first /= np.linalg.norm(first, axis=1, keepdims=True)
     second = np.cross(axes, first)
+    first, second = first[vertex_chart], second[vertex_chart]
     return np.stack([np.einsum("ij,ij->i", positions, first), np.einsum("ij,ij->i", positions, second)], axis=1)
 
 
-def _conformal(positions, faces, planar, vertex_chart, face_chart, count, iterations) -> np.ndarray:
-    """LSCM relaxation of all charts at once (pinned: each chart's vertices of least and greatest u)."""
+def _conformal(positions, faces, planar, vertex_chart, face_chart, count, iterations, neighbours) -> np.ndarray:
+    """LSCM relaxation of all charts at once (pinned: each chart's vertices of least and greatest u).
+
+    A developable chart (one that unfolds flat keeping every edge length: a cylinder's side, a cone) starts
+    from its unfolding, moved onto the pins: that is already its conformal map, so the relaxation spends
+    its steps on the other charts (a 7k-face box and cylinder: 400 steps before, none now).
+    ``neighbours`` (m, 3): the face across each edge within the same chart, -1 where none.
+    """
     pinned = np.zeros(len(positions), dtype=bool)
     order = np.lexsort((planar[:, 0], vertex_chart))
     boundaries = np.flatnonzero(np.diff(vertex_chart[order])) + 1
@@ -240,6 +251,11 @@ def _conformal(positions, faces, planar, vertex_chart, face_chart, count, iterat
     pinned[order[starts]] = True
     pinned[order[ends]] = True
     uvs = planar.copy()
+    pin_low = np.full(count, -1, dtype=np.int64)
+    pin_high = np.full(count, -1, dtype=np.int64)
+    pin_low[vertex_chart[order[starts]]] = order[starts]
+    pin_high[vertex_chart[order[ends]]] = order[ends]
+    kernels.unfold_developable(positions, faces, np.ascontiguousarray(neighbours), face_chart, vertex_chart, pin_low, pin_high, uvs, _DEVELOPABLE, _DEVELOPABLE_FACES)
     kernels.lscm(positions, faces, uvs, pinned, iterations, 1e-4)
     # keep the planar map of every chart in which the relaxed map folds a triangle
     t = uvs[faces]

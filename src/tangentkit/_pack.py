@@ -129,20 +129,11 @@ class _Charts:
 
     def _profile(self, value, gaps):
         """Texel coordinates, boxes and column/row profiles of every chart at ``value`` cells per unit."""
-        texels = self.uvs * value
-        origin = np.floor(self.low * value - kernels._EPS).astype(np.int64)
-        size = (np.floor(self.high * value + kernels._EPS).astype(np.int64) - origin + 1).clip(1)
-        widths, heights = np.ascontiguousarray(size[:, 0]), np.ascontiguousarray(size[:, 1])
-        col_start = np.concatenate([[0], np.cumsum(widths)]).astype(np.int64)
-        row_start = np.concatenate([[0], np.cumsum(heights)]).astype(np.int64)
-        large = np.int64(1) << 40
+        texels, origin, widths, heights, col_start, row_start = kernels.chart_boxes(self.uvs, self.low, self.high, float(value))
         if gaps:
             profile = kernels.interval_profiles(texels, self.faces, self.face_charts, origin, widths, heights, col_start, row_start)
         else:
-            col_lo, col_hi = np.full(col_start[-1], large), np.full(col_start[-1], -1, dtype=np.int64)
-            row_lo, row_hi = np.full(row_start[-1], large), np.full(row_start[-1], -1, dtype=np.int64)
-            kernels.profiles(texels, self.edges, self.edge_charts, origin, col_start, row_start, col_lo, col_hi, row_lo, row_hi)
-            profile = (col_lo, col_hi, row_lo, row_hi)
+            profile = kernels.range_profiles(texels, self.edges, self.edge_charts, origin, col_start, row_start)
         return texels, origin, widths, heights, col_start, row_start, profile
 
     def place(self, placement):
@@ -161,7 +152,7 @@ class _Charts:
 
 
 def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, density=None, fill=0.6, search=8,
-         factor=1, refine=(), orders=(0, 2), polish=(), outline=None, gaps=()) -> Packed:
+         factor=1, refine=(), orders=(0, 2), polish=(), outline=None, gaps=(), gap_orders=()) -> Packed:
     """Pack charts (UVs in any units, each chart on its own) into one ``resolution`` x ``resolution`` atlas.
 
     ``density``: texels per UV unit to pack at, on texels (``fits`` says whether they fit). Without it, the
@@ -170,10 +161,10 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
     ``refine``. At each density the charts are placed in each of ``orders`` (see _Charts.pack) until one
     fits: a fit is not monotone in the density, so more orders find denser fits. The orders at one density
     share one profile of the charts (computed once, the costly part of a gap-filling pack). ``polish``: after the
-    search, factors of the found density tried once more (with every order of 0-3), since a denser fit can
+    search, factors of the found density tried once more (in each of ``orders``), since a denser fit can
     follow a failed one. ``gaps``: factors of the found density, rising, each packed by the gap-filling
-    placement (_Charts.pack's ``gaps``) in each of ``orders`` until one fits in none; when given, a user
-    density is packed that way too. ``refine``: passes of (factor, steps), each packing on cells of that
+    placement (_Charts.pack's ``gaps``) in each of ``gap_orders`` (default: ``orders``) until one fits in
+    none; when given, a user density is packed that way too. ``refine``: passes of (factor, steps), each packing on cells of that
     many texels at the densest found so far times each step (by the gap-filling placement, in its order,
     if that found it), keeping the densest that fits.
     ``outline`` (m, 3) bool: the edges on a chart's outline, when the caller knows them (see ChartLayout).
@@ -232,14 +223,14 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
         value = best[0] * step
         if too_large is not None and value >= too_large * 1.04:
             break
-        ratio, placement, _ = attempt(value, factor, (0, 1, 2, 3))
+        ratio, placement, _ = attempt(value, factor)
         if ratio <= 1.0:
             best = (value, placement, ratio)
     found, final = best[0], best[1]
     chosen = found
     filled = None  # the order of the densest gap-filling fit
     for step in gaps:
-        ratio, placement, order = attempt(found * step, factor, orders, True)
+        ratio, placement, order = attempt(found * step, factor, gap_orders or orders, True)
         if ratio > 1.0:
             break
         if found * step > chosen:

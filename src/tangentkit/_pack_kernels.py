@@ -126,6 +126,47 @@ def profiles(texels, edges, edge_chart, origin, col_start, row_start, col_lo, co
 
 
 @njit(cache=True)
+def chart_boxes(uvs, low, high, value):
+    """(texels (n, 2), origin (count, 2), widths, heights, col_start, row_start) of the charts at ``value`` cells per unit.
+
+    texels = uvs * value; each chart's box runs from the cell of its lowest corner to that of its highest
+    (each grown by _EPS), at least one cell; col_start / row_start (count + 1,) slice the flat profiles.
+    """
+    n = uvs.shape[0]
+    count = low.shape[0]
+    texels = np.empty((n, 2))
+    for i in range(n):
+        texels[i, 0] = uvs[i, 0] * value
+        texels[i, 1] = uvs[i, 1] * value
+    origin = np.empty((count, 2), dtype=np.int64)
+    widths = np.empty(count, dtype=np.int64)
+    heights = np.empty(count, dtype=np.int64)
+    col_start = np.zeros(count + 1, dtype=np.int64)
+    row_start = np.zeros(count + 1, dtype=np.int64)
+    for c in range(count):
+        for k in range(2):
+            origin[c, k] = int(math.floor(low[c, k] * value - _EPS))
+        widths[c] = max(int(math.floor(high[c, 0] * value + _EPS)) - origin[c, 0] + 1, 1)
+        heights[c] = max(int(math.floor(high[c, 1] * value + _EPS)) - origin[c, 1] + 1, 1)
+        col_start[c + 1] = col_start[c] + widths[c]
+        row_start[c + 1] = row_start[c] + heights[c]
+    return texels, origin, widths, heights, col_start, row_start
+
+
+@njit(cache=True)
+def range_profiles(texels, edges, edge_chart, origin, col_start, row_start):
+    """``profiles`` into new arrays: (col_lo, col_hi, row_lo, row_hi)."""
+    large = np.int64(1) << 40
+    columns, rows = col_start[col_start.shape[0] - 1], row_start[row_start.shape[0] - 1]
+    col_lo = np.full(columns, large)
+    col_hi = np.full(columns, -1)
+    row_lo = np.full(rows, large)
+    row_hi = np.full(rows, -1)
+    profiles(texels, edges, edge_chart, origin, col_start, row_start, col_lo, col_hi, row_lo, row_hi)
+    return col_lo, col_hi, row_lo, row_hi
+
+
+@njit(cache=True)
 def _oriented(lo, hi, start, size, other, reverse, flip, padding, bottom, top):
     """The profile of one orientation, grown by ``padding`` in the 8 directions, into bottom / top.
 
@@ -153,20 +194,24 @@ def _oriented(lo, hi, start, size, other, reverse, flip, padding, bottom, top):
 
 
 @njit(cache=True)
-def _window_max(values, width, out):
-    """out[x] = max(values[x : x + width]) for every x with a whole window (a monotone queue)."""
+def _window_max(values, width, out, ahead, behind):
+    """out[x] = max(values[x : x + width]) for every x with a whole window (van Herk / Gil-Werman).
+
+    ``ahead`` and ``behind`` are scratch arrays as long as ``values``: the running maxima from the start of
+    each block of ``width`` and back from its end; a window covers the end of one block and the start of
+    the next, so its maximum is one of each.
+    """
     n = values.shape[0]
-    queue = np.empty(n, dtype=np.int64)
-    head, tail = 0, 0
-    for i in range(n):
-        while tail > head and values[queue[tail - 1]] <= values[i]:
-            tail -= 1
-        queue[tail] = i
-        tail += 1
-        if queue[head] <= i - width:
-            head += 1
-        if i >= width - 1:
-            out[i - width + 1] = values[queue[head]]
+    for start in range(0, n, width):
+        end = min(start + width, n)
+        ahead[start] = values[start]
+        for i in range(start + 1, end):
+            ahead[i] = max(ahead[i - 1], values[i])
+        behind[end - 1] = values[end - 1]
+        for i in range(end - 2, start - 1, -1):
+            behind[i] = max(behind[i + 1], values[i])
+    for x in range(n - width + 1):
+        out[x] = max(behind[x], ahead[x + width - 1])
 
 
 @njit(cache=True)
@@ -181,7 +226,9 @@ def skyline(sequence, widths, heights, col_start, row_start, col_lo, col_hi, row
     (texel (0, 0) of the atlas is skyline (padding, padding)). Returns the skyline's height.
     """
     sky = np.zeros(span, dtype=np.int64)
-    window = np.empty(span, dtype=np.int64)
+    windows = np.empty((2, span), dtype=np.int64)  # the window maxima for the chart's two widths (turns 0, 2 and 1, 3)
+    ahead = np.empty(span, dtype=np.int64)
+    behind = np.empty(span, dtype=np.int64)
     most = 0
     for s in range(sequence.shape[0]):
         c = sequence[s]
@@ -191,6 +238,7 @@ def skyline(sequence, widths, heights, col_start, row_start, col_lo, col_hi, row
         best_peak = 1 << 62
         best_x, best_y, best_o = 0, 0, 0
         for o in range(orientations):
+            window = windows[o % 2]
             # 0: columns as they are; 1: turned 90 degrees counterclockwise, (x, y) -> (h - y, x);
             # 2: 180 degrees, (x, y) -> (w - x, h - y); 3: 270 degrees, (x, y) -> (y, w - x)
             if o == 0:
@@ -216,22 +264,33 @@ def skyline(sequence, widths, heights, col_start, row_start, col_lo, col_hi, row
             # the chart cannot rest lower than the window's highest sky minus its deepest bottom: places
             # whose bound already ends higher than the best so far are skipped
             positions = span - width + 1
-            _window_max(sky, width, window)
+            if o < 2:
+                _window_max(sky, width, window, ahead, behind)
             deepest = 0
             for e in range(width):
                 deepest = max(deepest, bottom[e])
+            binding = -1  # the atlas column that set the last position's height
             for x in range(positions):
                 if max(window[x] - deepest, 0) + peak_top >= best_peak:
                     continue
+                # y = max over e of sky[x + e] - bottom[e], given up as soon as it cannot beat the best; the
+                # columns are visited in an order that meets a high one early (the last binding column, then
+                # every 8th), which only changes how soon a hopeless position is given up
                 y = 0
-                stop = False
-                for e in range(width):
-                    need = sky[x + e] - bottom[e]
-                    if need > y:
-                        y = need
-                        if y + peak_top >= best_peak:
-                            stop = True
-                            break
+                if x <= binding < x + width:
+                    y = max(sky[binding] - bottom[binding - x], 0)
+                stop = y + peak_top >= best_peak
+                for phase in range(8):
+                    if stop:
+                        break
+                    for e in range(phase, width, 8):
+                        need = sky[x + e] - bottom[e]
+                        if need > y:
+                            y = need
+                            binding = x + e
+                            if y + peak_top >= best_peak:
+                                stop = True
+                                break
                 if stop:
                     continue
                 best_peak = y + peak_top
@@ -449,28 +508,39 @@ def gap_skyline(sequence, widths, heights, col_start, row_start, col_ptr, col_iv
             width = size + 2 * padding
             if width > span or peak_top >= best_peak:
                 continue
+            binding = -1  # the atlas column whose taken interval raised y last
             for x in range(span - width + 1):
+                if peak_top >= best_peak:
+                    break  # not even y = 0 beats the best (ties go to the leftmost)
+                # the lowest y at which none of the chart's intervals meets a taken one: every conflict
+                # raises y to the least value that clears it (no lower y clears it), so the columns may be
+                # checked in any order; they are walked round, from the column that raised y last, until
+                # all of them in a row raise nothing (or y can no longer beat the best)
                 y = 0
                 failed = False
-                moved = True
-                while moved:
+                e = binding - x if x <= binding < x + width else 0
+                clean = 0
+                while clean < width:
+                    column = x + e
                     moved = False
-                    for e in range(width):
-                        column = x + e
-                        for q in range(out_ptr[e], out_ptr[e + 1]):
-                            b, t = out_iv[q, 0], out_iv[q, 1]
-                            for z in range(taken_n[column]):
-                                if taken_hi[column, z] < y + b:
-                                    continue
-                                if taken_lo[column, z] > y + t:
-                                    break
-                                y = taken_hi[column, z] - b + 1
-                                moved = True
+                    for q in range(out_ptr[e], out_ptr[e + 1]):
+                        b, t = out_iv[q, 0], out_iv[q, 1]
+                        for z in range(taken_n[column]):
+                            if taken_hi[column, z] < y + b:
+                                continue
+                            if taken_lo[column, z] > y + t:
+                                break
+                            y = taken_hi[column, z] - b + 1
+                            moved = True
+                    if moved:
+                        clean = 0
+                        binding = column
                         if y + peak_top >= best_peak:
                             failed = True
                             break
-                    if failed:
-                        break
+                    else:
+                        clean += 1
+                    e = e + 1 if e + 1 < width else 0
                 if failed:
                     continue
                 best_peak = y + peak_top
