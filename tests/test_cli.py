@@ -474,7 +474,9 @@ def test_a_command_process_imports_yaml_only_for_a_numba_config_file(tmp_path, c
         "import sys; sys.argv = ['tangentkit', *sys.argv[1:]]\n"
         "from tangentkit.cli.main import main\ncode = main()  # the command's own process, as entry() runs it, without entry's os._exit\nassert code == 0, code\n"
         "print('yaml' in sys.modules, 'scipy' in sys.modules)\n"
-        "import numba, yaml, scipy\nprint(numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_DEFAULT_NUM_THREADS)\n"
+        "import importlib.util, numba, yaml\n"
+        "if importlib.util.find_spec('scipy') is not None:\n    import scipy  # installed (numba checks its version): still importable\n"
+        "print(numba.config.NUMBA_NUM_THREADS, numba.config.NUMBA_DEFAULT_NUM_THREADS)\n"
     )
     args = ["bake", "pair.obj", "pair.obj", "-o", "map.png", "--size", "8"]
     env = {key: value for key, value in os.environ.items() if key != "NUMBA_NUM_THREADS"}
