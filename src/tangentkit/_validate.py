@@ -14,6 +14,15 @@ from ._errors import DegenerateGeometryWarning, MeshError, OptionError
 __all__ = ["float_array", "index_array", "count", "image_size", "DegenerateGeometryWarning", "warn_degenerate"]
 
 
+def read_only(values, dtype) -> np.ndarray:
+    """``values`` as a read-only C-contiguous array of ``dtype`` (a view when it already is one): what the
+    kernels are called with, so each compiles for one signature whether the caller's arrays are writable
+    or a Mesh's read-only ones."""
+    view = np.ascontiguousarray(values, dtype=dtype).view()
+    view.setflags(write=False)
+    return view
+
+
 def _rows(mask: np.ndarray, limit: int = 8) -> str:
     rows = np.flatnonzero(mask)
     shown = ", ".join(str(int(r)) for r in rows[:limit])

@@ -22,6 +22,7 @@ from typing import Literal
 import numpy as np
 
 from ._errors import OptionError
+from ._validate import read_only
 
 __all__ = ["interpolate_frames", "encode_normals", "encode_at", "decode_normals", "to_rgb", "from_rgb"]
 
@@ -198,23 +199,15 @@ def encode_at(
     sign_y = _sign_y(y)
     # read-only C-contiguous views (no copy where the dtype and layout fit): one kernel signature,
     # whether the caller's arrays are writable or frozen Mesh arrays
-    corner_normals = _frozen(corner_normals, np.float64)
+    corner_normals = read_only(corner_normals, np.float64)
     if not unit_normals:
-        corner_normals = _frozen(unit_rows(corner_normals), np.float64)  # once per call, not per sample and corner
+        corner_normals = read_only(unit_rows(corner_normals), np.float64)  # once per call, not per sample and corner
     return encode(
-        _frozen(normals, np.float64),
-        _frozen(tangents, np.float64),
+        read_only(normals, np.float64),
+        read_only(tangents, np.float64),
         corner_normals,
-        _frozen(triangles, np.int64),
-        _frozen(barycentrics, np.float64),
+        read_only(triangles, np.int64),
+        read_only(barycentrics, np.float64),
         float(sign_y),
         float(_SINGULAR),
     )
-
-
-def _frozen(values, dtype) -> np.ndarray:
-    """``values`` as a read-only C-contiguous array of ``dtype`` (a view when it already is one)."""
-    view = np.ascontiguousarray(values, dtype=dtype).view()
-    view.flags.writeable = False
-    return view
-

@@ -128,12 +128,8 @@ _TEXELS_PER_THREAD = 16384  # padding texels below which one thread pads them al
 
 def _unclamped_barycentrics(uvs, faces, triangles, texels, height, width):
     """Barycentrics (not clamped to the triangle) of texel centres in their triangles' UV planes, and validity."""
+    from .._validate import read_only
     from ._kernels import plane_weights
-
-    def read_only(array, dtype):  # one signature of the kernel, whether the caller's arrays are writable or not
-        view = np.ascontiguousarray(array, dtype=dtype).view()
-        view.setflags(write=False)
-        return view
 
     weights = np.empty((len(texels), 3))
     good = np.empty(len(texels), dtype=bool)
