@@ -377,7 +377,6 @@ def _compact_centres(tri, owner, width, extra_owner, counts, top, left, row0, ro
             triangles[k] = f
             barycentrics[k, 0], barycentrics[k, 1], barycentrics[k, 2] = scratch[0], scratch[1], scratch[2]
             k += 1
-    return k
 
 
 @njit(cache=True, nogil=True)

@@ -35,7 +35,6 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     import time
-
     import warnings
 
     from .. import io
