@@ -116,7 +116,7 @@ BREAKDOWN = [
     ("+ import numpy", "import numpy"),
     ("+ import tangentkit", "import tangentkit"),
     ("+ CLI parser (bake's subcommand module only)", "from tangentkit.cli import main; main.build_parser('bake')"),
-    ("+ import numba (without PyYAML and SciPy, as the CLI)", "main._import_numba_without_yaml()"),
+    ("+ import numba (without PyYAML and SciPy, as the CLI)", "main._import_numba_without_yaml_or_scipy()"),
     ("+ numba.np.arraymath, BLAS probe skipped (the CLI's)", "main.numba_as_a_command()"),
     ("+ numba's first dispatch: rasterize_uv (cache load)", "import tangentkit as tk; tk.rasterize_uv([[0,0],[1,0],[1,1],[0,1]], [[0,1,2],[0,2,3]], 64, 64)"),
     ("+ corner_tangents (weld_rows, mikktspace cache loads)", "tk.corner_tangents([[0,0,0],[1,0,0],[1,1,0],[0,1,0]], [[0,0,1]]*4, [[0,0],[1,0],[1,1],[0,1]], [[0,1,2],[0,2,3]])"),

@@ -160,7 +160,7 @@ def _numba_without_blas() -> None:
     if "numba.np.arraymath" in sys.modules:
         return
     if "numba" not in sys.modules:
-        _import_numba_without_yaml()
+        _import_numba_without_yaml_or_scipy()
     if importlib.util.find_spec("scipy") is None:
         return
     probe = "scipy.linalg.cython_blas"
@@ -177,7 +177,7 @@ def _numba_without_blas() -> None:
             sys.modules[probe] = saved
 
 
-def _import_numba_without_yaml() -> None:
+def _import_numba_without_yaml_or_scipy() -> None:
     """Import numba without PyYAML when there is no ``.numba_config.yaml`` in the working directory, and
     without SciPy.
 
