@@ -190,12 +190,10 @@ def write_image(path, image, *, bits: int | None = None, color_space: str = "lin
     if color_space not in ("linear", "sRGB"):
         raise FileFormatError(f"color_space must be 'linear' or 'sRGB', got {color_space!r}")
     image = _checked(image)
-    if suffix == ".exr":
-        if bits is not None:
-            raise FileFormatError(f"EXR files are float; bits={bits} applies to PNG and TIFF only")
+    bits = image_bits(path, bits)  # None: EXR, float
+    if bits is None:
         fmt, pixels = oiio.FLOAT, np.ascontiguousarray(image)
     else:
-        bits = image_bits(path, bits)
         if suffix in (".jpg", ".jpeg") and image.shape[2] not in (1, 3):
             raise FileFormatError(f"JPEG stores 1 or 3 channels, got {image.shape[2]} (use PNG or TGA for alpha)")
         pixels = _quantized(image, bits)
