@@ -390,3 +390,28 @@ def test_tiles_of_a_bake_with_groups_on_dask_equal_the_untiled_bake(client):
     for name in whole.maps:
         assert np.array_equal(tiled.maps[name], whole.maps[name]), name
     assert tiled.groups == whole.groups
+
+
+def test_folder_names_with_spaces_and_accents_are_jobs_and_an_unusable_one_fails_alone(tmp_path):
+    from tangentkit.batch.jobs import pair_folder
+
+    for stem in ("my rock", "pierre taillée", " lead"):  # what artists name files; the last begins with a space
+        for side in ("high", "low"):
+            (tmp_path / f"{stem}_{side}.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n")
+    jobs = {job.name: job for job in pair_folder(tmp_path, defaults={"size": 32})}
+    assert sorted(jobs) == [" lead", "my rock", "pierre taillée"]
+    for name in ("my rock", "pierre taillée"):
+        assert jobs[name].error is None
+        assert jobs[name].args().output == tmp_path / f"{name}_{{map}}.png"
+        assert jobs[name].args().high == tmp_path / f"{name}_high.obj"
+    assert jobs[" lead"].error == "name must not begin or end with a space, got ' lead'"
+
+
+@pytest.mark.parametrize("name", ["../escape", "a/b", "a\\b", "tab\there", "..", "", "x{map}"])
+def test_a_manifest_job_name_that_cannot_be_a_file_name_is_refused(tmp_path, name):
+    from tangentkit._errors import FileFormatError
+    from tangentkit.batch.jobs import jobs_from
+
+    with pytest.raises(FileFormatError, match="job 1: name must") as caught:
+        jobs_from([{"name": name, "high": "a.ply", "low": "b.obj"}], {}, base=tmp_path, out=tmp_path)
+    assert repr(name) in str(caught.value)

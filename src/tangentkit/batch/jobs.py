@@ -175,14 +175,30 @@ def jobs_from(entries: list[dict], shared: dict, *, base: Path, out: Path, sourc
         if unknown:
             raise FileFormatError(f"{source}: job {i + 1}: unknown option {unknown[0]!r}; options are {', '.join(sorted(known))}")
         name = merged.get("name", Path(str(merged.get("low", f"job{i + 1}"))).stem.removesuffix("_low"))
-        if not isinstance(name, str) or not re.fullmatch(r"[\w.+-]+", name):
-            raise FileFormatError(f"{source}: job {i + 1}: name must be letters, digits and . _ + -, got {name!r}")
+        problem = _name_problem(name)
+        if problem:
+            raise FileFormatError(f"{source}: job {i + 1}: {problem}")
         if name in names:
             raise FileFormatError(f"{source}: two jobs are named {name!r}; give each its own name")
         names.add(name)
         jobs.append(_make_job(name, merged, base, out, options))
     _distinct_outputs(jobs, source)
     return [fingerprinted(job) for job in jobs]
+
+
+def _name_problem(name) -> str | None:
+    """Why ``name`` cannot name a job, or None. A name becomes part of file names (``NAME_{map}.png`` and
+    the job's record beside its outputs), so it may hold anything a file name may (spaces, accents, any
+    script) but no folder separator, no control character, no space at either end and not ``{map}``."""
+    if not isinstance(name, str) or not name:
+        return f"name must be a non-empty string, got {name!r}"
+    if name in (".", "..") or any(c in name for c in "/\\") or any(ord(c) < 32 or ord(c) == 127 for c in name):
+        return f"name must be usable in a file name (no / or \\, no control characters), got {name!r}"
+    if name != name.strip():
+        return f"name must not begin or end with a space, got {name!r}"
+    if "{map}" in name:
+        return f"name must not hold {{map}} (the output pattern's placeholder), got {name!r}"
+    return None
 
 
 def pair_folder(folder, *, out=None, defaults: dict | None = None) -> list[Job]:
@@ -200,7 +216,10 @@ def pair_folder(folder, *, out=None, defaults: dict | None = None) -> list[Job]:
         raise FileFormatError(f"{folder}: no NAME_high.* / NAME_low.* mesh pairs ({', '.join(MESH_SUFFIXES)}) in this folder")
     entries = []
     problems = {}
+    refused = {name: problem for name in found if (problem := _name_problem(name))}  # such a job fails alone
     for name, sides in sorted(found.items()):
+        if name in refused:
+            continue
         entry = {"name": name}
         for side in ("high", "low"):
             if len(sides[side]) == 1:
@@ -208,8 +227,9 @@ def pair_folder(folder, *, out=None, defaults: dict | None = None) -> list[Job]:
             else:
                 problems[name] = f"{'no' if not sides[side] else 'several'} {name}_{side}.* mesh beside " + ", ".join(p.name for p in sides["high"] + sides["low"])
         entries.append(entry)
-    jobs = jobs_from(entries, dict(defaults or {}), base=folder, out=Path(out) if out is not None else folder, source=str(folder))
-    return [Job(j.name, j.argv, j.tiles, problems[j.name]) if j.name in problems else j for j in jobs]
+    jobs = jobs_from(entries, dict(defaults or {}), base=folder, out=Path(out) if out is not None else folder, source=str(folder)) if entries else []
+    jobs = [Job(j.name, j.argv, j.tiles, problems[j.name]) if j.name in problems else j for j in jobs]
+    return sorted(jobs + [Job(name, (), 1, problem) for name, problem in refused.items()], key=lambda job: job.name)
 
 
 def outputs_of(args) -> list[Path]:
