@@ -1,9 +1,10 @@
-"""Fuzzing every reader: generated corruptions of each format, run in a forked child under a memory cap.
+"""Fuzzing every reader: generated corruptions of each format, run in a child process under a memory cap.
 
 For every case the promise is: a TangentkitError whose message is one line, or a mesh (an image)
 whose values are finite and that the library accepts; never another exception, a crash, a hang, a
-blow-up past the memory cap, or text on stderr. Each format runs its cases in one forked child
-(fast), which reports case by case through a pipe, so a crash names the case that caused it.
+blow-up past the memory cap, or text on stderr. Each format runs its cases in one child process (a fresh
+interpreter: a forked copy of the test process could not run numba's parallel kernels under GNU
+OpenMP), which reports case by case on its stdout, so a crash names the case that caused it.
 """
 
 from __future__ import annotations
@@ -12,10 +13,13 @@ import json
 import os
 import resource
 import select
-import signal
 import struct
+import subprocess
 import sys
 import time
+import warnings
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -172,15 +176,27 @@ def check_image(image) -> str:
     return f"image {image.shape}"
 
 
-def run_child(kind: str, items, folder, writer: int) -> None:
-    """In the forked child: every case, one JSON line each, then exit without cleanup."""
+def child_main(kind: str, folder: str) -> None:
+    """The child process of one format (a fresh interpreter, so numba's parallel kernels run there, which a
+    forked child of a process that has run them cannot): warm the reader on the seed, cap the memory,
+    then every case, one JSON line each on stdout, and exit without cleanup."""
+    folder = Path(folder)
+    suffix, data = seeds(folder)[kind]
+    items = list(cases(kind, suffix, data, np.random.default_rng(SEED_KINDS.index(kind))))
+    warm = folder / f"warm{suffix}"
+    warm.write_bytes(data)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", tk.DegenerateGeometryWarning)  # the polygon seed has faces without vt/vn
+        tk.read_image(warm) if suffix in (".png", ".exr") else tk.load(warm)  # numba's kernels loaded before the cap
     limit = _address_space() + MEMORY_HEADROOM
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-    out = os.fdopen(writer, "w", buffering=1)
+    warnings.simplefilter("ignore", tk.DegenerateGeometryWarning)  # a loaded mesh may warn (the promise is about errors)
+    out = sys.stdout
     for index, (label, suffix, data) in enumerate(items):
         path = folder / f"case{index}{suffix}"
         path.write_bytes(data)
         out.write(json.dumps({"case": index, "label": label, "status": "start"}) + "\n")
+        out.flush()
         try:
             result = check_image(tk.read_image(path)) if suffix in (".png", ".exr") else check_mesh(tk.load(path))
             status = "ok"
@@ -193,7 +209,7 @@ def run_child(kind: str, items, folder, writer: int) -> None:
             status, result = "bad", f"{type(exc).__name__}: {exc}"[:300]
         path.unlink()
         out.write(json.dumps({"case": index, "label": label, "status": status, "result": result}) + "\n")
-    out.close()
+        out.flush()
     os._exit(0)
 
 
@@ -205,60 +221,41 @@ def _address_space() -> int:
     return 4 * 2**30
 
 
-def warm_up(folder) -> None:
-    """Load every reader (and numba's kernels) before forking, so the child only runs them."""
-    for suffix, data in seeds(folder).values():
-        path = folder / f"warm{suffix}"
-        path.write_bytes(data)
-        tk.read_image(path) if suffix in (".png", ".exr") else tk.load(path)
-    tk.load(folder / "seed.obj")
-
-
 SEED_KINDS = ["obj", "obj-polygons", "ply", "ply-ascii", "stl", "stl-ascii", "glb", "gltf", "png", "exr"]
 
 
 @pytest.fixture(scope="module")
 def seed_files(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("fuzz-seeds")
-    warm_up(folder)
-    return seeds(folder)
+    return seeds(tmp_path_factory.mktemp("fuzz-seeds"))
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="uses fork, RLIMIT_AS and /proc (Linux)")
+CHILD = "import sys; sys.path.insert(0, sys.argv[1]); import test_fuzz; test_fuzz.child_main(sys.argv[2], sys.argv[3])"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="uses RLIMIT_AS and /proc (Linux)")
 @pytest.mark.parametrize("kind", SEED_KINDS)
 def test_every_corruption_is_a_one_line_error_or_a_finite_mesh(kind, seed_files, tmp_path):
     suffix, data = seed_files[kind]
-    items = list(cases(kind, suffix, data, np.random.default_rng(SEED_KINDS.index(kind))))
-    reader, writer = os.pipe()
+    items = list(cases(kind, suffix, data, np.random.default_rng(SEED_KINDS.index(kind))))  # the child makes the same
     stderr_file = tmp_path / "stderr.txt"
-    sys.stdout.flush()
-    sys.stderr.flush()
-    pid = os.fork()
-    if pid == 0:  # the child: stderr into a file the parent reads
-        try:
-            os.close(reader)
-            fd = os.open(stderr_file, os.O_WRONLY | os.O_CREAT | os.O_TRUNC)
-            os.dup2(fd, 2)
-            run_child(kind, items, tmp_path, writer)
-        finally:
-            os._exit(3)
-    os.close(writer)
+    with open(stderr_file, "wb") as stderr:
+        child = subprocess.Popen([sys.executable, "-c", CHILD, str(Path(__file__).parent), kind, str(tmp_path)], stdout=subprocess.PIPE, stderr=stderr)
     buffer, deadline = b"", time.monotonic() + SECONDS_PER_FORMAT
-    with os.fdopen(reader, "rb") as pipe:
+    with child.stdout as pipe:
         while True:
             ready, _, _ = select.select([pipe], [], [], max(0.0, deadline - time.monotonic()))
             if not ready:
-                os.kill(pid, signal.SIGKILL)
+                child.kill()
                 break
             chunk = os.read(pipe.fileno(), 1 << 16)
             if not chunk:
                 break
             buffer += chunk
-    _, status = os.waitpid(pid, 0)
+    status = child.wait()
     lines = [json.loads(line) for line in buffer.decode().splitlines()]
     finished = [line for line in lines if line["status"] != "start"]
     last = lines[-1] if lines else {"label": "(none)"}
-    assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0, f"child died ({status}) during case {last['label']!r} ({len(finished)}/{len(items)} done)"
+    assert status == 0, f"child died ({status}) during case {last['label']!r} ({len(finished)}/{len(items)} done)"
     assert len(finished) == len(items), f"only {len(finished)} of {len(items)} cases ran"
     bad = [f"{line['label']}: {line['result']}" for line in finished if line["status"] == "bad"]
     assert not bad, "\n".join(bad[:10])

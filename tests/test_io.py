@@ -853,3 +853,88 @@ def test_tangents_and_the_bakes_glb_mesh_keep_the_parts(tmp_path):
     assert glb.part_names == ("A_low", "B_low") and glb.parts.tolist() == [0, 0, 1]
     tk.save(glb, tmp_path / "low.glb")
     assert tk.load(tmp_path / "low.glb").part_names == ("A_low", "B_low")
+
+
+# ----------------------------------------------------------------------------------------------------
+# attributes that some faces (primitives) have and others not: kept, the rest filled, one warning
+
+
+def test_obj_with_uvs_and_normals_on_some_faces_keeps_them_and_fills_the_rest(tmp_path):
+    # a square of two triangles beside a third whose corners have neither vt nor vn (an object without a UV map)
+    text = (
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nv 2 1 0\n"
+        "vt 0.1 0.2\nvt 0.9 0.2\nvt 0.9 0.8\nvt 0.1 0.8\nvn 0 0 1\n"
+        "o mapped\nf 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\no bare\nf 2 5 6\n"
+    )
+    (tmp_path / "partial.obj").write_text(text)
+    with pytest.warns(tk.DegenerateGeometryWarning) as caught:
+        mesh = tk.load(tmp_path / "partial.obj")
+    messages = sorted(str(w.message) for w in caught)
+    assert messages == [
+        "partial.obj: 1 of 3 faces have corners without a UV (vt) while other faces have one: those corners get UV (0, 0) (as in Blender's importer), so those faces cover no texel of a map",
+        "partial.obj: 1 of 3 faces have corners without a normal (vn) while other faces have one: those corners get the smooth normal of their position (the one meaning of a missing normal)",
+    ]
+    corners = mesh.faces
+    bare = mesh.parts == mesh.part_names.index("bare")
+    assert np.array_equal(mesh.positions[corners[bare][0]], [[1, 0, 0], [2, 0, 0], [2, 1, 0]])
+    assert np.array_equal(mesh.uvs[corners[bare][0]], np.zeros((3, 2)))  # Blender's importer gives (0, 0)
+    expected_uv = {(0, 0): (0.1, 0.2), (1, 0): (0.9, 0.2), (1, 1): (0.9, 0.8), (0, 1): (0.1, 0.8)}
+    for face in corners[~bare]:
+        for vertex in face:
+            assert tuple(mesh.uvs[vertex]) == expected_uv[tuple(mesh.positions[vertex][:2].astype(int))]
+    assert np.array_equal(mesh.normals, np.tile([0.0, 0.0, 1.0], (mesh.n_vertices, 1)))  # all in z = 0: the smooth normal is +z
+    # (1, 0, 0) is a vertex of both objects: once with its vt/vn, once without
+    assert int(np.count_nonzero((mesh.positions == [1, 0, 0]).all(axis=1))) == 2
+
+
+def test_obj_bake_of_a_low_mesh_with_an_unmapped_object_bakes_the_mapped_one(tmp_path):
+    text = (
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 3 0 0\nv 4 0 0\nv 4 1 0\n"
+        "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+        "f 1/1 2/2 3/3\nf 1/1 3/3 4/4\nf 5 6 7\n"
+    )
+    (tmp_path / "low.obj").write_text(text)
+    with pytest.warns(tk.DegenerateGeometryWarning):
+        low = tk.load(tmp_path / "low.obj")
+    with pytest.warns(tk.DegenerateGeometryWarning):  # the unmapped triangle's zero UV area: its tangent fallback
+        result = tk.bake(low, low, size=16, padding=0)
+    assert result.mask.all() and not result.miss_mask.any()  # the unit square's two triangles cover the map
+    image = result.maps["normal"]  # the square baked onto itself: flat, (0.5, 0.5, 1)
+    assert np.allclose(image[..., :2], 0.5, atol=1e-6) and np.allclose(image[..., 2], 1.0, atol=1e-6)
+
+
+def test_gltf_primitives_with_and_without_normals_uvs_and_colours_join_with_fills(tmp_path):
+    quad = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 0, 0], [6, 0, 0], [5, 1, 0]], "<f4")
+    normals = np.array([[0, 0, 1]] * 3, "<f4")
+    uvs = np.array([[0.25, 0.5], [0.75, 0.5], [0.25, 0.0]], "<f4")
+    binary = quad.tobytes() + normals.tobytes() + uvs.tobytes()
+    document = triangle_document(
+        meshes=[{"primitives": [
+            {"attributes": {"POSITION": 0, "NORMAL": 2, "TEXCOORD_0": 3}},
+            {"attributes": {"POSITION": 1}},
+            {"attributes": {"POSITION": 1}, "mode": 1},  # lines: not read
+        ]}],
+        accessors=[
+            {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3"},
+            {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC3"},
+            {"bufferView": 2, "componentType": 5126, "count": 3, "type": "VEC3"},
+            {"bufferView": 3, "componentType": 5126, "count": 3, "type": "VEC2"},
+        ],
+        bufferViews=[
+            {"buffer": 0, "byteLength": 36}, {"buffer": 0, "byteOffset": 36, "byteLength": 36},
+            {"buffer": 0, "byteOffset": 72, "byteLength": 36}, {"buffer": 0, "byteOffset": 108, "byteLength": 24},
+        ],
+        buffers=[{"byteLength": len(binary)}],
+    )
+    (tmp_path / "mixed.glb").write_bytes(glb_bytes(document, binary))
+    with pytest.warns(tk.DegenerateGeometryWarning) as caught:
+        mesh = tk.load(tmp_path / "mixed.glb")
+    messages = sorted(str(w.message) for w in caught)
+    assert messages == [
+        "mixed.glb: of the file's 2 triangles, 1 have no NORMAL (they get the smooth normal of their position); "
+        "1 have no TEXCOORD_0 (they get UV (0, 0), as in Blender's importer, and cover no texel of a map)",
+        "mixed.glb: primitives of mode 1 (points, lines, strips or fans) are not read; only the triangle primitives are",
+    ]
+    assert mesh.n_faces == 2 and np.array_equal(mesh.positions, quad)
+    assert np.allclose(mesh.uvs[:3], np.column_stack([uvs[:, 0], 1.0 - uvs[:, 1]])) and np.array_equal(mesh.uvs[3:], np.zeros((3, 2)))
+    assert np.array_equal(mesh.normals, np.tile([0.0, 0.0, 1.0], (6, 1)))

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .._atomic import atomic_path
-from .._errors import FileFormatError, MeshError, TangentkitError
+from .._errors import DegenerateGeometryWarning, FileFormatError, MeshError, TangentkitError
 from .._validate import warn_degenerate
 from ..mesh import Mesh
 from ._files import as_path, existing_file, read_bytes
@@ -62,7 +62,21 @@ def load(path) -> Mesh:
     STL files have no normals (their facet normals are not read) and no shared vertices.
     Buffer files of a glTF must lie in the asset's folder.
     """
+    import warnings
+
     path = existing_file(path)
+    with warnings.catch_warnings(record=True) as said:  # the readers' warnings, said again with the file's name
+        warnings.simplefilter("always", DegenerateGeometryWarning)
+        mesh = _load(path)
+    for warning in said:
+        if issubclass(warning.category, DegenerateGeometryWarning):
+            warnings.warn(f"{path.name}: {warning.message}", warning.category, stacklevel=2)
+        else:
+            warnings.warn_explicit(warning.message, warning.category, warning.filename, warning.lineno)
+    return mesh
+
+
+def _load(path: Path) -> Mesh:
     suffix = _suffix(path, MESH_FORMATS, "mesh")
     try:
         data = read_bytes(path)

@@ -11,6 +11,12 @@ use among those with a ``baseColorTexture`` (sRGB, the glTF rule; an image in th
 URI is kept as bytes, a file beside the asset as its path). Only ``TEXCOORD_0`` is read: a texture
 that names another set is not taken. A file that requires a geometry compression extension (Draco,
 meshoptimizer) is refused by its name.
+
+Primitives that differ in what they carry: where some triangle primitives have ``NORMAL``
+(``TEXCOORD_0``) and others not, the others get the smooth normal of their position (UV (0, 0), as
+Blender's importer gives them); ``TANGENT`` is read only when every primitive has it (else every corner
+gets MikkTSpace's); a primitive without ``COLOR_0`` is white. One ``DegenerateGeometryWarning`` says what
+was filled, and another that points, lines, strips or fans were not read.
 """
 
 from __future__ import annotations
@@ -133,7 +139,14 @@ class _Buffers:
 
 def read(path: Path, data: bytes):
     """Parse glTF/GLB bytes into (positions, faces, normals, uvs, tangents, extras); None for what is
-    absent; ``extras`` holds ``colors``, ``color_space``, ``parts``, ``part_names`` and ``texture``."""
+    absent; ``extras`` holds ``colors``, ``color_space``, ``parts``, ``part_names`` and ``texture``.
+    Node transforms that overflow (a matrix of 1e308) give Inf, which the mesh check then refuses by
+    name, without numpy's overflow warnings on the way."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _read(path, data)
+
+
+def _read(path: Path, data: bytes):
     document, binary = _document(path, data)
     _refuse_compressed(document)
     buffers = _Buffers(path, document, binary)
@@ -208,12 +221,42 @@ def read(path: Path, data: bytes):
         modes = _other_modes(meshes)
         raise FileFormatError("the file has no triangle primitives" + (f" (its primitives have mode {', '.join(map(str, modes))}: points, lines, strips or fans, which tangentkit does not read)" if modes else ""))
 
-    def joined(items):
-        return None if any(item is None for item in items) else np.concatenate(items)
+    sizes = [len(p) for p in parts["positions"]]
+    without = {key: sum(len(f) for f, item in zip(parts["faces"], parts[key]) if item is None) for key in ("normals", "uvs", "tangents")}
 
-    geometry = tuple(joined(parts[key]) for key in ("positions", "faces", "normals", "uvs", "tangents"))
+    def joined(key, fill=None):
+        """The primitives' rows of ``key`` joined; a primitive without them gets ``fill`` (rows of it), or
+        the whole attribute is None (no primitive has it, or no fill)."""
+        items = parts[key]
+        if all(item is None for item in items) or (fill is None and any(item is None for item in items)):
+            return None
+        width = next(item.shape[1] for item in items if item is not None)
+        return np.concatenate([np.broadcast_to(np.asarray(fill, float), (n, width)) if item is None else item for item, n in zip(items, sizes)])
+
+    positions, faces = np.concatenate(parts["positions"]), np.concatenate(parts["faces"])
+    normals = joined("normals", np.nan)  # NaN: filled below with the smooth normals of those positions
+    if normals is not None and np.isnan(normals[:, 0]).any():
+        from ..mesh import Mesh
+
+        missing = np.isnan(normals[:, 0])
+        normals[missing] = Mesh(positions, faces).vertex_normals()[missing]
+    uvs = joined("uvs", 0.0)  # as Blender's importer: (0, 0), so those triangles cover no texel of a map
+    tangents = joined("tangents")  # partial: none read, every corner gets MikkTSpace's (what engines compute)
+    _warn_partial(without, len(faces), normals is not None, uvs is not None, bool(parts["tangents"]) and any(t is not None for t in parts["tangents"]))
+    skipped = _other_modes(meshes)
+    if skipped:
+        import warnings
+
+        from .._errors import DegenerateGeometryWarning
+
+        warnings.warn(
+            f"primitives of mode {', '.join(map(str, skipped))} (points, lines, strips or fans) are not read; only the triangle primitives are",
+            DegenerateGeometryWarning,
+            stacklevel=4,
+        )
+    geometry = (positions, faces, normals, uvs, tangents)
     extras = {"parts": np.concatenate(labels), "part_names": tuple(names)}
-    colors = joined(parts["colors"])
+    colors = joined("colors", 1.0)  # glTF: a primitive without COLOR_0 is white (its colour multiplies by 1)
     if colors is not None:
         if colors.min() < 0.0 or colors.max() > 1.0:
             raise FileFormatError(f"COLOR_0 must lie in [0, 1], got values from {colors.min():g} to {colors.max():g}")
@@ -222,6 +265,24 @@ def read(path: Path, data: bytes):
     if texture is not None:
         extras["texture"] = texture
     return (*geometry, extras)
+
+
+def _warn_partial(without: dict, triangles: int, normals: bool, uvs: bool, tangents: bool) -> None:
+    """One warning for the attributes that some triangle primitives have and others not (``without``: the
+    triangles of the primitives lacking each)."""
+    import warnings
+
+    from .._errors import DegenerateGeometryWarning
+
+    said = []
+    if normals and without["normals"]:
+        said.append(f"{without['normals']} have no NORMAL (they get the smooth normal of their position)")
+    if uvs and without["uvs"]:
+        said.append(f"{without['uvs']} have no TEXCOORD_0 (they get UV (0, 0), as in Blender's importer, and cover no texel of a map)")
+    if tangents and without["tangents"]:
+        said.append(f"{without['tangents']} have no TANGENT (so no tangents are read: every corner gets MikkTSpace's)")
+    if said:
+        warnings.warn(f"of the file's {triangles} triangles, " + "; ".join(said), DegenerateGeometryWarning, stacklevel=4)
 
 
 # extensions that store the geometry compressed: a file that requires one has accessors without data

@@ -24,7 +24,10 @@ Reading rules
 - Negative indices count back from the elements read so far.
 - Polygons: as :mod:`._polygons` fills them (quads split as Blender's exporters split them, larger
   polygons inside their outline).
-- UVs (normals) are kept only when every corner has one; otherwise the mesh has none.
+- A file where some face corners have a ``vt`` (``vn``) and others not keeps its UVs (normals): the
+  corners without one get UV (0, 0), as Blender's importer gives them (so their faces cover no texel of
+  a map), and the smooth normal of their position (:meth:`tangentkit.Mesh.vertex_normals`); one
+  ``DegenerateGeometryWarning`` counts the faces.
 """
 
 from __future__ import annotations
@@ -233,29 +236,57 @@ def _assemble(v, vt, vn, corners, sizes):
         high = int(corners[:, slot].max())
         if high >= len(table):
             raise FileFormatError(f"a face refers to {name} {high + 1} but the file has {len(table)} '{name}' lines")
-    has_uv = len(vt) > 0 and bool((corners[:, 1] >= 0).all())
-    has_normal = len(vn) > 0 and bool((corners[:, 2] >= 0).all())
+    given = [len(vt) > 0 and bool((corners[:, s] >= 0).any()) for s in (1, 2)]
+    whole = [g and bool((corners[:, s] >= 0).all()) for g, s in zip(given, (1, 2))]
+    has_uv, has_normal = given
     slots = [0] + [1] * has_uv + [2] * has_normal
-    if all(np.array_equal(corners[:, s], corners[:, 0]) for s in slots[1:]) and np.bincount(corners[:, 0], minlength=len(v)).all():
+    if all(whole[s - 1] for s in slots[1:]) and all(np.array_equal(corners[:, s], corners[:, 0]) for s in slots[1:]) and np.bincount(corners[:, 0], minlength=len(v)).all():
         vertex = corners[:, 0]  # a/a/a with every v used: the file's own vertex order
         owner = np.empty(len(v), np.int64)
         owner[vertex] = np.arange(len(vertex))
         rows = corners[owner]
     else:
-        sizes_of = [len(v), len(vt), len(vn)]
+        # a corner without vt (vn) in a file where others have one is its own index -1: shifted to 0
+        shift = [0, int(has_uv and not whole[0]), int(has_normal and not whole[1])]
+        sizes_of = [len(v), len(vt) + shift[1], len(vn) + shift[2]]
         if np.prod([float(sizes_of[s]) for s in slots]) < 2.0**62:
             key = corners[:, 0].copy()
             for s in slots[1:]:
-                key = key * sizes_of[s] + corners[:, s]
+                key = key * sizes_of[s] + (corners[:, s] + shift[s])
         else:  # a combined key would overflow int64
-            key = corners[:, slots]
+            key = corners[:, slots] + np.array([shift[s] for s in slots])
         _, first_corner, vertex = np.unique(key, return_index=True, return_inverse=True, axis=None if key.ndim == 1 else 0)
         vertex = vertex.reshape(-1)
         rows = corners[first_corner]
     positions = v[rows[:, 0], :3]
     uvs = vt[rows[:, 1]] if has_uv else None
     normals = vn[rows[:, 2]] if has_normal else None
-    return positions, _triangulate(vertex, sizes, positions), normals, uvs, rows[:, 0]
+    faces = _triangulate(vertex, sizes, positions)
+    if has_uv and not whole[0]:
+        uvs[rows[:, 1] < 0] = 0.0
+        _warn_partial(corners[:, 1], sizes, "a UV (vt)", "get UV (0, 0) (as in Blender's importer), so those faces cover no texel of a map")
+    if has_normal and not whole[1]:
+        from ..mesh import Mesh
+
+        missing = rows[:, 2] < 0
+        normals[missing] = Mesh(positions, faces).vertex_normals()[missing]
+        _warn_partial(corners[:, 2], sizes, "a normal (vn)", "get the smooth normal of their position (the one meaning of a missing normal)")
+    return positions, faces, normals, uvs, rows[:, 0]
+
+
+def _warn_partial(column, sizes, what: str, fallback: str) -> None:
+    """One warning: how many faces have corners without ``what`` in a file where other corners have one."""
+    import warnings
+
+    from .._errors import DegenerateGeometryWarning
+
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    faces = int(np.count_nonzero(np.minimum.reduceat(column, starts) < 0)) if len(sizes) else 0
+    warnings.warn(
+        f"{faces} of {len(sizes)} faces have corners without {what} while other faces have one: those corners {fallback}",
+        DegenerateGeometryWarning,
+        stacklevel=5,
+    )
 
 
 def write(path, mesh) -> None:
