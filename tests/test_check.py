@@ -36,6 +36,7 @@ def test_procedural_bump_of_a_sphere_passes_against_the_bumped_surface(scene):
     assert result.texel_coverage > 0.99 and result.texel_hits > 0.99
     # the bare low mesh is far off: the map is what makes it right
     assert result.plain_mean_angle > 8.0 and result.error_ratio < 0.1
+    assert f"ratio {result.error_ratio:.2f})" in result.summary()
     assert result.compared_pixels > 4 * 0.4 * 80 * 80
     assert result.image_difference < 0.01
 
@@ -238,8 +239,10 @@ def test_cli_report_json_is_strict_json_when_figures_have_no_value(tmp_path, cap
     tk.write_image(tmp_path / "map.png", np.float32([[[0.5, 0.5, 1.0]]]))
     report = tmp_path / "report"
     code = main(["check", str(tmp_path / "quad.obj"), str(tmp_path / "quad.obj"), str(tmp_path / "map.png"), "--report", str(report), "--size", "16", "--views", "4"])
-    capsys.readouterr()
+    out = capsys.readouterr().out
     assert code in (0, 1)
+    # no ratio to a bare low mesh that has no error: said in words, not printed as nan
+    assert "(no map: mean 0.00 deg, below 1 deg: no ratio)" in out and "nan" not in out
 
     def refuse(constant):
         raise ValueError(f"report.json holds {constant}, which is not JSON")

@@ -30,6 +30,9 @@ from .mesh import Mesh
 __all__ = ["check_normal_map", "CheckResult"]
 
 _CHUNK = 1 << 20
+# degrees: a bare low mesh whose mean error is below this already matches the high mesh, and the
+# map's error as a fraction of it (``max_error_ratio``) is neither tested nor printed
+RATIO_FLOOR = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,10 +95,18 @@ class CheckResult:
     def summary(self) -> str:
         """One line with the verdict and the figures."""
         verdict = "PASS" if self.passed else "FAIL"
+        # below RATIO_FLOOR the bare low mesh already matches the high one: a ratio to it means nothing
+        ratio = f"ratio {self.error_ratio:.2f}" if self.plain_mean_angle >= RATIO_FLOOR else f"below {RATIO_FLOOR:g} deg: no ratio"
+        view = (
+            f"view angle mean {self.view_mean_angle:.2f} deg, p95 {self.view_p95_angle:.2f} deg (no map: mean {self.plain_mean_angle:.2f} deg, {ratio})"
+            if np.isfinite(self.view_mean_angle) else "no view pixel compared"
+        )
+        texel = (
+            f"texel angle mean {self.texel_mean_angle:.2f} deg, p95 {self.texel_p95_angle:.2f} deg"
+            if np.isfinite(self.texel_mean_angle) else "no texel compared"
+        )
         text = (
-            f"{verdict}: view angle mean {self.view_mean_angle:.2f} deg, p95 {self.view_p95_angle:.2f} deg "
-            f"(no map: mean {self.plain_mean_angle:.2f} deg, ratio {self.error_ratio:.2f}); "
-            f"texel angle mean {self.texel_mean_angle:.2f} deg, p95 {self.texel_p95_angle:.2f} deg "
+            f"{verdict}: {view}; {texel} "
             f"({100 * self.texel_coverage:.0f}% of texels covered, {100 * self.texel_hits:.0f}% hit); "
             f"image difference {self.image_difference:.4f}; {len(self.cameras)} views"
         )
@@ -422,7 +433,7 @@ def check_normal_map(
         reasons.append("no pixel shows both meshes in any view")
     else:
         reasons += angle_reasons("view", view_mean, view_p95)
-        if plain_mean >= 1.0 and ratio > thresholds["max_error_ratio"]:
+        if plain_mean >= RATIO_FLOOR and ratio > thresholds["max_error_ratio"]:
             reasons.append(f"the map leaves {ratio:.2f} of the bare low mesh's error (> {thresholds['max_error_ratio']:g})")
     if not texel_values.size:
         reasons.append("no covered texel found the high mesh")
