@@ -164,7 +164,7 @@ def test_a_bake_or_bump_whose_uvs_miss_the_map_is_refused_and_the_library_warns(
         "tile.obj: no texel of the 16x16 map lies in the low mesh's UV charts (its UVs span u 1 to 2, v 1 to 2; the map is the square 0 to 1); nothing written",
     )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tile.obj"]
-    with pytest.warns(tk.BakeWarning, match="no texel of the 8x8 map lies in the low mesh's UV charts .*: the maps hold their background only"):
+    with pytest.warns(tk.EmptyMapWarning, match="no texel of the 8x8 map lies in the low mesh's UV charts .*: the maps hold their background only"):
         result = tk.bake_normal_map(quad, quad, size=8)
     assert result.texels == 0
     # the procedural bump of such a mesh: the same refusal, and the library's warning
@@ -173,7 +173,7 @@ def test_a_bake_or_bump_whose_uvs_miss_the_map_is_refused_and_the_library_warns(
         "tile.obj: no texel of the 16x16 map lies in the mesh's UV charts (its UVs span u 1 to 2, v 1 to 2; the map is the square 0 to 1); nothing written",
     )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tile.obj"]
-    with pytest.warns(tk.BakeWarning, match="no texel of the 8x8 map lies in the mesh's UV charts .*: the map is flat"):
+    with pytest.warns(tk.EmptyMapWarning, match="no texel of the 8x8 map lies in the mesh's UV charts .*: the map is flat"):
         image = tk.procedural_bump(quad.replace(normals=np.tile([0.0, 0.0, 1.0], (4, 1))), size=8)
     assert np.allclose(image, [0.5, 0.5, 1.0])
 

@@ -58,6 +58,7 @@ _LAZY = {
     "dilate": "bake",
     "BakeWarning": "bake",
     "AxesWarning": "bake",
+    "EmptyMapWarning": "bake",
     "render": "shading",
     "Camera": "shading",
     "Light": "shading",

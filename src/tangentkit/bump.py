@@ -405,9 +405,10 @@ def procedural_bump(
     if not mask.any() and mesh.n_faces:
         import warnings
 
-        from .bake.api import BakeWarning, outside_charts
+        from .bake.api import EmptyMapWarning, outside_charts
 
-        warnings.warn(f"{outside_charts(mesh, mask.shape, 'the mesh')}: the map is flat (0.5, 0.5, 1) only", BakeWarning, stacklevel=2)
+        where = outside_charts(mesh, mask.shape, "the mesh")
+        warnings.warn(EmptyMapWarning(f"{where}: the map is flat (0.5, 0.5, 1) only", where), stacklevel=2)
     warn_degenerate(singular, "samples had a singular tangent frame", "encoded in an orthonormal frame around the normal")
     return image
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import sys
 import types
 
-from .api import MAPS, AxesWarning, BakedMaps, BakeResult, BakeWarning, bake, bake_normal_map, corner_mesh
+from .api import MAPS, AxesWarning, BakedMaps, BakeResult, BakeWarning, EmptyMapWarning, bake, bake_normal_map, corner_mesh
 from .padding import DEFAULT_PADDING, dilate
 from .rays import default_ray_extents, ray_directions
 
@@ -34,6 +34,7 @@ __all__ = [
     "BakeResult",
     "AxesWarning",
     "BakeWarning",
+    "EmptyMapWarning",
     "dilate",
     "DEFAULT_PADDING",
     "ray_directions",

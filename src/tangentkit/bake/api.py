@@ -42,6 +42,17 @@ class BakeWarning(UserWarning):
     """A bake went ahead with a problem in its input: overlapping UVs, most rays missing."""
 
 
+class EmptyMapWarning(BakeWarning):
+    """No texel of the map lies in the mesh's UV charts: the map holds its background only.
+
+    ``where`` says where the UVs lie instead (their span against the square 0 to 1).
+    """
+
+    def __init__(self, message: str, where: str = "") -> None:
+        super().__init__(message)
+        self.where = where or message
+
+
 class AxesWarning(BakeWarning):
     """Many rays missed, and the high mesh lines up with the low only after a 90-degree turn (up axes).
 
@@ -467,7 +478,8 @@ def _warn(lay, result, high, low, high_axes) -> None:
     """The bake's warnings: no texel in the UV charts, overlapping UVs, misses (and up axes that disagree),
     degenerate geometry (one warning)."""
     if result.texels == 0 and low.n_faces:
-        warnings.warn(f"{outside_charts(low, result.mask.shape, 'the low mesh')}: the maps hold their background only", BakeWarning, stacklevel=3)
+        where = outside_charts(low, result.mask.shape, "the low mesh")
+        warnings.warn(EmptyMapWarning(f"{where}: the maps hold their background only", where), stacklevel=3)
     if lay.overlaps:
         warnings.warn(
             f"the low mesh's UVs overlap: {lay.overlaps} samples lie in more than one triangle (the first face wins)", BakeWarning, stacklevel=3

@@ -155,6 +155,7 @@ def run(args) -> int:
     from .._errors import FileFormatError, OptionError
     from .. import _progress
     from ..bake import AxesWarning, BakeWarning, bake, corner_mesh
+    from ..bake.api import EmptyMapWarning
     from ..io import IMAGE_FORMATS, _suffix, atomic_path, image_bits, load, save, write_image
 
     # check every output before the (long) bake
@@ -229,8 +230,8 @@ def run(args) -> int:
     fix = next((w.message.fix for w in caught if issubclass(w.category, AxesWarning)), None)  # --auto: once a pass
     turned = f"only when turned {fix} (exported with different up axes?): try --high-axes {fix}"
     if result.texels == 0:  # nothing to write but the background: the library's warning says where the UVs are
-        empty = next((str(w.message) for w in caught if str(w.message).startswith("no texel of the")), "no texel lies in its UV charts")
-        raise OptionError(f"{args.low.name}: {empty.removesuffix(': the maps hold their background only')}; nothing written")
+        empty = next((w.message.where for w in caught if isinstance(w.message, EmptyMapWarning)), "no texel lies in its UV charts")
+        raise OptionError(f"{args.low.name}: {empty}; nothing written")
     if result.miss_ratio > 0.5:
         raise OptionError(
             f"{100 * result.miss_ratio:.1f}% of the {result.texels} texels missed {args.high.name}: "

@@ -41,6 +41,7 @@ def run(args) -> int:
     from .._errors import MeshError, OptionError
     from .._progress import wanted
     from ..bump import procedural_bump
+    from ..bake.api import EmptyMapWarning
 
     started = time.perf_counter()
     bits = io.image_bits(args.output, None if args.output.suffix.lower() == ".exr" else args.bits)  # before any work
@@ -61,9 +62,8 @@ def run(args) -> int:
             progress=wanted(),
         )
     for warning in caught:
-        text = str(warning.message)
-        if text.startswith("no texel of the"):  # a flat map and nothing else: refused, as tangentkit bake refuses one
-            raise OptionError(f"{args.mesh.name}: {text.removesuffix(': the map is flat (0.5, 0.5, 1) only')}; nothing written")
+        if isinstance(warning.message, EmptyMapWarning):  # a flat map and nothing else: refused, as tangentkit bake refuses one
+            raise OptionError(f"{args.mesh.name}: {warning.message.where}; nothing written")
         warnings.warn_explicit(warning.message, warning.category, warning.filename, warning.lineno)
     io.write_image(args.output, image, bits=bits)
     print(
