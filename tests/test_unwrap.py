@@ -1035,3 +1035,55 @@ def test_gap_filling_packer_puts_a_small_chart_into_a_rings_hole():
     mesh = Mesh(np.zeros((len(uvs), 3)) + np.c_[uvs, np.zeros(len(uvs))], faces, uvs=filled.texels / resolution)
     masks = chart_coverage(mesh, face_charts, resolution)
     assert shared_texels(masks, padding) == 0
+
+
+def strictly_overlapping_samples(mesh: Mesh, resolution: int) -> int:
+    """Texel centres strictly inside two or more UV triangles (brute force, each triangle on its own): 0
+    for a layout in which no two triangles overlap (shared edges and vertices are not inside)."""
+    counts = np.zeros((resolution, resolution), dtype=np.int64)
+    corners = mesh.uvs[mesh.faces] * resolution
+    for a, b, c in corners:
+        lo = np.clip(np.floor(np.minimum(np.minimum(a, b), c)).astype(int), 0, resolution)
+        hi = np.clip(np.ceil(np.maximum(np.maximum(a, b), c)).astype(int), 0, resolution)
+        x, y = np.meshgrid(np.arange(lo[0], hi[0]) + 0.5, np.arange(lo[1], hi[1]) + 0.5)
+        edges = [(p[0] - q[0]) * (y - q[1]) - (p[1] - q[1]) * (x - q[0]) for q, p in ((a, b), (b, c), (c, a))]
+        area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+        margin = 1e-9 * abs(area)
+        inside = np.all([e * np.sign(area) > margin for e in edges], axis=0)
+        counts[lo[1] : hi[1], lo[0] : hi[0]] += inside
+    return int(np.count_nonzero(counts > 1))
+
+
+def spiral_ramp(turns: float = 1.6, rings: int = 6, steps: int = 120, pitch: float = 0.05) -> Mesh:
+    """An annular ramp winding ``turns`` times about z, rising ``pitch`` per radian: every face normal lies
+    within 10 degrees of +z, so one chart takes it all, and its projection onto the plane covers the part
+    of the annulus where the turns lie over each other twice."""
+    theta = np.linspace(0.0, 2.0 * np.pi * turns, steps + 1)
+    radius = np.linspace(1.0, 2.0, rings + 1)
+    t, r = np.meshgrid(theta, radius, indexing="ij")
+    positions = np.stack([r * np.cos(t), r * np.sin(t), pitch * t], axis=-1).reshape(-1, 3)
+    index = np.arange(positions.shape[0]).reshape(steps + 1, rings + 1)
+    a, b, c, d = index[:-1, :-1], index[1:, :-1], index[1:, 1:], index[:-1, 1:]
+    faces = np.concatenate([np.stack([a, d, b], -1).reshape(-1, 3), np.stack([b, d, c], -1).reshape(-1, 3)])
+    return Mesh(positions, faces)
+
+
+@pytest.mark.parametrize("preset", ["balanced", "fast"])
+def test_a_chart_whose_map_would_overlap_itself_is_split(preset):
+    ramp = spiral_ramp()
+    normals = np.cross(*(ramp.positions[ramp.faces[:, k]] - ramp.positions[ramp.faces[:, 0]] for k in (1, 2)))
+    assert (normals[:, 2] / np.linalg.norm(normals, axis=1)).min() > np.cos(np.radians(10))  # one normal cone
+    result = unwrap(ramp, resolution=256, padding=2, preset=preset)
+    assert result.charts >= 2  # one chart's projection would lie over itself where the turns overlap
+    assert strictly_overlapping_samples(result.mesh, 256) == 0
+    assert tangentkit.rasterize_uv(result.mesh.uvs, result.mesh.faces, 256, 256).overlaps == 0
+
+
+@pytest.mark.parametrize("preset", ["balanced", "fast"])
+def test_blenders_suzanne_unwraps_without_overlapping_uvs(preset):
+    # Blender's own Suzanne (tests/data/corpus): charts about the ears mapped over themselves before
+    suzanne = tangentkit.load(Path(__file__).parent / "data" / "corpus" / "suzanne_split_normals.obj")
+    result = unwrap(Mesh(suzanne.positions, suzanne.faces), resolution=512, padding=2, preset=preset)
+    assert strictly_overlapping_samples(result.mesh, 512) == 0
+    masks = chart_coverage(result.mesh, result.face_charts, 512)
+    assert shared_texels(masks, 2) == 0

@@ -127,6 +127,57 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
         chart, count = _compact(chart)
         axes = kernels.chart_axes(normals, areas, chart, count)
 
+    # a chart whose map covers some of the plane twice (its outline crosses itself) is split in two, and the
+    # halves mapped again, until none does (a round is rare: Blender's Suzanne, about the ears)
+    for _ in range(_SPLIT_ROUNDS):
+        mapped = _parametrize(positions, faces, weld, chart, count, axes, normals, adjacency, conformal, lscm_iterations)
+        crossing = _crossing_charts(mapped, chart, count, adjacency)
+        if not crossing.any():
+            break
+        from . import _overlap_kernels
+
+        count = int(_overlap_kernels.split_in_two(chart, adjacency, centroids, crossing, count))
+        axes = kernels.chart_axes(normals, areas, chart, count)
+    map_faces, uvs, corner_out, out_vertex, corner_map = mapped
+    out_map = np.empty(len(out_vertex), dtype=np.int64)
+    out_map[corner_out] = corner_map
+    return ChartLayout(
+        vertex_map=out_vertex,
+        faces=corner_out.reshape(m, 3).astype(np.int64),
+        uvs=uvs[out_map],
+        face_charts=chart,
+        charts=int(count),
+        outline=_outline(adjacency, chart),
+    )
+
+
+_SPLIT_ROUNDS = 8  # at most this many rounds of splitting charts whose map overlaps itself (each halves them)
+
+
+def _outline(adjacency, chart):
+    """(m, 3) bool: edge k of each face lies on its chart's outline (no face of the same chart across it)."""
+    return (adjacency < 0) | (chart[np.maximum(adjacency, 0)] != chart[:, None])
+
+
+def _crossing_charts(mapped, chart, count, adjacency):
+    """(count,) bool: the charts whose map covers some of the plane twice: its outline crosses itself, or the
+    corners around a vertex span more than a full turn (:mod:`tangentkit._overlap_kernels`)."""
+    from . import _overlap_kernels
+
+    map_faces, uvs = mapped[0], mapped[1]
+    outline = _outline(adjacency, chart)
+    face, corner = np.nonzero(outline)
+    ends = np.stack([map_faces[face, corner], map_faces[face, (corner + 1) % 3]], axis=1)
+    edge_chart = chart[face]
+    low = np.minimum(uvs[ends[:, 0], 0], uvs[ends[:, 1], 0])
+    order = np.lexsort((low, edge_chart))
+    crossing = _overlap_kernels.crossing_charts(uvs, np.ascontiguousarray(ends[order]), np.ascontiguousarray(edge_chart[order]), np.ascontiguousarray(low[order]), int(count))
+    return crossing | _overlap_kernels.crowded_charts(uvs, np.ascontiguousarray(map_faces), chart, int(count))
+
+
+def _parametrize(positions, faces, weld, chart, count, axes, normals, adjacency, conformal, lscm_iterations):
+    """Every chart's map: (map faces, map uvs, output corners, output vertices, map corner of each output one)."""
+    m = len(faces)
     # chart vertices: (input vertex, chart) for the output; (welded vertex, chart) for the map, so that
     # vertices the input split at one position get one UV within a chart
     corner_chart = np.repeat(chart, 3)
@@ -152,16 +203,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
             relaxed = _conformal(map_positions[used], local.reshape(-1, 3), uvs[used], map_chart[used], chart[faces_in], count,
                                  int(lscm_iterations), neighbours)
             uvs[used] = relaxed
-    out_map = np.empty(len(out_vertex), dtype=np.int64)
-    out_map[corner_out] = corner_map
-    return ChartLayout(
-        vertex_map=out_vertex,
-        faces=corner_out.reshape(m, 3).astype(np.int64),
-        uvs=uvs[out_map],
-        face_charts=chart,
-        charts=int(count),
-        outline=(adjacency < 0) | (chart[np.maximum(adjacency, 0)] != chart[:, None]),
-    )
+    return map_faces, uvs, corner_out, out_vertex, corner_map
 
 
 def _smoothed_normals(normals, areas, adjacency, *, passes: int = 2, crease_degrees: float = 45.0):
