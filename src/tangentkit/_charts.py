@@ -120,35 +120,55 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
             break
         chart, count = _compact(chart)
         axes = kernels.chart_axes(normals, areas, chart, count)
-    # a face too tilted for its chart's plane (after smoothing moved the axes) becomes a chart of its own
-    tilted = np.flatnonzero(kernels.axis_cosines(normals, axes, chart) <= _MIN_PLANAR_COSINE)
-    if tilted.size:
-        chart[tilted] = count + np.arange(tilted.size)
-        chart, count = _compact(chart)
-        axes = kernels.chart_axes(normals, areas, chart, count)
+    chart, count, axes = _untilted(normals, areas, chart, count, axes)
 
-    # a chart whose map covers some of the plane twice (its outline crosses itself) is split in two, and the
-    # halves mapped again, until none does (a round is rare: Blender's Suzanne, about the ears)
+    # a chart whose map covers some of the plane twice (its outline crosses itself) is split in two, and only
+    # the halves are mapped again, until none does (Blender's Suzanne, about the ears; a turn of a ramp)
+    from . import _overlap_kernels
+
+    corner_uvs = np.empty((m, 3, 2))  # every face's corners in its chart's map (each chart in its own units)
+    todo = np.arange(m)  # the faces whose charts are (re)mapped this round: all of them, then the split ones
     for _ in range(_SPLIT_ROUNDS):
-        mapped = _parametrize(positions, faces, weld, chart, count, axes, normals, adjacency, conformal, lscm_iterations)
-        crossing = _crossing_charts(mapped, chart, count, adjacency)
+        labels, sub_chart = np.unique(chart[todo], return_inverse=True)
+        sub_chart = sub_chart.reshape(-1).astype(np.int64)
+        local = np.full(m, -1, dtype=np.int64)
+        local[todo] = np.arange(todo.size)
+        across = adjacency[todo]
+        sub_adjacency = np.where(across >= 0, local[np.maximum(across, 0)], -1)
+        mapped = _parametrize(positions, faces[todo], weld, sub_chart, len(labels), axes[labels], normals[todo], sub_adjacency, conformal, lscm_iterations)
+        corner_uvs[todo] = mapped[1][mapped[0]]
+        crossing = _crossing_charts(mapped, sub_chart, len(labels), sub_adjacency)
         if not crossing.any():
             break
-        from . import _overlap_kernels
-
-        count = int(_overlap_kernels.split_in_two(chart, adjacency, centroids, crossing, count))
-        axes = kernels.chart_axes(normals, areas, chart, count)
-    map_faces, uvs, corner_out, out_vertex, corner_map = mapped
-    out_map = np.empty(len(out_vertex), dtype=np.int64)
-    out_map[corner_out] = corner_map
+        bad = np.zeros(count, dtype=bool)
+        bad[labels[crossing]] = True
+        changed = bad[chart]
+        count = int(_overlap_kernels.split_in_two(chart, adjacency, centroids, bad, count))
+        chart, count, axes = _untilted(normals, areas, chart, count, kernels.chart_axes(normals, areas, chart, count))
+        todo = np.flatnonzero(changed)
+    corner_out, out_vertex, _ = kernels.split_vertices(faces.reshape(-1), np.repeat(chart, 3), len(positions))
+    uvs = np.empty((len(out_vertex), 2))
+    uvs[corner_out] = corner_uvs.reshape(-1, 2)  # the corners of one output vertex share its chart's map vertex
     return ChartLayout(
         vertex_map=out_vertex,
         faces=corner_out.reshape(m, 3).astype(np.int64),
-        uvs=uvs[out_map],
+        uvs=uvs,
         face_charts=chart,
         charts=int(count),
         outline=_outline(adjacency, chart),
     )
+
+
+def _untilted(normals, areas, chart, count, axes):
+    """(chart, count, axes) with every face too tilted for its chart's plane (after smoothing or a split moved
+    the axes) made a chart of its own: the planar map of the others stays flip-free."""
+    tilted = np.flatnonzero(kernels.axis_cosines(normals, axes, chart) <= _MIN_PLANAR_COSINE)
+    if tilted.size:
+        chart = chart.copy()
+        chart[tilted] = count + np.arange(tilted.size)
+        chart, count = _compact(chart)
+        axes = kernels.chart_axes(normals, areas, chart, count)
+    return chart, count, axes
 
 
 _SPLIT_ROUNDS = 8  # at most this many rounds of splitting charts whose map overlaps itself (each halves them)
@@ -176,12 +196,10 @@ def _crossing_charts(mapped, chart, count, adjacency):
 
 
 def _parametrize(positions, faces, weld, chart, count, axes, normals, adjacency, conformal, lscm_iterations):
-    """Every chart's map: (map faces, map uvs, output corners, output vertices, map corner of each output one)."""
+    """Every chart's map: (map faces (m, 3), map vertex uvs). Map vertices are (welded vertex, chart) pairs,
+    so that vertices the input split at one position get one UV within a chart."""
     m = len(faces)
-    # chart vertices: (input vertex, chart) for the output; (welded vertex, chart) for the map, so that
-    # vertices the input split at one position get one UV within a chart
     corner_chart = np.repeat(chart, 3)
-    corner_out, out_vertex, _ = kernels.split_vertices(faces.reshape(-1), corner_chart, len(positions))
     corner_map, map_welded, map_chart = kernels.split_vertices(weld[faces.reshape(-1)], corner_chart, int(weld.max()) + 1)
     map_vertex = _representatives(weld, map_welded)
     map_positions = positions[map_vertex]
@@ -203,7 +221,7 @@ def _parametrize(positions, faces, weld, chart, count, axes, normals, adjacency,
             relaxed = _conformal(map_positions[used], local.reshape(-1, 3), uvs[used], map_chart[used], chart[faces_in], count,
                                  int(lscm_iterations), neighbours)
             uvs[used] = relaxed
-    return map_faces, uvs, corner_out, out_vertex, corner_map
+    return map_faces, uvs
 
 
 def _smoothed_normals(normals, areas, adjacency, *, passes: int = 2, crease_degrees: float = 45.0):
