@@ -1054,6 +1054,12 @@ def strictly_overlapping_samples(mesh: Mesh, resolution: int) -> int:
     return int(np.count_nonzero(counts > 1))
 
 
+def signed_uv_areas(mesh: Mesh) -> np.ndarray:
+    """Twice the signed UV area of every triangle: positive where the map keeps the face's orientation."""
+    a, b, c = (mesh.uvs[mesh.faces[:, k]] for k in range(3))
+    return (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+
+
 def spiral_ramp(turns: float = 1.6, rings: int = 6, steps: int = 120, pitch: float = 0.05) -> Mesh:
     """An annular ramp winding ``turns`` times about z, rising ``pitch`` per radian: every face normal lies
     within 10 degrees of +z, so one chart takes it all, and its projection onto the plane covers the part
@@ -1077,6 +1083,7 @@ def test_a_chart_whose_map_would_overlap_itself_is_split(preset):
     assert result.charts >= 2  # one chart's projection would lie over itself where the turns overlap
     assert strictly_overlapping_samples(result.mesh, 256) == 0
     assert tangentkit.rasterize_uv(result.mesh.uvs, result.mesh.faces, 256, 256).overlaps == 0
+    assert (signed_uv_areas(result.mesh) > 0).all()  # and no triangle folded over in the halves' maps
 
 
 @pytest.mark.parametrize("preset", ["balanced", "fast"])
@@ -1085,5 +1092,6 @@ def test_blenders_suzanne_unwraps_without_overlapping_uvs(preset):
     suzanne = tangentkit.load(Path(__file__).parent / "data" / "corpus" / "suzanne_split_normals.obj")
     result = unwrap(Mesh(suzanne.positions, suzanne.faces), resolution=512, padding=2, preset=preset)
     assert strictly_overlapping_samples(result.mesh, 512) == 0
+    assert (signed_uv_areas(result.mesh) > 0).all()
     masks = chart_coverage(result.mesh, result.face_charts, 512)
     assert shared_texels(masks, 2) == 0
