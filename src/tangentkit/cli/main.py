@@ -88,14 +88,14 @@ def _first_run_notice(command: str, args=None, *, standalone: bool = False) -> N
     shading = [*tangents, "_raster_kernels:rasterize", "_tangentspace_kernels:encode"]
     kernels = {
         "tangents": [*tangents, "_tangent_kernels:weld_corners"],
-        "unwrap": ["_tangent_kernels:weld_rows", "_chart_kernels"],
+        "unwrap": ["_tangent_kernels:weld_rows", "_chart_kernels", "_overlap_kernels"],
         "bake": [*shading, "bake._kernels"],
         "check": [*shading, "bake._kernels"],
         "render": shading,
         "bump": [*shading, "bake._kernels"],
     }
     kernels["demo"] = [*kernels["check"], "bump"]
-    kernels["bench"] = [*kernels["check"], "_tangent_kernels:lengyel", "_chart_kernels"]  # every stage, both tangent methods
+    kernels["bench"] = [*kernels["check"], "_tangent_kernels:lengyel", "_chart_kernels", "_overlap_kernels"]  # every stage, both tangent methods
     kernels["batch"] = kernels["bake"]  # its workers bake; the notice comes once, from the command's own process
     if command not in kernels:
         return  # height2normal and the like compile nothing: no numba import for them
