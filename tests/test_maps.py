@@ -244,6 +244,30 @@ def test_curvature_matches_the_closed_form(surface, expected, tolerance):
     assert np.abs(values - truth).max() < tolerance * np.abs(truth).max(), np.abs(values - truth).max()
 
 
+def test_curvature_file_scale_is_the_99th_percentile_of_its_magnitude():
+    # a torus: |H| varies over it (its closed form), and every texel of the map is padded
+    high, low = tk.torus(1.0, 0.35, segments=128, rings=64), tk.torus(1.0, 0.35, segments=32, rings=16)
+    result = tk.bake(high, low, maps=("curvature",), size=64)
+    magnitudes = np.abs(result.maps["curvature"][result.padded, 0])
+    assert result.scales["curvature"]["C"] == float(np.percentile(magnitudes, 99))  # as numpy interpolates, to the bit
+    assert magnitudes.size > 0.9 * 64 * 64 and np.ptp(magnitudes) > 1.0
+    stored = result.file_image("curvature")
+    assert np.allclose(stored[result.padded, 0], np.clip(0.5 + result.maps["curvature"][result.padded, 0] / (2 * result.scales["curvature"]["C"]), 0, 1))
+
+
+def test_absolute_percentile_kernel_agrees_with_numpy_on_awkward_inputs():
+    from tangentkit.bake._kernels import absolute_percentile
+
+    rng = np.random.default_rng(7)
+    cases = [np.zeros(0, np.float32), np.float32([3.0]), np.float32([-2.0, 1.0]), np.zeros(5, np.float32),
+             np.float32([1.0] * 50 + [-1.0] * 50), (rng.standard_normal(20001) * 10.0 ** rng.integers(-6, 6, 20001)).astype(np.float32)]
+    for values in cases:
+        where = rng.random(values.size) < 0.8 if values.size > 100 else np.ones(values.size, bool)
+        expected = float(np.percentile(np.abs(values[where]), 99)) if where.any() else 0.0
+        for q, want in ((99.0, expected),) + (((0.0, float(np.abs(values[where]).min())), (100.0, float(np.abs(values[where]).max()))) if where.any() else ()):
+            assert absolute_percentile(values, where, q) == want, (values[:5], q)
+
+
 def test_curvature_sign_follows_the_normals():
     from tangentkit.bake.curvature import mean_curvature
 

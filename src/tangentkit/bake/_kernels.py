@@ -48,6 +48,20 @@ def lerp(values, faces, triangles, barycentrics):
 
 
 @njit(cache=True, nogil=True)
+def part_colors(colors, face_rows, triangles):
+    """(k, 3): the colour row ``colors[face_rows[t]]`` of each hit's triangle ``t``; the last row (black) where
+    ``t`` is -1, a miss."""
+    k = triangles.shape[0]
+    out = np.empty((k, 3))
+    miss = colors.shape[0] - 1
+    for i in range(k):
+        t = triangles[i]
+        row = face_rows[t] if t >= 0 else miss
+        out[i, 0], out[i, 1], out[i, 2] = colors[row, 0], colors[row, 1], colors[row, 2]
+    return out
+
+
+@njit(cache=True, nogil=True)
 def lerp_found(values, faces, triangles, barycentrics, found):
     """(k, 1) barycentric interpolation of the per-vertex scalars ``values`` (n,) at each found hit; 0 elsewhere."""
     k = triangles.shape[0]
@@ -500,6 +514,75 @@ def mean_distance(primitives, tfar, lift, count, offset, scale, out):
                 t = np.float64(tfar[j]) / scale
                 total += np.sqrt(t * t + 2.0 * t * e * lift[j] + e * e)
         out[i] = total / n if n > 0 else 0.0
+
+
+@njit(cache=True, nogil=True)
+def absolute_percentile(values, where, q):
+    """The ``q``-th percentile (0 to 100) of ``|values[where]|``, interpolated linearly between the two
+    nearest ranks as ``np.percentile`` does; 0 where nothing is selected. Exact, in two passes over the
+    values instead of a partition of a gathered copy: a histogram of 4096 bins over [0, max] finds the
+    bins of the two ranks, and only the values in them are sorted."""
+    n = 0
+    largest = 0.0
+    for i in range(values.shape[0]):
+        if where[i]:
+            v = abs(np.float64(values[i]))
+            n += 1
+            if v > largest:
+                largest = v
+    if n == 0:
+        return 0.0
+    position = q / 100.0 * (n - 1)
+    low = int(np.floor(position))
+    high = min(low + 1, n - 1)
+    if not largest > 0:
+        return 0.0
+    bins = 4096
+    scale = bins / largest
+    counts = np.zeros(bins + 1, np.int64)
+    for i in range(values.shape[0]):
+        if where[i]:
+            counts[min(int(abs(np.float64(values[i])) * scale), bins - 1)] += 1
+    # the bins holding ranks low and high (0-based, ascending)
+    seen, first_bin, below = 0, -1, 0
+    last_bin = -1
+    for b in range(bins):
+        if first_bin < 0 and seen + counts[b] > low:
+            first_bin, below = b, seen
+        if seen + counts[b] > high:
+            last_bin = b
+            break
+        seen += counts[b]
+    kept = np.empty(seen + counts[last_bin] - below, np.float64)
+    k = 0
+    for i in range(values.shape[0]):
+        if where[i]:
+            v = abs(np.float64(values[i]))
+            b = min(int(v * scale), bins - 1)
+            if first_bin <= b <= last_bin:
+                kept[k] = v
+                k += 1
+    kept = np.sort(kept[:k])
+    # in the values' own precision, as np.percentile interpolates (the same number for float32 maps)
+    a, c = values.dtype.type(kept[low - below]), values.dtype.type(kept[high - below])
+    t = values.dtype.type(position - low)
+    one = values.dtype.type(1.0)
+    return np.float64(a + (c - a) * t if t < 0.5 else c - (c - a) * (one - t))
+
+
+@njit(cache=True, nogil=True)
+def curvature_of_sums(laplacian, area, normals, first, out):
+    """Each vertex's signed mean curvature from :func:`curvature_sums`' welded sums into ``out`` (n,):
+    ``H = L . (n / |n|) / (4 A)`` at the vertex's welded representative ``first[i]``, 0 where the normal
+    or the area is zero."""
+    for i in range(out.shape[0]):
+        w = first[i]
+        nx, ny, nz = normals[w, 0], normals[w, 1], normals[w, 2]
+        length = max(np.sqrt(nx * nx + ny * ny + nz * nz), 1e-300)
+        if area[w] > 0:
+            out[i] = (laplacian[w, 0] * (nx / length) + laplacian[w, 1] * (ny / length) + laplacian[w, 2] * (nz / length)) / (4.0 * area[w])
+        else:
+            out[i] = 0.0
 
 
 @njit(cache=True, nogil=True)

@@ -32,24 +32,26 @@ def mean_curvature(mesh: Mesh, normals: np.ndarray | None = None) -> np.ndarray:
     >>> round(float(np.median(mean_curvature(sphere))), 3)
     0.5
     """
-    from ..tangents import _weld_first
-    from ._kernels import curvature_sums
-    from .rays import frozen
-
-    positions = np.asarray(mesh.positions, dtype=np.float64)
-    n = positions.shape[0]
     if normals is None:
         normals = mesh.normals if mesh.normals is not None else mesh.vertex_normals()
+    return _vertex_curvature(mesh.positions, mesh.faces, normals)
+
+
+def _vertex_curvature(positions, faces, normals) -> np.ndarray:
+    """:func:`mean_curvature` of the triangles ``faces`` over ``positions`` with vertex ``normals``."""
+    from .._validate import read_only
+    from ..tangents import _weld_first
+    from ._kernels import curvature_of_sums, curvature_sums
+
+    positions = read_only(positions, np.float64)
+    n = positions.shape[0]
     first = _weld_first(positions) if n else np.zeros(0, np.int64)
     laplacian = np.zeros((n, 3))
     area = np.zeros(n)
-    curvature_sums(frozen(positions), np.ascontiguousarray(first[mesh.faces], dtype=np.int64), laplacian, area)
-    unit = np.asarray(normals, dtype=np.float64)[first]
-    unit = unit / np.linalg.norm(unit, axis=1, keepdims=True).clip(1e-300)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        curvature = np.einsum("kj,kj->k", laplacian, unit) / (4.0 * area)
-    curvature = np.where(area > 0, curvature, 0.0)
-    return curvature[first]
+    curvature_sums(positions, np.ascontiguousarray(first[faces], dtype=np.int64), laplacian, area)
+    curvature = np.empty(n)
+    curvature_of_sums(laplacian, area, read_only(normals, np.float64), first, curvature)
+    return curvature
 
 
 class CurvatureMap:
@@ -70,7 +72,7 @@ class CurvatureMap:
         """The high surface's vertex curvature (read-only): what the bake makes ahead, on a thread of its own."""
         from .rays import frozen
 
-        return frozen(mean_curvature(Mesh(high.positions, high.faces), high.normals))
+        return frozen(_vertex_curvature(high.positions, high.faces, high.normals))
 
     def values(self, chunk) -> tuple[np.ndarray, int]:
         from ._kernels import lerp_found
@@ -80,8 +82,11 @@ class CurvatureMap:
 
     @staticmethod
     def file_scale(image: np.ndarray, padded: np.ndarray) -> dict:
-        values = image[..., 0][padded]  # a copy: made absolute and partitioned in place
-        largest = float(np.percentile(np.abs(values, out=values), 99, overwrite_input=True)) if values.size else 0.0
+        from .._validate import read_only
+        from ._kernels import absolute_percentile
+
+        # the texels' own values, no gathered copy: two passes of a compiled loop (np.percentile of |H|)
+        largest = float(absolute_percentile(read_only(image[..., 0].reshape(-1), np.float32), read_only(padded.reshape(-1), np.bool_), 99.0))
         return {"C": largest if largest > 0 else 1.0}
 
     @staticmethod

@@ -49,11 +49,14 @@ class IdMap:
         self.ctx = ctx
         parts, names = ctx.high.mesh.face_parts()
         self.names = names
-        # a colour per part and black last; each face's row, and the last row (black) for face -1, a miss:
-        # two small gathers per chunk instead of one of a (m, 3) table of face colours
-        self.colors = np.array([part_color(name) for name in names] + [(0.0, 0.0, 0.0)], dtype=np.float64)
-        self.face_rows = np.append(np.asarray(parts, dtype=np.intp), len(names))
+        from .._validate import read_only
+
+        # a colour per part and black last (a miss's triangle is -1: SampleHits); each face's row: one
+        # compiled gather per chunk instead of a (m, 3) table of face colours
+        self.colors = read_only(np.array([part_color(name) for name in names] + [(0.0, 0.0, 0.0)], dtype=np.float64), np.float64)
+        self.face_rows = read_only(np.asarray(parts, dtype=np.int64), np.int64)
 
     def values(self, chunk) -> tuple[np.ndarray, int]:
-        # a miss's triangle is -1 (SampleHits): the last entry of face_rows, black
-        return np.take(self.colors, np.take(self.face_rows, chunk.hits.triangles), axis=0), 0
+        from ._kernels import part_colors
+
+        return part_colors(self.colors, self.face_rows, chunk.hits.triangles), 0
