@@ -256,6 +256,7 @@ def test_curvature_file_scale_is_the_99th_percentile_of_its_magnitude():
 
 
 def test_absolute_percentile_kernel_agrees_with_numpy_on_awkward_inputs():
+    from tangentkit._validate import read_only
     from tangentkit.bake._kernels import absolute_percentile
 
     rng = np.random.default_rng(7)
@@ -265,7 +266,8 @@ def test_absolute_percentile_kernel_agrees_with_numpy_on_awkward_inputs():
         where = rng.random(values.size) < 0.8 if values.size > 100 else np.ones(values.size, bool)
         expected = float(np.percentile(np.abs(values[where]), 99)) if where.any() else 0.0
         for q, want in ((99.0, expected),) + (((0.0, float(np.abs(values[where]).min())), (100.0, float(np.abs(values[where]).max()))) if where.any() else ()):
-            assert absolute_percentile(values, where, q) == want, (values[:5], q)
+            # read-only, as the bake passes them (one signature: tests/test_bake.py)
+            assert absolute_percentile(read_only(values, np.float32), read_only(where, np.bool_), q) == want, (values[:5], q)
 
 
 def test_curvature_sign_follows_the_normals():
