@@ -1095,3 +1095,13 @@ def test_blenders_suzanne_unwraps_without_overlapping_uvs(preset):
     assert (signed_uv_areas(result.mesh) > 0).all()
     masks = chart_coverage(result.mesh, result.face_charts, 512)
     assert shared_texels(masks, 2) == 0
+
+
+def test_a_chart_still_overlapping_after_every_split_round_is_cut_into_single_faces(monkeypatch):
+    from tangentkit import _charts
+
+    monkeypatch.setattr(_charts, "_SPLIT_ROUNDS", 0)  # no halving at all: the ramp's chart goes straight to single faces
+    ramp = spiral_ramp(steps=40, rings=2)
+    result = unwrap(ramp, resolution=256, padding=1, preset="fast")
+    assert result.charts == ramp.n_faces
+    assert strictly_overlapping_samples(result.mesh, 256) == 0 and (signed_uv_areas(result.mesh) > 0).all()

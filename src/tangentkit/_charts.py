@@ -128,7 +128,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
 
     corner_uvs = np.empty((m, 3, 2))  # every face's corners in its chart's map (each chart in its own units)
     todo = np.arange(m)  # the faces whose charts are (re)mapped this round: all of them, then the split ones
-    for _ in range(_SPLIT_ROUNDS):
+    for attempt in range(_SPLIT_ROUNDS + 2):
         labels, sub_chart = np.unique(chart[todo], return_inverse=True)
         sub_chart = sub_chart.reshape(-1).astype(np.int64)
         local = np.full(m, -1, dtype=np.int64)
@@ -137,13 +137,20 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
         sub_adjacency = np.where(across >= 0, local[np.maximum(across, 0)], -1)
         mapped = _parametrize(positions, faces[todo], weld, sub_chart, len(labels), axes[labels], normals[todo], sub_adjacency, conformal, lscm_iterations)
         corner_uvs[todo] = mapped[1][mapped[0]]
+        if attempt > _SPLIT_ROUNDS:
+            break  # the last charts left overlapping were cut into single faces, which cannot
         crossing = _crossing_charts(mapped, sub_chart, len(labels), sub_adjacency)
         if not crossing.any():
             break
         bad = np.zeros(count, dtype=bool)
         bad[labels[crossing]] = True
         changed = bad[chart]
-        count = int(_overlap_kernels.split_in_two(chart, adjacency, centroids, bad, count))
+        if attempt < _SPLIT_ROUNDS:
+            count = int(_overlap_kernels.split_in_two(chart, adjacency, centroids, bad, count))
+        else:  # still overlapping after every round of halving: each of its faces becomes a chart of its own
+            chart = chart.copy()
+            chart[changed] = count + np.arange(int(changed.sum()))
+            chart, count = _compact(chart)
         chart, count, axes = _untilted(normals, areas, chart, count, kernels.chart_axes(normals, areas, chart, count))
         todo = np.flatnonzero(changed)
     corner_out, out_vertex, _ = kernels.split_vertices(faces.reshape(-1), np.repeat(chart, 3), len(positions))
