@@ -549,3 +549,38 @@ def test_running_out_of_memory_is_one_line_and_exit_2(tmp_path, monkeypatch, cap
     err = "".join(line for line in capsys.readouterr().err.splitlines(keepends=True) if "first run: compiling" not in line)
     assert code == 2 and err.count("\n") == 1 and err.startswith("tangentkit bake: error: out of memory") and "--size" in err
     assert not (tmp_path / "map.png").exists()
+
+
+def test_tangents_keeps_the_base_colour_texture_of_a_one_part_mesh(tmp_path, capsys):
+    from tangentkit.cli.main import main
+
+    corpus = Path(__file__).parent / "data" / "corpus"
+    source = tk.read_image(corpus / "blender_texture.png")  # the image Blender embedded in the GLB and the OBJ's map_Kd names
+    for name in ("blender_texture.glb", "blender_texture.obj"):
+        out = tmp_path / f"{name}.glb"
+        assert main(["tangents", str(corpus / name), "-o", str(out)]) == 0
+        assert "its base-colour texture kept" in capsys.readouterr().out
+        written = tk.load(out)
+        pixels, space = tk.io.read_texture(written.texture)
+        assert space == "sRGB" and np.array_equal(pixels[..., :3], source[..., :3])  # 8-bit sRGB both: the same values
+
+
+def test_tangents_of_a_several_part_mesh_says_its_texture_is_not_carried_over(tmp_path, capsys):
+    from tangentkit.cli.main import main
+
+    corpus = Path(__file__).parent / "data" / "corpus"
+    mesh = tk.load(corpus / "blender_texture.glb")
+    two = tk.Mesh(
+        np.concatenate([mesh.positions, mesh.positions + [3.0, 0.0, 0.0]]), np.concatenate([mesh.faces, mesh.faces + mesh.n_vertices]),
+        uvs=np.concatenate([mesh.uvs, mesh.uvs]), parts=np.repeat([0, 1], mesh.n_faces), part_names=["skin", "cloth"], texture=mesh.texture,
+    )
+    tk.save(two, tmp_path / "two.obj")
+    (tmp_path / "two.mtl").write_text("newmtl skin\nmap_Kd skin.png\n")
+    shutil.copy(corpus / "blender_texture.png", tmp_path / "skin.png")
+    text = (tmp_path / "two.obj").read_text().replace("# tangentkit\n", "# tangentkit\nmtllib two.mtl\n").replace("o skin\n", "o skin\nusemtl skin\n")
+    (tmp_path / "two.obj").write_text(text)
+    assert tk.load(tmp_path / "two.obj").texture is not None
+    assert main(["tangents", str(tmp_path / "two.obj"), "-o", str(tmp_path / "two.glb")]) == 0
+    captured = capsys.readouterr()
+    assert "tangentkit tangents: warning: the base-colour texture is not written to the output: two.obj has 2 parts" in captured.err
+    assert "texture kept" not in captured.out and tk.load(tmp_path / "two.glb").texture is None

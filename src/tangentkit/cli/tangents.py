@@ -16,7 +16,8 @@ def register(subparsers) -> None:
             "Compute per-corner tangent frames, re-weld them into vertices (a vertex is shared only where "
             "position, normal, UV, tangent and w agree) and write glTF with TANGENT. A mesh without normals "
             "gets smooth angle-weighted normals (as Blender computes them) over vertices that share a position; a mesh without UVs is "
-            "an error (make UVs with `tangentkit unwrap`)."
+            "an error (make UVs with `tangentkit unwrap`). The base-colour texture (glTF baseColorTexture, OBJ map_Kd) of a mesh "
+            "of one part is kept as the output's baseColorTexture; other materials are not carried over."
         ),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
@@ -57,7 +58,40 @@ def run(args) -> int:
         result = vertex_tangents(mesh, method=args.method)  # warnings: one line each, by tangentkit.cli.main
         bar.update(1)
         bar.set_postfix_str("writing")
-        save(result, output)
+        base_color = _base_color(mesh, args.input)
+        save(result, output, base_color=base_color)
         bar.update(1)
-    print(f"wrote {output}: {result.n_vertices} vertices (input {mesh.n_vertices}), {result.n_faces} triangles, {args.method} tangents{note}")
+    texture = ", its base-colour texture kept" if base_color is not None else ""
+    print(f"wrote {output}: {result.n_vertices} vertices (input {mesh.n_vertices}), {result.n_faces} triangles, {args.method} tangents{note}{texture}")
     return 0
+
+
+def _base_color(mesh, source):
+    """The mesh's base-colour texture as glTF's baseColorTexture wants it (sRGB values in [0, 1]), when it is
+    every face's: a mesh of one part (one object and material). With several parts the texture the reader
+    kept is one material's only, so none is written, and a warning says so; one that cannot be read too."""
+    import warnings
+
+    import numpy as np
+
+    from .. import _srgb
+    from .._errors import TangentkitError
+    from ..io import read_texture
+
+    texture = mesh.texture
+    if texture is None:
+        return None
+    if texture.refused or len(mesh.part_names or ()) > 1:
+        why = texture.refused or f"{source.name} has {len(mesh.part_names)} parts (objects or materials), and the texture is one material's"
+        warnings.warn(f"the base-colour texture is not written to the output: {why}", UserWarning, stacklevel=2)
+        return None
+    try:
+        pixels, space = read_texture(texture)
+    except TangentkitError as exc:
+        warnings.warn(f"the base-colour texture is not written to the output: {exc}", UserWarning, stacklevel=2)
+        return None
+    pixels = np.clip(pixels[..., :4].astype(np.float64), 0.0, 1.0)
+    if pixels.shape[2] < 3:  # grey (and alpha): glTF's base colour is RGB(A)
+        grey = np.repeat(pixels[..., :1], 3, axis=2)
+        pixels = np.concatenate([grey, pixels[..., 1:2]], axis=2) if pixels.shape[2] == 2 else grey
+    return _srgb.encode(pixels) if space == "linear" else pixels
