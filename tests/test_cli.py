@@ -584,3 +584,17 @@ def test_tangents_of_a_several_part_mesh_says_its_texture_is_not_carried_over(tm
     captured = capsys.readouterr()
     assert "tangentkit tangents: warning: the base-colour texture is not written to the output: two.obj has 2 parts" in captured.err
     assert "texture kept" not in captured.out and tk.load(tmp_path / "two.glb").texture is None
+
+
+def test_render_uses_the_meshs_own_base_colour_texture_unless_told_not_to(tmp_path, capsys):
+    from tangentkit.cli.main import main
+
+    corpus = Path(__file__).parent / "data" / "corpus"
+    common = ["--size", "48", "--samples", "1"]
+    for name, extra in (("own", []), ("given", ["--texture", str(corpus / "blender_texture.png")]), ("none", ["--no-texture"])):
+        assert main(["render", str(corpus / "blender_texture.glb"), "-o", str(tmp_path / f"{name}.png"), *common, *extra]) == 0
+    out = capsys.readouterr().out
+    assert "texture the base-colour texture of blender_texture.glb" in out
+    own, given, none = (tk.read_image(tmp_path / f"{name}.png") for name in ("own", "given", "none"))
+    assert np.array_equal(own, given)  # the GLB embeds that very image
+    assert not np.array_equal(own, none)

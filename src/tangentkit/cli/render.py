@@ -22,14 +22,16 @@ def register(subparsers) -> None:
         help="render a mesh (optionally with a normal map and a base colour texture) to a PNG",
         description="Render MESH with the CPU Blinn-Phong renderer the check uses: Embree visibility, "
         "normal maps decoded as a MikkTSpace renderer does, mip-mapped textures. A GLB/glTF whose material "
-        "has a normal texture is rendered with it unless --map or --no-map is given. The camera looks at the "
+        "has a normal texture is rendered with it unless --map or --no-map is given, and a mesh with a base-colour "
+        "texture (glTF baseColorTexture, OBJ map_Kd) with it unless --texture or --no-texture is given. The camera looks at the "
         "mesh's bounding sphere from AZIMUTH/ELEVATION about the up axis and frames it.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("mesh", metavar="MESH", type=input_file, help="mesh file (OBJ, PLY, glTF, GLB)")
     parser.add_argument("--map", dest="normal_map", metavar="MAP", type=input_file, help="tangent-space normal map image (default: the GLB's own normal texture, if any)")
     parser.add_argument("--no-map", action="store_true", help="ignore the normal texture embedded in a GLB/glTF")
-    parser.add_argument("--texture", metavar="TEX", type=input_file, help="base colour texture image, multiplies the diffuse term (default: none)")
+    parser.add_argument("--texture", metavar="TEX", type=input_file, help="base colour texture image, multiplies the diffuse term (default: the mesh's own base-colour texture, glTF baseColorTexture or OBJ map_Kd, if any)")
+    parser.add_argument("--no-texture", action="store_true", help="ignore the mesh's own base-colour texture")
     parser.add_argument("-o", "--output", required=True, type=Path, metavar="OUT", help="output picture (.png, .tif, .exr)")
     parser.add_argument("--size", type=count(1, MAX_IMAGE_SIZE), default=512, help=f"picture width and height, pixels (1 to {MAX_IMAGE_SIZE})")
     parser.add_argument("--samples", type=count(1, 16), default=2, help="samples per pixel and axis, samples^2 rays per pixel (1 to 16)")
@@ -128,7 +130,15 @@ def run(args) -> int:
         from .._errors import MeshError
 
         raise MeshError(f"{args.mesh} has no UVs, so the normal map {source} cannot be applied (use --no-map)")
-    texture = io.read_image(args.texture) if args.texture else None
+    texture, texture_source = (io.read_image(args.texture), str(args.texture)) if args.texture else (None, None)
+    if texture is None and not args.no_texture and mesh.texture is not None and mesh.uvs is not None:
+        from .._errors import FileFormatError
+
+        try:
+            texture = io.read_texture(mesh.texture)[0]  # its stored values, as --texture takes a file's
+        except FileFormatError as exc:
+            raise FileFormatError(f"{args.mesh.name}: its base-colour texture cannot be read ({exc}); give one with --texture or use --no-texture") from None
+        texture_source = f"the base-colour texture of {args.mesh.name}"
     up = AUTO_UP.get(args.mesh.suffix.lower(), "z") if args.up == "auto" else args.up
     direction = view_direction(args.azimuth, args.elevation, up)
     camera = Camera.framing(mesh, direction=direction, fov=args.fov, up=up_vector(up, direction))
@@ -148,7 +158,7 @@ def run(args) -> int:
     )
     io.write_image(args.output, picture.image)
     covered = float(np.mean(picture.coverage)) * 100.0
-    extras = "".join(f", {name} {value}" for name, value in (("map", source), ("texture", args.texture)) if value)
+    extras = "".join(f", {name} {value}" for name, value in (("map", source), ("texture", texture_source)) if value)
     print(
         f"render: wrote {args.output} ({args.size}x{args.size}, {args.samples ** 2} samples/pixel, {mesh.n_faces} triangles, {up} up"
         f"{extras}, {covered:.0f}% of pixels covered) in {time.perf_counter() - started:.2f} s"
