@@ -121,11 +121,10 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
         chart, count = _compact(chart)
         axes = kernels.chart_axes(normals, areas, chart, count)
     chart, count, axes = _untilted(normals, areas, chart, count, axes)
+    from . import _overlap_kernels
 
     # a chart whose map covers some of the plane twice (its outline crosses itself) is split in two, and only
     # the halves are mapped again, until none does (Blender's Suzanne, about the ears; a turn of a ramp)
-    from . import _overlap_kernels
-
     corner_uvs = np.empty((m, 3, 2))  # every face's corners in its chart's map (each chart in its own units)
     todo = np.arange(m)  # the faces whose charts are (re)mapped this round: all of them, then the split ones
     for attempt in range(_SPLIT_ROUNDS + 2):
@@ -139,19 +138,27 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
         corner_uvs[todo] = mapped[1][mapped[0]]
         if attempt > _SPLIT_ROUNDS:
             break  # the last charts left overlapping were cut into single faces, which cannot
-        crossing = _crossing_charts(mapped, sub_chart, len(labels), sub_adjacency)
+        crossing, sub_seeds = _crossing_charts(mapped, sub_chart, len(labels), sub_adjacency)
         if not crossing.any():
             break
         bad = np.zeros(count, dtype=bool)
         bad[labels[crossing]] = True
         changed = bad[chart]
         if attempt < _SPLIT_ROUNDS:
-            count = int(_overlap_kernels.split_in_two(chart, adjacency, centroids, bad, count))
+            # split between the two crossing edges' faces (far-apart faces where the overlap is at a vertex)
+            seeds = np.full((count, 2), -1, dtype=np.int64)
+            found = sub_seeds[:, 0] >= 0
+            seeds[labels[found]] = todo[sub_seeds[found]]
+            count = int(_overlap_kernels.split_in_two(chart, adjacency, centroids, bad, count, seeds))
         else:  # still overlapping after every round of halving: each of its faces becomes a chart of its own
             chart = chart.copy()
             chart[changed] = count + np.arange(int(changed.sum()))
             chart, count = _compact(chart)
-        chart, count, axes = _untilted(normals, areas, chart, count, kernels.chart_axes(normals, areas, chart, count))
+        chart, count, _ = _untilted(normals, areas, chart, count, kernels.chart_axes(normals, areas, chart, count))
+        # a half that a tilted face's leaving cut in two is two charts: one map for both pieces could lay one
+        # over the other where no outline edge crosses (a conformal map pins two vertices of one piece only)
+        count = int(_overlap_kernels.connected_pieces(chart, adjacency, count))
+        axes = kernels.chart_axes(normals, areas, chart, count)
         todo = np.flatnonzero(changed)
     corner_out, out_vertex, _ = kernels.split_vertices(faces.reshape(-1), np.repeat(chart, 3), len(positions))
     uvs = np.empty((len(out_vertex), 2))
@@ -198,8 +205,10 @@ def _crossing_charts(mapped, chart, count, adjacency):
     edge_chart = chart[face]
     low = np.minimum(uvs[ends[:, 0], 0], uvs[ends[:, 1], 0])
     order = np.lexsort((low, edge_chart))
-    crossing = _overlap_kernels.crossing_charts(uvs, np.ascontiguousarray(ends[order]), np.ascontiguousarray(edge_chart[order]), np.ascontiguousarray(low[order]), int(count))
-    return crossing | _overlap_kernels.crowded_charts(uvs, np.ascontiguousarray(map_faces), chart, int(count))
+    seeds = np.full((int(count), 2), -1, dtype=np.int64)
+    crossing = _overlap_kernels.crossing_charts(uvs, np.ascontiguousarray(ends[order]), np.ascontiguousarray(edge_chart[order]), np.ascontiguousarray(low[order]), int(count),
+                                                np.ascontiguousarray(face[order]), seeds)
+    return crossing | _overlap_kernels.crowded_charts(uvs, np.ascontiguousarray(map_faces), chart, int(count)), seeds
 
 
 def _parametrize(positions, faces, weld, chart, count, axes, normals, adjacency, conformal, lscm_iterations):

@@ -20,12 +20,14 @@ def _side(ax, ay, bx, by, cx, cy):
 
 
 @njit(cache=True)
-def crossing_charts(uvs, ends, edge_chart, low, count):
+def crossing_charts(uvs, ends, edge_chart, low, count, edge_face, seeds):
     """(count,) bool: the charts two of whose outline edges cross (share an inner point) in the map ``uvs``.
 
     ``ends`` (e, 2): each outline edge's two chart vertices, sorted by chart and then by ``low``, the lower
     u of its ends; ``edge_chart`` (e,) its chart. Edges that share a chart vertex only touch there and do
-    not count; nor does a crossing closer to an endpoint than rounding can tell (1e-12 of the edges' extent)."""
+    not count; nor does a crossing closer to an endpoint than rounding can tell (1e-12 of the edges' extent).
+    ``edge_face`` (e,): the face of each edge; ``seeds`` (count, 2) gets, for a crossing chart, the faces of
+    its first two crossing edges (a split between them separates what lies over what)."""
     n_edges = ends.shape[0]
     bad = np.zeros(count, np.bool_)
     i = 0
@@ -57,13 +59,14 @@ def crossing_charts(uvs, ends, edge_chart, low, count):
                 s4 = _side(cx, cy, dx, dy, bx, by)
                 if ((s1 > tiny and s2 < -tiny) or (s1 < -tiny and s2 > tiny)) and ((s3 > tiny and s4 < -tiny) or (s3 < -tiny and s4 > tiny)):
                     bad[c] = True
+                    seeds[c, 0], seeds[c, 1] = edge_face[p], edge_face[q]  # the faces of the two crossing edges
                     break
         i = j
     return bad
 
 
 @njit(cache=True)
-def split_in_two(chart, adjacency, centroids, splitting, count):
+def split_in_two(chart, adjacency, centroids, splitting, count, seeds):
     """Split each chart flagged in ``splitting`` into two connected halves, in place in ``chart``: the faces
     nearer (in steps across shared edges) to one of two far-apart seeds (the face farthest from the
     chart's first face, and the face farthest from that one) than to the other. The second halves get the
@@ -80,25 +83,10 @@ def split_in_two(chart, adjacency, centroids, splitting, count):
     for c in range(count):
         if not splitting[c] or first[c] < 0:
             continue
-        # the seeds: farthest in space from the chart's first face, then farthest from that seed
-        seed_a, best = first[c], -1.0
-        for f in range(m):
-            if chart[f] == c:
-                dx = centroids[f, 0] - centroids[first[c], 0]
-                dy = centroids[f, 1] - centroids[first[c], 1]
-                dz = centroids[f, 2] - centroids[first[c], 2]
-                d = dx * dx + dy * dy + dz * dz
-                if d > best:
-                    best, seed_a = d, f
-        seed_b, best = seed_a, -1.0
-        for f in range(m):
-            if chart[f] == c:
-                dx = centroids[f, 0] - centroids[seed_a, 0]
-                dy = centroids[f, 1] - centroids[seed_a, 1]
-                dz = centroids[f, 2] - centroids[seed_a, 2]
-                d = dx * dx + dy * dy + dz * dz
-                if d > best:
-                    best, seed_b = d, f
+        if seeds[c, 0] >= 0 and seeds[c, 1] >= 0 and seeds[c, 0] != seeds[c, 1]:
+            seed_a, seed_b = seeds[c, 0], seeds[c, 1]
+        else:
+            seed_a, seed_b = _far_seeds(chart, centroids, first[c], c)
         if seed_b == seed_a:
             continue
         # two-source breadth-first search within the chart; ties keep the first seed
@@ -144,3 +132,63 @@ def crowded_charts(uvs, faces, face_chart, count):
             if total[faces[f, k]] > full:
                 bad[face_chart[f]] = True
     return bad
+
+
+@njit(cache=True)
+def _far_seeds(chart, centroids, start, c):
+    """Two far-apart faces of chart ``c``: the farthest in space from ``start``, then the farthest from that."""
+    m = chart.shape[0]
+    seed_a, best = start, -1.0
+    for f in range(m):
+        if chart[f] == c:
+            dx = centroids[f, 0] - centroids[start, 0]
+            dy = centroids[f, 1] - centroids[start, 1]
+            dz = centroids[f, 2] - centroids[start, 2]
+            d = dx * dx + dy * dy + dz * dz
+            if d > best:
+                best, seed_a = d, f
+    seed_b, best = seed_a, -1.0
+    for f in range(m):
+        if chart[f] == c:
+            dx = centroids[f, 0] - centroids[seed_a, 0]
+            dy = centroids[f, 1] - centroids[seed_a, 1]
+            dz = centroids[f, 2] - centroids[seed_a, 2]
+            d = dx * dx + dy * dy + dz * dz
+            if d > best:
+                best, seed_b = d, f
+    return seed_a, seed_b
+
+
+@njit(cache=True)
+def connected_pieces(chart, adjacency, count):
+    """Relabel, in place, every piece of a chart that is not connected (across shared edges) to the rest of its
+    chart as a chart of its own (a face that left a chart, too tilted for its plane, can cut it in two: one
+    map for both pieces could lay one over the other). Returns the new count."""
+    m = chart.shape[0]
+    seen = np.zeros(m, np.bool_)
+    taken = np.zeros(count, np.bool_)
+    queue = np.empty(m, np.int64)
+    labels = count
+    for start in range(m):
+        if seen[start]:
+            continue
+        c = chart[start]
+        label = c
+        if taken[c]:  # a second piece of chart c
+            label = labels
+            labels += 1
+        taken[c] = True
+        head, tail = 0, 1
+        queue[0] = start
+        seen[start] = True
+        while head < tail:
+            f = queue[head]
+            head += 1
+            chart[f] = label
+            for k in range(3):
+                g = adjacency[f, k]
+                if g >= 0 and not seen[g] and chart[g] == c:
+                    seen[g] = True
+                    queue[tail] = g
+                    tail += 1
+    return labels
