@@ -1105,3 +1105,15 @@ def test_a_chart_still_overlapping_after_every_split_round_is_cut_into_single_fa
     result = unwrap(ramp, resolution=256, padding=1, preset="fast")
     assert result.charts == ramp.n_faces
     assert strictly_overlapping_samples(result.mesh, 256) == 0 and (signed_uv_areas(result.mesh) > 0).all()
+
+
+def test_connected_pieces_gives_each_disconnected_piece_of_a_chart_its_own_label():
+    from tangentkit._overlap_kernels import connected_pieces
+
+    # a strip of five faces, each joined to the next; chart 0 is faces 0, 1 and 4 (face 4 cut off by 2 and 3)
+    adjacency = np.array([[1, -1, -1], [0, 2, -1], [1, 3, -1], [2, 4, -1], [3, -1, -1]], dtype=np.int64)
+    chart = np.array([0, 0, 1, 1, 0], dtype=np.int64)
+    count = connected_pieces(chart, adjacency, 2)
+    assert count == 3 and chart.tolist() == [0, 0, 1, 1, 2]
+    whole = np.array([0, 0, 0, 1, 1], dtype=np.int64)
+    assert connected_pieces(whole, adjacency, 2) == 2 and whole.tolist() == [0, 0, 0, 1, 1]
