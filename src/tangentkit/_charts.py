@@ -127,7 +127,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
     # the halves are mapped again, until none does (Blender's Suzanne, about the ears; a turn of a ramp)
     corner_uvs = np.empty((m, 3, 2))  # every face's corners in its chart's map (each chart in its own units)
     todo = np.arange(m)  # the faces whose charts are (re)mapped this round: all of them, then the split ones
-    for attempt in range(_SPLIT_ROUNDS + 2):
+    for attempt in range(_SPLIT_ROUNDS + _PEEL_ROUNDS + 2):
         labels, sub_chart = np.unique(chart[todo], return_inverse=True)
         sub_chart = sub_chart.reshape(-1).astype(np.int64)
         local = np.full(m, -1, dtype=np.int64)
@@ -136,23 +136,29 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
         sub_adjacency = np.where(across >= 0, local[np.maximum(across, 0)], -1)
         mapped = _parametrize(positions, faces[todo], weld, sub_chart, len(labels), axes[labels], normals[todo], sub_adjacency, conformal, lscm_iterations)
         corner_uvs[todo] = mapped[1][mapped[0]]
-        if attempt > _SPLIT_ROUNDS:
+        if attempt > _SPLIT_ROUNDS + _PEEL_ROUNDS:
             break  # the last charts left overlapping were cut into single faces, which cannot
-        crossing, sub_seeds = _crossing_charts(mapped, sub_chart, len(labels), sub_adjacency)
+        crossing, sub_seeds, peel = _crossing_charts(mapped, sub_chart, len(labels), sub_adjacency)
         if not crossing.any():
             break
         bad = np.zeros(count, dtype=bool)
         bad[labels[crossing]] = True
         changed = bad[chart]
         if attempt < _SPLIT_ROUNDS:
-            # split between the two crossing edges' faces (far-apart faces where the overlap is at a vertex)
+            # split between the two crossing edges' faces (a wrapping fan's two ends where the overlap is at a vertex)
             seeds = np.full((count, 2), -1, dtype=np.int64)
             found = sub_seeds[:, 0] >= 0
             seeds[labels[found]] = todo[sub_seeds[found]]
             count = int(_overlap_kernels.split_in_two(chart, adjacency, centroids, bad, count, seeds))
-        else:  # still overlapping after every round of halving: each of its faces becomes a chart of its own
+        else:
             chart = chart.copy()
-            chart[changed] = count + np.arange(int(changed.sum()))
+            if attempt < _SPLIT_ROUNDS + _PEEL_ROUNDS:
+                # halving leaves it overlapping (fans wrapping past themselves along a fold): the faces at the
+                # overlaps (those fans, or the two crossing edges' faces) become charts of their own
+                cut = todo[peel & crossing[sub_chart]]
+                chart[cut] = count + np.arange(cut.size)
+            else:  # still overlapping after every round: each of its faces becomes a chart of its own
+                chart[changed] = count + np.arange(int(changed.sum()))
             chart, count = _compact(chart)
         chart, count, _ = _untilted(normals, areas, chart, count, kernels.chart_axes(normals, areas, chart, count))
         # a half that a tilted face's leaving cut in two is two charts: one map for both pieces could lay one
@@ -186,6 +192,7 @@ def _untilted(normals, areas, chart, count, axes):
 
 
 _SPLIT_ROUNDS = 8  # at most this many rounds of splitting charts whose map overlaps itself (each halves them)
+_PEEL_ROUNDS = 64  # then at most this many rounds of cutting off the faces at the overlaps (a round re-maps only those charts)
 
 
 def _outline(adjacency, chart):
@@ -194,8 +201,10 @@ def _outline(adjacency, chart):
 
 
 def _crossing_charts(mapped, chart, count, adjacency):
-    """(count,) bool: the charts whose map covers some of the plane twice: its outline crosses itself, or the
-    corners around a vertex span more than a full turn (:mod:`tangentkit._overlap_kernels`)."""
+    """The charts whose map covers some of the plane twice, (count,) bool: its outline crosses itself, or the
+    corners around a vertex span more than a full turn (:mod:`tangentkit._overlap_kernels`); per chart two
+    faces to split between, (count, 2), -1 where none (the crossing edges' faces, or a wrapping fan's ends);
+    and the faces at the overlaps, (m,) bool."""
     from . import _overlap_kernels
 
     map_faces, uvs = mapped[0], mapped[1]
@@ -208,7 +217,20 @@ def _crossing_charts(mapped, chart, count, adjacency):
     seeds = np.full((int(count), 2), -1, dtype=np.int64)
     crossing = _overlap_kernels.crossing_charts(uvs, np.ascontiguousarray(ends[order]), np.ascontiguousarray(edge_chart[order]), np.ascontiguousarray(low[order]), int(count),
                                                 np.ascontiguousarray(face[order]), seeds)
-    return crossing | _overlap_kernels.crowded_charts(uvs, np.ascontiguousarray(map_faces), chart, int(count)), seeds
+    vertex = np.full(int(count), -1, dtype=np.int64)
+    over = np.zeros(len(uvs), dtype=bool)
+    crowded = _overlap_kernels.crowded_charts(uvs, np.ascontiguousarray(map_faces), chart, int(count), vertex, over)
+    # a fan that wraps past itself at the outline: split between its two end faces (those with an outline
+    # edge at the vertex), which are the two that overlap
+    for c in np.flatnonzero(crowded & (seeds[:, 0] < 0)).tolist():
+        ends_faces = np.unique(face[(ends[:, 0] == vertex[c]) | (ends[:, 1] == vertex[c])])
+        if ends_faces.size >= 2:
+            seeds[c] = ends_faces[0], ends_faces[-1]
+    # the faces at the overlaps: the fans about the crowded vertices, and the faces of the crossing edges
+    peel = over[map_faces].any(axis=1)
+    crossed = crossing & ~crowded & (seeds[:, 0] >= 0)
+    peel[seeds[crossed].reshape(-1)] = True
+    return crossing | crowded, seeds, peel
 
 
 def _parametrize(positions, faces, weld, chart, count, axes, normals, adjacency, conformal, lscm_iterations):

@@ -83,7 +83,7 @@ def split_in_two(chart, adjacency, centroids, splitting, count, seeds):
     for c in range(count):
         if not splitting[c] or first[c] < 0:
             continue
-        if seeds[c, 0] >= 0 and seeds[c, 1] >= 0 and seeds[c, 0] != seeds[c, 1]:
+        if seeds[c, 0] >= 0 and seeds[c, 1] >= 0 and seeds[c, 0] != seeds[c, 1] and chart[seeds[c, 0]] == c and chart[seeds[c, 1]] == c:
             seed_a, seed_b = seeds[c, 0], seeds[c, 1]
         else:
             seed_a, seed_b = _far_seeds(chart, centroids, first[c], c)
@@ -114,10 +114,12 @@ def split_in_two(chart, adjacency, centroids, splitting, count, seeds):
 
 
 @njit(cache=True)
-def crowded_charts(uvs, faces, face_chart, count):
+def crowded_charts(uvs, faces, face_chart, count, vertex, over):
     """(count,) bool: the charts in whose map the corners around some vertex span more than a full turn,
     so that triangles meeting only at that vertex overlap near it (a vertex where the chart's outline
-    passes twice, or folds: no outline edge crosses another there). ``faces``: the chart vertices."""
+    passes twice, or a fan at the outline that wraps a little past itself: no outline edge crosses another
+    there). ``faces``: the chart vertices; ``vertex`` (count,) gets such a vertex of each (-1 elsewhere),
+    ``over`` (n,) marks every such vertex."""
     total = np.zeros(uvs.shape[0])
     for f in range(faces.shape[0]):
         for k in range(3):
@@ -130,7 +132,10 @@ def crowded_charts(uvs, faces, face_chart, count):
     for f in range(faces.shape[0]):
         for k in range(3):
             if total[faces[f, k]] > full:
+                over[faces[f, k]] = True
                 bad[face_chart[f]] = True
+                if vertex[face_chart[f]] < 0:
+                    vertex[face_chart[f]] = faces[f, k]
     return bad
 
 
