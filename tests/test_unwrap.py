@@ -1097,13 +1097,16 @@ def test_blenders_suzanne_unwraps_without_overlapping_uvs(preset):
     assert shared_texels(masks, 2) == 0
 
 
-def test_a_chart_still_overlapping_after_every_split_round_is_cut_into_single_faces(monkeypatch):
+@pytest.mark.parametrize(("halving", "peeling"), [(0, 0), (0, 64)])
+def test_a_chart_still_overlapping_after_every_round_is_cut_up_without_overlaps(monkeypatch, halving, peeling):
     from tangentkit import _charts
 
-    monkeypatch.setattr(_charts, "_SPLIT_ROUNDS", 0)  # no halving at all: the ramp's chart goes straight to single faces
+    # no halving: the ramp's chart is cut at its overlaps (peeling), or, with no rounds at all, into single faces
+    monkeypatch.setattr(_charts, "_SPLIT_ROUNDS", halving)
+    monkeypatch.setattr(_charts, "_PEEL_ROUNDS", peeling)
     ramp = spiral_ramp(steps=40, rings=2)
     result = unwrap(ramp, resolution=256, padding=1, preset="fast")
-    assert result.charts == ramp.n_faces
+    assert result.charts == ramp.n_faces if peeling == 0 else 2 <= result.charts < ramp.n_faces
     assert strictly_overlapping_samples(result.mesh, 256) == 0 and (signed_uv_areas(result.mesh) > 0).all()
 
 
