@@ -557,6 +557,88 @@ def split_vertices(corner_vertex, corner_chart, vertices):
 
 
 @njit(cache=True)
+def face_adjacency(welded_faces, vertices):
+    """Face across each edge (m, 3), edge k from corner k to k + 1; -1 at borders, at edges of three or more
+    half-edges and at edges whose two faces run the same way. ``vertices``: how many welded ids there are.
+
+    The half-edges are bucketed by their lower end (a counting sort) and each bucket sorted by the upper
+    end, so an edge's half-edges are a run of its bucket.
+    """
+    m = welded_faces.shape[0]
+    start = np.zeros(vertices + 1, dtype=np.int64)
+    for f in range(m):
+        for k in range(3):
+            a, b = welded_faces[f, k], welded_faces[f, k + 1 if k < 2 else 0]
+            start[min(a, b) + 1] += 1
+    for v in range(vertices):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    bucket = np.empty(3 * m, dtype=np.int64)
+    for f in range(m):
+        for k in range(3):
+            a, b = welded_faces[f, k], welded_faces[f, k + 1 if k < 2 else 0]
+            low = min(a, b)
+            bucket[fill[low]] = 3 * f + k
+            fill[low] += 1
+    adjacency = np.full((m, 3), -1, dtype=np.int64)
+    tops = np.empty(3 * m, dtype=np.int64)
+    for r in range(3 * m):
+        h = bucket[r]
+        f, k = h // 3, h % 3
+        tops[r] = max(welded_faces[f, k], welded_faces[f, k + 1 if k < 2 else 0])
+    for v in range(vertices):
+        lo, hi = start[v], start[v + 1]
+        if hi - lo < 2:
+            continue
+        # the bucket sorted by the upper end (insertion for the few of a usual vertex), then its runs
+        if hi - lo <= 32:
+            for r in range(lo + 1, hi):
+                t, h = tops[r], bucket[r]
+                q = r
+                while q > lo and tops[q - 1] > t:
+                    tops[q], bucket[q] = tops[q - 1], bucket[q - 1]
+                    q -= 1
+                tops[q], bucket[q] = t, h
+        else:
+            by_top = np.argsort(tops[lo:hi]) + lo
+            bucket[lo:hi] = bucket[by_top]
+            tops[lo:hi] = tops[by_top]
+        r = lo
+        while r < hi:
+            q = r + 1
+            while q < hi and tops[q] == tops[r]:
+                q += 1
+            if q - r == 2:
+                h, g = bucket[r], bucket[r + 1]
+                f, k = h // 3, h % 3
+                e, j = g // 3, g % 3
+                # opposite: the first's start is the second's end
+                if welded_faces[f, k] == welded_faces[e, j + 1 if j < 2 else 0]:
+                    adjacency[f, k] = e
+                    adjacency[e, j] = f
+            r = q
+    return adjacency
+
+
+@njit(cache=True)
+def compact_labels(labels):
+    """(labels renumbered 0 .. count - 1 in their sorted order, count), as np.unique's inverse numbers them."""
+    m = labels.shape[0]
+    most = -1
+    for i in range(m):
+        most = max(most, labels[i])
+    rank = np.zeros(most + 2, dtype=np.int64)
+    for i in range(m):
+        rank[labels[i] + 1] = 1
+    for c in range(most + 1):
+        rank[c + 1] += rank[c]
+    out = np.empty(m, dtype=np.int64)
+    for i in range(m):
+        out[i] = rank[labels[i]]
+    return out, rank[most + 1]
+
+
+@njit(cache=True)
 def axis_cosines(normals, axes, chart):
     """Cosine between every face's normal and its chart's axis (m,)."""
     m = normals.shape[0]

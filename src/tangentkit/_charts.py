@@ -196,33 +196,16 @@ def _weld(positions) -> np.ndarray:
 def _adjacency(welded_faces) -> np.ndarray:
     """Face across each edge (m, 3); edge k runs from corner k to k + 1. -1 at borders, non-manifold
     edges (three or more faces) and edges whose two faces are wound the same way."""
-    m = len(welded_faces)
-    start = welded_faces.reshape(-1)
-    end = np.roll(welded_faces, -1, axis=1).reshape(-1)
-    low, high = np.minimum(start, end), np.maximum(start, end)
-    key = low * (int(welded_faces.max()) + 1) + high
-    order = np.argsort(key, kind="stable")
-    sorted_key = key[order]
-    adjacency = np.full(3 * m, -1, dtype=np.int64)
-    if len(order) < 2:
-        return adjacency.reshape(m, 3)
-    same = sorted_key[1:] == sorted_key[:-1]
-    # exactly two half-edges on this edge: a pair not preceded or followed by a third
-    before = np.concatenate([[False], same[:-1]])
-    after = np.concatenate([same[1:], [False]])
-    pair = same & ~before & ~after
-    first, second = order[:-1][pair], order[1:][pair]
-    opposite = start[first] == end[second]
-    first, second = first[opposite], second[opposite]
-    adjacency[first] = second // 3
-    adjacency[second] = first // 3
-    return adjacency.reshape(m, 3)
+    welded_faces = np.ascontiguousarray(welded_faces, dtype=np.int64)
+    if len(welded_faces) == 0:
+        return np.full((0, 3), -1, dtype=np.int64)
+    return kernels.face_adjacency(welded_faces, int(welded_faces.max()) + 1)
 
 
 def _compact(chart):
     """Chart labels renumbered 0 .. count - 1 (some charts may have lost every face)."""
-    labels, chart = np.unique(chart, return_inverse=True)
-    return chart.reshape(-1).astype(np.int64), int(len(labels))
+    chart, count = kernels.compact_labels(np.ascontiguousarray(chart, dtype=np.int64))
+    return chart, int(count)
 
 
 def _planar(positions, axes, vertex_chart) -> np.ndarray:

@@ -57,13 +57,8 @@ class _Charts:
         self.face_charts = np.ascontiguousarray(face_charts, dtype=np.int64)
         self.count = int(count)
         self.rotate = bool(rotate)
-        uvs = np.asarray(uvs, dtype=np.float64)
-        vertex_chart = np.zeros(len(uvs), dtype=np.int64)
-        vertex_chart[self.faces.reshape(-1)] = np.repeat(self.face_charts, 3)
-        self.vertex_chart = vertex_chart
-        t = uvs[self.faces]
-        d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
-        signed = 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+        uvs = np.ascontiguousarray(uvs, dtype=np.float64)
+        signed = kernels.signed_areas(uvs, self.faces)
         self.area = float(np.abs(signed).sum())
         self.chart_area = np.bincount(self.face_charts, np.abs(signed), minlength=self.count)
         # a chart's extent in any texel column, and its convex hull, are reached on its outline: the edges
@@ -74,24 +69,12 @@ class _Charts:
             keys = np.sort(edges, axis=1)
             _, inverse, counts = np.unique(keys[:, 0] * len(uvs) + keys[:, 1], return_inverse=True, return_counts=True)
             outline = (counts[inverse.reshape(-1)] != 2).reshape(-1, 3)
-        keep = (np.asarray(outline, dtype=bool) | ~(signed > 1e-12 * max(self.area, 1e-300))[:, None]).reshape(-1)
-        starts = self.faces.reshape(-1)[keep]
-        ends = np.roll(self.faces, -1, axis=1).reshape(-1)[keep]
-        self.edges = np.ascontiguousarray(np.stack([starts, ends], axis=1))
-        self.edge_charts = np.ascontiguousarray(np.repeat(self.face_charts, 3)[keep])
-        rim = np.unique(starts)  # every vertex of the outline: the hull's and the box's candidates
-        rim_chart = vertex_chart[rim]
-        order = rim[np.lexsort((uvs[rim, 1], uvs[rim, 0], rim_chart))]
-        bounds = np.searchsorted(vertex_chart[order], np.arange(self.count + 1)).astype(np.int64)
-        if rotate:
-            angles = kernels.box_angles(uvs, order, bounds)
-            cos, sin = np.cos(angles)[vertex_chart], np.sin(angles)[vertex_chart]
-            uvs = np.stack([cos * uvs[:, 0] - sin * uvs[:, 1], sin * uvs[:, 0] + cos * uvs[:, 1]], axis=1)
-        self.uvs = np.ascontiguousarray(uvs)
-        sorted_uvs = self.uvs[order]
-        cut = bounds[:-1]
-        self.low = np.minimum.reduceat(sorted_uvs, cut, axis=0) if len(order) else np.zeros((0, 2))
-        self.high = np.maximum.reduceat(sorted_uvs, cut, axis=0) if len(order) else np.zeros((0, 2))
+        # the outline's vertices, per chart by (u, v): the hull's and the box's candidates
+        self.edges, self.edge_charts, self.vertex_chart, order, bounds = kernels.outline_rim(
+            uvs, self.faces, self.face_charts, self.count, np.ascontiguousarray(outline, dtype=np.bool_), signed,
+            1e-12 * max(self.area, 1e-300))
+        angles = kernels.box_angles(uvs, order, bounds) if rotate else np.zeros(self.count)
+        self.uvs, self.low, self.high = kernels.turn_charts(uvs, self.vertex_chart, np.cos(angles), np.sin(angles), order, bounds, self.rotate)
         self._profiled = None  # (density, factor, gaps) of the last pack and its profiles
 
     def pack(self, density, resolution, padding, order=0, factor=1, gaps=False):
@@ -139,16 +122,7 @@ class _Charts:
     def place(self, placement):
         """Atlas texel coordinates of every vertex for a pack's placement."""
         texels, origin, widths, heights, placed, factor = placement
-        c = self.vertex_chart
-        local = texels - origin[c]
-        x, y = local[:, 0], local[:, 1]
-        w, h = widths[c].astype(np.float64), heights[c].astype(np.float64)
-        turn = placed[c, 2]
-        out = np.empty_like(local)
-        out[:, 0] = np.select([turn == 0, turn == 1, turn == 2], [x, h - y, w - x], y)
-        out[:, 1] = np.select([turn == 0, turn == 1, turn == 2], [y, x, h - y], w - x)
-        out += placed[c, :2]
-        return out * factor
+        return kernels.place_charts(texels, self.vertex_chart, origin, widths, heights, placed, float(factor))
 
 
 def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, density=None, fill=0.6, search=8,

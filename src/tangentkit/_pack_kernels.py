@@ -74,6 +74,132 @@ def box_angles(uv, order, starts):
     return angles
 
 
+@njit(cache=True)
+def signed_areas(uvs, faces):
+    """Signed UV area of every face (m,): half the cross product of its edges from corner 0."""
+    m = faces.shape[0]
+    out = np.empty(m)
+    for f in range(m):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        d1u, d1v = uvs[b, 0] - uvs[a, 0], uvs[b, 1] - uvs[a, 1]
+        d2u, d2v = uvs[c, 0] - uvs[a, 0], uvs[c, 1] - uvs[a, 1]
+        out[f] = 0.5 * (d1u * d2v - d1v * d2u)
+    return out
+
+
+@njit(cache=True)
+def outline_rim(uvs, faces, face_charts, count, outline, signed, flat):
+    """The edges that bound each chart in UV, and their vertices sorted per chart by (u, v).
+
+    Edge k of face f (corner k to k + 1) is kept where ``outline[f, k]`` or the face's signed area is at
+    most ``flat`` (a flat or turned-over face, whose neighbours need not cover both sides). Returns (edges
+    (e, 2), edge_charts (e,), vertex_chart (n,), order: the kept edges' start vertices, each once, sorted by
+    (chart, u, v), bounds (count + 1,): each chart's slice of ``order``).
+    """
+    m = faces.shape[0]
+    n = uvs.shape[0]
+    vertex_chart = np.zeros(n, dtype=np.int64)
+    for f in range(m):
+        for k in range(3):
+            vertex_chart[faces[f, k]] = face_charts[f]
+    kept = 0
+    for f in range(m):
+        low = not (signed[f] > flat)
+        for k in range(3):
+            if outline[f, k] or low:
+                kept += 1
+    edges = np.empty((kept, 2), dtype=np.int64)
+    edge_charts = np.empty(kept, dtype=np.int64)
+    rim = np.zeros(n, dtype=np.bool_)
+    e = 0
+    for f in range(m):
+        low = not (signed[f] > flat)
+        for k in range(3):
+            if outline[f, k] or low:
+                a = faces[f, k]
+                edges[e, 0] = a
+                edges[e, 1] = faces[f, k + 1 if k < 2 else 0]
+                edge_charts[e] = face_charts[f]
+                rim[a] = True
+                e += 1
+    bounds = np.zeros(count + 1, dtype=np.int64)
+    for v in range(n):
+        if rim[v]:
+            bounds[vertex_chart[v] + 1] += 1
+    for c in range(count):
+        bounds[c + 1] += bounds[c]
+    order = np.empty(bounds[count], dtype=np.int64)
+    fill = bounds[:-1].copy()
+    for v in range(n):
+        if rim[v]:
+            c = vertex_chart[v]
+            order[fill[c]] = v
+            fill[c] += 1
+    # within a chart by (u, v): stable sorts by v, then by u (vertices with equal u and v are equal points)
+    for c in range(count):
+        lo, hi = bounds[c], bounds[c + 1]
+        if hi - lo < 2:
+            continue
+        group = order[lo:hi].copy()
+        by_v = np.argsort(uvs[group, 1], kind="mergesort")
+        group = group[by_v]
+        by_u = np.argsort(uvs[group, 0], kind="mergesort")
+        order[lo:hi] = group[by_u]
+    return edges, edge_charts, vertex_chart, order, bounds
+
+
+@njit(cache=True)
+def turn_charts(uvs, vertex_chart, cos, sin, order, bounds, rotate):
+    """(uvs turned by each chart's (cos, sin) when ``rotate``, each chart's lowest and highest (u, v) over ``order``)."""
+    n = uvs.shape[0]
+    out = np.empty((n, 2))
+    for i in range(n):
+        if rotate:
+            c, s = cos[vertex_chart[i]], sin[vertex_chart[i]]
+            out[i, 0] = c * uvs[i, 0] - s * uvs[i, 1]
+            out[i, 1] = s * uvs[i, 0] + c * uvs[i, 1]
+        else:
+            out[i, 0] = uvs[i, 0]
+            out[i, 1] = uvs[i, 1]
+    count = bounds.shape[0] - 1
+    low = np.empty((count, 2))
+    high = np.empty((count, 2))
+    for c in range(count):
+        for k in range(2):
+            low[c, k] = math.inf
+            high[c, k] = -math.inf
+        for r in range(bounds[c], bounds[c + 1]):
+            v = order[r]
+            for k in range(2):
+                low[c, k] = min(low[c, k], out[v, k])
+                high[c, k] = max(high[c, k], out[v, k])
+    return out, low, high
+
+
+@njit(cache=True)
+def place_charts(texels, vertex_chart, origin, widths, heights, placed, factor):
+    """Atlas coordinates of every vertex: its chart's local texel coordinates turned and moved as ``placed`` says, times ``factor``."""
+    n = texels.shape[0]
+    out = np.empty((n, 2))
+    for i in range(n):
+        c = vertex_chart[i]
+        x = texels[i, 0] - origin[c, 0]
+        y = texels[i, 1] - origin[c, 1]
+        w, h = float(widths[c]), float(heights[c])
+        turn = placed[c, 2]
+        if turn == 0:
+            u, v = x, y
+        elif turn == 1:
+            u, v = h - y, x
+        elif turn == 2:
+            u, v = w - x, h - y
+        else:
+            u, v = y, w - x
+        out[i, 0] = (u + placed[c, 0]) * factor
+        out[i, 1] = (v + placed[c, 1]) * factor
+    return out
+
+
 @njit(cache=True, inline="always")
 def _rows_in_column(px, py, qx, qy, i):
     """Rows (j0, j1) that the edge from p to q (px <= qx) touches in column ``i``, each grown by _EPS."""

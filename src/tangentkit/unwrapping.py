@@ -43,14 +43,25 @@ _GAPS = (1.02, 1.04, 1.06, 1.08, 1.1, 1.12, 1.14, 1.16, 1.18, 1.2, 1.22, 1.25, 1
 # the gap-filling packs in three of the four orders: the fourth (the larger chart's own area first) never
 # fit where the other three did not, on any of the 15 benchmark meshes (one pack fewer per unwrap)
 _BALANCED_PACK = {"fill": 0.6, "search": 6, "cells": 4, "orders": (0, 2, 1, 3), "gaps": _GAPS, "gap_orders": (0, 2, 1)}
+_FAST_CHARTS = {"cone_degrees": 60.0, "conformal": False}
+_FAST_PACK = {"fill": 0.6, "search": 4, "cells": 4, "orders": (0, 2)}
 PRESETS = {
     "quality": ((None, {"xatlas": {}, "fill": 0.72, "search": 8}),),
     "balanced": (
         (30_000, {"charts": _BALANCED_CHARTS, **_BALANCED_PACK}),
         (None, {"charts": _BALANCED_CHARTS, **_BALANCED_PACK, "refine": ((2, (1.0, 1.02, 1.04)), (1, (1.02, 1.04)))}),
     ),
-    "fast": ((None, {"charts": {"cone_degrees": 60.0, "conformal": False}, "fill": 0.6, "search": 4, "cells": 4, "orders": (0, 2),
-                     "polish": (1.02, 1.04)}),),
+    "fast": (
+        # up to 3k faces the time is Smart UV Project's ~1 ms times 3: no polish (its two densities never fit
+        # where the search did not, on the five 1k benchmark meshes: the same layouts, 4 skyline packs fewer)
+        (3_000, {"charts": _FAST_CHARTS, **_FAST_PACK}),
+        # up to 30k a short conformal relaxation (30 steps from the projection): planar charts of the 10k torus
+        # packed to 50.4%, below Smart UV Project's 50.7%; relaxed, 53.2% (the others 53-78%), ~10 ms more
+        (30_000, {"charts": {**_FAST_CHARTS, "conformal": True, "lscm_iterations": 30}, **_FAST_PACK, "polish": (1.02, 1.04)}),
+        # above, the relaxation needs more steps than the time allows, but the gap-filling packs pay: measured on
+        # the 100k torus 49.7% -> 53.8%, the 63k Suzanne 50.8% -> 57.1% (Smart UV Project 52.0%, 56.5%), ~10% more time
+        (None, {"charts": _FAST_CHARTS, **_FAST_PACK, "polish": (1.02, 1.04), "gaps": _GAPS, "gap_orders": (0, 2, 1)}),
+    ),
 }
 
 # the largest atlas side: xatlas packs on bitmaps of the whole atlas and of every chart at its size, and a
