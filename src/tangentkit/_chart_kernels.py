@@ -639,6 +639,21 @@ def compact_labels(labels):
 
 
 @njit(cache=True)
+def neighbour_normals(normals, adjacency):
+    """(m, 3, 3): the normal of the face across each edge, the face's own where there is none."""
+    m = normals.shape[0]
+    out = np.empty((m, 3, 3))
+    for f in range(m):
+        for k in range(3):
+            g = adjacency[f, k]
+            if g < 0:
+                g = f
+            for j in range(3):
+                out[f, k, j] = normals[g, j]
+    return out
+
+
+@njit(cache=True)
 def axis_cosines(normals, axes, chart):
     """Cosine between every face's normal and its chart's axis (m,)."""
     m = normals.shape[0]
@@ -688,25 +703,53 @@ def edge_lengths(points, faces):
 def seam_sum(points, welded, corner_uvs):
     """Sum of the lengths of the edges (shared by two or more faces) whose faces do not all give both ends the same UVs.
 
-    points (n, 3) by welded id, welded (m, 3) welded ids of the corners, corner_uvs (m, 3, 2).
+    points (n, 3) by welded id, welded (m, 3) welded ids of the corners, corner_uvs (m, 3, 2). The
+    half-edges are bucketed by their lower end and each bucket sorted by the upper one, so the edges are
+    visited (and their lengths summed) in the order of (lower end, upper end).
     """
     m = welded.shape[0]
-    stride = points.shape[0]
-    keys = np.empty(3 * m, dtype=np.int64)
+    vertices = points.shape[0]
+    start = np.zeros(vertices + 1, dtype=np.int64)
     for f in range(m):
         for k in range(3):
             a, b = welded[f, k], welded[f, (k + 1) % 3]
-            keys[3 * f + k] = min(a, b) * stride + max(a, b)
-    order = np.argsort(keys)
+            start[min(a, b) + 1] += 1
+    for v in range(vertices):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    order = np.empty(3 * m, dtype=np.int64)
+    tops = np.empty(3 * m, dtype=np.int64)
+    for f in range(m):
+        for k in range(3):
+            a, b = welded[f, k], welded[f, (k + 1) % 3]
+            low = min(a, b)
+            order[fill[low]] = 3 * f + k
+            tops[fill[low]] = max(a, b)
+            fill[low] += 1
+    for v in range(vertices):
+        lo, hi = start[v], start[v + 1]
+        if hi - lo <= 32:
+            for r in range(lo + 1, hi):
+                t, h = tops[r], order[r]
+                q = r
+                while q > lo and tops[q - 1] > t:
+                    tops[q], order[q] = tops[q - 1], order[q - 1]
+                    q -= 1
+                tops[q], order[q] = t, h
+        else:
+            by_top = np.argsort(tops[lo:hi]) + lo
+            order[lo:hi] = order[by_top]
+            tops[lo:hi] = tops[by_top]
     total = 0.0
     i = 0
     while i < 3 * m:
         j = i + 1
-        while j < 3 * m and keys[order[j]] == keys[order[i]]:
+        h = order[i]
+        low = min(welded[h // 3, h % 3], welded[h // 3, (h % 3 + 1) % 3])
+        while j < 3 * m and tops[j] == tops[i] and min(welded[order[j] // 3, order[j] % 3], welded[order[j] // 3, (order[j] % 3 + 1) % 3]) == low:
             j += 1
         if j - i >= 2:
             # the UVs at the lower and at the higher end, as the first half-edge's face gives them
-            h = order[i]
             f, k = h // 3, h % 3
             swap = welded[f, k] > welded[f, (k + 1) % 3]
             lo_u, lo_v = corner_uvs[f, (k + 1) % 3 if swap else k, 0], corner_uvs[f, (k + 1) % 3 if swap else k, 1]
@@ -722,8 +765,7 @@ def seam_sum(points, welded, corner_uvs):
                     differs = True
                     break
             if differs:
-                key = keys[order[i]]
-                a, b = key // stride, key % stride
+                a, b = low, tops[i]
                 total += math.sqrt((points[a, 0] - points[b, 0]) ** 2 + (points[a, 1] - points[b, 1]) ** 2 + (points[a, 2] - points[b, 2]) ** 2)
         i = j
     return total
@@ -741,24 +783,24 @@ def stretch(positions, faces, uvs):
     total_uv = 0.0
     for f in range(m):
         a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
-        e1 = positions[b] - positions[a]
-        e2 = positions[c] - positions[a]
-        length = math.sqrt(e1[0] ** 2 + e1[1] ** 2 + e1[2] ** 2)
-        nx = e1[1] * e2[2] - e1[2] * e2[1]
-        ny = e1[2] * e2[0] - e1[0] * e2[2]
-        nz = e1[0] * e2[1] - e1[1] * e2[0]
+        e10, e11, e12 = positions[b, 0] - positions[a, 0], positions[b, 1] - positions[a, 1], positions[b, 2] - positions[a, 2]
+        e20, e21, e22 = positions[c, 0] - positions[a, 0], positions[c, 1] - positions[a, 1], positions[c, 2] - positions[a, 2]
+        length = math.sqrt(e10 ** 2 + e11 ** 2 + e12 ** 2)
+        nx = e11 * e22 - e12 * e21
+        ny = e12 * e20 - e10 * e22
+        nz = e10 * e21 - e11 * e20
         n = math.sqrt(nx * nx + ny * ny + nz * nz)
         d1u, d1v = uvs[b, 0] - uvs[a, 0], uvs[b, 1] - uvs[a, 1]
         d2u, d2v = uvs[c, 0] - uvs[a, 0], uvs[c, 1] - uvs[a, 1]
         det = d1u * d2v - d1v * d2u
         if not (n > 0.0 and det != 0.0 and length > 0.0):
             continue
-        xx, xy, xz = e1[0] / length, e1[1] / length, e1[2] / length
+        xx, xy, xz = e10 / length, e11 / length, e12 / length
         yx, yy, yz = ny * xz - nz * xy, nz * xx - nx * xz, nx * xy - ny * xx
         yl = math.sqrt(yx * yx + yy * yy + yz * yz)
         yx, yy, yz = yx / yl, yy / yl, yz / yl
-        q2x = e2[0] * xx + e2[1] * xy + e2[2] * xz
-        q2y = e2[0] * yx + e2[1] * yy + e2[2] * yz
+        q2x = e20 * xx + e21 * xy + e22 * xz
+        q2y = e20 * yx + e21 * yy + e22 * yz
         ja = d1u / length
         jc = d1v / length
         jb = (d2u - ja * q2x) / q2y

@@ -100,8 +100,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
 
     growth = _smoothed_normals(normals, areas, adjacency)
     # seeds: flattest faces first (largest mean cosine to their neighbours)
-    neighbour_normals = np.where((adjacency >= 0)[..., None], normals[np.maximum(adjacency, 0)], normals[:, None, :])
-    flatness = np.einsum("mkj,mj->m", neighbour_normals, normals)
+    flatness = np.einsum("mkj,mj->m", kernels.neighbour_normals(normals, adjacency), normals)
     order = np.argsort(-flatness, kind="stable").astype(np.int64)
 
     cos_limit = math.cos(math.radians(cone_degrees))
@@ -210,10 +209,14 @@ def _compact(chart):
 
 def _planar(positions, axes, vertex_chart) -> np.ndarray:
     """Every vertex projected onto the plane through the origin normal to its chart's axis (n, 2)."""
-    helper = np.where(np.abs(axes[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    first = np.cross(axes, helper)
+    # the cross products written out (np.cross's seven calls cost more than these on a few charts)
+    x, y, z = axes[:, 0], axes[:, 1], axes[:, 2]
+    along_x = np.abs(x) < 0.9  # helper (1, 0, 0), else (0, 1, 0)
+    zero = np.zeros_like(x)
+    first = np.stack([np.where(along_x, zero, -z), np.where(along_x, z, zero), np.where(along_x, -y, x)], axis=1)
     first /= np.linalg.norm(first, axis=1, keepdims=True)
-    second = np.cross(axes, first)
+    a, b, c = first[:, 0], first[:, 1], first[:, 2]
+    second = np.stack([y * c - z * b, z * a - x * c, x * b - y * a], axis=1)
     first, second = first[vertex_chart], second[vertex_chart]
     return np.stack([np.einsum("ij,ij->i", positions, first), np.einsum("ij,ij->i", positions, second)], axis=1)
 
