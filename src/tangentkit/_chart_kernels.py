@@ -654,6 +654,82 @@ def neighbour_normals(normals, adjacency):
 
 
 @njit(cache=True)
+def bounds(points):
+    """(lowest, highest) value of every column of ``points`` (n, d); what min and max along axis 0 give."""
+    n, d = points.shape
+    low = np.empty(d)
+    high = np.empty(d)
+    for k in range(d):
+        low[k] = points[0, k]
+        high[k] = points[0, k]
+    for i in range(1, n):
+        for k in range(d):
+            v = points[i, k]
+            if v < low[k]:
+                low[k] = v
+            if v > high[k]:
+                high[k] = v
+    return low, high
+
+
+@njit(cache=True, inline="always")
+def _before(points, a, b):
+    """Row a sorts before row b (lexicographically by column 0, 1, ...; equal rows keep their order)."""
+    for k in range(points.shape[1]):
+        if points[a, k] < points[b, k]:
+            return True
+        if points[a, k] > points[b, k]:
+            return False
+    return False
+
+
+@njit(cache=True)
+def weld_ids(points):
+    """The same id for equal rows of ``points`` (n, d), ids numbered in the rows' lexicographic order.
+
+    A stable merge sort of the rows by (column 0, 1, ...), then one id per run of equal rows: what
+    np.lexsort of the columns (last key first) and a run count give.
+    """
+    n = points.shape[0]
+    order = np.arange(n)
+    scratch = np.empty(n, dtype=np.int64)
+    width = 1
+    while width < n:
+        for lo in range(0, n, 2 * width):
+            mid = min(lo + width, n)
+            hi = min(lo + 2 * width, n)
+            i, j, k = lo, mid, lo
+            while i < mid and j < hi:
+                if _before(points, order[j], order[i]):
+                    scratch[k] = order[j]
+                    j += 1
+                else:
+                    scratch[k] = order[i]
+                    i += 1
+                k += 1
+            while i < mid:
+                scratch[k] = order[i]
+                i += 1
+                k += 1
+            while j < hi:
+                scratch[k] = order[j]
+                j += 1
+                k += 1
+        order, scratch = scratch, order
+        width *= 2
+    ids = np.zeros(n, dtype=np.int64)
+    current = 0
+    for r in range(1, n):
+        a, b = order[r - 1], order[r]
+        for k in range(points.shape[1]):
+            if points[a, k] != points[b, k]:
+                current += 1
+                break
+        ids[b] = current
+    return ids
+
+
+@njit(cache=True)
 def axis_cosines(normals, axes, chart):
     """Cosine between every face's normal and its chart's axis (m,)."""
     m = normals.shape[0]

@@ -182,13 +182,9 @@ def _representatives(weld, welded_ids):
 
 def _weld(positions) -> np.ndarray:
     """Welded id of every vertex: vertices with the same position share one."""
-    # rows sorted lexicographically and numbered by run: what np.unique(axis=0) gives, several times faster
-    positions = np.asarray(positions)
-    weld = np.zeros(len(positions), dtype=np.int64)
-    if len(positions):
-        order = np.lexsort(positions.T[::-1])
-        ordered = positions[order]
-        weld[order] = np.concatenate([[0], np.cumsum((ordered[1:] != ordered[:-1]).any(axis=1))])
+    # rows sorted lexicographically and numbered by run (a merge sort in a kernel): what np.unique(axis=0) gives
+    positions = np.ascontiguousarray(positions, dtype=np.float64)
+    weld = kernels.weld_ids(positions) if len(positions) else np.zeros(0, dtype=np.int64)
     return weld
 
 

@@ -77,13 +77,15 @@ class _Charts:
         self.uvs, self.low, self.high = kernels.turn_charts(uvs, self.vertex_chart, np.cos(angles), np.sin(angles), order, bounds, self.rotate)
         self._profiled = None  # (density, factor, gaps) of the last pack and its profiles
 
-    def pack(self, density, resolution, padding, order=0, factor=1, gaps=False):
+    def pack(self, density, resolution, padding, order=0, factor=1, gaps=False, whole=True):
         """(skyline height over the room, placement) at ``density`` texels per unit, on cells of ``factor`` texels.
 
         The charts fit when the ratio is at most 1. On cells, a chart takes every cell that holds a texel it
         touches and is padded by ``ceil(padding / factor)`` cells, so the padding still holds texel by texel;
         the atlas's last ``resolution % factor`` texels stay empty. ``gaps``: place the charts by their runs
         of touched rows per column on the atlas's taken runs (kernels.gap_skyline) instead of the skyline.
+        ``whole``: place every chart even when they no longer fit (the ratio then says by how much); without
+        it a pack stops at the first chart that does not fit and its ratio is only known to be above 1.
         """
         cells = resolution // factor
         cell_padding = -(-padding // factor)
@@ -107,7 +109,7 @@ class _Charts:
         span = cells + 2 * cell_padding
         place = kernels.gap_skyline if gaps else kernels.skyline
         height = place(sequence.astype(np.int64), widths, heights, col_start, row_start, *profile, int(cell_padding), int(span),
-                       4 if self.rotate else 1, placed)
+                       4 if self.rotate else 1, (1 << 62) if whole else int(span), placed)
         return height / span, (texels, origin, widths, heights, placed, factor)
 
     def _profile(self, value, gaps):
@@ -146,13 +148,22 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
     charts = _Charts(uvs, faces, face_charts, count, rotate, outline)
     filling = bool(gaps)
 
-    def attempt(value, on, sequence=orders, gap=False):
+    fitted = {}  # per kind of pack (cells, gap-filling), the order that fit last: tried first next time
+
+    def attempt(value, on, sequence=orders, gap=False, whole=False):
+        # only the shrinking packs (and a user density's) need a failed pack's ratio: the others stop early.
+        # Whether a density fits does not depend on the order the orders are tried in, only which fitting
+        # placement is kept: the one that fit last is tried first (it usually fits again)
         lowest = None
+        last = fitted.get((on, gap))
+        if last in sequence:
+            sequence = (last,) + tuple(order for order in sequence if order != last)
         for order in sequence:
-            ratio, placement = charts.pack(value, resolution, padding, order, on, gap)
+            ratio, placement = charts.pack(value, resolution, padding, order, on, gap, whole)
             if lowest is None or ratio < lowest[0]:
                 lowest = (ratio, placement, order)
             if ratio <= 1.0:
+                fitted[(on, gap)] = order
                 break
         return lowest
 
@@ -164,7 +175,7 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
     if density is not None:
         if largest(float(density)) > resolution:  # a chart larger than the atlas never fits: no profiles to make
             return Packed(np.zeros_like(charts.uvs), float(density), False, largest(float(density)), 0)
-        ratio, placement, _ = attempt(float(density), 1, gap=filling)
+        ratio, placement, _ = attempt(float(density), 1, gap=filling, whole=True)
         fits = ratio <= 1.0
         pages = int(math.ceil(ratio)) if ratio < (1 << 30) else 0
         return Packed(charts.place(placement) if fits else np.zeros_like(charts.uvs), float(density), fits,
@@ -173,7 +184,7 @@ def pack(uvs, faces, face_charts, count, resolution, padding, *, rotate=True, de
     best = None
     too_large = None
     for _ in range(80):  # shrink until one fits
-        ratio, placement, _ = attempt(value, factor)
+        ratio, placement, _ = attempt(value, factor, whole=True)
         if ratio <= 1.0:
             best = (value, placement, ratio)
             break

@@ -342,14 +342,15 @@ def _window_max(values, width, out, ahead, behind):
 
 @njit(cache=True)
 def skyline(sequence, widths, heights, col_start, row_start, col_lo, col_hi, row_lo, row_hi, padding, span,
-            orientations, placed):
+            orientations, limit, placed):
     """Place the charts in ``sequence`` order on a skyline ``span`` texels wide (the atlas plus padding each side).
 
     widths, heights (count,): each chart's columns and rows; the profiles as ``profiles`` made them.
     ``orientations``: 1 (as it is) or 4 (also turned by 90, 180, 270 degrees). Each chart, grown by
     ``padding``, goes where its top ends lowest (ties: leftmost), resting on the skyline column by column.
     ``placed`` (count, 3) int64 gets (x, y, orientation) of the chart's raw local origin in the atlas
-    (texel (0, 0) of the atlas is skyline (padding, padding)). Returns the skyline's height.
+    (texel (0, 0) of the atlas is skyline (padding, padding)). Returns the skyline's height, or as soon as
+    it exceeds ``limit`` a height above ``limit`` (the charts no longer fit; the rest is not placed).
     """
     sky = np.zeros(span, dtype=np.int64)
     windows = np.empty((2, span), dtype=np.int64)  # the window maxima for the chart's two widths (turns 0, 2 and 1, 3)
@@ -438,6 +439,8 @@ def skyline(sequence, widths, heights, col_start, row_start, col_lo, col_hi, row
         for e in range(size + 2 * padding):
             sky[best_x + e] = best_y + top[e] + 1
         most = max(most, best_peak + 1)
+        if most > limit:
+            return most
         placed[c, 0] = best_x
         placed[c, 1] = best_y
         placed[c, 2] = best_o
@@ -600,7 +603,7 @@ def _orient(o, c, widths, heights, col_start, row_start, col_ptr, col_iv, row_pt
 
 @njit(cache=True)
 def gap_skyline(sequence, widths, heights, col_start, row_start, col_ptr, col_iv, row_ptr, row_iv, padding, span,
-                orientations, placed):
+                orientations, limit, placed):
     """Place the charts like ``skyline``, but on the atlas's taken texels rather than its skyline.
 
     A chart's grown texels are intervals per column (``interval_profiles``, grown by ``padding``); each
@@ -680,6 +683,8 @@ def gap_skyline(sequence, widths, heights, col_start, row_start, col_ptr, col_iv
             for q in range(out_ptr[e], out_ptr[e + 1]):
                 _take(taken_lo, taken_hi, taken_n, column, best_y + out_iv[q, 0], best_y + out_iv[q, 1])
         most = max(most, best_peak + 1)
+        if most > limit:
+            return most
         placed[c, 0] = best_x
         placed[c, 1] = best_y
         placed[c, 2] = best_o

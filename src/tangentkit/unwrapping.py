@@ -283,10 +283,11 @@ def unwrap(
     options = _check_options(mesh, resolution, padding, texels_per_unit, max_chart_area, max_boundary_length, preset, keep_uvs)
 
     with _progress_bar(3, "unwrap", enabled=progress, unit="phase") as bar:
-        degenerate = _degenerate_faces(mesh.positions, mesh.faces)
+        boxed = _boxed(mesh.positions)
+        degenerate = _degenerate_faces(mesh.positions, mesh.faces, boxed[2])
         # every figure below is computed in these units (centred, median edge 1), so that a mesh sized
         # 1e300 or 1e-300 unwraps like one sized 1; only texels_per_unit is converted back
-        center, scale, unit = _unit_positions(mesh.positions, mesh.faces[~degenerate])
+        center, scale, unit = _unit_positions(mesh.positions, mesh.faces[~degenerate], boxed)
         positions32 = unit.astype(np.float32)
         good = np.flatnonzero(~degenerate)
         surface = _areas(unit, mesh.faces[good]).sum() if good.size else 0.0
@@ -423,27 +424,32 @@ def _real(value) -> bool:
 # xatlas
 
 
-def _unit_positions(positions: np.ndarray, faces: np.ndarray):
+def _unit_positions(positions: np.ndarray, faces: np.ndarray, boxed=None):
     """(center, scale, positions in units of ``scale`` about ``center``), float64; xatlas takes them as float32.
 
     Centred, so float32 stays exact far from the origin; in units of the median edge length, because
     xatlas's tolerances are absolute (measured on subdivided Suzanne, a unit bounding box gives twice the
     charts in more time than the native size) and the median edge makes the result the same at any size
     and triangle count. The bounding box is taken out first, so that edge lengths of a mesh sized 1e300
-    (whose squares overflow) or 1e-300 (which underflow) are computed at size 1.
+    (whose squares overflow) or 1e-300 (which underflow) are computed at size 1. ``boxed``: _boxed's
+    (center, extent, positions), when the caller has them.
     """
-    low, high = positions.min(axis=0), positions.max(axis=0)
-    center = low / 2 + high / 2
-    extent = float((high / 2 - low / 2).max()) * 2
-    if not (extent > 0 and math.isfinite(extent)):
-        extent = 1.0
-    boxed = (positions - center) / extent
+    center, extent, boxed = _boxed(positions) if boxed is None else boxed
     from . import _chart_kernels
 
     lengths = _chart_kernels.edge_lengths(boxed, np.ascontiguousarray(faces, dtype=np.int64))
     lengths = lengths[lengths > 0]
-    median = float(np.median(lengths)) if lengths.size else 1.0
+    median = _median(lengths) if lengths.size else 1.0
     return center, extent * median, boxed / median
+
+
+def _median(values: np.ndarray) -> float:
+    """np.median of a non-empty 1-d array (the mean of the two middle values of an even count), by one partition."""
+    half = len(values) // 2
+    if len(values) % 2:
+        return float(np.partition(values, half)[half])
+    parted = np.partition(values, (half - 1, half))
+    return float((parted[half - 1] + parted[half]) / 2)
 
 
 def _xatlas_positions(positions: np.ndarray, faces: np.ndarray):
@@ -691,14 +697,30 @@ def _areas(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return _chart_kernels.triangle_areas(np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(faces, dtype=np.int64))
 
 
-def _degenerate_faces(positions, faces) -> np.ndarray:
-    """Faces with a repeated vertex or an area below 1e-12 of the bounding box's largest side squared."""
-    repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
-    low, high = positions.min(axis=0), positions.max(axis=0)
+def _boxed(positions: np.ndarray):
+    """(center, extent, positions about the bounding box's centre in units of its largest side), float64.
+
+    Halves first, so that a box whose corners are near the largest float does not overflow; a box of no
+    size (or not finite) has extent 1.
+    """
+    from . import _chart_kernels
+
+    positions = np.ascontiguousarray(positions, dtype=np.float64)
+    low, high = _chart_kernels.bounds(positions) if len(positions) else (np.zeros(3), np.zeros(3))
+    center = low / 2 + high / 2
     extent = float((high / 2 - low / 2).max()) * 2
     if not (extent > 0 and math.isfinite(extent)):
         extent = 1.0
-    area = _areas((positions - (low / 2 + high / 2)) / extent, faces)
+    return center, extent, (positions - center) / extent
+
+
+def _degenerate_faces(positions, faces, boxed=None) -> np.ndarray:
+    """Faces with a repeated vertex or an area below 1e-12 of the bounding box's largest side squared.
+
+    ``boxed``: the positions as _boxed gives them, when the caller has them.
+    """
+    repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
+    area = _areas(_boxed(positions)[2] if boxed is None else boxed, faces)
     return repeated | ~(area > 1e-12)
 
 
