@@ -776,10 +776,11 @@ def edge_lengths(points, faces):
 
 
 @njit(cache=True)
-def seam_sum(points, welded, corner_uvs):
+def seam_sum(points, welded, uvs, uv_faces):
     """Sum of the lengths of the edges (shared by two or more faces) whose faces do not all give both ends the same UVs.
 
-    points (n, 3) by welded id, welded (m, 3) welded ids of the corners, corner_uvs (m, 3, 2). The
+    points (n, 3) by welded id, welded (m, 3) welded ids of the corners; corner k of face f has the UV
+    ``uvs[uv_faces[f, k]]`` (uvs (u, 2), uv_faces (m, 3): per-corner UVs are uv_faces = arange(3 m)). The
     half-edges are bucketed by their lower end and each bucket sorted by the upper one, so the edges are
     visited (and their lengths summed) in the order of (lower end, upper end).
     """
@@ -828,8 +829,8 @@ def seam_sum(points, welded, corner_uvs):
             # the UVs at the lower and at the higher end, as the first half-edge's face gives them
             f, k = h // 3, h % 3
             swap = welded[f, k] > welded[f, (k + 1) % 3]
-            lo_u, lo_v = corner_uvs[f, (k + 1) % 3 if swap else k, 0], corner_uvs[f, (k + 1) % 3 if swap else k, 1]
-            hi_u, hi_v = corner_uvs[f, k if swap else (k + 1) % 3, 0], corner_uvs[f, k if swap else (k + 1) % 3, 1]
+            lo_u, lo_v = uvs[uv_faces[f, (k + 1) % 3 if swap else k], 0], uvs[uv_faces[f, (k + 1) % 3 if swap else k], 1]
+            hi_u, hi_v = uvs[uv_faces[f, k if swap else (k + 1) % 3], 0], uvs[uv_faces[f, k if swap else (k + 1) % 3], 1]
             differs = False
             for r in range(i + 1, j):
                 h = order[r]
@@ -837,7 +838,8 @@ def seam_sum(points, welded, corner_uvs):
                 swap = welded[f, k] > welded[f, (k + 1) % 3]
                 a = (k + 1) % 3 if swap else k
                 b = k if swap else (k + 1) % 3
-                if corner_uvs[f, a, 0] != lo_u or corner_uvs[f, a, 1] != lo_v or corner_uvs[f, b, 0] != hi_u or corner_uvs[f, b, 1] != hi_v:
+                ua, ub = uv_faces[f, a], uv_faces[f, b]
+                if uvs[ua, 0] != lo_u or uvs[ua, 1] != lo_v or uvs[ub, 0] != hi_u or uvs[ub, 1] != hi_v:
                     differs = True
                     break
             if differs:

@@ -768,16 +768,21 @@ def seam_length(positions, faces, corner_uvs, *, weld=None) -> float:
 
         weld = _weld(p)
     weld = np.asarray(weld, dtype=np.int64).reshape(-1)
-    welded = weld[faces]
-    area = _areas(p, faces).sum()
+    flat = np.ascontiguousarray(corner_uvs.reshape(-1, 2))
+    return _seams(p, weld, faces, flat, np.arange(3 * len(faces)).reshape(-1, 3), _areas(p, faces).sum())
+
+
+def _seams(positions, weld, faces, uvs, uv_faces, area) -> float:
+    """seam_length's sum over sqrt(area), given the positions' weld ids, the faces' UVs (uvs[uv_faces]) and their area."""
     if not area > 0:
         return 0.0
     from . import _chart_kernels
 
     # one point per welded id, and the edges' UVs compared as the faces see them
     points = np.empty((int(weld.max()) + 1, 3))
-    points[weld] = p
-    length = _chart_kernels.seam_sum(points, np.ascontiguousarray(welded), np.ascontiguousarray(corner_uvs))
+    points[weld] = positions
+    length = _chart_kernels.seam_sum(points, np.ascontiguousarray(weld[faces]), np.ascontiguousarray(uvs, dtype=np.float64),
+                                     np.ascontiguousarray(uv_faces, dtype=np.int64))
     return float(length / math.sqrt(area))
 
 
@@ -842,7 +847,8 @@ def _finish(mesh, geometry, corner_vertex, uv, indices, good, degenerate, charts
     surface = _areas(geometry.positions, mesh.faces[kept]).sum() if kept.any() else 0.0
     uv_area = _areas(uvs, faces[kept]).sum() if kept.any() else 0.0
     area_stretch, angle_stretch = _stretch(geometry.positions[vertex_map], faces[kept], uvs) if kept.any() else (1.0, 1.0)
-    seams = seam_length(geometry.positions, mesh.faces[kept], uvs[faces[kept]], weld=geometry.weld) if kept.any() else 0.0
+    # in unwrap's units (seam_length's own, scaled to the bounding box, differ in the last bits only)
+    seams = _seams(geometry.positions, geometry.weld, mesh.faces[kept], uvs, faces[kept], surface) if kept.any() else 0.0
     count = int(collapsed.sum())
     warn_degenerate(count, "degenerate faces (zero area or a repeated vertex)", "not parametrized, collapsed onto one UV point", stacklevel=4)
     vertex_map.setflags(write=False)
