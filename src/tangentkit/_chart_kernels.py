@@ -730,6 +730,12 @@ def weld_ids(points):
 
 
 @njit(cache=True)
+def descending_order(values):
+    """Indices that sort ``values`` from the largest down, equal values in index order: np.argsort(-values, kind="stable")."""
+    return np.argsort(-values, kind="mergesort").astype(np.int64)
+
+
+@njit(cache=True)
 def axis_cosines(normals, axes, chart):
     """Cosine between every face's normal and its chart's axis (m,)."""
     m = normals.shape[0]

@@ -101,7 +101,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
     growth = _smoothed_normals(normals, areas, adjacency)
     # seeds: flattest faces first (largest mean cosine to their neighbours)
     flatness = np.einsum("mkj,mj->m", kernels.neighbour_normals(normals, adjacency), normals)
-    order = np.argsort(-flatness, kind="stable").astype(np.int64)
+    order = kernels.descending_order(flatness)
 
     cos_limit = math.cos(math.radians(cone_degrees))
     chart = np.empty(m, dtype=np.int64)
