@@ -6,7 +6,8 @@
 For every mesh it prints, from the same run: xatlas with ``ChartOptions()`` and ``PackOptions()`` where only
 ``resolution`` and ``padding`` are set (the baseline), the same on the positions tangentkit hands xatlas,
 each preset of ``tangentkit.unwrap``, and Blender's Smart UV Project (when ``TANGENTKIT_BLENDER_PYTHON``
-names a Python with ``bpy``). Columns: wall time (best of ``--repeat``), time relative to the baseline,
+names a Python with ``bpy``). Columns: wall time (best of ``--repeat``, Blender's too: the fastest of as many
+Smart UV Projects in one Blender process), time relative to the baseline,
 charts, seam length (3D length of the edges whose two faces have different UVs, over the square root of
 the surface area; ``tangentkit.unwrapping.seam_length``) and relative to the baseline, atlas size,
 utilization (total UV area over the atlas area, padding not counted) and relative to the baseline, area
@@ -85,9 +86,12 @@ positions = np.array([v.co[:] for v in mesh.vertices], dtype=np.float64)
 faces = np.array([p.vertices[:] for p in mesh.polygons], dtype=np.int64)
 bpy.ops.object.mode_set(mode="EDIT")
 bpy.ops.mesh.select_all(action="SELECT")
-start = time.perf_counter()
-bpy.ops.uv.smart_project(island_margin=0.004)
-seconds = time.perf_counter() - start
+runs = []
+for _ in range(request["repeat"]):  # as many runs as the presets get; the first is slower (a cold start)
+    start = time.perf_counter()
+    bpy.ops.uv.smart_project(island_margin=0.004)
+    runs.append(time.perf_counter() - start)
+seconds, first = min(runs), runs[0]
 bpy.ops.object.mode_set(mode="OBJECT")
 uvs = np.zeros((len(faces), 3, 2))
 if mesh.uv_layers.active is not None:
@@ -95,16 +99,17 @@ if mesh.uv_layers.active is not None:
     mesh.uv_layers.active.data.foreach_get("uv", flat)
     starts = np.array([p.loop_start for p in mesh.polygons])
     uvs = flat.reshape(-1, 2)[starts[:, None] + np.arange(3)]
-np.savez(request["output"], positions=positions, faces=faces, seconds=seconds, uvs=uvs)
+np.savez(request["output"], positions=positions, faces=faces, seconds=seconds, first=first, uvs=uvs)
 """
 
 
-def blender(suzanne: int | None = None, mesh: tangentkit.Mesh | None = None):
-    """Run the Blender script; return (positions, faces, smart UV project seconds, corner UVs (m, 3, 2)) or None."""
+def blender(suzanne: int | None = None, mesh: tangentkit.Mesh | None = None, repeat: int = 1):
+    """Run the Blender script; return (positions, faces, smart UV project seconds (the fastest of ``repeat`` runs in
+    one Blender process), corner UVs (m, 3, 2), the first run's seconds) or None."""
     if not BLENDER:
         return None
     with tempfile.TemporaryDirectory() as folder:
-        request = {"suzanne": suzanne, "input": f"{folder}/in.npz", "output": f"{folder}/out.npz"}
+        request = {"suzanne": suzanne, "input": f"{folder}/in.npz", "output": f"{folder}/out.npz", "repeat": int(repeat)}
         if mesh is not None:
             np.savez(request["input"], positions=mesh.positions, faces=mesh.faces)
         script = Path(folder) / "blender_unwrap.py"
@@ -114,7 +119,7 @@ def blender(suzanne: int | None = None, mesh: tangentkit.Mesh | None = None):
             sys.stderr.write(f"Blender failed: {done.stderr.strip().splitlines()[-1:]}\n")
             return None
         with np.load(request["output"]) as data:
-            return data["positions"], data["faces"], float(data["seconds"]), data["uvs"]
+            return data["positions"], data["faces"], float(data["seconds"]), data["uvs"], float(data["first"])
 
 
 def scan(triangles: int, *, seed: int = 3) -> tuple[np.ndarray, np.ndarray]:
@@ -268,12 +273,13 @@ def main() -> None:
             if preset in args.skip:
                 continue
             rows.append((f"unwrap {preset}", best_of(args.repeat, lambda: preset_row(mesh, preset, args.resolution, args.padding))))
-        smart = blender(mesh=mesh) if BLENDER else None
+        smart = blender(mesh=mesh, repeat=args.repeat) if BLENDER else None
         if smart:
             rows += blender_rows(mesh, smart[3], smart[2], args.resolution, args.padding)
+            blender_first = smart[4]
         for label, row in rows:
             print(
-                f"{name:8s} {mesh.n_faces:9d} {label:17s} {row['seconds']:8.3f} {row['seconds'] / base['seconds']:7.2f} "
+                f"{name:8s} {mesh.n_faces:9d} {label:17s} {row['seconds']:8.4f} {row['seconds'] / base['seconds']:7.2f} "
                 f"{row['charts']:6d} {row['seam']:6.2f} {row['seam'] / base['seam']:6.2f} {row['atlas']:>11s} {100 * row['utilization']:5.1f}% "
                 f"{row['utilization'] / base['utilization']:6.2f} {row['area_stretch']:8.3f} {row['angle_stretch']:9.3f}"
             )
@@ -283,16 +289,20 @@ def main() -> None:
         balanced_ok = default["seam"] <= 1.1 * base["seam"] * (1 + 1e-9) and default["utilization"] >= 0.95 * base["utilization"] and default["seconds"] <= 0.5 * base["seconds"]
         like = table.get("unwrap quality")
         like_ok = None if like is None else default["utilization"] >= 0.95 * like["utilization"]
-        fast_ok = None
+        fast_ok = first_ok = None
         if "Blender packed" in table:
             peer = table["Blender packed"]
-            fast_ok = fast["seconds"] <= 3 * peer["seconds"] and fast["seam"] <= peer["seam"] * (1 + 1e-9) and fast["utilization"] >= peer["utilization"]
-        verdicts.append((f"{name} {mesh.n_faces}", balanced_ok, fast_ok, like_ok))
+            same = fast["seam"] <= peer["seam"] * (1 + 1e-9) and fast["utilization"] >= peer["utilization"]
+            fast_ok = fast["seconds"] <= 3 * peer["seconds"] and same
+            first_ok = fast["seconds"] <= 3 * blender_first and same
+            print(f"{'':8s} {'':9s} {'(Blender first)':17s} {blender_first:8.4f} {blender_first / base['seconds']:7.2f}")
+        verdicts.append((f"{name} {mesh.n_faces}", balanced_ok, fast_ok, like_ok, first_ok))
         sys.stdout.flush()
     print()
     print("targets (issue 13, unrounded; seams equal to 1e-9 relative count as equal):")
     for label, index in (("balanced: seam <= 1.1x, util >= 0.95x, time <= 0.5x of xatlas defaults", 1),
                          ("fast: time <= 3x, seam <= 1x, util >= 1x of Blender smart UV packed", 2),
+                         ("fast, timed against Blender's first run in its process (as before 2026-12-17 18:15)", 4),
                          ("balanced: util >= 0.95x of unwrap quality (xatlas's charts in exactly resolution x resolution)", 3)):
         judged = [v for v in verdicts if v[index] is not None]
         missed = [v[0] for v in judged if not v[index]]

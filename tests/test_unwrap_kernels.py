@@ -97,7 +97,7 @@ def test_compact_labels_are_numpy_uniques_inverse():
     assert count == len(values)
 
 
-def test_bounds_median_and_seed_order_are_numpys():
+def test_bounds_median_and_unique_are_numpys():
     rng = np.random.default_rng(7)
     points = rng.normal(size=(200, 3))
     low, high = _chart_kernels.bounds(points)
@@ -106,8 +106,11 @@ def test_bounds_median_and_seed_order_are_numpys():
     for n in (1, 2, 7, 10):
         values = rng.normal(size=n)
         assert unwrapping._median(values) == float(np.median(values))
-    values = np.round(rng.random(300), 2)  # many ties: equal values keep their index order
-    np.testing.assert_array_equal(_chart_kernels.descending_order(values), np.argsort(-values, kind="stable"))
+    values = rng.integers(0, 50, (40, 3))
+    used, inverse = _chart_kernels.unique_inverse(values, 60)
+    expected, expected_inverse = np.unique(values, return_inverse=True)
+    np.testing.assert_array_equal(used, expected)
+    np.testing.assert_array_equal(inverse, expected_inverse.reshape(-1))
 
 
 def test_seam_sum_from_indexed_uvs_is_the_per_corner_sum():

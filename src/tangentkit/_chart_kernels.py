@@ -730,9 +730,23 @@ def weld_ids(points):
 
 
 @njit(cache=True)
-def descending_order(values):
-    """Indices that sort ``values`` from the largest down, equal values in index order: np.argsort(-values, kind="stable")."""
-    return np.argsort(-values, kind="mergesort").astype(np.int64)
+def unique_inverse(values, upper):
+    """(the distinct values, ascending; every value's index among them) of non-negative ints below ``upper``:
+    np.unique(values, return_inverse=True) by a presence table instead of a sort."""
+    rank = np.zeros(upper + 1, dtype=np.int64)
+    flat = values.reshape(-1)
+    for i in range(flat.shape[0]):
+        rank[flat[i] + 1] = 1
+    for v in range(upper):
+        rank[v + 1] += rank[v]
+    used = np.empty(rank[upper], dtype=np.int64)
+    inverse = np.empty(flat.shape[0], dtype=np.int64)
+    for v in range(upper):
+        if rank[v + 1] > rank[v]:
+            used[rank[v]] = v
+    for i in range(flat.shape[0]):
+        inverse[i] = rank[flat[i]]
+    return used, inverse
 
 
 @njit(cache=True)

@@ -101,7 +101,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
     growth = _smoothed_normals(normals, areas, adjacency)
     # seeds: flattest faces first (largest mean cosine to their neighbours)
     flatness = np.einsum("mkj,mj->m", kernels.neighbour_normals(normals, adjacency), normals)
-    order = kernels.descending_order(flatness)
+    order = np.argsort(-flatness, kind="stable").astype(np.int64)
 
     cos_limit = math.cos(math.radians(cone_degrees))
     chart = np.empty(m, dtype=np.int64)
@@ -141,7 +141,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
         curved[chart[kernels.axis_cosines(normals, axes, chart) < _FLAT_COSINE]] = True
         if curved.any():
             faces_in = np.flatnonzero(curved[chart])
-            used, local = np.unique(map_faces[faces_in], return_inverse=True)
+            used, local = kernels.unique_inverse(np.ascontiguousarray(map_faces[faces_in]), len(map_positions))
             # the neighbour of every relaxed face across each edge within its chart, numbered among them
             local_face = np.full(m, -1, dtype=np.int64)
             local_face[faces_in] = np.arange(faces_in.size)
