@@ -186,3 +186,66 @@ def test_a_pack_stopped_at_the_first_chart_that_overflows_fails_exactly_when_the
             else:
                 assert early > 1.0
     assert seen == {True, False}  # the densities tried both fit and overflow
+
+
+# ----------------------------------------------------------------------------------------------------
+# flat patches split between charts
+
+
+def box_and_cylinder(triangles):
+    """benchmarks/unwrap.py's part with sharp features: a box of grid sides and a capped cylinder beside it."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import unwrap as bench
+
+    return bench.sharp(triangles)
+
+
+def odd_cylinder_seams(positions, faces, face_charts):
+    """Seam edges on the cylinder's side (x > 1.5) that are neither vertical nor along a ring."""
+    adjacency = _charts._adjacency(_charts._weld(positions)[faces])
+    odd = 0
+    for f in range(len(faces)):
+        for k in range(3):
+            g = adjacency[f, k]
+            if g > f and face_charts[g] != face_charts[f]:
+                a, b = positions[faces[f, k]], positions[faces[f, (k + 1) % 3]]
+                d = np.abs(a - b)
+                odd += bool(a[0] > 1.5 and d[2] > 1e-9 and (d[0] > 1e-9 or d[1] > 1e-9))
+    return odd
+
+
+@pytest.mark.parametrize("triangles", [1000, 10000, 30000])
+@pytest.mark.parametrize("preset", ["balanced", "fast"])
+def test_cuts_along_a_cylinder_run_straight_up_its_side(preset, triangles):
+    # the cylinder's side is a ring of flat columns: a cut between two of its charts follows a column's
+    # edge from cap to cap, never steps across a quad's diagonal to the next column
+    from tangentkit import Mesh
+
+    positions, faces = box_and_cylinder(triangles)
+    result = unwrap(Mesh(positions, faces), resolution=512, padding=2, preset=preset)
+    assert odd_cylinder_seams(positions, faces, result.face_charts) == 0
+    assert result.charts == 12  # the box's six sides, the side of the cylinder in four, its two caps
+
+
+def test_a_flat_patch_split_between_charts_goes_whole_to_the_larger_side():
+    # four quads in a column (one plane) and one tilted quad beside them; the column's top quad in chart 1
+    positions = np.array([[x, 0.0, z] for z in range(5) for x in (0.0, 1.0)] + [[2.0, 1.0, 0.0], [2.0, 1.0, 4.0]])
+    quads = [(2 * z, 2 * z + 1, 2 * z + 3, 2 * z + 2) for z in range(4)]
+    faces = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))] + [(1, 10, 11), (1, 11, 9)])
+    normals, areas, _ = _chart_kernels.face_frames(positions.astype(np.float64), faces)
+    adjacency = _charts._adjacency(faces)
+    chart = np.array([0] * 6 + [1, 1] + [1, 1])
+    axes = np.array([[0.0, -1.0, 0.0], normals[8] / np.linalg.norm(normals[8])])
+    # the tilted quad (45 degrees) is not flat with the column and keeps its chart
+    moved = _chart_kernels.unify_flat_patches(positions.astype(np.float64), faces, normals, areas, adjacency, chart, axes, np.cos(np.radians(60.0)), 1.0 - 1e-8, 4)
+    assert moved == 2
+    np.testing.assert_array_equal(chart, [0] * 8 + [1, 1])
+    # a receiving chart whose cone does not take the patch leaves it split
+    chart = np.array([0] * 6 + [1, 1] + [1, 1])
+    narrow = _chart_kernels.unify_flat_patches(positions.astype(np.float64), faces, normals, areas, adjacency, chart, np.array([[0.0, 0.0, 1.0], axes[1]]),
+                                               np.cos(np.radians(60.0)), 1.0 - 1e-8, 4)
+    assert narrow == 0
+    np.testing.assert_array_equal(chart, [0] * 6 + [1, 1] + [1, 1])

@@ -140,6 +140,119 @@ def smooth_boundaries(normals, adjacency, chart, axes, cos_limit, passes):
 
 
 @njit(cache=True)
+def unify_flat_patches(positions, faces, normals, areas, adjacency, chart, axes, cos_limit, same_cosine, min_faces):
+    """Give every flat patch split between charts to the one that holds most of its area, where it fits that cone.
+
+    A flat patch: faces joined across edges whose normals agree to ``same_cosine`` (a planar quad's two
+    triangles, a cylinder's column of quads, a box's side). Region growing can split one between two charts
+    (a cut that jogs a column over along a cylinder); moving it whole to one side leaves the cut straight and
+    shorter. The patch moves only when that shortens the cut (the moved faces' edges on a chart boundary,
+    before and after) and its normal is within ``cos_limit`` of the receiving chart's axis. Returns the
+    number of faces moved (``axes`` are not updated). Only patches of ``min_faces`` or more count: on a
+    curved surface two triangles can meet flat by chance, and moving one of them is no straighter a cut.
+    """
+    m = normals.shape[0]
+    patch = np.full(m, -1, dtype=np.int64)
+    stack = np.empty(m, dtype=np.int64)
+    patches = 0
+    for seed in range(m):
+        if patch[seed] >= 0:
+            continue
+        patch[seed] = patches
+        stack[0] = seed
+        depth = 1
+        while depth > 0:
+            depth -= 1
+            f = stack[depth]
+            for k in range(3):
+                g = adjacency[f, k]
+                if g < 0 or patch[g] >= 0:
+                    continue
+                if normals[f, 0] * normals[g, 0] + normals[f, 1] * normals[g, 1] + normals[f, 2] * normals[g, 2] >= same_cosine:
+                    patch[g] = patches
+                    stack[depth] = g
+                    depth += 1
+        patches += 1
+    # the faces of every patch together (a counting sort by patch), then per patch its charts' areas
+    start = np.zeros(patches + 1, dtype=np.int64)
+    for f in range(m):
+        start[patch[f] + 1] += 1
+    for p in range(patches):
+        start[p + 1] += start[p]
+    fill = start[:-1].copy()
+    members = np.empty(m, dtype=np.int64)
+    for f in range(m):
+        members[fill[patch[f]]] = f
+        fill[patch[f]] += 1
+    moved = 0
+    labels = np.empty(8, dtype=np.int64)
+    totals = np.empty(8)
+    for p in range(patches):
+        lo, hi = start[p], start[p + 1]
+        if hi - lo < max(min_faces, 2):
+            continue
+        distinct = 0
+        for r in range(lo, hi):
+            c = chart[members[r]]
+            z = 0
+            while z < distinct and labels[z] != c:
+                z += 1
+            if z == distinct:
+                if distinct == labels.shape[0]:
+                    break  # a patch over more than 8 charts stays as it is
+                labels[z] = c
+                totals[z] = 0.0
+                distinct += 1
+            totals[z] += areas[members[r]]
+        if distinct < 2 or z == labels.shape[0]:
+            continue
+        best = 0
+        for z in range(1, distinct):
+            if totals[z] > totals[best]:
+                best = z
+        target = labels[best]
+        f0 = members[lo]
+        if normals[f0, 0] * axes[target, 0] + normals[f0, 1] * axes[target, 1] + normals[f0, 2] * axes[target, 2] < cos_limit:
+            continue
+        # every face of the patch, not only the first, within the cone (the patch may bend by same_cosine per edge)
+        fits = True
+        for r in range(lo, hi):
+            f = members[r]
+            if normals[f, 0] * axes[target, 0] + normals[f, 1] * axes[target, 1] + normals[f, 2] * axes[target, 2] < cos_limit:
+                fits = False
+                break
+        if not fits:
+            continue
+        # the cut's length along the faces that would move, before and after (an edge between two of them
+        # counts twice both times)
+        before = 0.0
+        after = 0.0
+        for r in range(lo, hi):
+            f = members[r]
+            if chart[f] == target:
+                continue
+            for k in range(3):
+                g = adjacency[f, k]
+                if g < 0:
+                    continue
+                a, b = faces[f, k], faces[f, k + 1 if k < 2 else 0]
+                length = math.sqrt((positions[a, 0] - positions[b, 0]) ** 2 + (positions[a, 1] - positions[b, 1]) ** 2
+                                   + (positions[a, 2] - positions[b, 2]) ** 2)
+                if chart[g] != chart[f]:
+                    before += length
+                if chart[g] != target and patch[g] != p:
+                    after += length
+        if not after < before * (1.0 - 1e-9):
+            continue
+        for r in range(lo, hi):
+            f = members[r]
+            if chart[f] != target:
+                chart[f] = target
+                moved += 1
+    return moved
+
+
+@njit(cache=True)
 def _normal_product(gx, gy, faces, pinned, x, out):
     """out = A^T A x for the LSCM residual operator A (see lscm), zero at pinned vertices."""
     out[:] = 0.0

@@ -20,6 +20,11 @@ _MIN_PLANAR_COSINE = 0.05
 # a chart whose every face normal is this close to its axis (0.8 degrees) is flat: its projection is its
 # conformal map, and the relaxation leaves it out
 _FLAT_COSINE = 0.9999
+# faces across an edge whose normals agree this well (0.008 degrees) lie in one plane: one flat patch
+_SAME_PLANE = 1.0 - 1e-8
+# flat patches of this many faces or more are kept whole (two triangles can meet flat by chance on a
+# curved surface: measured on the 10k torus, moving one made the seams 0.1% longer)
+_FLAT_PATCH = 4
 # charts of fewer faces are merged into a neighbour when its plane takes them
 _SMALL_CHART = 8
 # relative error of an edge's length up to which a chart's unfolding counts as keeping it (developable)
@@ -111,6 +116,11 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
     axes = kernels.chart_axes(normals, areas, chart, count)
     if smooth_passes:
         kernels.smooth_boundaries(growth, adjacency, chart, kernels.chart_axes(growth, areas, chart, count), cos_limit, int(smooth_passes))
+        chart, count = _compact(chart)
+        axes = kernels.chart_axes(normals, areas, chart, count)
+    # a flat patch (a cylinder's column of quads) split between two charts goes whole to the larger side
+    # where that shortens the cut: it no longer jogs a column over
+    if kernels.unify_flat_patches(positions, faces, normals, areas, adjacency, chart, axes, cos_limit, _SAME_PLANE, _FLAT_PATCH):
         chart, count = _compact(chart)
         axes = kernels.chart_axes(normals, areas, chart, count)
     # slivers that noise (a scan) or thin features leave join a neighbour whose plane takes them unfolded
