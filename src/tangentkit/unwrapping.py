@@ -30,11 +30,14 @@ __all__ = ["unwrap", "UnwrapResult", "PRESETS", "seam_length", "check_atlas_size
 # density at which the surface would fill the whole atlas, how many extra packs search for a larger density,
 # and for _pack: the cell size of the search ("cells", texels), the chart orders tried at each density,
 # the densities tried after the search ("polish", factors of the found one) and optionally a refinement on
-# finer cells. Chosen by measurement (benchmarks/unwrap.py, issue 13): normal cones of 60 degrees give
+# finer cells. Chosen by measurement (benchmarks/unwrap.py, issue 13): normal cones of 55-60 degrees give
 # fewer and shorter seams than xatlas's default charts on every benchmark mesh for a small part of its time;
 # with a conformal relaxation per chart (balanced) the stretch is close to xatlas's, planar (fast) is a
-# projection.
-_BALANCED_CHARTS = {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 400}
+# projection. balanced's 55 degrees: at 60 the 1k torus's eight charts (two rings, six strips) packed to
+# 52.9%, 0.93x xatlas's 56.6%; at 55 (ten charts) 55.8%, and every benchmark mesh's utilization rises but
+# the 10k blob's (62.3% -> 60.5%) and the 63k Suzanne's (64.3% -> 62.5%), the seams 0-16% longer, all still
+# shorter than xatlas's (45 and 50 degrees cut the box's cylinder into more charts; 65 and 70 pack worse)
+_BALANCED_CHARTS = {"cone_degrees": 55.0, "conformal": True, "lscm_iterations": 400}
 # gap-filling packs at these factors of the skyline's density, rising, until one fails: measured on the
 # 1k benchmark meshes, utilization 0.519 -> 0.606 on the scan, 0.598 -> 0.647 on Suzanne (none lower)
 _GAPS = (1.02, 1.04, 1.06, 1.08, 1.1, 1.12, 1.14, 1.16, 1.18, 1.2, 1.22, 1.25, 1.3)
@@ -183,9 +186,11 @@ def unwrap(
         pack them anew: overlapping or mirrored UVs become unique.
     preset : {"balanced", "quality", "fast"}
         How the charts are made and packed (see ``PRESETS``). ``"balanced"``: tangentkit's own charts (see
-        Notes), normal cones of 60 degrees, each curved chart relaxed to a conformal map, packed by
+        Notes), normal cones of 55 degrees, each curved chart relaxed to a conformal map, packed by
         tangentkit's packer (see Notes) with a search of 10-25 skyline packs and 3-9 gap-filling ones.
-        ``"fast"``: the same charts mapped by projection onto their plane, a search of 10-18 skyline packs. ``"quality"``: xatlas's default chart
+        ``"fast"``: cones of 60 degrees (fewer charts), each chart projected onto its plane (from 3k faces
+        relaxed for 10 conformal steps, from 30k packed into the gaps as well), a search of 6-18 skyline
+        packs. ``"quality"``: xatlas's default chart
         options on the whole mesh, packed by xatlas with up to 8 extra packs.
         Measured in benchmarks/unwrap.py: balanced and fast have shorter seams than xatlas's defaults on
         every benchmark mesh, in a fraction of their time.

@@ -34,9 +34,9 @@ def register(subparsers) -> None:
     )
     parser.add_argument(
         "--preset", choices=tuple(PRESETS), default="balanced",
-        help="how charts are made and packed: balanced = tangentkit's normal-cone charts (60 degrees) with a conformal "
+        help="how charts are made and packed: balanced = tangentkit's normal-cone charts (55 degrees) with a conformal "
         "map each, packed by tangentkit's skyline packer and then into the gaps it leaves, fewer seams than xatlas in a "
-        "fraction of its time; fast = the same charts projected flat, skyline packs only, a shorter search; quality = xatlas's own charts, packed by xatlas with its "
+        "fraction of its time; fast = cones of 60 degrees projected flat, a shorter search; quality = xatlas's own charts, packed by xatlas with its "
         "longest search",
     )
     parser.add_argument(
