@@ -164,7 +164,7 @@ def test_a_bake_or_bump_whose_uvs_miss_the_map_is_refused_and_the_library_warns(
         "tile.obj: no texel of the 16x16 map lies in the low mesh's UV charts (its UVs span u 1 to 2, v 1 to 2; the map is the square 0 to 1); nothing written",
     )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tile.obj"]
-    with pytest.warns(tk.BakeWarning, match="no texel of the 8x8 map lies in the low mesh's UV charts .*: the maps hold their background only"):
+    with pytest.warns(tk.EmptyMapWarning, match="no texel of the 8x8 map lies in the low mesh's UV charts .*: the maps hold their background only"):
         result = tk.bake_normal_map(quad, quad, size=8)
     assert result.texels == 0
     # the procedural bump of such a mesh: the same refusal, and the library's warning
@@ -173,7 +173,7 @@ def test_a_bake_or_bump_whose_uvs_miss_the_map_is_refused_and_the_library_warns(
         "tile.obj: no texel of the 16x16 map lies in the mesh's UV charts (its UVs span u 1 to 2, v 1 to 2; the map is the square 0 to 1); nothing written",
     )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tile.obj"]
-    with pytest.warns(tk.BakeWarning, match="no texel of the 8x8 map lies in the mesh's UV charts .*: the map is flat"):
+    with pytest.warns(tk.EmptyMapWarning, match="no texel of the 8x8 map lies in the mesh's UV charts .*: the map is flat"):
         image = tk.procedural_bump(quad.replace(normals=np.tile([0.0, 0.0, 1.0], (4, 1))), size=8)
     assert np.allclose(image, [0.5, 0.5, 1.0])
 
@@ -549,3 +549,52 @@ def test_running_out_of_memory_is_one_line_and_exit_2(tmp_path, monkeypatch, cap
     err = "".join(line for line in capsys.readouterr().err.splitlines(keepends=True) if "first run: compiling" not in line)
     assert code == 2 and err.count("\n") == 1 and err.startswith("tangentkit bake: error: out of memory") and "--size" in err
     assert not (tmp_path / "map.png").exists()
+
+
+def test_tangents_keeps_the_base_colour_texture_of_a_one_part_mesh(tmp_path, capsys):
+    from tangentkit.cli.main import main
+
+    corpus = Path(__file__).parent / "data" / "corpus"
+    source = tk.read_image(corpus / "blender_texture.png")  # the image Blender embedded in the GLB and the OBJ's map_Kd names
+    for name in ("blender_texture.glb", "blender_texture.obj"):
+        out = tmp_path / f"{name}.glb"
+        assert main(["tangents", str(corpus / name), "-o", str(out)]) == 0
+        assert "its base-colour texture kept" in capsys.readouterr().out
+        written = tk.load(out)
+        pixels, space = tk.io.read_texture(written.texture)
+        assert space == "sRGB" and np.array_equal(pixels[..., :3], source[..., :3])  # 8-bit sRGB both: the same values
+
+
+def test_tangents_of_a_several_part_mesh_says_its_texture_is_not_carried_over(tmp_path, capsys):
+    from tangentkit.cli.main import main
+
+    corpus = Path(__file__).parent / "data" / "corpus"
+    mesh = tk.load(corpus / "blender_texture.glb")
+    two = tk.Mesh(
+        np.concatenate([mesh.positions, mesh.positions + [3.0, 0.0, 0.0]]), np.concatenate([mesh.faces, mesh.faces + mesh.n_vertices]),
+        uvs=np.concatenate([mesh.uvs, mesh.uvs]), parts=np.repeat([0, 1], mesh.n_faces), part_names=["skin", "cloth"], texture=mesh.texture,
+    )
+    tk.save(two, tmp_path / "two.obj")
+    (tmp_path / "two.mtl").write_text("newmtl skin\nmap_Kd skin.png\n")
+    shutil.copy(corpus / "blender_texture.png", tmp_path / "skin.png")
+    text = (tmp_path / "two.obj").read_text().replace("# tangentkit\n", "# tangentkit\nmtllib two.mtl\n").replace("o skin\n", "o skin\nusemtl skin\n")
+    (tmp_path / "two.obj").write_text(text)
+    assert tk.load(tmp_path / "two.obj").texture is not None
+    assert main(["tangents", str(tmp_path / "two.obj"), "-o", str(tmp_path / "two.glb")]) == 0
+    captured = capsys.readouterr()
+    assert "tangentkit tangents: warning: the base-colour texture is not written to the output: two.obj has 2 parts" in captured.err
+    assert "texture kept" not in captured.out and tk.load(tmp_path / "two.glb").texture is None
+
+
+def test_render_uses_the_meshs_own_base_colour_texture_unless_told_not_to(tmp_path, capsys):
+    from tangentkit.cli.main import main
+
+    corpus = Path(__file__).parent / "data" / "corpus"
+    common = ["--size", "48", "--samples", "1"]
+    for name, extra in (("own", []), ("given", ["--texture", str(corpus / "blender_texture.png")]), ("none", ["--no-texture"])):
+        assert main(["render", str(corpus / "blender_texture.glb"), "-o", str(tmp_path / f"{name}.png"), *common, *extra]) == 0
+    out = capsys.readouterr().out
+    assert "texture the base-colour texture of blender_texture.glb" in out
+    own, given, none = (tk.read_image(tmp_path / f"{name}.png") for name in ("own", "given", "none"))
+    assert np.array_equal(own, given)  # the GLB embeds that very image
+    assert not np.array_equal(own, none)
