@@ -135,17 +135,19 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
     # the halves are mapped again, until none does (Blender's Suzanne, about the ears; a turn of a ramp)
     from . import _overlap_kernels
 
-    corner_uvs = np.empty((m, 3, 2))  # every face's corners in its chart's map (each chart in its own units)
+    corner_uvs = None  # every face's corners in its chart's map (each chart in its own units), (m, 3, 2)
     todo = np.arange(m)  # the faces whose charts are (re)mapped this round: all of them, then the split ones
     for attempt in range(_SPLIT_ROUNDS + 2):
-        labels, sub_chart = np.unique(chart[todo], return_inverse=True)
-        sub_chart = sub_chart.reshape(-1).astype(np.int64)
+        labels, sub_chart = kernels.unique_inverse(np.ascontiguousarray(chart[todo]), count)
         local = np.full(m, -1, dtype=np.int64)
         local[todo] = np.arange(todo.size)
         across = adjacency[todo]
         sub_adjacency = np.where(across >= 0, local[np.maximum(across, 0)], -1)
         mapped = _parametrize(positions, faces[todo], weld, sub_chart, len(labels), axes[labels], normals[todo], sub_adjacency, conformal, lscm_iterations)
-        corner_uvs[todo] = mapped[1][mapped[0]]
+        if attempt == 0:
+            corner_uvs = mapped[1][mapped[0]]  # every face (todo is all of them): no scatter
+        else:
+            corner_uvs[todo] = mapped[1][mapped[0]]
         if attempt > _SPLIT_ROUNDS:
             break  # the last charts left overlapping were cut into single faces, which cannot
         crossing = _crossing_charts(mapped, sub_chart, len(labels), sub_adjacency)
