@@ -140,6 +140,119 @@ def smooth_boundaries(normals, adjacency, chart, axes, cos_limit, passes):
 
 
 @njit(cache=True)
+def unify_flat_patches(positions, faces, normals, areas, adjacency, chart, axes, cos_limit, same_cosine, min_faces):
+    """Give every flat patch split between charts to the one that holds most of its area, where it fits that cone.
+
+    A flat patch: faces joined across edges whose normals agree to ``same_cosine`` (a planar quad's two
+    triangles, a cylinder's column of quads, a box's side). Region growing can split one between two charts
+    (a cut that jogs a column over along a cylinder); moving it whole to one side leaves the cut straight and
+    shorter. The patch moves only when that shortens the cut (the moved faces' edges on a chart boundary,
+    before and after) and its normal is within ``cos_limit`` of the receiving chart's axis. Returns the
+    number of faces moved (``axes`` are not updated). Only patches of ``min_faces`` or more count: on a
+    curved surface two triangles can meet flat by chance, and moving one of them is no straighter a cut.
+    """
+    m = normals.shape[0]
+    patch = np.full(m, -1, dtype=np.int64)
+    stack = np.empty(m, dtype=np.int64)
+    patches = 0
+    for seed in range(m):
+        if patch[seed] >= 0:
+            continue
+        patch[seed] = patches
+        stack[0] = seed
+        depth = 1
+        while depth > 0:
+            depth -= 1
+            f = stack[depth]
+            for k in range(3):
+                g = adjacency[f, k]
+                if g < 0 or patch[g] >= 0:
+                    continue
+                if normals[f, 0] * normals[g, 0] + normals[f, 1] * normals[g, 1] + normals[f, 2] * normals[g, 2] >= same_cosine:
+                    patch[g] = patches
+                    stack[depth] = g
+                    depth += 1
+        patches += 1
+    # the faces of every patch together (a counting sort by patch), then per patch its charts' areas
+    start = np.zeros(patches + 1, dtype=np.int64)
+    for f in range(m):
+        start[patch[f] + 1] += 1
+    for p in range(patches):
+        start[p + 1] += start[p]
+    fill = start[:-1].copy()
+    members = np.empty(m, dtype=np.int64)
+    for f in range(m):
+        members[fill[patch[f]]] = f
+        fill[patch[f]] += 1
+    moved = 0
+    labels = np.empty(8, dtype=np.int64)
+    totals = np.empty(8)
+    for p in range(patches):
+        lo, hi = start[p], start[p + 1]
+        if hi - lo < max(min_faces, 2):
+            continue
+        distinct = 0
+        for r in range(lo, hi):
+            c = chart[members[r]]
+            z = 0
+            while z < distinct and labels[z] != c:
+                z += 1
+            if z == distinct:
+                if distinct == labels.shape[0]:
+                    break  # a patch over more than 8 charts stays as it is
+                labels[z] = c
+                totals[z] = 0.0
+                distinct += 1
+            totals[z] += areas[members[r]]
+        if distinct < 2 or z == labels.shape[0]:
+            continue
+        best = 0
+        for z in range(1, distinct):
+            if totals[z] > totals[best]:
+                best = z
+        target = labels[best]
+        f0 = members[lo]
+        if normals[f0, 0] * axes[target, 0] + normals[f0, 1] * axes[target, 1] + normals[f0, 2] * axes[target, 2] < cos_limit:
+            continue
+        # every face of the patch, not only the first, within the cone (the patch may bend by same_cosine per edge)
+        fits = True
+        for r in range(lo, hi):
+            f = members[r]
+            if normals[f, 0] * axes[target, 0] + normals[f, 1] * axes[target, 1] + normals[f, 2] * axes[target, 2] < cos_limit:
+                fits = False
+                break
+        if not fits:
+            continue
+        # the cut's length along the faces that would move, before and after (an edge between two of them
+        # counts twice both times)
+        before = 0.0
+        after = 0.0
+        for r in range(lo, hi):
+            f = members[r]
+            if chart[f] == target:
+                continue
+            for k in range(3):
+                g = adjacency[f, k]
+                if g < 0:
+                    continue
+                a, b = faces[f, k], faces[f, k + 1 if k < 2 else 0]
+                length = math.sqrt((positions[a, 0] - positions[b, 0]) ** 2 + (positions[a, 1] - positions[b, 1]) ** 2
+                                   + (positions[a, 2] - positions[b, 2]) ** 2)
+                if chart[g] != chart[f]:
+                    before += length
+                if chart[g] != target and patch[g] != p:
+                    after += length
+        if not after < before * (1.0 - 1e-9):
+            continue
+        for r in range(lo, hi):
+            f = members[r]
+            if chart[f] != target:
+                chart[f] = target
+                moved += 1
+    return moved
+
+
+@njit(cache=True)
 def _normal_product(gx, gy, faces, pinned, x, out):
     """out = A^T A x for the LSCM residual operator A (see lscm), zero at pinned vertices."""
     out[:] = 0.0
@@ -557,6 +670,199 @@ def split_vertices(corner_vertex, corner_chart, vertices):
 
 
 @njit(cache=True)
+def face_adjacency(welded_faces, vertices):
+    """Face across each edge (m, 3), edge k from corner k to k + 1; -1 at borders, at edges of three or more
+    half-edges and at edges whose two faces run the same way. ``vertices``: how many welded ids there are.
+
+    The half-edges are bucketed by their lower end (a counting sort) and each bucket sorted by the upper
+    end, so an edge's half-edges are a run of its bucket.
+    """
+    m = welded_faces.shape[0]
+    start = np.zeros(vertices + 1, dtype=np.int64)
+    for f in range(m):
+        for k in range(3):
+            a, b = welded_faces[f, k], welded_faces[f, k + 1 if k < 2 else 0]
+            start[min(a, b) + 1] += 1
+    for v in range(vertices):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    bucket = np.empty(3 * m, dtype=np.int64)
+    for f in range(m):
+        for k in range(3):
+            a, b = welded_faces[f, k], welded_faces[f, k + 1 if k < 2 else 0]
+            low = min(a, b)
+            bucket[fill[low]] = 3 * f + k
+            fill[low] += 1
+    adjacency = np.full((m, 3), -1, dtype=np.int64)
+    tops = np.empty(3 * m, dtype=np.int64)
+    for r in range(3 * m):
+        h = bucket[r]
+        f, k = h // 3, h % 3
+        tops[r] = max(welded_faces[f, k], welded_faces[f, k + 1 if k < 2 else 0])
+    for v in range(vertices):
+        lo, hi = start[v], start[v + 1]
+        if hi - lo < 2:
+            continue
+        # the bucket sorted by the upper end (insertion for the few of a usual vertex), then its runs
+        if hi - lo <= 32:
+            for r in range(lo + 1, hi):
+                t, h = tops[r], bucket[r]
+                q = r
+                while q > lo and tops[q - 1] > t:
+                    tops[q], bucket[q] = tops[q - 1], bucket[q - 1]
+                    q -= 1
+                tops[q], bucket[q] = t, h
+        else:
+            by_top = np.argsort(tops[lo:hi]) + lo
+            bucket[lo:hi] = bucket[by_top]
+            tops[lo:hi] = tops[by_top]
+        r = lo
+        while r < hi:
+            q = r + 1
+            while q < hi and tops[q] == tops[r]:
+                q += 1
+            if q - r == 2:
+                h, g = bucket[r], bucket[r + 1]
+                f, k = h // 3, h % 3
+                e, j = g // 3, g % 3
+                # opposite: the first's start is the second's end
+                if welded_faces[f, k] == welded_faces[e, j + 1 if j < 2 else 0]:
+                    adjacency[f, k] = e
+                    adjacency[e, j] = f
+            r = q
+    return adjacency
+
+
+@njit(cache=True)
+def compact_labels(labels):
+    """(labels renumbered 0 .. count - 1 in their sorted order, count), as np.unique's inverse numbers them."""
+    m = labels.shape[0]
+    most = -1
+    for i in range(m):
+        most = max(most, labels[i])
+    rank = np.zeros(most + 2, dtype=np.int64)
+    for i in range(m):
+        rank[labels[i] + 1] = 1
+    for c in range(most + 1):
+        rank[c + 1] += rank[c]
+    out = np.empty(m, dtype=np.int64)
+    for i in range(m):
+        out[i] = rank[labels[i]]
+    return out, rank[most + 1]
+
+
+@njit(cache=True)
+def neighbour_normals(normals, adjacency):
+    """(m, 3, 3): the normal of the face across each edge, the face's own where there is none."""
+    m = normals.shape[0]
+    out = np.empty((m, 3, 3))
+    for f in range(m):
+        for k in range(3):
+            g = adjacency[f, k]
+            if g < 0:
+                g = f
+            for j in range(3):
+                out[f, k, j] = normals[g, j]
+    return out
+
+
+@njit(cache=True)
+def bounds(points):
+    """(lowest, highest) value of every column of ``points`` (n, d); what min and max along axis 0 give."""
+    n, d = points.shape
+    low = np.empty(d)
+    high = np.empty(d)
+    for k in range(d):
+        low[k] = points[0, k]
+        high[k] = points[0, k]
+    for i in range(1, n):
+        for k in range(d):
+            v = points[i, k]
+            if v < low[k]:
+                low[k] = v
+            if v > high[k]:
+                high[k] = v
+    return low, high
+
+
+@njit(cache=True, inline="always")
+def _before(points, a, b):
+    """Row a sorts before row b (lexicographically by column 0, 1, ...; equal rows keep their order)."""
+    for k in range(points.shape[1]):
+        if points[a, k] < points[b, k]:
+            return True
+        if points[a, k] > points[b, k]:
+            return False
+    return False
+
+
+@njit(cache=True)
+def weld_ids(points):
+    """The same id for equal rows of ``points`` (n, d), ids numbered in the rows' lexicographic order.
+
+    A stable merge sort of the rows by (column 0, 1, ...), then one id per run of equal rows: what
+    np.lexsort of the columns (last key first) and a run count give.
+    """
+    n = points.shape[0]
+    order = np.arange(n)
+    scratch = np.empty(n, dtype=np.int64)
+    width = 1
+    while width < n:
+        for lo in range(0, n, 2 * width):
+            mid = min(lo + width, n)
+            hi = min(lo + 2 * width, n)
+            i, j, k = lo, mid, lo
+            while i < mid and j < hi:
+                if _before(points, order[j], order[i]):
+                    scratch[k] = order[j]
+                    j += 1
+                else:
+                    scratch[k] = order[i]
+                    i += 1
+                k += 1
+            while i < mid:
+                scratch[k] = order[i]
+                i += 1
+                k += 1
+            while j < hi:
+                scratch[k] = order[j]
+                j += 1
+                k += 1
+        order, scratch = scratch, order
+        width *= 2
+    ids = np.zeros(n, dtype=np.int64)
+    current = 0
+    for r in range(1, n):
+        a, b = order[r - 1], order[r]
+        for k in range(points.shape[1]):
+            if points[a, k] != points[b, k]:
+                current += 1
+                break
+        ids[b] = current
+    return ids
+
+
+@njit(cache=True)
+def unique_inverse(values, upper):
+    """(the distinct values, ascending; every value's index among them) of non-negative ints below ``upper``:
+    np.unique(values, return_inverse=True) by a presence table instead of a sort."""
+    rank = np.zeros(upper + 1, dtype=np.int64)
+    flat = values.reshape(-1)
+    for i in range(flat.shape[0]):
+        rank[flat[i] + 1] = 1
+    for v in range(upper):
+        rank[v + 1] += rank[v]
+    used = np.empty(rank[upper], dtype=np.int64)
+    inverse = np.empty(flat.shape[0], dtype=np.int64)
+    for v in range(upper):
+        if rank[v + 1] > rank[v]:
+            used[rank[v]] = v
+    for i in range(flat.shape[0]):
+        inverse[i] = rank[flat[i]]
+    return used, inverse
+
+
+@njit(cache=True)
 def axis_cosines(normals, axes, chart):
     """Cosine between every face's normal and its chart's axis (m,)."""
     m = normals.shape[0]
@@ -603,32 +909,61 @@ def edge_lengths(points, faces):
 
 
 @njit(cache=True)
-def seam_sum(points, welded, corner_uvs):
+def seam_sum(points, welded, uvs, uv_faces):
     """Sum of the lengths of the edges (shared by two or more faces) whose faces do not all give both ends the same UVs.
 
-    points (n, 3) by welded id, welded (m, 3) welded ids of the corners, corner_uvs (m, 3, 2).
+    points (n, 3) by welded id, welded (m, 3) welded ids of the corners; corner k of face f has the UV
+    ``uvs[uv_faces[f, k]]`` (uvs (u, 2), uv_faces (m, 3): per-corner UVs are uv_faces = arange(3 m)). The
+    half-edges are bucketed by their lower end and each bucket sorted by the upper one, so the edges are
+    visited (and their lengths summed) in the order of (lower end, upper end).
     """
     m = welded.shape[0]
-    stride = points.shape[0]
-    keys = np.empty(3 * m, dtype=np.int64)
+    vertices = points.shape[0]
+    start = np.zeros(vertices + 1, dtype=np.int64)
     for f in range(m):
         for k in range(3):
             a, b = welded[f, k], welded[f, (k + 1) % 3]
-            keys[3 * f + k] = min(a, b) * stride + max(a, b)
-    order = np.argsort(keys)
+            start[min(a, b) + 1] += 1
+    for v in range(vertices):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    order = np.empty(3 * m, dtype=np.int64)
+    tops = np.empty(3 * m, dtype=np.int64)
+    for f in range(m):
+        for k in range(3):
+            a, b = welded[f, k], welded[f, (k + 1) % 3]
+            low = min(a, b)
+            order[fill[low]] = 3 * f + k
+            tops[fill[low]] = max(a, b)
+            fill[low] += 1
+    for v in range(vertices):
+        lo, hi = start[v], start[v + 1]
+        if hi - lo <= 32:
+            for r in range(lo + 1, hi):
+                t, h = tops[r], order[r]
+                q = r
+                while q > lo and tops[q - 1] > t:
+                    tops[q], order[q] = tops[q - 1], order[q - 1]
+                    q -= 1
+                tops[q], order[q] = t, h
+        else:
+            by_top = np.argsort(tops[lo:hi]) + lo
+            order[lo:hi] = order[by_top]
+            tops[lo:hi] = tops[by_top]
     total = 0.0
     i = 0
     while i < 3 * m:
         j = i + 1
-        while j < 3 * m and keys[order[j]] == keys[order[i]]:
+        h = order[i]
+        low = min(welded[h // 3, h % 3], welded[h // 3, (h % 3 + 1) % 3])
+        while j < 3 * m and tops[j] == tops[i] and min(welded[order[j] // 3, order[j] % 3], welded[order[j] // 3, (order[j] % 3 + 1) % 3]) == low:
             j += 1
         if j - i >= 2:
             # the UVs at the lower and at the higher end, as the first half-edge's face gives them
-            h = order[i]
             f, k = h // 3, h % 3
             swap = welded[f, k] > welded[f, (k + 1) % 3]
-            lo_u, lo_v = corner_uvs[f, (k + 1) % 3 if swap else k, 0], corner_uvs[f, (k + 1) % 3 if swap else k, 1]
-            hi_u, hi_v = corner_uvs[f, k if swap else (k + 1) % 3, 0], corner_uvs[f, k if swap else (k + 1) % 3, 1]
+            lo_u, lo_v = uvs[uv_faces[f, (k + 1) % 3 if swap else k], 0], uvs[uv_faces[f, (k + 1) % 3 if swap else k], 1]
+            hi_u, hi_v = uvs[uv_faces[f, k if swap else (k + 1) % 3], 0], uvs[uv_faces[f, k if swap else (k + 1) % 3], 1]
             differs = False
             for r in range(i + 1, j):
                 h = order[r]
@@ -636,12 +971,12 @@ def seam_sum(points, welded, corner_uvs):
                 swap = welded[f, k] > welded[f, (k + 1) % 3]
                 a = (k + 1) % 3 if swap else k
                 b = k if swap else (k + 1) % 3
-                if corner_uvs[f, a, 0] != lo_u or corner_uvs[f, a, 1] != lo_v or corner_uvs[f, b, 0] != hi_u or corner_uvs[f, b, 1] != hi_v:
+                ua, ub = uv_faces[f, a], uv_faces[f, b]
+                if uvs[ua, 0] != lo_u or uvs[ua, 1] != lo_v or uvs[ub, 0] != hi_u or uvs[ub, 1] != hi_v:
                     differs = True
                     break
             if differs:
-                key = keys[order[i]]
-                a, b = key // stride, key % stride
+                a, b = low, tops[i]
                 total += math.sqrt((points[a, 0] - points[b, 0]) ** 2 + (points[a, 1] - points[b, 1]) ** 2 + (points[a, 2] - points[b, 2]) ** 2)
         i = j
     return total
@@ -659,24 +994,24 @@ def stretch(positions, faces, uvs):
     total_uv = 0.0
     for f in range(m):
         a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
-        e1 = positions[b] - positions[a]
-        e2 = positions[c] - positions[a]
-        length = math.sqrt(e1[0] ** 2 + e1[1] ** 2 + e1[2] ** 2)
-        nx = e1[1] * e2[2] - e1[2] * e2[1]
-        ny = e1[2] * e2[0] - e1[0] * e2[2]
-        nz = e1[0] * e2[1] - e1[1] * e2[0]
+        e10, e11, e12 = positions[b, 0] - positions[a, 0], positions[b, 1] - positions[a, 1], positions[b, 2] - positions[a, 2]
+        e20, e21, e22 = positions[c, 0] - positions[a, 0], positions[c, 1] - positions[a, 1], positions[c, 2] - positions[a, 2]
+        length = math.sqrt(e10 ** 2 + e11 ** 2 + e12 ** 2)
+        nx = e11 * e22 - e12 * e21
+        ny = e12 * e20 - e10 * e22
+        nz = e10 * e21 - e11 * e20
         n = math.sqrt(nx * nx + ny * ny + nz * nz)
         d1u, d1v = uvs[b, 0] - uvs[a, 0], uvs[b, 1] - uvs[a, 1]
         d2u, d2v = uvs[c, 0] - uvs[a, 0], uvs[c, 1] - uvs[a, 1]
         det = d1u * d2v - d1v * d2u
         if not (n > 0.0 and det != 0.0 and length > 0.0):
             continue
-        xx, xy, xz = e1[0] / length, e1[1] / length, e1[2] / length
+        xx, xy, xz = e10 / length, e11 / length, e12 / length
         yx, yy, yz = ny * xz - nz * xy, nz * xx - nx * xz, nx * xy - ny * xx
         yl = math.sqrt(yx * yx + yy * yy + yz * yz)
         yx, yy, yz = yx / yl, yy / yl, yz / yl
-        q2x = e2[0] * xx + e2[1] * xy + e2[2] * xz
-        q2y = e2[0] * yx + e2[1] * yy + e2[2] * yz
+        q2x = e20 * xx + e21 * xy + e22 * xz
+        q2y = e20 * yx + e21 * yy + e22 * yz
         ja = d1u / length
         jc = d1v / length
         jb = (d2u - ja * q2x) / q2y

@@ -20,6 +20,11 @@ _MIN_PLANAR_COSINE = 0.05
 # a chart whose every face normal is this close to its axis (0.8 degrees) is flat: its projection is its
 # conformal map, and the relaxation leaves it out
 _FLAT_COSINE = 0.9999
+# faces across an edge whose normals agree this well (0.008 degrees) lie in one plane: one flat patch
+_SAME_PLANE = 1.0 - 1e-8
+# flat patches of this many faces or more are kept whole (two triangles can meet flat by chance on a
+# curved surface: measured on the 10k torus, moving one made the seams 0.1% longer)
+_FLAT_PATCH = 4
 # charts of fewer faces are merged into a neighbour when its plane takes them
 _SMALL_CHART = 8
 # relative error of an edge's length up to which a chart's unfolding counts as keeping it (developable)
@@ -100,8 +105,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
 
     growth = _smoothed_normals(normals, areas, adjacency)
     # seeds: flattest faces first (largest mean cosine to their neighbours)
-    neighbour_normals = np.where((adjacency >= 0)[..., None], normals[np.maximum(adjacency, 0)], normals[:, None, :])
-    flatness = np.einsum("mkj,mj->m", neighbour_normals, normals)
+    flatness = np.einsum("mkj,mj->m", kernels.neighbour_normals(normals, adjacency), normals)
     order = np.argsort(-flatness, kind="stable").astype(np.int64)
 
     cos_limit = math.cos(math.radians(cone_degrees))
@@ -112,6 +116,11 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
     axes = kernels.chart_axes(normals, areas, chart, count)
     if smooth_passes:
         kernels.smooth_boundaries(growth, adjacency, chart, kernels.chart_axes(growth, areas, chart, count), cos_limit, int(smooth_passes))
+        chart, count = _compact(chart)
+        axes = kernels.chart_axes(normals, areas, chart, count)
+    # a flat patch (a cylinder's column of quads) split between two charts goes whole to the larger side
+    # where that shortens the cut: it no longer jogs a column over
+    if kernels.unify_flat_patches(positions, faces, normals, areas, adjacency, chart, axes, cos_limit, _SAME_PLANE, _FLAT_PATCH):
         chart, count = _compact(chart)
         axes = kernels.chart_axes(normals, areas, chart, count)
     # slivers that noise (a scan) or thin features leave join a neighbour whose plane takes them unfolded
@@ -125,17 +134,19 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
 
     # a chart whose map covers some of the plane twice (its outline crosses itself) is split in two, and only
     # the halves are mapped again, until none does (Blender's Suzanne, about the ears; a turn of a ramp)
-    corner_uvs = np.empty((m, 3, 2))  # every face's corners in its chart's map (each chart in its own units)
+    corner_uvs = None  # every face's corners in its chart's map (each chart in its own units), (m, 3, 2)
     todo = np.arange(m)  # the faces whose charts are (re)mapped this round: all of them, then the split ones
     for attempt in range(_SPLIT_ROUNDS + _PEEL_ROUNDS + 2):
-        labels, sub_chart = np.unique(chart[todo], return_inverse=True)
-        sub_chart = sub_chart.reshape(-1).astype(np.int64)
+        labels, sub_chart = kernels.unique_inverse(np.ascontiguousarray(chart[todo]), count)
         local = np.full(m, -1, dtype=np.int64)
         local[todo] = np.arange(todo.size)
         across = adjacency[todo]
         sub_adjacency = np.where(across >= 0, local[np.maximum(across, 0)], -1)
         mapped = _parametrize(positions, faces[todo], weld, sub_chart, len(labels), axes[labels], normals[todo], sub_adjacency, conformal, lscm_iterations)
-        corner_uvs[todo] = mapped[1][mapped[0]]
+        if attempt == 0:
+            corner_uvs = mapped[1][mapped[0]]  # every face (todo is all of them): no scatter
+        else:
+            corner_uvs[todo] = mapped[1][mapped[0]]
         if attempt > _SPLIT_ROUNDS + _PEEL_ROUNDS:
             break  # the last charts left overlapping were cut into single faces, which cannot
         crossing, sub_seeds, peel = _crossing_charts(mapped, sub_chart, len(labels), sub_adjacency)
@@ -249,7 +260,7 @@ def _parametrize(positions, faces, weld, chart, count, axes, normals, adjacency,
         curved[chart[kernels.axis_cosines(normals, axes, chart) < _FLAT_COSINE]] = True
         if curved.any():
             faces_in = np.flatnonzero(curved[chart])
-            used, local = np.unique(map_faces[faces_in], return_inverse=True)
+            used, local = kernels.unique_inverse(np.ascontiguousarray(map_faces[faces_in]), len(map_positions))
             # the neighbour of every relaxed face across each edge within its chart, numbered among them
             local_face = np.full(m, -1, dtype=np.int64)
             local_face[faces_in] = np.arange(faces_in.size)
@@ -281,54 +292,37 @@ def _representatives(weld, welded_ids):
 
 def _weld(positions) -> np.ndarray:
     """Welded id of every vertex: vertices with the same position share one."""
-    # rows sorted lexicographically and numbered by run: what np.unique(axis=0) gives, several times faster
-    positions = np.asarray(positions)
-    weld = np.zeros(len(positions), dtype=np.int64)
-    if len(positions):
-        order = np.lexsort(positions.T[::-1])
-        ordered = positions[order]
-        weld[order] = np.concatenate([[0], np.cumsum((ordered[1:] != ordered[:-1]).any(axis=1))])
+    # rows sorted lexicographically and numbered by run (a merge sort in a kernel): what np.unique(axis=0) gives
+    positions = np.ascontiguousarray(positions, dtype=np.float64)
+    weld = kernels.weld_ids(positions) if len(positions) else np.zeros(0, dtype=np.int64)
     return weld
 
 
 def _adjacency(welded_faces) -> np.ndarray:
     """Face across each edge (m, 3); edge k runs from corner k to k + 1. -1 at borders, non-manifold
     edges (three or more faces) and edges whose two faces are wound the same way."""
-    m = len(welded_faces)
-    start = welded_faces.reshape(-1)
-    end = np.roll(welded_faces, -1, axis=1).reshape(-1)
-    low, high = np.minimum(start, end), np.maximum(start, end)
-    key = low * (int(welded_faces.max()) + 1) + high
-    order = np.argsort(key, kind="stable")
-    sorted_key = key[order]
-    adjacency = np.full(3 * m, -1, dtype=np.int64)
-    if len(order) < 2:
-        return adjacency.reshape(m, 3)
-    same = sorted_key[1:] == sorted_key[:-1]
-    # exactly two half-edges on this edge: a pair not preceded or followed by a third
-    before = np.concatenate([[False], same[:-1]])
-    after = np.concatenate([same[1:], [False]])
-    pair = same & ~before & ~after
-    first, second = order[:-1][pair], order[1:][pair]
-    opposite = start[first] == end[second]
-    first, second = first[opposite], second[opposite]
-    adjacency[first] = second // 3
-    adjacency[second] = first // 3
-    return adjacency.reshape(m, 3)
+    welded_faces = np.ascontiguousarray(welded_faces, dtype=np.int64)
+    if len(welded_faces) == 0:
+        return np.full((0, 3), -1, dtype=np.int64)
+    return kernels.face_adjacency(welded_faces, int(welded_faces.max()) + 1)
 
 
 def _compact(chart):
     """Chart labels renumbered 0 .. count - 1 (some charts may have lost every face)."""
-    labels, chart = np.unique(chart, return_inverse=True)
-    return chart.reshape(-1).astype(np.int64), int(len(labels))
+    chart, count = kernels.compact_labels(np.ascontiguousarray(chart, dtype=np.int64))
+    return chart, int(count)
 
 
 def _planar(positions, axes, vertex_chart) -> np.ndarray:
     """Every vertex projected onto the plane through the origin normal to its chart's axis (n, 2)."""
-    helper = np.where(np.abs(axes[:, [0]]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    first = np.cross(axes, helper)
+    # the cross products written out (np.cross's seven calls cost more than these on a few charts)
+    x, y, z = axes[:, 0], axes[:, 1], axes[:, 2]
+    along_x = np.abs(x) < 0.9  # helper (1, 0, 0), else (0, 1, 0)
+    zero = np.zeros_like(x)
+    first = np.stack([np.where(along_x, zero, -z), np.where(along_x, z, zero), np.where(along_x, -y, x)], axis=1)
     first /= np.linalg.norm(first, axis=1, keepdims=True)
-    second = np.cross(axes, first)
+    a, b, c = first[:, 0], first[:, 1], first[:, 2]
+    second = np.stack([y * c - z * b, z * a - x * c, x * b - y * a], axis=1)
     first, second = first[vertex_chart], second[vertex_chart]
     return np.stack([np.einsum("ij,ij->i", positions, first), np.einsum("ij,ij->i", positions, second)], axis=1)
 

@@ -30,11 +30,14 @@ __all__ = ["unwrap", "UnwrapResult", "PRESETS", "seam_length", "check_atlas_size
 # density at which the surface would fill the whole atlas, how many extra packs search for a larger density,
 # and for _pack: the cell size of the search ("cells", texels), the chart orders tried at each density,
 # the densities tried after the search ("polish", factors of the found one) and optionally a refinement on
-# finer cells. Chosen by measurement (benchmarks/unwrap.py, issue 13): normal cones of 60 degrees give
+# finer cells. Chosen by measurement (benchmarks/unwrap.py, issue 13): normal cones of 55-60 degrees give
 # fewer and shorter seams than xatlas's default charts on every benchmark mesh for a small part of its time;
 # with a conformal relaxation per chart (balanced) the stretch is close to xatlas's, planar (fast) is a
-# projection.
-_BALANCED_CHARTS = {"cone_degrees": 60.0, "conformal": True, "lscm_iterations": 400}
+# projection. balanced's 55 degrees: at 60 the 1k torus's eight charts (two rings, six strips) packed to
+# 52.9%, 0.93x xatlas's 56.6%; at 55 (ten charts) 55.8%, and every benchmark mesh's utilization rises but
+# the 10k blob's (62.3% -> 60.5%) and the 63k Suzanne's (64.3% -> 62.5%), the seams 0-16% longer, all still
+# shorter than xatlas's (45 and 50 degrees cut the box's cylinder into more charts; 65 and 70 pack worse)
+_BALANCED_CHARTS = {"cone_degrees": 55.0, "conformal": True, "lscm_iterations": 400}
 # gap-filling packs at these factors of the skyline's density, rising, until one fails: measured on the
 # 1k benchmark meshes, utilization 0.519 -> 0.606 on the scan, 0.598 -> 0.647 on Suzanne (none lower)
 _GAPS = (1.02, 1.04, 1.06, 1.08, 1.1, 1.12, 1.14, 1.16, 1.18, 1.2, 1.22, 1.25, 1.3)
@@ -43,14 +46,26 @@ _GAPS = (1.02, 1.04, 1.06, 1.08, 1.1, 1.12, 1.14, 1.16, 1.18, 1.2, 1.22, 1.25, 1
 # the gap-filling packs in three of the four orders: the fourth (the larger chart's own area first) never
 # fit where the other three did not, on any of the 15 benchmark meshes (one pack fewer per unwrap)
 _BALANCED_PACK = {"fill": 0.6, "search": 6, "cells": 4, "orders": (0, 2, 1, 3), "gaps": _GAPS, "gap_orders": (0, 2, 1)}
+_FAST_CHARTS = {"cone_degrees": 60.0, "conformal": False}
+_FAST_PACK = {"fill": 0.6, "search": 4, "cells": 4, "orders": (0, 2)}
 PRESETS = {
     "quality": ((None, {"xatlas": {}, "fill": 0.72, "search": 8}),),
     "balanced": (
         (30_000, {"charts": _BALANCED_CHARTS, **_BALANCED_PACK}),
         (None, {"charts": _BALANCED_CHARTS, **_BALANCED_PACK, "refine": ((2, (1.0, 1.02, 1.04)), (1, (1.02, 1.04)))}),
     ),
-    "fast": ((None, {"charts": {"cone_degrees": 60.0, "conformal": False}, "fill": 0.6, "search": 4, "cells": 4, "orders": (0, 2),
-                     "polish": (1.02, 1.04)}),),
+    "fast": (
+        # up to 3k faces the time is Smart UV Project's ~1 ms times 3: no polish (its two densities never fit
+        # where the search did not, on the five 1k benchmark meshes: the same layouts, 4 skyline packs fewer)
+        (3_000, {"charts": _FAST_CHARTS, **_FAST_PACK}),
+        # up to 30k a short conformal relaxation (10 steps from the projection): planar charts of the 10k torus
+        # packed to 50.4%, below Smart UV Project's 50.7%; relaxed, 51.4% (5 steps 51.2%, 30 steps 53.2% in
+        # 6 ms more), the other 10k meshes 55-78%; ~3 ms more than planar
+        (30_000, {"charts": {**_FAST_CHARTS, "conformal": True, "lscm_iterations": 10}, **_FAST_PACK, "polish": (1.02, 1.04)}),
+        # above, the relaxation needs more steps than the time allows, but the gap-filling packs pay: measured on
+        # the 100k torus 49.7% -> 53.8%, the 63k Suzanne 50.8% -> 57.1% (Smart UV Project 52.0%, 56.5%), ~10% more time
+        (None, {"charts": _FAST_CHARTS, **_FAST_PACK, "polish": (1.02, 1.04), "gaps": _GAPS, "gap_orders": (0, 2, 1)}),
+    ),
 }
 
 # the largest atlas side: xatlas packs on bitmaps of the whole atlas and of every chart at its size, and a
@@ -171,9 +186,11 @@ def unwrap(
         pack them anew: overlapping or mirrored UVs become unique.
     preset : {"balanced", "quality", "fast"}
         How the charts are made and packed (see ``PRESETS``). ``"balanced"``: tangentkit's own charts (see
-        Notes), normal cones of 60 degrees, each curved chart relaxed to a conformal map, packed by
+        Notes), normal cones of 55 degrees, each curved chart relaxed to a conformal map, packed by
         tangentkit's packer (see Notes) with a search of 10-25 skyline packs and 3-9 gap-filling ones.
-        ``"fast"``: the same charts mapped by projection onto their plane, a search of 10-18 skyline packs. ``"quality"``: xatlas's default chart
+        ``"fast"``: cones of 60 degrees (fewer charts), each chart projected onto its plane (from 3k faces
+        relaxed for 10 conformal steps, from 30k packed into the gaps as well), a search of 6-18 skyline
+        packs. ``"quality"``: xatlas's default chart
         options on the whole mesh, packed by xatlas with up to 8 extra packs.
         Measured in benchmarks/unwrap.py: balanced and fast have shorter seams than xatlas's defaults on
         every benchmark mesh, in a fraction of their time.
@@ -272,10 +289,11 @@ def unwrap(
     options = _check_options(mesh, resolution, padding, texels_per_unit, max_chart_area, max_boundary_length, preset, keep_uvs)
 
     with _progress_bar(3, "unwrap", enabled=progress, unit="phase") as bar:
-        degenerate = _degenerate_faces(mesh.positions, mesh.faces)
+        boxed = _boxed(mesh.positions)
+        degenerate = _degenerate_faces(mesh.positions, mesh.faces, boxed[2])
         # every figure below is computed in these units (centred, median edge 1), so that a mesh sized
         # 1e300 or 1e-300 unwraps like one sized 1; only texels_per_unit is converted back
-        center, scale, unit = _unit_positions(mesh.positions, mesh.faces[~degenerate])
+        center, scale, unit = _unit_positions(mesh.positions, mesh.faces[~degenerate], boxed)
         positions32 = unit.astype(np.float32)
         good = np.flatnonzero(~degenerate)
         surface = _areas(unit, mesh.faces[good]).sum() if good.size else 0.0
@@ -412,27 +430,32 @@ def _real(value) -> bool:
 # xatlas
 
 
-def _unit_positions(positions: np.ndarray, faces: np.ndarray):
+def _unit_positions(positions: np.ndarray, faces: np.ndarray, boxed=None):
     """(center, scale, positions in units of ``scale`` about ``center``), float64; xatlas takes them as float32.
 
     Centred, so float32 stays exact far from the origin; in units of the median edge length, because
     xatlas's tolerances are absolute (measured on subdivided Suzanne, a unit bounding box gives twice the
     charts in more time than the native size) and the median edge makes the result the same at any size
     and triangle count. The bounding box is taken out first, so that edge lengths of a mesh sized 1e300
-    (whose squares overflow) or 1e-300 (which underflow) are computed at size 1.
+    (whose squares overflow) or 1e-300 (which underflow) are computed at size 1. ``boxed``: _boxed's
+    (center, extent, positions), when the caller has them.
     """
-    low, high = positions.min(axis=0), positions.max(axis=0)
-    center = low / 2 + high / 2
-    extent = float((high / 2 - low / 2).max()) * 2
-    if not (extent > 0 and math.isfinite(extent)):
-        extent = 1.0
-    boxed = (positions - center) / extent
+    center, extent, boxed = _boxed(positions) if boxed is None else boxed
     from . import _chart_kernels
 
     lengths = _chart_kernels.edge_lengths(boxed, np.ascontiguousarray(faces, dtype=np.int64))
     lengths = lengths[lengths > 0]
-    median = float(np.median(lengths)) if lengths.size else 1.0
+    median = _median(lengths) if lengths.size else 1.0
     return center, extent * median, boxed / median
+
+
+def _median(values: np.ndarray) -> float:
+    """np.median of a non-empty 1-d array (the mean of the two middle values of an even count), by one partition."""
+    half = len(values) // 2
+    if len(values) % 2:
+        return float(np.partition(values, half)[half])
+    parted = np.partition(values, (half - 1, half))
+    return float((parted[half - 1] + parted[half]) / 2)
 
 
 def _xatlas_positions(positions: np.ndarray, faces: np.ndarray):
@@ -680,14 +703,30 @@ def _areas(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return _chart_kernels.triangle_areas(np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(faces, dtype=np.int64))
 
 
-def _degenerate_faces(positions, faces) -> np.ndarray:
-    """Faces with a repeated vertex or an area below 1e-12 of the bounding box's largest side squared."""
-    repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
-    low, high = positions.min(axis=0), positions.max(axis=0)
+def _boxed(positions: np.ndarray):
+    """(center, extent, positions about the bounding box's centre in units of its largest side), float64.
+
+    Halves first, so that a box whose corners are near the largest float does not overflow; a box of no
+    size (or not finite) has extent 1.
+    """
+    from . import _chart_kernels
+
+    positions = np.ascontiguousarray(positions, dtype=np.float64)
+    low, high = _chart_kernels.bounds(positions) if len(positions) else (np.zeros(3), np.zeros(3))
+    center = low / 2 + high / 2
     extent = float((high / 2 - low / 2).max()) * 2
     if not (extent > 0 and math.isfinite(extent)):
         extent = 1.0
-    area = _areas((positions - (low / 2 + high / 2)) / extent, faces)
+    return center, extent, (positions - center) / extent
+
+
+def _degenerate_faces(positions, faces, boxed=None) -> np.ndarray:
+    """Faces with a repeated vertex or an area below 1e-12 of the bounding box's largest side squared.
+
+    ``boxed``: the positions as _boxed gives them, when the caller has them.
+    """
+    repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
+    area = _areas(_boxed(positions)[2] if boxed is None else boxed, faces)
     return repeated | ~(area > 1e-12)
 
 
@@ -735,16 +774,21 @@ def seam_length(positions, faces, corner_uvs, *, weld=None) -> float:
 
         weld = _weld(p)
     weld = np.asarray(weld, dtype=np.int64).reshape(-1)
-    welded = weld[faces]
-    area = _areas(p, faces).sum()
+    flat = np.ascontiguousarray(corner_uvs.reshape(-1, 2))
+    return _seams(p, weld, faces, flat, np.arange(3 * len(faces)).reshape(-1, 3), _areas(p, faces).sum())
+
+
+def _seams(positions, weld, faces, uvs, uv_faces, area) -> float:
+    """seam_length's sum over sqrt(area), given the positions' weld ids, the faces' UVs (uvs[uv_faces]) and their area."""
     if not area > 0:
         return 0.0
     from . import _chart_kernels
 
     # one point per welded id, and the edges' UVs compared as the faces see them
     points = np.empty((int(weld.max()) + 1, 3))
-    points[weld] = p
-    length = _chart_kernels.seam_sum(points, np.ascontiguousarray(welded), np.ascontiguousarray(corner_uvs))
+    points[weld] = positions
+    length = _chart_kernels.seam_sum(points, np.ascontiguousarray(weld[faces]), np.ascontiguousarray(uvs, dtype=np.float64),
+                                     np.ascontiguousarray(uv_faces, dtype=np.int64))
     return float(length / math.sqrt(area))
 
 
@@ -809,7 +853,8 @@ def _finish(mesh, geometry, corner_vertex, uv, indices, good, degenerate, charts
     surface = _areas(geometry.positions, mesh.faces[kept]).sum() if kept.any() else 0.0
     uv_area = _areas(uvs, faces[kept]).sum() if kept.any() else 0.0
     area_stretch, angle_stretch = _stretch(geometry.positions[vertex_map], faces[kept], uvs) if kept.any() else (1.0, 1.0)
-    seams = seam_length(geometry.positions, mesh.faces[kept], uvs[faces[kept]], weld=geometry.weld) if kept.any() else 0.0
+    # in unwrap's units (seam_length's own, scaled to the bounding box, differ in the last bits only)
+    seams = _seams(geometry.positions, geometry.weld, mesh.faces[kept], uvs, faces[kept], surface) if kept.any() else 0.0
     count = int(collapsed.sum())
     warn_degenerate(count, "degenerate faces (zero area or a repeated vertex)", "not parametrized, collapsed onto one UV point", stacklevel=4)
     vertex_map.setflags(write=False)
