@@ -703,19 +703,7 @@ def face_adjacency(welded_faces, vertices):
         lo, hi = start[v], start[v + 1]
         if hi - lo < 2:
             continue
-        # the bucket sorted by the upper end (insertion for the few of a usual vertex), then its runs
-        if hi - lo <= 32:
-            for r in range(lo + 1, hi):
-                t, h = tops[r], bucket[r]
-                q = r
-                while q > lo and tops[q - 1] > t:
-                    tops[q], bucket[q] = tops[q - 1], bucket[q - 1]
-                    q -= 1
-                tops[q], bucket[q] = t, h
-        else:
-            by_top = np.argsort(tops[lo:hi]) + lo
-            bucket[lo:hi] = bucket[by_top]
-            tops[lo:hi] = tops[by_top]
+        _sort_by_top(tops, bucket, lo, hi)  # the bucket sorted by the upper end, then its runs
         r = lo
         while r < hi:
             q = r + 1
@@ -938,18 +926,7 @@ def seam_sum(points, welded, uvs, uv_faces):
             fill[low] += 1
     for v in range(vertices):
         lo, hi = start[v], start[v + 1]
-        if hi - lo <= 32:
-            for r in range(lo + 1, hi):
-                t, h = tops[r], order[r]
-                q = r
-                while q > lo and tops[q - 1] > t:
-                    tops[q], order[q] = tops[q - 1], order[q - 1]
-                    q -= 1
-                tops[q], order[q] = t, h
-        else:
-            by_top = np.argsort(tops[lo:hi]) + lo
-            order[lo:hi] = order[by_top]
-            tops[lo:hi] = tops[by_top]
+        _sort_by_top(tops, order, lo, hi)
     total = 0.0
     i = 0
     while i < 3 * m:
@@ -1044,3 +1021,21 @@ def stretch(positions, faces, uvs):
             angle_sum += weight * angle[f]
             angle_weight += weight
     return area_sum, (angle_sum / angle_weight if angle_weight > 0.0 else 1.0), counted
+
+
+@njit(cache=True, inline="always")
+def _sort_by_top(tops, items, lo, hi):
+    """``tops[lo:hi]`` sorted ascending in place, ``items[lo:hi]`` along: by insertion for the few edges of a
+    usual vertex (stable), by argsort for more."""
+    if hi - lo <= 32:
+        for r in range(lo + 1, hi):
+            t, h = tops[r], items[r]
+            q = r
+            while q > lo and tops[q - 1] > t:
+                tops[q], items[q] = tops[q - 1], items[q - 1]
+                q -= 1
+            tops[q], items[q] = t, h
+    else:
+        by_top = np.argsort(tops[lo:hi]) + lo
+        items[lo:hi] = items[by_top]
+        tops[lo:hi] = tops[by_top]

@@ -142,26 +142,23 @@ def crowded_charts(uvs, faces, face_chart, count, vertex, over):
 @njit(cache=True)
 def _far_seeds(chart, centroids, start, c):
     """Two far-apart faces of chart ``c``: the farthest in space from ``start``, then the farthest from that."""
-    m = chart.shape[0]
-    seed_a, best = start, -1.0
-    for f in range(m):
+    seed_a = _farthest(chart, centroids, start, c)
+    return seed_a, _farthest(chart, centroids, seed_a, c)
+
+
+@njit(cache=True)
+def _farthest(chart, centroids, origin, c):
+    """The face of chart ``c`` whose centroid lies farthest from face ``origin``'s (the first such)."""
+    found, best = origin, -1.0
+    for f in range(chart.shape[0]):
         if chart[f] == c:
-            dx = centroids[f, 0] - centroids[start, 0]
-            dy = centroids[f, 1] - centroids[start, 1]
-            dz = centroids[f, 2] - centroids[start, 2]
+            dx = centroids[f, 0] - centroids[origin, 0]
+            dy = centroids[f, 1] - centroids[origin, 1]
+            dz = centroids[f, 2] - centroids[origin, 2]
             d = dx * dx + dy * dy + dz * dz
             if d > best:
-                best, seed_a = d, f
-    seed_b, best = seed_a, -1.0
-    for f in range(m):
-        if chart[f] == c:
-            dx = centroids[f, 0] - centroids[seed_a, 0]
-            dy = centroids[f, 1] - centroids[seed_a, 1]
-            dz = centroids[f, 2] - centroids[seed_a, 2]
-            d = dx * dx + dy * dy + dz * dz
-            if d > best:
-                best, seed_b = d, f
-    return seed_a, seed_b
+                best, found = d, f
+    return found
 
 
 @njit(cache=True)
