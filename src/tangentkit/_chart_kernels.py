@@ -174,16 +174,7 @@ def unify_flat_patches(positions, faces, normals, areas, adjacency, chart, axes,
                     depth += 1
         patches += 1
     # the faces of every patch together (a counting sort by patch), then per patch its charts' areas
-    start = np.zeros(patches + 1, dtype=np.int64)
-    for f in range(m):
-        start[patch[f] + 1] += 1
-    for p in range(patches):
-        start[p + 1] += start[p]
-    fill = start[:-1].copy()
-    members = np.empty(m, dtype=np.int64)
-    for f in range(m):
-        members[fill[patch[f]]] = f
-        fill[patch[f]] += 1
+    start, members = _grouped(patch, patches)
     moved = 0
     labels = np.empty(8, dtype=np.int64)
     totals = np.empty(8)
@@ -625,17 +616,7 @@ def split_vertices(corner_vertex, corner_chart, vertices):
     number of every corner (k,), the vertex of every pair, the chart of every pair).
     """
     k = corner_vertex.shape[0]
-    start = np.zeros(vertices + 1, dtype=np.int64)
-    for i in range(k):
-        start[corner_vertex[i] + 1] += 1
-    for v in range(vertices):
-        start[v + 1] += start[v]
-    fill = start[:-1].copy()
-    members = np.empty(k, dtype=np.int64)
-    for i in range(k):
-        v = corner_vertex[i]
-        members[fill[v]] = i
-        fill[v] += 1
+    start, members = _grouped(corner_vertex, vertices)
     corner_out = np.empty(k, dtype=np.int64)
     pair_vertex = np.empty(k, dtype=np.int64)
     pair_chart = np.empty(k, dtype=np.int64)
@@ -1039,3 +1020,20 @@ def _sort_by_top(tops, items, lo, hi):
         by_top = np.argsort(tops[lo:hi]) + lo
         items[lo:hi] = items[by_top]
         tops[lo:hi] = tops[by_top]
+
+
+@njit(cache=True, inline="always")
+def _grouped(keys, n_keys):
+    """A counting sort of the indices of ``keys`` (ints below ``n_keys``): ``members[start[v]:start[v + 1]]``
+    are the indices with key v, ascending."""
+    start = np.zeros(n_keys + 1, dtype=np.int64)
+    for i in range(keys.shape[0]):
+        start[keys[i] + 1] += 1
+    for v in range(n_keys):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    members = np.empty(keys.shape[0], dtype=np.int64)
+    for i in range(keys.shape[0]):
+        members[fill[keys[i]]] = i
+        fill[keys[i]] += 1
+    return start, members
