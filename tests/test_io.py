@@ -887,6 +887,12 @@ def test_obj_with_uvs_and_normals_on_some_faces_keeps_them_and_fills_the_rest(tm
     assert int(np.count_nonzero((mesh.positions == [1, 0, 0]).all(axis=1))) == 2
 
 
+def test_obj_with_normals_and_no_uvs_keeps_its_normals(tmp_path):
+    (tmp_path / "n.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0.6 0 0.8\nf 1//1 2//1 3//1\n")
+    mesh = tk.load(tmp_path / "n.obj")
+    assert mesh.uvs is None and np.array_equal(mesh.normals, np.tile([0.6, 0.0, 0.8], (3, 1)))
+
+
 def test_obj_bake_of_a_low_mesh_with_an_unmapped_object_bakes_the_mapped_one(tmp_path):
     text = (
         "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 3 0 0\nv 4 0 0\nv 4 1 0\n"

@@ -236,7 +236,7 @@ def _assemble(v, vt, vn, corners, sizes):
         high = int(corners[:, slot].max())
         if high >= len(table):
             raise FileFormatError(f"a face refers to {name} {high + 1} but the file has {len(table)} '{name}' lines")
-    given = [len(vt) > 0 and bool((corners[:, s] >= 0).any()) for s in (1, 2)]
+    given = [len(table) > 0 and bool((corners[:, s] >= 0).any()) for s, table in ((1, vt), (2, vn))]
     whole = [g and bool((corners[:, s] >= 0).all()) for g, s in zip(given, (1, 2))]
     has_uv, has_normal = given
     slots = [0] + [1] * has_uv + [2] * has_normal
