@@ -291,15 +291,12 @@ def _import_writers_meanwhile() -> None:
 
 
 def _base_color(result):
-    """The colour map as glTF's baseColorTexture wants it: sRGB-encoded (a linear source is encoded here)."""
+    """The colour map as glTF's baseColorTexture wants it (:func:`tangentkit._srgb.base_color`), float32."""
     import numpy as np
 
     from .. import _srgb
 
-    image = np.clip(result.maps["color"].astype(np.float64), 0.0, 1.0)
-    if result.color_spaces.get("color") == "linear":
-        image = _srgb.encode(image)
-    return image.astype(np.float32)
+    return _srgb.base_color(result.maps["color"], result.color_spaces.get("color", "linear")).astype(np.float32)
 
 
 def _has_scale(name: str) -> bool:

@@ -72,8 +72,6 @@ def _base_color(mesh, source):
     kept is one material's only, so none is written, and a warning says so; one that cannot be read too."""
     import warnings
 
-    import numpy as np
-
     from .. import _srgb
     from .._errors import TangentkitError
     from ..io import read_texture
@@ -90,8 +88,4 @@ def _base_color(mesh, source):
     except TangentkitError as exc:
         warnings.warn(f"the base-colour texture is not written to the output: {exc}", UserWarning, stacklevel=2)
         return None
-    pixels = np.clip(pixels[..., :4].astype(np.float64), 0.0, 1.0)
-    if pixels.shape[2] < 3:  # grey (and alpha): glTF's base colour is RGB(A)
-        grey = np.repeat(pixels[..., :1], 3, axis=2)
-        pixels = np.concatenate([grey, pixels[..., 1:2]], axis=2) if pixels.shape[2] == 2 else grey
-    return _srgb.encode(pixels) if space == "linear" else pixels
+    return _srgb.base_color(pixels, space)
