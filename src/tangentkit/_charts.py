@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _chart_kernels as kernels
+from . import _overlap_kernels
 
 # cosine below which a face, although within its chart's cone, is too tilted for a planar map to keep it
 # far from folding over (it becomes a chart of its own)
@@ -130,7 +131,6 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
         chart, count = _compact(chart)
         axes = kernels.chart_axes(normals, areas, chart, count)
     chart, count, axes = _untilted(normals, areas, chart, count, axes)
-    from . import _overlap_kernels
 
     # a chart whose map covers some of the plane twice (its outline crosses itself) is split in two, and only
     # the halves are mapped again, until none does (Blender's Suzanne, about the ears; a turn of a ramp)
@@ -138,10 +138,7 @@ def chart_mesh(positions, faces, *, cone_degrees: float, conformal: bool, compac
     todo = np.arange(m)  # the faces whose charts are (re)mapped this round: all of them, then the split ones
     for attempt in range(_SPLIT_ROUNDS + _PEEL_ROUNDS + 2):
         labels, sub_chart = kernels.unique_inverse(np.ascontiguousarray(chart[todo]), count)
-        local = np.full(m, -1, dtype=np.int64)
-        local[todo] = np.arange(todo.size)
-        across = adjacency[todo]
-        sub_adjacency = np.where(across >= 0, local[np.maximum(across, 0)], -1)
+        sub_adjacency = _among(adjacency, todo)
         mapped = _parametrize(positions, faces[todo], weld, sub_chart, len(labels), axes[labels], normals[todo], sub_adjacency, conformal, lscm_iterations)
         if attempt == 0:
             corner_uvs = mapped[1][mapped[0]]  # every face (todo is all of them): no scatter
@@ -206,6 +203,14 @@ _SPLIT_ROUNDS = 8  # at most this many rounds of splitting charts whose map over
 _PEEL_ROUNDS = 64  # then at most this many rounds of cutting off the faces at the overlaps (a round re-maps only those charts)
 
 
+def _among(adjacency, subset):
+    """The adjacency (m, 3) of the faces ``subset`` only, numbered among them: -1 across to a face outside."""
+    local = np.full(len(adjacency), -1, dtype=np.int64)
+    local[subset] = np.arange(len(subset))
+    across = adjacency[subset]
+    return np.where(across >= 0, local[np.maximum(across, 0)], -1)
+
+
 def _outline(adjacency, chart):
     """(m, 3) bool: edge k of each face lies on its chart's outline (no face of the same chart across it)."""
     return (adjacency < 0) | (chart[np.maximum(adjacency, 0)] != chart[:, None])
@@ -216,8 +221,6 @@ def _crossing_charts(mapped, chart, count, adjacency):
     corners around a vertex span more than a full turn (:mod:`tangentkit._overlap_kernels`); per chart two
     faces to split between, (count, 2), -1 where none (the crossing edges' faces, or a wrapping fan's ends);
     and the faces at the overlaps, (m,) bool."""
-    from . import _overlap_kernels
-
     map_faces, uvs = mapped[0], mapped[1]
     outline = _outline(adjacency, chart)
     face, corner = np.nonzero(outline)
@@ -239,8 +242,7 @@ def _crossing_charts(mapped, chart, count, adjacency):
             seeds[c] = ends_faces[0], ends_faces[-1]
     # the faces at the overlaps: the fans about the crowded vertices, and the faces of the crossing edges
     peel = over[map_faces].any(axis=1)
-    crossed = crossing & ~crowded & (seeds[:, 0] >= 0)
-    peel[seeds[crossed].reshape(-1)] = True
+    peel[seeds[crossing & ~crowded].reshape(-1)] = True  # a crossing chart's seeds are its crossing edges' faces
     return crossing | crowded, seeds, peel
 
 
@@ -262,11 +264,9 @@ def _parametrize(positions, faces, weld, chart, count, axes, normals, adjacency,
             faces_in = np.flatnonzero(curved[chart])
             used, local = kernels.unique_inverse(np.ascontiguousarray(map_faces[faces_in]), len(map_positions))
             # the neighbour of every relaxed face across each edge within its chart, numbered among them
-            local_face = np.full(m, -1, dtype=np.int64)
-            local_face[faces_in] = np.arange(faces_in.size)
-            across = adjacency[faces_in]
-            inside = (across >= 0) & (chart[np.maximum(across, 0)] == chart[faces_in, None])
-            neighbours = np.where(inside, local_face[np.maximum(across, 0)], -1)
+            neighbours = _among(adjacency, faces_in)
+            relaxed_chart = chart[faces_in]
+            neighbours[(neighbours >= 0) & (relaxed_chart[np.maximum(neighbours, 0)] != relaxed_chart[:, None])] = -1
             relaxed = _conformal(map_positions[used], local.reshape(-1, 3), uvs[used], map_chart[used], chart[faces_in], count,
                                  int(lscm_iterations), neighbours)
             uvs[used] = relaxed

@@ -3,8 +3,9 @@
 A chart's map is flip-free (the planar map by construction, the conformal one is reverted where it folds
 a triangle), but a flip-free map of a curved patch can still cover some of the plane twice: a patch that
 rises and comes back over itself (an ear, an overhang), or a conformal map that swings its boundary
-round onto itself. A flip-free map of a patch overlaps itself only where its outline crosses itself,
-so the outline's segments are tested pairwise (a sweep along u), each chart on its own.
+round onto itself. Such a map overlaps itself where its outline crosses itself, found by testing the
+outline's segments pairwise (a sweep along u), or where the corners about one vertex span more than a
+full turn (a fan at the outline wrapping past itself, where no segments cross), each chart on its own.
 """
 
 from __future__ import annotations
@@ -68,9 +69,9 @@ def crossing_charts(uvs, ends, edge_chart, low, count, edge_face, seeds):
 @njit(cache=True)
 def split_in_two(chart, adjacency, centroids, splitting, count, seeds):
     """Split each chart flagged in ``splitting`` into two connected halves, in place in ``chart``: the faces
-    nearer (in steps across shared edges) to one of two far-apart seeds (the face farthest from the
-    chart's first face, and the face farthest from that one) than to the other. The second halves get the
-    labels count, count + 1, ...; returns the new count."""
+    nearer (in steps across shared edges) to one of two seeds than to the other. The seeds are ``seeds[c]``
+    (count, 2) where both are faces of chart c, else two far-apart faces (:func:`_far_seeds` from the chart's
+    first face). The second halves get the labels count, count + 1, ...; returns the new count."""
     m = chart.shape[0]
     distance = np.full(m, -1, np.int64)
     owner = np.full(m, -1, np.int64)

@@ -242,7 +242,7 @@ def _read(path: Path, data: bytes):
         normals[missing] = Mesh(positions, faces).vertex_normals()[missing]
     uvs = joined("uvs", 0.0)  # as Blender's importer: (0, 0), so those triangles cover no texel of a map
     tangents = joined("tangents")  # partial: none read, every corner gets MikkTSpace's (what engines compute)
-    _warn_partial(without, len(faces), normals is not None, uvs is not None, bool(parts["tangents"]) and any(t is not None for t in parts["tangents"]))
+    _warn_partial(without, len(faces), normals is not None, uvs is not None, any(t is not None for t in parts["tangents"]))
     skipped = _other_modes(meshes)
     if skipped:
         import warnings
