@@ -162,20 +162,29 @@ def test_dilate_takes_the_nearer_chart():
 @pytest.mark.parametrize("shape, share, rings", [((41, 57), 0.01, 6), ((23, 9), 0.3, 3), ((30, 30), 0.001, 40), ((7, 64), 0.9, 2)])
 def test_the_rings_are_the_chessboard_distance_in_raster_order(rng, shape, share, rings):
     """ring_levels against the closed form: each texel's ring is its Chebyshev distance to the nearest filled
-    texel (brute force over every pair), -1 beyond ``rings``; each ring's texels listed in raster order."""
+    texel (brute force over every pair), -1 beyond ``rings``; the ring texels listed by ``2 ring + row``, then in
+    raster order, so that every texel comes after each neighbour of a lower ring (what the dilation reads)."""
     from tangentkit.bake._kernels import ring_levels
 
     filled = rng.random(shape) < share
     filled[0, -1] = True  # one at a corner: rings clipped by the map's edges
-    level, order, bounds = ring_levels(filled, rings)
+    level, order = ring_levels(filled, rings)
     rows, cols = np.indices(shape)
     seeds = np.argwhere(filled)
     distance = np.max(np.abs(np.stack([rows, cols], -1)[:, :, None, :] - seeds[None, None]), axis=-1).min(axis=-1)
     assert np.array_equal(level, np.where(distance <= rings, distance, -1))
-    assert bounds[0] == 0 and bounds.shape == (rings + 1,)
-    for r in range(1, rings + 1):
-        ring = order[bounds[r - 1] : bounds[r]]
-        assert np.array_equal(ring, np.flatnonzero(level.reshape(-1) == r))  # all of it, ascending = raster order
+    flat = level.reshape(-1)
+    ringed = np.flatnonzero(flat > 0)
+    expected = ringed[np.lexsort((ringed, 2 * flat[ringed] + ringed // shape[1]))]
+    assert np.array_equal(order, expected)
+    place = np.full(flat.size, -1)
+    place[order] = np.arange(order.size)
+    for p in order:  # brute force: each lower-ring neighbour is placed earlier
+        i, j = divmod(int(p), shape[1])
+        for a in range(max(i - 1, 0), min(i + 2, shape[0])):
+            for b in range(max(j - 1, 0), min(j + 2, shape[1])):
+                if 0 < level[a, b] < level[i, j]:
+                    assert place[a * shape[1] + b] < place[p]
 
 
 def test_the_extension_weights_rebuild_the_texel_centres(rng):

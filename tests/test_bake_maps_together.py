@@ -74,23 +74,42 @@ def test_dilating_channels_together_equals_each_channel_alone(rng):
 
 
 def test_padding_split_between_threads_equals_one_thread(rng):
-    """Each ring's texels are split between threads (a ring reads only the rings before it): the same bits as
-    one thread, and the unit map's grown texels are unit again (|2 rgb - 1| = 1) after the last ring."""
+    """The maps are shared out between threads (each map's dilation is independent of the others'): the same
+    bits as one thread, and as each map dilated alone in the order of ring after ring (each ring reads only
+    the rings before it), and the unit map's grown texels are unit again (|2 rgb - 1| = 1) after the last ring."""
     from tangentkit.bake.padding import _TEXELS_PER_THREAD, Rings
 
     h, w = 300, 320
     mask = rng.random((h, w)) < 0.002  # scattered texels: many padding texels per ring
     rings = Rings.of(mask, 12)
     grown = rings.filled & ~mask
-    assert grown.sum() > 4 * _TEXELS_PER_THREAD  # enough for every thread to get a share of a ring
-    order, bounds = rings._order, rings._bounds
-    for r in range(1, len(bounds)):  # each ring in raster order (the counting passes' output)
-        assert (np.diff(order[bounds[r - 1]:bounds[r]].astype(np.int64)) > 0).all()
-    assert np.array_equal(np.sort(order), np.flatnonzero(grown))
+    assert grown.sum() > 4 * _TEXELS_PER_THREAD  # enough texels for the maps to be shared out
+    assert np.array_equal(np.sort(rings._order), np.flatnonzero(grown))
     vectors = rng.normal(size=(h * w, 3))
     unit = ((vectors / np.linalg.norm(vectors, axis=1, keepdims=True) + 1.0) / 2.0).astype(np.float32)
     flat = np.concatenate([unit.reshape(-1), rng.random(h * w * 2).astype(np.float32)])  # a unit map, then a 2-channel map
     spans = np.array([[0, 3], [3 * h * w, 2]], dtype=np.int64)
+    # the reference: ring after ring, each ring's texels the mean of their lower-ring neighbours, in float64 sums
+    level = np.pad(rings._level, 1, constant_values=-1)  # beyond the map's edges: no neighbour
+    reference = []
+    for image in (unit.copy(), flat[3 * h * w:].reshape(h * w, 2).copy()):
+        grid = np.pad(image.reshape(h, w, -1), ((1, 1), (1, 1), (0, 0)))
+        for r in range(1, 13):
+            ring = level[1:-1, 1:-1] == r
+            total, weight = np.zeros((h, w, grid.shape[2])), np.zeros((h, w, 1))
+            for di in (-1, 0, 1):  # the neighbours in the kernel's order, summed in float64
+                for dj in (-1, 0, 1):
+                    near = level[1 + di : h + 1 + di, 1 + dj : w + 1 + dj]
+                    use = ((near >= 0) & (near < r))[:, :, None]
+                    s = 1.0 if (di == 0 or dj == 0) else 0.5
+                    total += np.where(use, s * grid[1 + di : h + 1 + di, 1 + dj : w + 1 + dj].astype(np.float64), 0.0)
+                    weight += np.where(use, s, 0.0)
+            inner = grid[1:-1, 1:-1]
+            inner[ring] = (total / np.where(weight > 0, weight, 1.0))[ring]
+        reference.append(grid[1:-1, 1:-1].reshape(h * w, -1))
+    v = 2.0 * reference[0].astype(np.float64) - 1.0  # the unit map made unit again where it grew
+    grew = grown.reshape(-1)
+    reference[0][grew] = ((v / np.linalg.norm(v, axis=1, keepdims=True) + 1.0) / 2.0)[grew]
     results = []
     for threads in (1, 2, 3):
         images = flat.copy()
@@ -98,6 +117,7 @@ def test_padding_split_between_threads_equals_one_thread(rng):
         results.append(images)
     for other in results[1:]:
         np.testing.assert_array_equal(bits(other), bits(results[0]))
+    np.testing.assert_array_equal(bits(results[0]), bits(np.concatenate([reference[0].reshape(-1), reference[1].reshape(-1)])))
     padded = results[0][: 3 * h * w].reshape(h * w, 3)[grown.reshape(-1)].astype(np.float64)
     np.testing.assert_allclose(np.linalg.norm(2.0 * padded - 1.0, axis=1), 1.0, atol=1e-6)
     # the 2-channel map is not unit, and is not made unit; outside the padding nothing changed

@@ -48,29 +48,40 @@ def lerp(values, faces, triangles, barycentrics):
 
 
 @njit(cache=True, nogil=True)
-def part_colors(colors, face_rows, triangles):
-    """(k, 3): the colour row ``colors[face_rows[t]]`` of each hit's triangle ``t``; the last row (black) where
-    ``t`` is -1, a miss."""
-    k = triangles.shape[0]
-    out = np.empty((k, 3))
-    miss = colors.shape[0] - 1
-    for i in range(k):
+def hit_points(positions, faces, triangles, barycentrics, low_positions, low_faces, low_triangles, low_weights, out):
+    """Into ``out`` (3, k), planar: each hit's point on the high surface (``triangles``, ``barycentrics``), and
+    where the ray missed (triangle -1) the sample's point on the low surface (``low_triangles``, ``low_weights``)."""
+    for i in range(triangles.shape[0]):
         t = triangles[i]
-        row = face_rows[t] if t >= 0 else miss
-        out[i, 0], out[i, 1], out[i, 2] = colors[row, 0], colors[row, 1], colors[row, 2]
-    return out
+        if t >= 0:
+            x, y, z = _blend(positions, faces[t, 0], faces[t, 1], faces[t, 2], barycentrics[i, 0], barycentrics[i, 1], barycentrics[i, 2])
+        else:
+            t = low_triangles[i]
+            x, y, z = _blend(low_positions, low_faces[t, 0], low_faces[t, 1], low_faces[t, 2], low_weights[i, 0], low_weights[i, 1], low_weights[i, 2])
+        out[0, i], out[1, i], out[2, i] = x, y, z
 
 
 @njit(cache=True, nogil=True)
-def lerp_found(values, faces, triangles, barycentrics, found):
-    """(k, 1) barycentric interpolation of the per-vertex scalars ``values`` (n,) at each found hit; 0 elsewhere."""
-    k = triangles.shape[0]
-    out = np.zeros((k, 1))
-    for i in range(k):
+def part_colors(colors, face_rows, triangles, out):
+    """Into ``out`` (3, k), planar: the colour row ``colors[face_rows[t]]`` of each hit's triangle ``t``; the
+    last row (black) where ``t`` is -1, a miss."""
+    miss = colors.shape[0] - 1
+    for i in range(triangles.shape[0]):
+        t = triangles[i]
+        row = face_rows[t] if t >= 0 else miss
+        out[0, i], out[1, i], out[2, i] = colors[row, 0], colors[row, 1], colors[row, 2]
+
+
+@njit(cache=True, nogil=True)
+def lerp_found(values, faces, triangles, barycentrics, found, out):
+    """Into ``out`` (k,): the barycentric interpolation of the per-vertex scalars ``values`` (n,) at each
+    found hit; 0 elsewhere."""
+    for i in range(triangles.shape[0]):
         if found[i]:
             t = triangles[i]
-            out[i, 0] = barycentrics[i, 0] * values[faces[t, 0]] + barycentrics[i, 1] * values[faces[t, 1]] + barycentrics[i, 2] * values[faces[t, 2]]
-    return out
+            out[i] = barycentrics[i, 0] * values[faces[t, 0]] + barycentrics[i, 1] * values[faces[t, 1]] + barycentrics[i, 2] * values[faces[t, 2]]
+        else:
+            out[i] = 0.0
 
 
 @njit(cache=True, nogil=True)
@@ -218,13 +229,16 @@ def scatter(texels, values, hit, extension, spans, images, hits):
 def ring_levels(filled, rings):
     """The rings of a dilation (see :func:`tangentkit.bake.dilate`) of the texels under ``filled`` (h, w),
     computed once for any number of images: ``level`` (h, w) int32, 0 under ``filled``, r for the texels
-    ring r reaches (8-neighbourhood), -1 beyond; ``order`` the flat texels of rings 1, 2, ... in turn (each
-    ring in raster order) and ``bounds`` (rings + 1,) where each ring starts in ``order``.
+    ring r reaches (8-neighbourhood), -1 beyond; ``order`` the flat texels of the rings in the order a
+    dilation fills them: by ``2 r + row``, then in raster order.
 
     The ring of a texel is its chessboard distance to the filled texels, which the two raster passes of a
     3 x 3 chamfer mask of unit weights give exactly (Rosenfeld and Pfaltz 1966), capped at ``rings + 1``;
-    the rings are then read off in raster order. Every pass runs through memory in order, where growing the
-    rings one by one visits each ring's texels scattered over the map."""
+    every pass runs through memory in order, where growing the rings one by one visits each ring's texels
+    scattered over the map. A texel of ring r reads its neighbours of lower rings, whose rows are at most
+    one away: their keys ``2 r' + row'`` are smaller, so ``order`` lists every texel after what it reads.
+    Unlike ring after ring, that order sweeps down the map once with the rings a few rows apart, so the
+    rows a texel reads are still in the cache (a third of the time of ring by ring, for 5 maps at 2048)."""
     h, w = filled.shape
     cap = rings + 1
     level = np.empty((h, w), np.int32)
@@ -243,7 +257,7 @@ def ring_levels(filled, rings):
                 if j < w - 1:
                     d = min(d, level[i - 1, j + 1] + 1)
             level[i, j] = d
-    counts = np.zeros(cap + 1, np.int64)
+    keys = np.zeros(2 * cap + h + 1, np.int64)  # texels per key 2 r + row (then their first place in order)
     for i in range(h - 1, -1, -1):  # backward: below and to the right
         for j in range(w - 1, -1, -1):
             d = level[i, j]
@@ -257,49 +271,29 @@ def ring_levels(filled, rings):
                     if j > 0:
                         d = min(d, level[i + 1, j - 1] + 1)
                 level[i, j] = d
-            counts[d] += 1  # final here: 0, the rings, or cap (beyond them)
-    bounds = np.zeros(rings + 1, np.int64)
-    for r in range(1, rings + 1):
-        bounds[r] = bounds[r - 1] + counts[r]
-    order = np.empty(bounds[rings], np.int32)
-    place = bounds.copy()
+            if 0 < d < cap:  # final here: 0, a ring, or cap (beyond them)
+                keys[2 * d + i + 1] += 1
+    for k in range(1, keys.shape[0]):
+        keys[k] += keys[k - 1]
+    order = np.empty(keys[-1], np.int32)
     for i in range(h):
         for j in range(w):
             r = level[i, j]
             if r == cap:
                 level[i, j] = -1
             elif r > 0:
-                order[place[r - 1]] = i * w + j
-                place[r - 1] += 1
-    return level, order, bounds
+                order[keys[2 * r + i]] = i * w + j
+                keys[2 * r + i] += 1
+    return level, order
 
 
 @njit(cache=True, nogil=True)
-def dilate_ring(images, spans, level, order, begin, end, r, units):
-    """Fill the texels ``order[begin:end]``, all of ring ``r`` (see :func:`ring_levels`), in every image, each
-    with the weighted mean of its neighbours of a lower ring (orthogonal weight 1, diagonal 1/2); a ring's
-    texels read only lower rings, so the texels of one ring may be split between calls on several threads.
-    ``images``: one flat float32 array holding (h * w, c) images, ``spans`` (M, 2) int64 the offset and
-    channels c of each.
-
-    With ``r == 0``, instead: the texels ``order[begin:end]`` of every unit map (``units``, offsets of
-    3-channel images holding ``(v + 1) / 2``) made unit again (a mean of unit vectors is shorter), in
-    float64: ``v = 2 x - 1``, ``(v / |v| + 1) / 2`` (a zero vector kept as it is)."""
+def dilate_texels(images, spans, level, order, begin, end):
+    """Fill the texels ``order[begin:end]`` (in :func:`ring_levels`'s order, after every texel they read) in
+    every image, each with the weighted mean of its neighbours of a lower ring (orthogonal weight 1, diagonal
+    1/2). ``images``: one flat float32 array holding (h * w, c) images, ``spans`` (M, 2) int64 the offset and
+    channels c of each (the images are independent: several threads may fill different ones)."""
     h, w = level.shape
-    if r == 0:
-        for u in range(units.shape[0]):
-            base = units[u]
-            for f in range(begin, end):
-                o = base + np.int64(order[f]) * 3
-                x = 2.0 * np.float64(images[o]) - 1.0
-                y = 2.0 * np.float64(images[o + 1]) - 1.0
-                z = 2.0 * np.float64(images[o + 2]) - 1.0
-                length = np.sqrt(x * x + y * y + z * z)
-                if length > 0:
-                    images[o] = (x / length + 1.0) / 2.0
-                    images[o + 1] = (y / length + 1.0) / 2.0
-                    images[o + 2] = (z / length + 1.0) / 2.0
-        return
     rows = 0
     for m in range(spans.shape[0]):
         rows += spans[m, 1]
@@ -313,6 +307,7 @@ def dilate_ring(images, spans, level, order, begin, end, r, units):
     for f in range(begin, end):
         p = np.int64(order[f])
         i, j = p // w, p % w
+        r = level[i, j]
         count = 0
         weight = 0.0
         for di in range(-1, 2):
@@ -328,6 +323,25 @@ def dilate_ring(images, spans, level, order, begin, end, r, units):
             for u in range(count):
                 total += share[u] * images[offset[q] + near[u] * stride[q]]
             images[offset[q] + p * stride[q]] = total / weight
+
+
+@njit(cache=True, nogil=True)
+def unit_texels(images, order, units):
+    """The texels ``order`` of every unit map (``units``, offsets of 3-channel images holding ``(v + 1) / 2``)
+    made unit again (a mean of unit vectors is shorter), in float64: ``v = 2 x - 1``, ``(v / |v| + 1) / 2``
+    (a zero vector kept as it is)."""
+    for u in range(units.shape[0]):
+        base = units[u]
+        for f in range(order.shape[0]):
+            o = base + np.int64(order[f]) * 3
+            x = 2.0 * np.float64(images[o]) - 1.0
+            y = 2.0 * np.float64(images[o + 1]) - 1.0
+            z = 2.0 * np.float64(images[o + 2]) - 1.0
+            length = np.sqrt(x * x + y * y + z * z)
+            if length > 0:
+                images[o] = (x / length + 1.0) / 2.0
+                images[o + 1] = (y / length + 1.0) / 2.0
+                images[o + 2] = (z / length + 1.0) / 2.0
 
 
 @njit(cache=True, nogil=True)

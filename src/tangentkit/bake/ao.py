@@ -25,8 +25,8 @@ class AOMap:
     def __init__(self, ctx) -> None:
         self.ctx = ctx
 
-    def values(self, chunk) -> tuple[np.ndarray, int]:
+    def values(self, chunk, out: np.ndarray) -> int:
         rows, fraction, _ = occlusion(self.ctx, chunk)
-        out = np.ones((chunk.triangles.shape[0], 1))
-        out[rows, 0] = fraction
-        return out, 0
+        out[0] = 1.0
+        out[0, rows] = fraction
+        return 0

@@ -284,7 +284,7 @@ def bake(
     >>> result.maps["normal"][4, 4].round(4).tolist(), round(float(result.maps["height"][4, 4, 0]), 4)
     ([0.5, 0.5, 1.0], 0.01)
     """
-    from .driver import finish, layout, run
+    from .driver import MapImages, finish, layout, run
     from .rays import GroupedRays, HighSurface, RayModel, cast_samples, frozen, match_groups
     from ..raycast import RayCaster
     from ..tangentspace import _sign_y
@@ -384,8 +384,18 @@ def bake(
         builder = ThreadPoolExecutor(1)
         building = builder.submit(build)
     tiled = grid != (1, 1) or pool.kind != "threads"
+    storing = None
+    if not tiled and threads > 1:
+        # the maps' images (every texel's background written: the first touch of their pages, 0.05 s for
+        # five maps at 2048 here) made on another thread while the one-threaded rasterizer runs
+        storing = ThreadPoolExecutor(1)
+        store = storing.submit(MapImages, classes, height * width)
     mark = time.perf_counter()
-    lay = None if tiled else layout(low.uvs, low.faces, height, width, samples=samples, padding=padding)  # tiles: each its own
+    try:
+        lay = None if tiled else layout(low.uvs, low.faces, height, width, samples=samples, padding=padding)  # tiles: each its own
+    finally:
+        if storing is not None:
+            storing.shutdown(wait=False)  # its one task still runs: run() waits for the images
     timings["raster"] = time.perf_counter() - mark
     mark = time.perf_counter()
     if builder is not None:
@@ -418,7 +428,7 @@ def bake(
 
     mark = time.perf_counter()
     if not tiled:
-        acc = run(lay, source, instances, threads=threads, progress=progress)
+        acc = run(lay, source, instances, threads=threads, progress=progress, store=None if storing is None else store.result())
         timings["rays_wall"] = time.perf_counter() - mark
         mark = time.perf_counter()
         done = finish(lay, acc, instances, padding=padding)

@@ -25,11 +25,12 @@ class BentMap:
     def __init__(self, ctx) -> None:
         self.ctx = ctx
 
-    def values(self, chunk) -> tuple[np.ndarray, int]:
+    def values(self, chunk, out: np.ndarray) -> int:
         rows, _, bent = occlusion(self.ctx, chunk)
         directions = np.array(chunk.hits.normals)
         length = np.linalg.norm(bent, axis=1)
         open_rows = length > 0
         directions[rows[open_rows]] = bent[open_rows] / length[open_rows, None]
         encoded, _ = encode_directions(self.ctx, chunk, directions, chunk.hits.found)
-        return encoded, 0  # the normal map counts singular frames once
+        out[:] = encoded.T
+        return 0  # the normal map counts singular frames once

@@ -50,14 +50,15 @@ class ColorMap:
             self.colors = mesh.colors[:, :3]
             self.color_space = mesh.color_space
 
-    def values(self, chunk) -> tuple[np.ndarray, int]:
+    def values(self, chunk, out: np.ndarray) -> int:
         from ..shading import _bilinear
 
         hits, high = chunk.hits, self.ctx.high
         corners = high.faces[np.where(hits.found, hits.triangles, 0)]
         if self.texture is not None:
-            out = _bilinear(self.texture, np.einsum("kc,kcj->kj", hits.barycentrics, self.uvs[corners]))
+            colors = _bilinear(self.texture, np.einsum("kc,kcj->kj", hits.barycentrics, self.uvs[corners]))
         else:
-            out = np.einsum("kc,kcj->kj", hits.barycentrics, self.colors[corners])
-        out[~hits.found] = 0.0
-        return out, 0
+            colors = np.einsum("kc,kcj->kj", hits.barycentrics, self.colors[corners])
+        colors[~hits.found] = 0.0
+        out[:] = colors.T
+        return 0

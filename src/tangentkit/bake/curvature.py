@@ -74,11 +74,12 @@ class CurvatureMap:
 
         return frozen(_vertex_curvature(high.positions, high.faces, high.normals))
 
-    def values(self, chunk) -> tuple[np.ndarray, int]:
+    def values(self, chunk, out: np.ndarray) -> int:
         from ._kernels import lerp_found
 
         hits = chunk.hits
-        return lerp_found(self.vertex_curvature, self.ctx.high.faces, hits.triangles, hits.barycentrics, hits.found), 0
+        lerp_found(self.vertex_curvature, self.ctx.high.faces, hits.triangles, hits.barycentrics, hits.found, out[0])
+        return 0
 
     @staticmethod
     def file_scale(image: np.ndarray, padded: np.ndarray) -> dict:

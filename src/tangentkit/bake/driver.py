@@ -131,8 +131,8 @@ def _cast_item(item, lay: Layout, source):
 class MapImages:
     """Every map's flat (h * w, c) float32 image, and the distances, held one after the other in one flat
     array, so that one pass of :func:`tangentkit.bake._kernels.scatter` writes a chunk's texels into every
-    map and one pass of :func:`tangentkit.bake._kernels.dilate_ring` over each ring pads every map (its texels
-    split between the bake's threads). Each image is a C-contiguous view of ``flat``
+    map and one sweep of :func:`tangentkit.bake._kernels.dilate_texels` over the rings pads every map (the maps
+    shared out between the bake's threads). Each image is a C-contiguous view of ``flat``
     (:meth:`image`; the bake's result holds these views); a pickled copy carries ``flat`` once."""
 
     def __init__(self, maps: list, n_texels: int, *, threads: int = 1) -> None:
@@ -195,9 +195,7 @@ class MapImages:
         values = np.empty((rows, texels.shape[0]))
         singular = 0
         for m, (first, channels) in zip(maps, self.spans[:, :2].tolist()):
-            value, bad = m.values(chunk)
-            values[first : first + channels] = value.T  # planar: one contiguous row per channel
-            singular += bad
+            singular += m.values(chunk, values[first : first + channels])  # planar: one contiguous row per channel
         if not extension:
             values[rows - 1] = chunk.hits.offsets  # NaN at a miss, never read there (mode 2)
         scatter(texels, values, chunk.hits.found, extension, self.spans[: len(maps)] if extension else self.spans, self.flat, hits_per_texel)
@@ -226,16 +224,19 @@ class Accumulated:
         return self.store.distances
 
 
-def run(lay: Layout, source, maps: list, *, threads: int, progress: bool, label: str = "baking") -> Accumulated:
+def run(lay: Layout, source, maps: list, *, threads: int, progress: bool, label: str = "baking", store: MapImages | None = None) -> Accumulated:
     """Step 2: cast every work item and scatter every map's values, on ``threads`` threads.
 
     ``source(triangles, weights) -> SampleHits``; each map has ``name``, ``channels``, ``unit``,
-    ``background`` and ``values(chunk) -> ((k, channels) float, singular count)``.
+    ``background`` and ``values(chunk, out) -> singular count``, which writes the chunk's k values into ``out``,
+    a (channels, k) float64 view (planar: one row per channel, the layout the scatter reads). ``store``: the
+    maps' images, made beforehand (:class:`MapImages` of these maps at the layout's size), or None.
     """
     from .._executor import Threads
     from .._progress import progress as progress_bar
 
-    store = MapImages(maps, lay.height * lay.width, threads=threads)
+    if store is None:
+        store = MapImages(maps, lay.height * lay.width, threads=threads)
     hits_per_texel = np.zeros(lay.height * lay.width, dtype=np.int32)
     stats = []  # (fallbacks, singular, cast seconds, map seconds) per item; list.append is atomic
 

@@ -23,9 +23,11 @@ class HeightMap:
     def __init__(self, ctx) -> None:
         self.ctx = ctx
 
-    def values(self, chunk: Chunk) -> tuple[np.ndarray, int]:
+    def values(self, chunk: Chunk, out: np.ndarray) -> int:
         hits = chunk.hits
-        return np.where(hits.found, hits.offsets, 0.0)[:, None], 0
+        np.copyto(out[0], hits.offsets)
+        out[0, ~hits.found] = 0.0
+        return 0
 
     @staticmethod
     def file_scale(image: np.ndarray, padded: np.ndarray) -> dict:

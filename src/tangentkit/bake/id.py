@@ -56,7 +56,8 @@ class IdMap:
         self.colors = read_only(np.array([part_color(name) for name in names] + [(0.0, 0.0, 0.0)], dtype=np.float64), np.float64)
         self.face_rows = read_only(np.asarray(parts, dtype=np.int64), np.int64)
 
-    def values(self, chunk) -> tuple[np.ndarray, int]:
+    def values(self, chunk, out: np.ndarray) -> int:
         from ._kernels import part_colors
 
-        return part_colors(self.colors, self.face_rows, chunk.hits.triangles), 0
+        part_colors(self.colors, self.face_rows, chunk.hits.triangles, out)
+        return 0

@@ -50,5 +50,7 @@ class NormalMap:
     def __init__(self, ctx: Context) -> None:
         self.ctx = ctx
 
-    def values(self, chunk: Chunk) -> tuple[np.ndarray, int]:
-        return encode_directions(self.ctx, chunk, chunk.hits.normals, chunk.hits.found)
+    def values(self, chunk: Chunk, out: np.ndarray) -> int:
+        encoded, singular = encode_directions(self.ctx, chunk, chunk.hits.normals, chunk.hits.found)
+        out[:] = encoded.T
+        return singular

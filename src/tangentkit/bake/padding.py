@@ -71,8 +71,8 @@ class Rings:
     """The rings of one dilation, found once and applied to any number of images (the bake's maps share
     their masks, so they share the rings)."""
 
-    def __init__(self, filled: np.ndarray, level=None, order=None, bounds=None) -> None:
-        self.filled, self._level, self._order, self._bounds = filled, level, order, bounds
+    def __init__(self, filled: np.ndarray, level=None, order=None) -> None:
+        self.filled, self._level, self._order = filled, level, order
 
     @classmethod
     def of(cls, mask: np.ndarray, padding: int) -> "Rings":
@@ -80,8 +80,8 @@ class Rings:
             return cls(mask.copy())
         from ._kernels import ring_levels
 
-        level, order, bounds = ring_levels(np.ascontiguousarray(mask), int(padding))
-        return cls(level >= 0, level, order, bounds)
+        level, order = ring_levels(np.ascontiguousarray(mask), int(padding))
+        return cls(level >= 0, level, order)
 
     def apply(self, image: np.ndarray) -> None:
         """Dilate a C-contiguous (h, w, c) float32 image in place."""
@@ -91,39 +91,41 @@ class Rings:
 
     def apply_flat(self, images: np.ndarray, spans: np.ndarray, *, units=(), threads: int = 1) -> None:
         """Dilate, in place, the (h * w, c) float32 images held in the flat array ``images``, ``spans`` (M, 2)
-        int64 the offset and channels of each, ring by ring, every image in one pass over a ring; then make
-        the grown texels of the unit maps (``units``: offsets of 3-channel ``(v + 1) / 2`` images) unit again.
-        With ``threads``, each ring's texels are split between them (a ring reads only the rings before it)."""
-        if self._level is None:
+        int64 the offset and channels of each, in one sweep over the rings (:func:`ring_levels`' order); then
+        make the grown texels of the unit maps (``units``: offsets of 3-channel ``(v + 1) / 2`` images) unit
+        again. With ``threads``, the images are shared out between them (each image's dilation is independent
+        of the others'; one image is one thread's), each thread taking about as many channels."""
+        if self._level is None or not self._order.size or not spans.shape[0]:
             return
-        from ._kernels import dilate_ring
+        from ._kernels import dilate_texels, unit_texels
 
-        units = np.asarray(units, dtype=np.int64).reshape(-1)
-        bounds = self._bounds.tolist()
-        steps = [(r, bounds[r - 1], bounds[r]) for r in range(1, len(bounds)) if bounds[r] > bounds[r - 1] and spans.shape[0]]
-        if units.size and bounds[-1]:
-            steps.append((0, 0, bounds[-1]))  # r = 0: the unit maps made unit again, after every ring
-        pieces = max(1, min(int(threads), bounds[-1] // _TEXELS_PER_THREAD))
+        spans = np.asarray(spans, dtype=np.int64).reshape(-1, 2)
+        units = set(int(u) for u in np.asarray(units, dtype=np.int64).reshape(-1))
+        pieces = max(1, min(int(threads), spans.shape[0], self._order.size // _TEXELS_PER_THREAD))
+        groups = [[] for _ in range(pieces)]
+        for m in sorted(range(spans.shape[0]), key=lambda m: -int(spans[m, 1])):  # the most channels first, to the least loaded
+            min(groups, key=lambda g: sum(int(spans[k, 1]) for k in g)).append(m)
 
-        def step(r, begin, end):
-            dilate_ring(images, spans, self._level, self._order, begin, end, r, units)
+        def fill(group):
+            own = np.ascontiguousarray(spans[sorted(group)])
+            dilate_texels(images, own, self._level, self._order, 0, self._order.size)
+            mine = np.array([u for u in own[:, 0].tolist() if u in units], dtype=np.int64)
+            if mine.size:  # after the last ring: a unit map's texels read their unnormalized neighbours
+                unit_texels(images, self._order, mine)
 
         if pieces == 1:
-            for r, begin, end in steps:
-                step(r, begin, end)
+            fill(groups[0])
             return
         from concurrent.futures import ThreadPoolExecutor
 
-        with ThreadPoolExecutor(pieces - 1) as pool:  # the caller takes the first piece of every step
-            for r, begin, end in steps:
-                cuts = [begin + (end - begin) * i // pieces for i in range(pieces + 1)]
-                others = [pool.submit(step, r, cuts[i], cuts[i + 1]) for i in range(1, pieces)]
-                step(r, cuts[0], cuts[1])
-                for other in others:
-                    other.result()
+        with ThreadPoolExecutor(pieces - 1) as pool:  # the caller takes the first group
+            others = [pool.submit(fill, group) for group in groups[1:]]
+            fill(groups[0])
+            for other in others:
+                other.result()
 
 
-_TEXELS_PER_THREAD = 16384  # padding texels below which one thread pads them all (a ring's hand-over costs more)
+_TEXELS_PER_THREAD = 16384  # padding texels below which one thread pads them all (a hand-over costs more)
 
 
 def _unclamped_barycentrics(uvs, faces, triangles, texels, height, width):

@@ -23,15 +23,12 @@ class PositionMap:
     def __init__(self, ctx) -> None:
         self.ctx = ctx
 
-    def values(self, chunk: Chunk) -> tuple[np.ndarray, int]:
-        from . import _kernels
+    def values(self, chunk: Chunk, out: np.ndarray) -> int:
+        from ._kernels import hit_points
 
         ctx, hits = self.ctx, chunk.hits
-        points = _kernels.lerp(ctx.high.positions, ctx.high.faces, hits.triangles, hits.barycentrics)
-        if not hits.found.all():
-            missed = ~hits.found
-            points[missed] = _kernels.lerp(ctx.low_positions, ctx.low_faces, np.ascontiguousarray(chunk.triangles[missed]), np.ascontiguousarray(chunk.weights[missed]))
-        return points, 0
+        hit_points(ctx.high.positions, ctx.high.faces, hits.triangles, hits.barycentrics, ctx.low_positions, ctx.low_faces, chunk.triangles, chunk.weights, out)
+        return 0
 
     def file_scale(self, image: np.ndarray, padded: np.ndarray) -> dict:
         used = np.zeros(self.ctx.high.positions.shape[0], dtype=bool)

@@ -26,11 +26,11 @@ class ThicknessMap:
     def __init__(self, ctx) -> None:
         self.ctx = ctx
 
-    def values(self, chunk) -> tuple[np.ndarray, int]:
+    def values(self, chunk, out: np.ndarray) -> int:
         rows, distance = thickness(self.ctx, chunk)
-        out = np.zeros((chunk.triangles.shape[0], 1))
-        out[rows, 0] = distance
-        return out, 0
+        out[0] = 0.0
+        out[0, rows] = distance
+        return 0
 
     @staticmethod
     def file_scale(image: np.ndarray, padded: np.ndarray) -> dict:
