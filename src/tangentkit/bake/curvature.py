@@ -69,10 +69,14 @@ class CurvatureMap:
 
     @staticmethod
     def prepare(high) -> np.ndarray:
-        """The high surface's vertex curvature (read-only): what the bake makes ahead, on a thread of its own."""
+        """The high surface's vertex curvature (read-only): what the bake makes ahead, on a thread of its own,
+        beside the rasterizer and the Embree build; so its weld runs on that one thread (numba's parallel
+        weld there would take both cores from them: the 2048 raster of benchmarks/maps.py 0.21 -> 0.18 s)."""
+        from ..tangents import _threads
         from .rays import frozen
 
-        return frozen(_vertex_curvature(high.positions, high.faces, high.normals))
+        with _threads(0):  # numba's thread count is the calling thread's own
+            return frozen(_vertex_curvature(high.positions, high.faces, high.normals))
 
     def values(self, chunk, out: np.ndarray) -> int:
         from ._kernels import lerp_found
