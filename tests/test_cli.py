@@ -412,7 +412,9 @@ def test_a_command_process_loads_cached_kernels_without_numbas_registry_refresh(
     In the same process a kernel that is not cached yet still compiles (the refresh runs then) and
     computes the right value, as does one without a cache. The command process also runs without numba's
     event callbacks around LLVM calls, which a library process keeps, and loads cached kernels without their
-    bitcode, which it parses only when a new kernel links a cached one."""
+    bitcode, which it parses only when a new kernel links a cached one, and without importing numba's array
+    implementations (``numba.np.arrayobj``, ``numba.np.arraymath``) for the environments of cached kernels:
+    a cached kernel that uses them computes its value without them, and a compilation imports them."""
     pair = flat_quad()
     tk.save(pair, tmp_path / "pair.obj")
     tk.bake_normal_map(tk.load(tmp_path / "pair.obj"), tk.load(tmp_path / "pair.obj"), size=8)  # every kernel cached
@@ -430,10 +432,13 @@ def test_a_command_process_loads_cached_kernels_without_numbas_registry_refresh(
         "import sys; sys.argv = ['tangentkit', *sys.argv[1:]]\n"
         "from tangentkit.cli.main import main\ncode = main()  # the command's own process, as entry() runs it, without entry's os._exit\nassert code == 0, code\n"
         "print('refreshed' if 'numba.np.random.generator_methods' in sys.modules else 'not refreshed')\n"
+        "print('arrays imported' if 'numba.np.arrayobj' in sys.modules or 'numba.np.arraymath' in sys.modules else 'arrays not imported')\n"
         "from llvmlite.binding import ffi\n"
         "print(sum(getattr(a, '__module__', '') == 'numba.core.base' for a, _ in ffi.lib._lock._cblist), 'event callbacks')\n"
         f"sys.path.insert(0, {str(tmp_path)!r})\n"
         "import numpy as np, fresh_kernel\n"
+        "print(fresh_kernel.base(np.arange(4.0) + 1.0))  # loaded before any compilation: numba's array modules still not imported\n"
+        "print('arrays imported' if 'numba.np.arrayobj' in sys.modules or 'numba.np.arraymath' in sys.modules else 'arrays not imported')\n"
         "print(fresh_kernel.cached(np.arange(4.0)), fresh_kernel.uncached(np.arange(4.0)))\n"
         "print(fresh_kernel.base(np.arange(4.0)), fresh_kernel.linked(np.arange(4.0)), len(fresh_kernel.base.stats.cache_hits))\n"
         "print('refreshed' if 'numba.np.random.generator_methods' in sys.modules else 'not refreshed')\n"
@@ -442,7 +447,9 @@ def test_a_command_process_loads_cached_kernels_without_numbas_registry_refresh(
     done = subprocess.run([sys.executable, "-c", after, *args], capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     # base loaded from the cache without its bitcode, then linked into a new kernel (the bitcode parsed then)
-    assert done.stdout.splitlines()[1:] == ["not refreshed", "0 event callbacks", "18.0 4.0", "12.0 13.0 1", "refreshed"], done.stdout
+    assert done.stdout.splitlines()[1:] == [
+        "not refreshed", "arrays not imported", "0 event callbacks", "20.0", "arrays not imported", "18.0 4.0", "12.0 13.0 1", "refreshed",
+    ], done.stdout
     library = "import numba\nfrom llvmlite.binding import ffi\nprint(sum(getattr(a, '__module__', '') == 'numba.core.base' for a, _ in ffi.lib._lock._cblist))"
     assert subprocess.run([sys.executable, "-c", library], capture_output=True, text=True, timeout=120).stdout.split() == ["1"]
     library = tk.bake_normal_map(tk.load(tmp_path / "pair.obj"), tk.load(tmp_path / "pair.obj"), size=8, padding=0)

@@ -73,7 +73,7 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
 def _first_run_notice(command: str, args=None, *, standalone: bool = False) -> None:
     """Say once, before a long silent wait, that numba is compiling: when numba's disk cache has no entry
     yet for some kernel that ``command`` (with these ``args``) will run. In a ``standalone`` process of a
-    command that runs kernels, first :func:`_numba_without_blas`.
+    command that runs kernels, first :func:`numba_as_a_command`.
 
     The tangents and rasterizer kernels are named one by one (a command compiles only the tangent method
     it uses); every other kernel module the command runs is scanned for its cached module-level kernels.
@@ -140,12 +140,54 @@ def _first_run_notice(command: str, args=None, *, standalone: bool = False) -> N
 
 def numba_as_a_command() -> None:
     """numba set up for a process that runs only tangentkit's cached kernels (a command, a batch worker):
-    :func:`_numba_without_blas` (and numba imported without PyYAML and SciPy), :func:`_cache_loads_without_refresh`,
-    :func:`_cached_code_without_bitcode`, :func:`_llvm_calls_without_events`."""
-    _numba_without_blas()
+    numba imported without PyYAML and SciPy (:func:`_import_numba_without_yaml_or_scipy`),
+    :func:`_cache_loads_without_refresh` (whose compiling path goes through :func:`_numba_without_blas`),
+    :func:`_cached_code_without_bitcode`, :func:`_cached_environments_without_imports`,
+    :func:`_llvm_calls_without_events`."""
+    if "numba" not in sys.modules:
+        _import_numba_without_yaml_or_scipy()
     _cache_loads_without_refresh()
     _cached_code_without_bitcode()
+    _cached_environments_without_imports()
     _llvm_calls_without_events()
+
+
+def _cached_environments_without_imports() -> None:
+    """Spare a command process the import of numba's own array and string implementations when its kernels
+    load from numba's cache.
+
+    Each function compiled into a kernel has an environment: its module's globals, which only object-mode
+    code reads, and its constants (exception details, dtypes), which nopython code reads. A cached kernel's
+    environments are rebuilt at load by importing each one's module; for the numba implementations inlined
+    into tangentkit's kernels (array allocation and methods, numbers, strings) that imports
+    ``numba.np.arrayobj``, ``numba.np.arraymath``, ``numba.cpython.unicode`` and what they import, 0.03-0.06 s
+    of a 0.5 s bake process here, for globals that no nopython kernel reads. So an environment of a numba
+    module not imported yet gets its constants and a globals dict holding only the module's name (which
+    numba's cache check reads); every other environment (tangentkit's modules, numba's imported ones) is
+    rebuilt as numba does. A compilation later in the process imports those modules itself. numba's private
+    API: anything unexpected leaves numba's own rebuild in place. Library callers never go through this."""
+    try:
+        from numba.core import environment
+
+        original = environment._rebuild_env
+    except Exception:
+        return
+    if not all(hasattr(environment, name) for name in ("Environment", "lookup_environment")) or getattr(original, "_tangentkit", False):
+        return
+
+    def rebuild(modname, consts, env_name):
+        if not (isinstance(modname, str) and modname.startswith("numba.")) or modname in sys.modules:
+            return original(modname, consts, env_name)
+        env = environment.lookup_environment(env_name)
+        if env is None:
+            env = environment.Environment({"__name__": modname})
+            env.consts[:] = consts
+            env.env_name = env_name
+            environment.Environment._memo[env_name] = env
+        return env
+
+    rebuild._tangentkit = True
+    environment._rebuild_env = rebuild
 
 
 def _numba_without_blas() -> None:
@@ -230,7 +272,10 @@ def _cache_loads_without_refresh() -> None:
                 data = self._load_overload(sig, target_context)
         except Exception:
             data = None
-        return data if data is not None else original(self, sig, target_context)
+        if data is not None:
+            return data
+        _numba_without_blas()  # numba's own path refreshes its registries, which import numba.np.arraymath
+        return original(self, sig, target_context)
 
     load_overload._tangentkit = True
     caching.Cache.load_overload = load_overload
