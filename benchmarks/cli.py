@@ -117,7 +117,7 @@ BREAKDOWN = [
     ("+ import tangentkit", "import tangentkit"),
     ("+ CLI parser (bake's subcommand module only)", "from tangentkit.cli import main; main.build_parser('bake')"),
     ("+ import numba (without PyYAML and SciPy, as the CLI)", "main._import_numba_without_yaml_or_scipy()"),
-    ("+ numba.np.arraymath, BLAS probe skipped (the CLI's)", "main.numba_as_a_command()"),
+    ("+ numba set up as the CLI's (cache loads, environments)", "main.numba_as_a_command()"),
     ("+ numba's first dispatch: rasterize_uv (cache load)", "import tangentkit as tk; tk.rasterize_uv([[0,0],[1,0],[1,1],[0,1]], [[0,1,2],[0,2,3]], 64, 64)"),
     ("+ corner_tangents (weld_rows, mikktspace cache loads)", "tk.corner_tangents([[0,0,0],[1,0,0],[1,1,0],[0,1,0]], [[0,0,1]]*4, [[0,0],[1,0],[1,1],[0,1]], [[0,1,2],[0,2,3]])"),
     ("+ tk.load(pair.obj) (its OBJ reader: one kernel)", "mesh = tk.load(PAIR)"),
