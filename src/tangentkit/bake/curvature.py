@@ -71,7 +71,7 @@ class CurvatureMap:
     def prepare(high) -> np.ndarray:
         """The high surface's vertex curvature (read-only): what the bake makes ahead, on a thread of its own,
         beside the rasterizer and the Embree build; so its weld runs on that one thread (numba's parallel
-        weld there would take both cores from them: the 2048 raster of benchmarks/maps.py 0.21 -> 0.18 s)."""
+        weld there would take both cores from them: the 2048 raster of benchmarks/maps.py 0.21 -> 0.16 s)."""
         from ..tangents import _threads
         from .rays import frozen
 
