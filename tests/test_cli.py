@@ -457,6 +457,42 @@ def test_a_command_process_loads_cached_kernels_without_numbas_registry_refresh(
     assert np.array_equal(tk.read_image(tmp_path / "map.png"), expected.astype(np.float32))
 
 
+def test_a_command_process_loads_numbas_runtime_from_the_cache(tmp_path):
+    """numba's runtime helpers (NRT) are compiled by the first command process and written beside the
+    kernels' cache; a later process loads them from there, bakes the same map, and still compiles and runs a
+    new kernel that allocates (which links the runtime). A damaged file is compiled again and rewritten."""
+    from tangentkit.cli.main import _runtime_cache_file
+
+    pair = flat_quad()
+    tk.save(pair, tmp_path / "pair.obj")
+    path = Path(_runtime_cache_file()[0])
+    (tmp_path / "fresh_alloc.py").write_text(
+        "from numba import njit\nimport numpy as np\n\n"
+        f"# {os.urandom(8).hex()}: a kernel no cache holds\n"
+        "@njit\ndef grown(n):\n    a = np.arange(n) * 2.0\n    b = a.copy()\n    return b.sum()\n"
+    )
+    probe = (
+        "import sys; sys.argv = ['tangentkit', *sys.argv[1:]]\n"
+        "from tangentkit.cli.main import main\ncode = main()\nassert code == 0, code\n"
+        "from numba.core.runtime import rtsys\n"
+        "print('cached' if getattr(rtsys.library, '_tangentkit_cached', False) else 'compiled')\n"
+        f"sys.path.insert(0, {str(tmp_path)!r})\n"
+        "import fresh_alloc\nprint(fresh_alloc.grown(5))\n"
+    )
+
+    def bake(name):
+        args = ["bake", str(tmp_path / "pair.obj"), str(tmp_path / "pair.obj"), "-o", str(tmp_path / name), "--size", "8"]
+        done = subprocess.run([sys.executable, "-c", probe, *args], capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        return done.stdout.split()[-2:]
+
+    path.write_bytes(b"not a cached runtime")  # damaged: compiled as numba does, and written again
+    assert bake("first.png") == ["compiled", "20.0"]
+    assert path.read_bytes() != b"not a cached runtime"
+    assert bake("second.png") == ["cached", "20.0"]
+    assert tk.read_image(tmp_path / "first.png").tobytes() == tk.read_image(tmp_path / "second.png").tobytes()
+
+
 def test_version_is_printed_on_stdout_and_looked_up_only_when_asked(capsys):
     from importlib.metadata import version
 

@@ -143,13 +143,92 @@ def numba_as_a_command() -> None:
     numba imported without PyYAML and SciPy (:func:`_import_numba_without_yaml_or_scipy`),
     :func:`_cache_loads_without_refresh` (whose compiling path goes through :func:`_numba_without_blas`),
     :func:`_cached_code_without_bitcode`, :func:`_cached_environments_without_imports`,
-    :func:`_llvm_calls_without_events`."""
+    :func:`_runtime_from_the_cache`, :func:`_llvm_calls_without_events`."""
     if "numba" not in sys.modules:
         _import_numba_without_yaml_or_scipy()
     _cache_loads_without_refresh()
     _cached_code_without_bitcode()
     _cached_environments_without_imports()
+    _runtime_from_the_cache()
     _llvm_calls_without_events()
+
+
+def _runtime_from_the_cache() -> None:
+    """Load numba's runtime helpers (NRT: reference counts, atomics) from object code cached beside
+    tangentkit's kernels, instead of compiling them with LLVM in every process.
+
+    numba builds and optimizes its small NRT module from IR at the first kernel load of every process:
+    0.025 s here, besides LLVM's first-use setup, which loading needs as well. Here the first process
+    compiles it as numba does and writes its object code (numba's own serialization of a library, as its
+    kernel cache uses) to ``nrt-<key>.nbo`` in the directory numba caches tangentkit's kernels in; the
+    key is numba's and llvmlite's versions and numba's description of the code generator (target, CPU
+    name and features, what numba's cache checks). Later processes load that. A file that is missing,
+    unreadable or for another key means compiling as numba does (and writing it again). numba's private
+    API: anything unexpected leaves numba's own path in place. Library callers never go through this."""
+    try:
+        import pickle
+
+        from numba.core.runtime import nrtdynmod
+
+        original = nrtdynmod.compile_nrt_functions
+        create = nrtdynmod.create_nrt_module
+    except Exception:
+        return
+    if getattr(original, "_tangentkit", False):
+        return
+
+    def compile_nrt_functions(ctx):
+        try:
+            path, key = _runtime_cache_file(ctx)
+        except Exception:
+            return original(ctx)
+        try:
+            with open(path, "rb") as file:
+                stored_key, serialized = pickle.load(file)
+            if stored_key == key:
+                library = ctx.codegen().unserialize_library(serialized)
+                library._tangentkit_cached = True
+                return library
+        except Exception:
+            pass
+        try:
+            ir_module, library = create(ctx)
+            library.enable_object_caching()
+            library.add_ir_module(ir_module)
+            library.finalize()
+        except Exception:
+            return original(ctx)
+        try:
+            os.makedirs(os.path.dirname(path), exist_ok=True)  # a first run's first kernel is compiled before numba makes it
+            temporary = f"{path}.{os.getpid()}.tmp"
+            with open(temporary, "wb") as file:
+                pickle.dump((key, library.serialize_using_object_code()), file)
+            os.replace(temporary, path)
+        except Exception:
+            pass  # an unwritable cache folder: compiled again next time
+        return library
+
+    compile_nrt_functions._tangentkit = True
+    nrtdynmod.compile_nrt_functions = compile_nrt_functions
+
+
+def _runtime_cache_file(ctx=None) -> tuple[str, str]:
+    """(path, key) of :func:`_runtime_from_the_cache`'s file for the code generator of ``ctx`` (default: numba's
+    CPU target)."""
+    import hashlib
+
+    import llvmlite
+    import numba
+
+    from .. import _tangent_kernels  # every command that runs kernels runs these
+
+    if ctx is None:
+        from numba.core.registry import cpu_target
+
+        ctx = cpu_target.target_context
+    key = repr((numba.__version__, llvmlite.__version__, ctx.codegen().magic_tuple()))
+    folder = _tangent_kernels.weld_rows._cache._cache_path  # where numba caches tangentkit's kernels
+    return os.path.join(folder, f"nrt-{hashlib.sha256(key.encode()).hexdigest()[:16]}.nbo"), key
 
 
 def _cached_environments_without_imports() -> None:
