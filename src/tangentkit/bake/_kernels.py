@@ -288,10 +288,10 @@ def ring_levels(filled, rings):
 
 
 @njit(cache=True, nogil=True)
-def dilate_texels(images, spans, level, order, begin, end):
-    """Fill the texels ``order[begin:end]`` (in :func:`ring_levels`'s order, after every texel they read) in
-    every image, each with the weighted mean of its neighbours of a lower ring (orthogonal weight 1, diagonal
-    1/2). ``images``: one flat float32 array holding (h * w, c) images, ``spans`` (M, 2) int64 the offset and
+def dilate_texels(images, spans, level, order):
+    """Fill the texels ``order`` (:func:`ring_levels`'s order: each after every texel it reads) in every
+    image, each with the weighted mean of its neighbours of a lower ring (orthogonal weight 1, diagonal 1/2).
+    ``images``: one flat float32 array holding (h * w, c) images, ``spans`` (M, 2) int64 the offset and
     channels c of each (the images are independent: several threads may fill different ones)."""
     h, w = level.shape
     rows = 0
@@ -304,7 +304,7 @@ def dilate_texels(images, spans, level, order, begin, end):
             offset[q], stride[q] = spans[m, 0] + c, spans[m, 1]
             q += 1
     near, share = np.empty(8, np.int64), np.empty(8)
-    for f in range(begin, end):
+    for f in range(order.shape[0]):
         p = np.int64(order[f])
         i, j = p // w, p % w
         r = level[i, j]

@@ -108,7 +108,7 @@ class Rings:
 
         def fill(group):
             own = np.ascontiguousarray(spans[sorted(group)])
-            dilate_texels(images, own, self._level, self._order, 0, self._order.size)
+            dilate_texels(images, own, self._level, self._order)
             mine = np.array([u for u in own[:, 0].tolist() if u in units], dtype=np.int64)
             if mine.size:  # after the last ring: a unit map's texels read their unnormalized neighbours
                 unit_texels(images, self._order, mine)
