@@ -343,14 +343,21 @@ def bake(
     grid = _tiles(tiles, height, width)
 
     surface = HighSurface.of(high)
-    # what a map derives from the high mesh alone (curvature's vertex values) is made on a thread of its own
-    # while the low mesh's frames, the Embree scene and the UV layout are made
+    tiled = grid != (1, 1) or pool.kind != "threads"
+    # made on a thread of their own while the low mesh's frames, the Embree scene and the UV layout are made:
+    # what a map derives from the high mesh alone (curvature's vertex values), then the maps' images (every
+    # texel's background written, the first touch of their pages: 0.05 s for five maps at 2048 here; tiles
+    # make their own)
     preparing = [c for c in classes if hasattr(c, "prepare")]
-    prepared = None
-    if preparing:
-        prepare_pool = ThreadPoolExecutor(1)
-        prepared = prepare_pool.submit(lambda: {c.name: c.prepare(surface) for c in preparing})
-        prepare_pool.shutdown(wait=False)  # its one task still runs; a bake that fails before asking leaves it to end
+    storing = not tiled and threads > 1
+    prepared = store = None
+    if preparing or storing:
+        beside = ThreadPoolExecutor(1)
+        if preparing:
+            prepared = beside.submit(lambda: {c.name: c.prepare(surface) for c in preparing})
+        if storing:
+            store = beside.submit(MapImages, classes, height * width)
+        beside.shutdown(wait=False)  # its tasks still run; a bake that fails before asking leaves them to end
     low_normals = low.normals if low.normals is not None else low.vertex_normals()
     unit_low_normals = np.asarray(low_normals, dtype=np.float64)
     length = np.linalg.norm(unit_low_normals, axis=1, keepdims=True)
@@ -383,19 +390,8 @@ def bake(
 
         builder = ThreadPoolExecutor(1)
         building = builder.submit(build)
-    tiled = grid != (1, 1) or pool.kind != "threads"
-    storing = None
-    if not tiled and threads > 1:
-        # the maps' images (every texel's background written: the first touch of their pages, 0.05 s for
-        # five maps at 2048 here) made on another thread while the one-threaded rasterizer runs
-        storing = ThreadPoolExecutor(1)
-        store = storing.submit(MapImages, classes, height * width)
     mark = time.perf_counter()
-    try:
-        lay = None if tiled else layout(low.uvs, low.faces, height, width, samples=samples, padding=padding)  # tiles: each its own
-    finally:
-        if storing is not None:
-            storing.shutdown(wait=False)  # its one task still runs: run() waits for the images
+    lay = None if tiled else layout(low.uvs, low.faces, height, width, samples=samples, padding=padding)  # tiles: each its own
     timings["raster"] = time.perf_counter() - mark
     mark = time.perf_counter()
     if builder is not None:
@@ -428,7 +424,7 @@ def bake(
 
     mark = time.perf_counter()
     if not tiled:
-        acc = run(lay, source, instances, threads=threads, progress=progress, store=None if storing is None else store.result())
+        acc = run(lay, source, instances, threads=threads, progress=progress, store=None if store is None else store.result())
         timings["rays_wall"] = time.perf_counter() - mark
         mark = time.perf_counter()
         done = finish(lay, acc, instances, padding=padding)
