@@ -158,13 +158,15 @@ def _runtime_from_the_cache() -> None:
     tangentkit's kernels, instead of compiling them with LLVM in every process.
 
     numba builds and optimizes its small NRT module from IR at the first kernel load of every process:
-    0.025 s here, besides LLVM's first-use setup, which loading needs as well. Here the first process
-    compiles it as numba does and writes its object code (numba's own serialization of a library, as its
-    kernel cache uses) to ``nrt-<key>.nbo`` in the directory numba caches tangentkit's kernels in; the
-    key is numba's and llvmlite's versions and numba's description of the code generator (target, CPU
-    name and features, what numba's cache checks). Later processes load that. A file that is missing,
-    unreadable or for another key means compiling as numba does (and writing it again). numba's private
-    API: anything unexpected leaves numba's own path in place. Library callers never go through this."""
+    0.061-0.068 s in a fresh command process here, 0.025 s of it the module itself and the rest LLVM's
+    optimization set-up, which loading object code does without. Here the first process compiles it with
+    numba's own ``compile_nrt_functions``, its library told to keep its object code, and writes that
+    (numba's own serialization of a library, as its kernel cache uses) to ``nrt-<key>.nbo`` in the
+    directory numba caches tangentkit's kernels in (:func:`_runtime_cache_file`); the key is numba's and
+    llvmlite's versions and numba's description of the code generator (target, CPU name and features, what
+    numba's cache checks). Later processes load that. A file that is missing, unreadable or for another key
+    means compiling as numba does (and writing it again). numba's private API: anything unexpected leaves
+    numba's own path in place. Library callers never go through this."""
     try:
         import pickle
 
@@ -176,6 +178,11 @@ def _runtime_from_the_cache() -> None:
         return
     if getattr(original, "_tangentkit", False):
         return
+
+    def create_keeping_object_code(ctx):  # what numba's compile_nrt_functions builds, its object code kept
+        ir_module, library = create(ctx)
+        library.enable_object_caching()
+        return ir_module, library
 
     def compile_nrt_functions(ctx):
         try:
@@ -191,13 +198,7 @@ def _runtime_from_the_cache() -> None:
                 return library
         except Exception:
             pass
-        try:
-            ir_module, library = create(ctx)
-            library.enable_object_caching()
-            library.add_ir_module(ir_module)
-            library.finalize()
-        except Exception:
-            return original(ctx)
+        library = original(ctx)
         try:
             os.makedirs(os.path.dirname(path), exist_ok=True)  # a first run's first kernel is compiled before numba makes it
             temporary = f"{path}.{os.getpid()}.tmp"
@@ -209,6 +210,7 @@ def _runtime_from_the_cache() -> None:
         return library
 
     compile_nrt_functions._tangentkit = True
+    nrtdynmod.create_nrt_module = create_keeping_object_code  # numba's compile_nrt_functions looks it up here
     nrtdynmod.compile_nrt_functions = compile_nrt_functions
 
 
