@@ -373,29 +373,40 @@ def vertex_tangents(mesh: Mesh, *, method="mikktspace", surface=None) -> Mesh:
     for attribute in ("normals", "uvs"):
         if getattr(mesh, attribute) is None:
             raise MeshError(f"mesh {mesh.name!r} has no {attribute}" if mesh.name else f"mesh has no {attribute}")
-    tangents, weld_id = _corner_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.faces, method=method, surface=surface)
-    corners = mesh.faces.reshape(-1)
-    if weld_id is None:  # analytic: no weld of its own
-        weld_id = _weld_first(mesh.positions, mesh.normals, mesh.uvs)
-    # Two corners share an output vertex when their input vertices are bit-identical (the weld class of
-    # position, normal and UV) and their frames are: the same classes as welding the unwelded corners
-    # on position, normal, UV and tangent, without gathering and hashing 12 columns for every corner.
-    frames = _frozen(np.ascontiguousarray(tangents).view(np.uint64))
-    with _threads(corners.size):
-        first = _kernels().weld_corners(_frozen(weld_id[corners]), mesh.n_vertices, frames)
-    keep = first == np.arange(first.size)
-    kept = np.flatnonzero(keep)  # the first corner of each class, in order of first appearance
-    new_index = np.cumsum(keep) - 1
-    source = corners[kept]
+    source, faces, tangents = split_by_frames(mesh, method=method, surface=surface)
     return Mesh(
         mesh.positions[source],
-        new_index[first].reshape(-1, 3),
+        faces,
         normals=mesh.normals[source],
         uvs=mesh.uvs[source],
-        tangents=tangents[kept],
+        tangents=tangents,
         name=mesh.name,
         colors=None if mesh.colors is None else mesh.colors[source],  # each new vertex is one input vertex's
         color_space=mesh.color_space,
         parts=mesh.parts,
         part_names=mesh.part_names,
     )
+
+
+def split_by_frames(mesh: Mesh, *, method="mikktspace", surface=None, keep_vertices=False):
+    """The vertices :func:`vertex_tangents` makes, as ``(source (n',) int64, faces (m, 3), tangents (n', 4))``:
+    output vertex ``i`` is input vertex ``source[i]`` with frame ``tangents[i]``.
+
+    Two corners share an output vertex when their input vertices are bit-identical (the weld class of
+    position, normal and UV) and their frames are: the same classes as welding the unwelded corners on
+    position, normal, UV and tangent, without gathering and hashing 12 columns for every corner.
+    ``keep_vertices``: two input vertices are never merged, even when bit-identical (they may differ in
+    what the mesh does not hold: a glTF primitive's joints, weights or second UV set), only split."""
+    tangents, weld_id = _corner_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.faces, method=method, surface=surface)
+    corners = mesh.faces.reshape(-1)
+    if keep_vertices:
+        weld_id = np.arange(mesh.n_vertices, dtype=np.int64)
+    elif weld_id is None:  # analytic: no weld of its own
+        weld_id = _weld_first(mesh.positions, mesh.normals, mesh.uvs)
+    frames = _frozen(np.ascontiguousarray(tangents).view(np.uint64))
+    with _threads(corners.size):
+        first = _kernels().weld_corners(_frozen(weld_id[corners]), mesh.n_vertices, frames)
+    keep = first == np.arange(first.size)
+    kept = np.flatnonzero(keep)  # the first corner of each class, in order of first appearance
+    new_index = np.cumsum(keep) - 1
+    return corners[kept], new_index[first].reshape(-1, 3), tangents[kept]

@@ -8,6 +8,8 @@ failure is a :class:`~tangentkit.FileFormatError` with a one-line message naming
 
 from __future__ import annotations
 
+import contextlib
+
 from pathlib import Path
 
 import numpy as np
@@ -78,7 +80,7 @@ def load(path) -> Mesh:
 
 def _load(path: Path) -> Mesh:
     suffix = _suffix(path, MESH_FORMATS, "mesh")
-    try:
+    with reading(path, suffix):
         data = read_bytes(path)
         tangents, extras = None, {}
         if suffix in (".glb", ".gltf"):
@@ -102,6 +104,14 @@ def _load(path: Path) -> Mesh:
         if "part_names" in extras:
             extras["part_names"] = _named(extras["part_names"], path.stem)
         mesh = Mesh(positions, faces, normals=normals, uvs=uvs, tangents=tangents, name=path.stem, **extras)
+    return mesh
+
+
+@contextlib.contextmanager
+def reading(path: Path, suffix: str):
+    """Errors while reading mesh file ``path`` as one line each, naming the file (a FileFormatError)."""
+    try:
+        yield
     except TangentkitError as exc:
         message = str(exc)
         raise FileFormatError(message if message.startswith(str(path)) else f"{path}: {message}") from None
@@ -110,7 +120,6 @@ def _load(path: Path) -> Mesh:
     except Exception as exc:  # a malformed document can fail anywhere; say so in one line
         detail = " ".join(str(exc).split())[:200]
         raise FileFormatError(f"{path}: cannot read {suffix[1:].upper()} file ({type(exc).__name__}: {detail})") from None
-    return mesh
 
 
 def _named(names: tuple, stem: str) -> tuple:

@@ -385,7 +385,9 @@ def _buffer_view(document, buffers, view_index):
     return view, raw, start, length
 
 
-def _accessor(document, buffers, index, name, types, *, integer=False):
+def _raw_accessor(document, buffers, index, name, types=tuple(_WIDTH)):
+    """``(spec, values)`` of accessor ``index``: its (count, width) elements as stored (a view of the
+    buffer in the accessor's component type), checked to lie inside its buffer view."""
     spec = _item(document.get("accessors"), index, "accessor")
     if "sparse" in spec:
         raise FileFormatError(f"accessor {index} ({name}) is sparse; sparse accessors are not supported")
@@ -393,7 +395,7 @@ def _accessor(document, buffers, index, name, types, *, integer=False):
     if kind not in types:
         raise FileFormatError(f"accessor {index} ({name}) has type {kind!r:.20}, expected {' or '.join(types)}")
     component = spec.get("componentType")
-    if component not in _COMPONENT or (integer and component in (5126, 5120, 5122)):
+    if component not in _COMPONENT:
         raise FileFormatError(f"accessor {index} ({name}) has componentType {component!r:.20}, not supported here")
     width, dtype = _WIDTH[kind], np.dtype(_COMPONENT[component])
     count = _integer(spec.get("count"), f"accessor {index} count", 0)
@@ -412,14 +414,20 @@ def _accessor(document, buffers, index, name, types, *, integer=False):
         )
     if (view_start + start) % dtype.itemsize:
         raise FileFormatError(f"accessor {index} ({name}) is not aligned to its component size")
-    values = np.ndarray((count, width), dtype=dtype, buffer=raw, offset=view_start + start, strides=(stride, dtype.itemsize))
+    return spec, np.ndarray((count, width), dtype=dtype, buffer=raw, offset=view_start + start, strides=(stride, dtype.itemsize))
+
+
+def _accessor(document, buffers, index, name, types, *, integer=False):
+    spec, values = _raw_accessor(document, buffers, index, name, types)
+    if integer and spec["componentType"] in (5126, 5120, 5122):
+        raise FileFormatError(f"accessor {index} ({name}) has componentType {spec['componentType']!r:.20}, not supported here")
     if integer:
         return values.reshape(-1).astype(np.int64)
+    dtype = values.dtype
     values = values.astype(np.float64)
     if spec.get("normalized") and dtype.kind in "iu":
         values = np.maximum(values / np.iinfo(dtype).max, -1.0)
     return values
-
 
 
 def _local(node, index) -> np.ndarray:
@@ -603,11 +611,15 @@ def write(mesh, path: Path, *, binary: bool, normals=None, textures=()) -> None:
         document["materials"] = [material]
         for primitive in primitives:
             primitive["material"] = 0
-    payload = b"".join(chunks)
-    payload += b"\0" * ((-len(payload)) % 4)
-    document["buffers"] = [{"byteLength": len(payload)}]
     document["bufferViews"] = views
     document["accessors"] = accessors
+    write_container(path, document, b"".join(chunks), binary=binary)
+
+
+def write_container(path: Path, document: dict, payload: bytes, *, binary: bool) -> None:
+    """Write ``document`` with ``payload`` as its one buffer: a GLB's BIN chunk, or a .gltf's base64 data URI."""
+    payload += b"\0" * ((-len(payload)) % 4)
+    document["buffers"] = [{"byteLength": len(payload)}]
     if not binary:
         document["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(payload).decode()
         path.write_text(json.dumps(document, allow_nan=False))
