@@ -602,7 +602,8 @@ def test_tangents_keeps_the_base_colour_texture_of_a_one_part_mesh(tmp_path, cap
     for name in ("blender_texture.glb", "blender_texture.obj"):
         out = tmp_path / f"{name}.glb"
         assert main(["tangents", str(corpus / name), "-o", str(out)]) == 0
-        assert "its base-colour texture kept" in capsys.readouterr().out
+        # a GLB keeps its whole material; an OBJ's map_Kd becomes the output's baseColorTexture
+        assert ("materials and textures kept" if name.endswith(".glb") else "its base-colour texture kept") in capsys.readouterr().out
         written = tk.load(out)
         pixels, space = tk.io.read_texture(written.texture)
         assert space == "sRGB" and np.array_equal(pixels[..., :3], source[..., :3])  # 8-bit sRGB both: the same values

@@ -16,8 +16,12 @@ def register(subparsers) -> None:
             "Compute per-corner tangent frames, re-weld them into vertices (a vertex is shared only where "
             "position, normal, UV, tangent and w agree) and write glTF with TANGENT. A mesh without normals "
             "gets smooth angle-weighted normals (as Blender computes them) over vertices that share a position; a mesh without UVs is "
-            "an error (make UVs with `tangentkit unwrap`). The base-colour texture (glTF baseColorTexture, OBJ map_Kd) of a mesh "
-            "of one part is kept as the output's baseColorTexture; other materials are not carried over."
+            "an error (make UVs with `tangentkit unwrap`). A glTF or GLB input keeps everything else it holds: each triangle "
+            "primitive gets TANGENT in its mesh's own space for the UV set its normal texture uses, vertices are split only "
+            "where frames differ (every attribute, morph target included, goes with its vertex), and nodes, materials, "
+            "textures, skins and animations are copied as they are, into one self-contained file. From OBJ or PLY the "
+            "base-colour texture (OBJ map_Kd) of a mesh of one part is kept as the output's baseColorTexture; other "
+            "materials are not carried over."
         ),
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
@@ -41,6 +45,8 @@ def run(args) -> int:
     output = Path(args.output)
     if output.suffix.lower() not in (".glb", ".gltf"):
         raise FileFormatError(f"{output}: only glTF stores tangents; use a .glb or .gltf output")
+    if Path(args.input).suffix.lower() in (".glb", ".gltf"):
+        return _in_place(args, output)
     # a bar over the command's four steps (a million triangles take a second or two, ten million ten or more)
     with _progress.progress(4, "tangents", enabled=_progress.wanted(), unit="step") as bar:
         bar.set_postfix_str("reading")
@@ -63,6 +69,32 @@ def run(args) -> int:
         bar.update(1)
     texture = ", its base-colour texture kept" if base_color is not None else ""
     print(f"wrote {output}: {result.n_vertices} vertices (input {mesh.n_vertices}), {result.n_faces} triangles, {args.method} tangents{note}{texture}")
+    return 0
+
+
+def _in_place(args, output: Path) -> int:
+    """A glTF input: TANGENT added to its own document (tangentkit.io._gltf_tangents), the rest kept."""
+    from .. import _progress
+    from .._atomic import atomic_path
+    from ..io._gltf_tangents import add_tangents
+
+    with atomic_path(output) as temporary:
+        counts = add_tangents(Path(args.input), temporary, method=args.method, binary=output.suffix.lower() == ".glb", progress=_progress.wanted())
+
+    def many(count, word):  # "1 mesh", "2 meshes"
+        return f"{count} {word}" + ("" if count == 1 else "es" if word.endswith("sh") else "s")
+
+    notes = []
+    if counts["normals"]:
+        notes.append(f"smooth normals computed for {many(counts['normals'], 'primitive')}")
+    left = counts["without_uvs"] + counts["other_modes"]
+    if left:
+        notes.append(f"{many(left, 'primitive')} left as they were ({counts['without_uvs']} without the UV set, {counts['other_modes']} not triangles)")
+    print(
+        f"wrote {output}: {many(counts['primitives'], 'primitive')} of {many(counts['meshes'], 'mesh')} with {args.method} tangents, "
+        f"{counts['vertices']} vertices (input {counts['vertices_in']}), {counts['triangles']} triangles"
+        + "".join(f"; {note}" for note in notes) + "; nodes, materials and textures kept"
+    )
     return 0
 
 

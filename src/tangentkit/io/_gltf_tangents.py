@@ -1,0 +1,317 @@
+"""A glTF or GLB given TANGENT frames in place: everything else in the file stays as it was.
+
+``tangentkit tangents`` on a glTF input writes this way (:func:`add_tangents`). Each mesh's triangle
+primitives get per-vertex tangents in the mesh's own space (what an engine computes when the file has
+none), for the UV set their material's ``normalTexture`` reads (``TEXCOORD_0`` without one). A vertex whose
+corners get different frames (a UV seam, a mirrored island) is split; every attribute of the primitive
+(joints, weights, colours, other UV sets, morph targets) goes with its vertex, and vertices are never
+merged. A primitive without ``NORMAL`` gets the smooth normals tangentkit computes everywhere (over
+vertices that share a position) and keeps them. Nodes, transforms, materials, textures, skins,
+animations, cameras, extras and extensions are copied as they are; the old vertex data of the changed
+primitives is dropped (unless the file uses an extension this module does not know, which might refer to
+it: then it stays, unused). The output is one self-contained file: every buffer, and every image that was
+a file beside the asset, goes into its one buffer.
+
+Primitives that cannot take tangents are left as they were and counted: points, lines, strips and fans,
+and triangles without the UV set.
+"""
+
+from __future__ import annotations
+
+import copy
+import urllib.parse
+from pathlib import Path
+
+import numpy as np
+
+from .._errors import FileFormatError, MeshError
+from ._gltf import _COMPONENT, _WIDTH, _Buffers, _accessor, _buffer_view, _document, _integer, _item, _raw_accessor, _refuse_compressed, float32, unit_rows, write_container
+
+# extensions known not to refer to accessors or buffer views (or whose references are followed here): with
+# only these, accessors and views nothing uses any more are dropped
+_KNOWN_EXTENSIONS = ("KHR_materials_", "KHR_texture_transform", "KHR_lights_punctual", "KHR_mesh_quantization", "KHR_texture_basisu",
+                     "EXT_texture_webp", "EXT_texture_avif", "KHR_xmp_json_ld", "KHR_animation_pointer", "EXT_mesh_gpu_instancing")
+_MIME = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".webp": "image/webp", ".ktx2": "image/ktx2", ".avif": "image/avif"}
+_TYPES = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
+
+
+def add_tangents(source: Path, target: Path, *, method: str, binary: bool, progress: bool = False) -> dict:
+    """Write ``source`` (glTF or GLB) to ``target`` with TANGENT on every triangle primitive that has the UV
+    set its normal texture uses. Returns counts for the summary: ``primitives`` (given tangents),
+    ``meshes``, ``vertices_in``, ``vertices`` (after the splits), ``triangles``, ``normals`` (primitives that
+    got computed normals), ``without_uvs`` and ``other_modes`` (primitives left as they were).
+    ``progress``: a bar over the primitives on stderr."""
+    from .. import _progress
+    from . import reading
+    from ._files import read_bytes
+
+    with reading(source, source.suffix.lower()):
+        document, glb_binary = _document(source, read_bytes(source))
+        _refuse_compressed(document)
+        rewrite = _Rewrite(document, _Buffers(source, document, glb_binary), method)
+        meshes = document.get("meshes") or []
+        if not isinstance(meshes, list) or not all(isinstance(m, dict) and isinstance(m.get("primitives"), list) for m in meshes):
+            raise FileFormatError("glTF 'meshes' must be a list of meshes, each with a list of primitives")
+        with _progress.progress(sum(len(m["primitives"]) for m in meshes), "tangents", enabled=progress, unit="primitive") as bar:
+            for mesh_index, mesh in enumerate(meshes):
+                changed = False
+                for number, primitive in enumerate(mesh["primitives"]):
+                    changed = rewrite.primitive(mesh_index, number, primitive) or changed
+                    bar.update(1)
+                rewrite.counts["meshes"] += changed
+        if rewrite.counts["primitives"] == 0:
+            raise MeshError(
+                f"no triangle primitive has UVs (TEXCOORD_0, or the set its normal texture reads): tangents need them; "
+                f"make them with `tangentkit unwrap {source} -o WITH_UVS.glb`"
+            )
+        payload = _assemble(source, document, rewrite.buffers, rewrite.out, rewrite.new_arrays)
+    write_container(target, rewrite.out, payload, binary=binary)
+    return rewrite.counts
+
+
+class _Rewrite:
+    """The output document (a copy of the input's) and the accessors its changed primitives get."""
+
+    def __init__(self, document: dict, buffers, method: str) -> None:
+        self.document, self.buffers, self.method = document, buffers, method
+        self.out = copy.deepcopy(document)
+        self.new_arrays: list = []  # (accessor spec, rows as stored): numbered after the kept accessors
+        self.materials = document.get("materials") if isinstance(document.get("materials"), list) else []
+        self.counts = dict(primitives=0, meshes=0, vertices_in=0, vertices=0, triangles=0, normals=0, without_uvs=0, other_modes=0)
+
+    def new_accessor(self, like: dict | None, values: np.ndarray, *, bounds: bool, indices: bool = False) -> int:
+        """A new accessor of ``values`` (count, width), with the component type and normalization of ``like``
+        (an input accessor) or of its dtype; its (negative, provisional) number."""
+        spec = {} if like is None else {key: like[key] for key in ("componentType", "normalized", "name") if key in like}
+        if like is None:
+            spec["componentType"] = {"f": 5126, "u": {2: 5123, 4: 5125}.get(values.dtype.itemsize)}[values.dtype.kind]
+        spec.update(count=int(values.shape[0]), type=_TYPES[values.shape[1]])
+        if bounds and len(values):
+            spec["min"], spec["max"] = values.min(axis=0).tolist(), values.max(axis=0).tolist()
+        if indices:
+            spec["indices"] = True  # its view's target, and no stride (dropped when written)
+        self.new_arrays.append((spec, np.ascontiguousarray(values)))
+        return -len(self.new_arrays)
+
+    def primitive(self, mesh_index: int, number: int, primitive) -> bool:
+        """Give one primitive its tangents (in ``out``); False when it is left as it was."""
+        from ..mesh import Mesh
+        from ..tangents import split_by_frames
+
+        document, buffers, counts = self.document, self.buffers, self.counts
+        if not isinstance(primitive, dict) or primitive.get("mode", 4) != 4:
+            counts["other_modes"] += 1
+            return False
+        attributes = primitive.get("attributes")
+        if not isinstance(attributes, dict) or "POSITION" not in attributes:
+            raise FileFormatError(f"mesh {mesh_index} primitive {number} has no POSITION attribute")
+        uv_name = f"TEXCOORD_{_uv_set(self.materials, primitive)}"
+        if uv_name not in attributes:
+            counts["without_uvs"] += 1
+            return False
+        positions = _accessor(document, buffers, attributes["POSITION"], "POSITION", ("VEC3",))
+        n = len(positions)
+        if "indices" in primitive:
+            faces = _accessor(document, buffers, primitive["indices"], "indices", ("SCALAR",), integer=True)
+            if len(faces) % 3 or (faces.size and faces.max() >= n):
+                raise FileFormatError(f"mesh {mesh_index} primitive {number}: its {len(faces)} indices into {n} vertices are not triangles of them")
+            faces = faces.reshape(-1, 3)
+        else:
+            if n % 3:
+                raise FileFormatError(f"mesh {mesh_index} primitive {number}: a non-indexed triangle primitive has {n} vertices, not a multiple of 3")
+            faces = np.arange(n).reshape(-1, 3)
+        uv = _rows(document, buffers, attributes, uv_name, ("VEC2",), n)
+        normals = _rows(document, buffers, attributes, "NORMAL", ("VEC3",), n) if "NORMAL" in attributes else None
+        mesh = Mesh(positions, faces, normals=None if normals is None else unit_rows(normals)[0], uvs=np.column_stack([uv[:, 0], 1.0 - uv[:, 1]]))
+        if normals is None:
+            mesh = mesh.with_normals()
+            counts["normals"] += 1
+        where, new_faces, tangents = split_by_frames(mesh, method=self.method, keep_vertices=True)
+
+        def gathered(index, name):  # an attribute's rows, as stored, for the output's vertices
+            spec, raw = _stored(document, buffers, index, name)
+            if len(raw) != n:
+                raise FileFormatError(f"mesh {mesh_index} primitive {number}: {name} has {len(raw)} rows but POSITION has {n}")
+            return self.new_accessor(spec, raw[where], bounds="min" in spec or name == "POSITION")
+
+        rewritten = {name: gathered(index, name) for name, index in attributes.items() if name != "TANGENT"}  # TANGENT: replaced
+        if normals is None:
+            rewritten["NORMAL"] = self.new_accessor(None, mesh.normals[where].astype("<f4"), bounds=False)
+        xyz = unit_rows(tangents[:, :3])[0]
+        rewritten["TANGENT"] = self.new_accessor(None, float32("tangents", np.column_stack([xyz, tangents[:, 3]])), bounds=False)
+        target = self.out["meshes"][mesh_index]["primitives"][number]
+        target["attributes"] = rewritten
+        if isinstance(primitive.get("targets"), list):  # morph targets: their rows go with their vertices
+            target["targets"] = [{name: gathered(index, name) for name, index in morph.items()} for morph in primitive["targets"]]
+        kind = "<u2" if len(where) < 65535 else "<u4"
+        target["indices"] = self.new_accessor(None, new_faces.reshape(-1, 1).astype(kind), bounds=False, indices=True)
+        counts["primitives"] += 1
+        counts["vertices_in"] += n
+        counts["vertices"] += len(where)
+        counts["triangles"] += len(faces)
+        return True
+
+
+def _uv_set(materials, primitive) -> int:
+    """The TEXCOORD set the primitive's normal texture reads (0 without a material or normal texture)."""
+    index = primitive.get("material")
+    if isinstance(index, int) and 0 <= index < len(materials) and isinstance(materials[index], dict):
+        texture = materials[index].get("normalTexture")
+        if isinstance(texture, dict) and isinstance(texture.get("texCoord", 0), int):
+            return texture.get("texCoord", 0)
+    return 0
+
+
+def _stored(document, buffers, index, name):
+    """``(spec, rows)`` of an accessor as stored, dense: a sparse accessor's substitutions applied to its
+    rows (or to zeros, as an accessor without a buffer view holds); Blender writes shape keys sparse."""
+    spec = _item(document.get("accessors"), index, "accessor")
+    sparse = spec.get("sparse")
+    if sparse is None and "bufferView" in spec:
+        return _raw_accessor(document, buffers, index, name)
+    plain = {key: value for key, value in spec.items() if key != "sparse"}
+    kind, component = plain.get("type"), plain.get("componentType")
+    if kind not in _WIDTH or component not in _COMPONENT:
+        raise FileFormatError(f"accessor {index} ({name}) has type {kind!r:.20} of componentType {component!r:.20}, not supported here")
+    count = _integer(plain.get("count"), f"accessor {index} count", 0)
+    if "bufferView" in plain:
+        rows = _raw_accessor({**document, "accessors": [plain]}, buffers, 0, name)[1].copy()
+    else:
+        rows = np.zeros((count, _WIDTH[kind]), dtype=np.dtype(_COMPONENT[component]))
+    if sparse is not None:
+        if not isinstance(sparse, dict) or not isinstance(sparse.get("indices"), dict) or not isinstance(sparse.get("values"), dict):
+            raise FileFormatError(f"accessor {index} ({name}): its sparse part needs indices and values")
+        changed = _integer(sparse.get("count"), f"accessor {index} sparse count", 1)
+        lookup = {"accessors": [
+            {"bufferView": sparse["indices"].get("bufferView"), "byteOffset": sparse["indices"].get("byteOffset", 0),
+             "componentType": sparse["indices"].get("componentType"), "count": changed, "type": "SCALAR"},
+            {"bufferView": sparse["values"].get("bufferView"), "byteOffset": sparse["values"].get("byteOffset", 0),
+             "componentType": component, "count": changed, "type": kind},
+        ], "bufferViews": document.get("bufferViews")}
+        at = _accessor(lookup, buffers, 0, f"{name} sparse indices", ("SCALAR",), integer=True)
+        if at.size and (at.min() < 0 or at.max() >= count):
+            raise FileFormatError(f"accessor {index} ({name}): a sparse index lies outside its {count} rows")
+        rows[at] = _raw_accessor(lookup, buffers, 1, f"{name} sparse values")[1]
+    return plain, rows
+
+
+def _rows(document, buffers, attributes, name, types, n) -> np.ndarray:
+    values = _accessor(document, buffers, attributes[name], name, types)
+    if len(values) != n:
+        raise FileFormatError(f"{name} has {len(values)} rows but POSITION has {n}")
+    return values
+
+
+def _references(document):
+    """Every place that names an accessor, as (container, key) pairs: primitives' attributes, indices and
+    morph targets, skins' inverse bind matrices, animation samplers, and EXT_mesh_gpu_instancing."""
+    places = []
+    for mesh in document.get("meshes") or ():
+        for primitive in (mesh.get("primitives") or ()) if isinstance(mesh, dict) else ():
+            if not isinstance(primitive, dict):
+                continue
+            places += [(primitive["attributes"], key) for key in primitive.get("attributes") or {}]
+            if "indices" in primitive:
+                places.append((primitive, "indices"))
+            places += [(morph, key) for morph in primitive.get("targets") or () for key in morph]
+    for skin in document.get("skins") or ():
+        if isinstance(skin, dict) and "inverseBindMatrices" in skin:
+            places.append((skin, "inverseBindMatrices"))
+    for animation in document.get("animations") or ():
+        for sampler in (animation.get("samplers") or ()) if isinstance(animation, dict) else ():
+            places += [(sampler, key) for key in ("input", "output") if isinstance(sampler, dict) and key in sampler]
+    for node in document.get("nodes") or ():
+        instancing = (node.get("extensions") or {}).get("EXT_mesh_gpu_instancing") if isinstance(node, dict) else None
+        if isinstance(instancing, dict) and isinstance(instancing.get("attributes"), dict):
+            places += [(instancing["attributes"], key) for key in instancing["attributes"]]
+    return places
+
+
+def _assemble(source: Path, document, buffers, out, new_arrays) -> bytes:
+    """Renumber ``out``'s accessors and buffer views (the new accessors after the kept ones), gather every
+    byte it uses into one buffer (returned) and embed images that were files beside the asset."""
+    used = [name for name in document.get("extensionsUsed") or () if isinstance(name, str)]
+    tidy = all(any(name.startswith(known) for known in _KNOWN_EXTENSIONS) for name in used)
+    old_accessors = out.get("accessors") or []
+    places = _references(out)
+    if tidy:  # only the accessors something still names
+        kept = sorted({container[key] for container, key in places if isinstance(container[key], int) and container[key] >= 0})
+    else:
+        kept = list(range(len(old_accessors)))
+    number = {old: new for new, old in enumerate(kept)}
+    for container, key in places:
+        value = container[key]
+        container[key] = len(kept) - 1 - value if isinstance(value, int) and value < 0 else number.get(value, value)
+    accessors = [old_accessors[i] for i in kept]
+
+    chunks, length = [], 0
+
+    def add(payload: bytes, phase: int = 0) -> int:
+        nonlocal length
+        pad = (phase - length) % 4
+        chunks.append(b"\0" * pad + payload)
+        length += pad + len(payload)
+        return length - len(payload)
+
+    views = []
+    view_number: dict = {}
+
+    def old_view(index: int) -> int:
+        if index not in view_number:
+            view, raw, start, size = _buffer_view(document, buffers, index)
+            copied = {key: value for key, value in view.items() if key not in ("buffer", "byteOffset")}
+            copied.update(buffer=0, byteOffset=add(raw[start : start + size], start % 4))  # the same alignment
+            view_number[index] = len(views)
+            views.append(copied)
+        return view_number[index]
+
+    for spec in accessors:
+        if "bufferView" in spec:
+            spec["bufferView"] = old_view(spec["bufferView"])
+        sparse = spec.get("sparse")
+        if isinstance(sparse, dict):
+            for part in ("indices", "values"):
+                if isinstance(sparse.get(part), dict) and "bufferView" in sparse[part]:
+                    sparse[part]["bufferView"] = old_view(sparse[part]["bufferView"])
+    for spec, values in new_arrays:
+        view = {"buffer": 0, "target": 34963 if spec.get("indices") else 34962}
+        payload = values.tobytes()
+        element = values.shape[1] * values.dtype.itemsize
+        if not spec.get("indices") and element % 4:  # a vertex attribute's elements start on 4-byte boundaries
+            stride = element + (-element) % 4
+            padded = np.zeros((len(values), stride), dtype=np.uint8)
+            padded[:, :element] = np.frombuffer(payload, dtype=np.uint8).reshape(-1, element)
+            payload, view["byteStride"] = padded.tobytes(), stride
+        view.update(byteOffset=add(payload), byteLength=len(payload))
+        views.append(view)
+        accessors.append(dict({key: value for key, value in spec.items() if key != "indices"}, bufferView=len(views) - 1))
+    for index, image in enumerate(out.get("images") or ()):
+        if not isinstance(image, dict):
+            continue
+        if "bufferView" in image:
+            image["bufferView"] = old_view(image["bufferView"])
+        elif isinstance(image.get("uri"), str) and not image["uri"].startswith("data:"):
+            embedded = _embedded(source, image["uri"], index)
+            if embedded is not None:
+                payload, mime = embedded
+                views.append({"buffer": 0, "byteOffset": add(payload), "byteLength": len(payload)})
+                del image["uri"]
+                image.update(bufferView=len(views) - 1, mimeType=mime)
+    out["accessors"] = accessors
+    out["bufferViews"] = views
+    out.pop("buffers", None)  # write_container writes the one buffer
+    return b"".join(chunks)
+
+
+def _embedded(source: Path, uri: str, index: int):
+    """(bytes, MIME type) of an image file beside the asset, or None when its type is unknown (its uri stays)."""
+    name = urllib.parse.unquote(urllib.parse.urlsplit(uri).path)
+    mime = _MIME.get(Path(name).suffix.lower())
+    if mime is None:
+        return None
+    folder = source.parent.resolve()
+    path = (folder / name).resolve()
+    if Path(name).is_absolute() or not path.is_relative_to(folder) or not path.is_file():
+        raise FileFormatError(f"image {index} uri {uri!r:.80}: no such file beside the asset ({path})")
+    return path.read_bytes(), mime
+
