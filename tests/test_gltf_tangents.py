@@ -257,3 +257,11 @@ def test_a_sparse_morph_target_as_blender_writes_shape_keys_goes_with_its_vertic
     target = out["accessors"][grid["targets"][0]["POSITION"]]
     assert "sparse" not in target and target["max"] == [0.0, 0.0, 2.0]
     assert np.array_equal(rows(grid["targets"][0]["POSITION"])[new_faces], dense[faces])
+
+
+def test_a_texture_transforms_uv_set_overrides_the_normal_textures():
+    from tangentkit.io._gltf_tangents import _uv_set
+
+    materials = [{"normalTexture": {"index": 0, "texCoord": 1}},
+                 {"normalTexture": {"index": 0, "texCoord": 1, "extensions": {"KHR_texture_transform": {"texCoord": 2}}}}, {}]
+    assert [_uv_set(materials, {"material": i}) for i in (0, 1, 2)] == [1, 2, 0] and _uv_set(materials, {}) == 0

@@ -153,12 +153,16 @@ class _Rewrite:
 
 
 def _uv_set(materials, primitive) -> int:
-    """The TEXCOORD set the primitive's normal texture reads (0 without a material or normal texture)."""
+    """The TEXCOORD set the primitive's normal texture reads: its ``texCoord`` (KHR_texture_transform's
+    overrides it), 0 without a material or normal texture."""
     index = primitive.get("material")
     if isinstance(index, int) and 0 <= index < len(materials) and isinstance(materials[index], dict):
         texture = materials[index].get("normalTexture")
-        if isinstance(texture, dict) and isinstance(texture.get("texCoord", 0), int):
-            return texture.get("texCoord", 0)
+        if isinstance(texture, dict):
+            transform = (texture.get("extensions") or {}).get("KHR_texture_transform")
+            for chosen in (transform.get("texCoord") if isinstance(transform, dict) else None, texture.get("texCoord")):
+                if isinstance(chosen, int) and not isinstance(chosen, bool) and chosen >= 0:
+                    return chosen
     return 0
 
 
