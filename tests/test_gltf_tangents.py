@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import struct
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -182,7 +183,9 @@ def test_blenders_files_get_the_frames_of_each_mesh_in_its_own_space(tmp_path):
                 assert np.allclose(corners[:, :3], expected[:, :3], atol=1e-6) and np.array_equal(corners[:, 3], expected[:, 3]), name
                 checked += 1
         before, _ = _gltf._document(CORPUS / name, (CORPUS / name).read_bytes())
-        assert checked == sum(len(m["primitives"]) for m in before["meshes"]) and tk.load(out).n_faces == tk.load(CORPUS / name).n_faces
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", "node 'parent' and 1 more scales its mesh unevenly")  # Blender's node file (test_io)
+            assert checked == sum(len(m["primitives"]) for m in before["meshes"]) and tk.load(out).n_faces == tk.load(CORPUS / name).n_faces
         assert after["nodes"] == before["nodes"] and after.get("materials") == before.get("materials"), name
         assert "uri" not in after["buffers"][0]  # one GLB, whatever buffers or files the input had
 

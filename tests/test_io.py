@@ -1,4 +1,5 @@
 import json
+import warnings
 import re
 import struct
 from pathlib import Path
@@ -247,9 +248,17 @@ def match_triangles(mesh, reference, loops):
     return mine, rotated
 
 
+def load_corpus(name):
+    """tk.load of a corpus file; Blender's node file scales a node unevenly (1, 2, 0.5), which warns."""
+    if not name.startswith("blender_nodes"):
+        return tk.load(CORPUS / name)
+    with pytest.warns(UserWarning, match="node 'parent' and 1 more scales its mesh unevenly"):
+        return tk.load(CORPUS / name)
+
+
 @pytest.mark.parametrize("name", CORPUS_FILES)
 def test_corpus_file_loads_to_the_mesh_the_tool_meant(name):
-    mesh = tk.load(CORPUS / name)
+    mesh = load_corpus(name)
     reference = corpus_reference(name)
     expected, _ = expected_triangles(reference)
     assert mesh.n_faces == len(expected)
@@ -298,7 +307,7 @@ def test_corpus_zero_normals_load_as_stored():
 
 def test_corpus_gltf_nodes_primitives_tangents_and_mirror():
     for suffix in (".glb", ".gltf"):
-        mesh = tk.load(CORPUS / f"blender_nodes{suffix}")
+        mesh = load_corpus(f"blender_nodes{suffix}")
         document = json.loads((CORPUS / "blender_nodes.gltf").read_text())
         parent = next(node for node in document["nodes"] if node.get("children"))
         assert len(document["nodes"]) == 3 and len(document["meshes"][parent["mesh"]]["primitives"]) == 2
@@ -308,6 +317,25 @@ def test_corpus_gltf_nodes_primitives_tangents_and_mirror():
         t, n = mesh.tangents[:, :3], mesh.normals
         cos = np.abs((t * n).sum(axis=1)) / np.linalg.norm(t, axis=1) / np.linalg.norm(n, axis=1)
         assert cos.max() < 1e-3
+
+
+def test_a_gltf_node_that_scales_unevenly_warns_once_and_an_even_one_does_not(tmp_path):
+    """Frames computed on the placed mesh turn with it under a turn, a mirror and an even scale; under an
+    uneven scale they differ from an engine's (computed in the mesh's own space), which the warning says."""
+    positions = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype="<f4")
+    for transform, warns in (({"scale": [2, 2, 2], "rotation": [0, 0.6, 0, 0.8]}, False), ({"scale": [-1, -1, -1]}, False),
+                             ({"scale": [1, 2, 1]}, True), ({"matrix": [1, 0, 0, 0, 0.5, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]}, True)):
+        document = triangle_document()
+        document["nodes"] = [{"mesh": 0, "name": "a", **transform}, {"mesh": 0, "name": "b", **transform}]
+        document["scenes"] = [{"nodes": [0, 1]}]
+        (tmp_path / "t.glb").write_bytes(glb_bytes(document, positions.tobytes()))
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            tk.load(tmp_path / "t.glb")
+        said = [str(w.message) for w in caught if "unevenly" in str(w.message)]
+        assert said == (["node 'a' and 1 more scales its mesh unevenly (or shears it): " + said[0].split(": ", 1)[1]] if warns else []), transform
+        if warns:
+            assert "Apply > Scale" in said[0] and "tangentkit tangents of the glTF itself" in said[0]
 
 
 @pytest.mark.parametrize("name", ["blender_colors.obj", "blender_colors.ply", "blender_colors.glb"])

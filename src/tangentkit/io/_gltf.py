@@ -154,6 +154,7 @@ def _read(path: Path, data: bytes):
     labels, names, material_triangles = [], {}, {}
     offset = 0
     meshes = document.get("meshes")
+    uneven = []  # names of the mesh nodes whose transform is not a turn, mirror and even scale
     for node_index, matrix in _world_matrices(document):
         node = document["nodes"][node_index]
         mesh_spec = _item(meshes, node["mesh"], "mesh")
@@ -183,6 +184,8 @@ def _read(path: Path, data: bytes):
                 f = np.arange(len(p)).reshape(-1, 3)
             linear = matrix[:3, :3]
             determinant = np.linalg.det(linear)
+            if number == 0 and not _even(linear):
+                uneven.append(node_name)
             parts["positions"].append(p @ linear.T + matrix[:3, 3])
             parts["faces"].append((f[:, ::-1] if determinant < 0 else f) + offset)
             offset += len(p)
@@ -243,6 +246,18 @@ def _read(path: Path, data: bytes):
     uvs = joined("uvs", 0.0)  # as Blender's importer: (0, 0), so those triangles cover no texel of a map
     tangents = joined("tangents")  # partial: none read, every corner gets MikkTSpace's (what engines compute)
     _warn_partial(without, len(faces), normals is not None, uvs is not None, any(t is not None for t in parts["tangents"]))
+    if uneven:
+        import warnings
+
+        warnings.warn(
+            f"node {uneven[0]!r}" + (f" and {len(uneven) - 1} more" if len(uneven) > 1 else "") + " scales its mesh unevenly (or shears it): "
+            "tangentkit computes tangent frames on the mesh as the scene places it, an engine in the mesh's own space (turning "
+            "them with the node), and under an uneven scale the two differ, so a map baked or checked here may not decode right "
+            "there; apply the scale before exporting (Blender: Object > Apply > Scale). tangentkit tangents of the glTF itself "
+            "writes the engine's frames",
+            UserWarning,
+            stacklevel=4,
+        )
     skipped = _other_modes(meshes)
     if skipped:
         import warnings
@@ -265,6 +280,15 @@ def _read(path: Path, data: bytes):
     if texture is not None:
         extras["texture"] = texture
     return (*geometry, extras)
+
+
+def _even(linear: np.ndarray) -> bool:
+    """Whether a node's 3x3 part is a turn, a mirror and one scale for every axis (the columns orthogonal and
+    of one length, to 1e-5), under which tangent frames turn with the mesh; an all-zero one (a hidden node,
+    degenerate geometry) counts as even."""
+    gram = linear.T @ linear
+    scale = np.trace(gram) / 3
+    return bool(not scale > 0 or np.abs(gram - scale * np.eye(3)).max() <= 1e-5 * scale)  # all zero: hidden, not scaled
 
 
 def _warn_partial(without: dict, triangles: int, normals: bool, uvs: bool, tangents: bool) -> None:
