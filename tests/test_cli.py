@@ -642,3 +642,11 @@ def test_render_uses_the_meshs_own_base_colour_texture_unless_told_not_to(tmp_pa
     own, given, none = (tk.read_image(tmp_path / f"{name}.png") for name in ("own", "given", "none"))
     assert np.array_equal(own, given)  # the GLB embeds that very image
     assert not np.array_equal(own, none)
+
+
+def test_a_warning_of_the_same_text_is_one_line(tmp_path, capsys):
+    """The same file as high and low reads twice; what its reading warns is said once."""
+    corpus = Path(__file__).parent / "data" / "corpus"
+    assert main(["bake", str(corpus / "blender_nodes.glb"), str(corpus / "blender_nodes.glb"), "-o", str(tmp_path / "m.png"), "--size", "16"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("scales its mesh unevenly") == 1 and err.count("\n") == len(set(err.splitlines())), err

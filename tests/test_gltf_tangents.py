@@ -184,7 +184,7 @@ def test_blenders_files_get_the_frames_of_each_mesh_in_its_own_space(tmp_path):
                 checked += 1
         before, _ = _gltf._document(CORPUS / name, (CORPUS / name).read_bytes())
         with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", "node 'parent' and 1 more scales its mesh unevenly")  # Blender's node file (test_io)
+            warnings.filterwarnings("ignore", ".*node 'parent' and 1 more scales its mesh unevenly")  # Blender's node file (test_io)
             assert checked == sum(len(m["primitives"]) for m in before["meshes"]) and tk.load(out).n_faces == tk.load(CORPUS / name).n_faces
         assert after["nodes"] == before["nodes"] and after.get("materials") == before.get("materials"), name
         assert "uri" not in after["buffers"][0]  # one GLB, whatever buffers or files the input had

@@ -252,7 +252,7 @@ def load_corpus(name):
     """tk.load of a corpus file; Blender's node file scales a node unevenly (1, 2, 0.5), which warns."""
     if not name.startswith("blender_nodes"):
         return tk.load(CORPUS / name)
-    with pytest.warns(UserWarning, match="node 'parent' and 1 more scales its mesh unevenly"):
+    with pytest.warns(UserWarning, match="blender_nodes.(glb|gltf): node 'parent' and 1 more scales its mesh unevenly"):
         return tk.load(CORPUS / name)
 
 
@@ -333,7 +333,7 @@ def test_a_gltf_node_that_scales_unevenly_warns_once_and_an_even_one_does_not(tm
             warnings.simplefilter("always")
             tk.load(tmp_path / "t.glb")
         said = [str(w.message) for w in caught if "unevenly" in str(w.message)]
-        assert said == (["node 'a' and 1 more scales its mesh unevenly (or shears it): " + said[0].split(": ", 1)[1]] if warns else []), transform
+        assert said == (["t.glb: node 'a' and 1 more scales its mesh unevenly (or shears it): " + said[0].split("(or shears it): ", 1)[1]] if warns else []), transform
         if warns:
             assert "Apply > Scale" in said[0] and "tangentkit tangents of the glTF itself" in said[0]
 

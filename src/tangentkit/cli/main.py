@@ -460,11 +460,15 @@ def _llvm_calls_without_events() -> None:
 
 
 def _one_line(command: str):
-    """warnings.showwarning for the command line: ``tangentkit COMMAND: warning: message``, one line each."""
+    """warnings.showwarning for the command line: ``tangentkit COMMAND: warning: message``, one line each, and
+    each text once (the same file given twice, as high and low, warns once)."""
+    seen = set()
 
     def show(message, category, filename, lineno, file=None, line=None):
         text = " ".join(str(message).split())
-        sys.stderr.write(f"tangentkit {command}: warning: {text}\n")
+        if text not in seen:
+            seen.add(text)
+            sys.stderr.write(f"tangentkit {command}: warning: {text}\n")
 
     return show
 
