@@ -334,6 +334,15 @@ def test_a_progress_bar_appears_on_a_pseudo_terminal_without_a_window_size(torus
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="pty")
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="pty")
+def test_tangents_of_a_glb_shows_its_primitives_under_a_terminal(tmp_path):
+    """tangentkit tangents of a glTF draws a bar over the file's primitives on a terminal."""
+    corpus = Path(__file__).parent / "data" / "corpus"
+    code, text = _on_a_terminal(["tangents", str(corpus / "blender_nodes.glb"), "-o", str(tmp_path / "t.glb")])
+    assert code == 0, text
+    assert "tangents:" in text and "/4 [" in text and "primitive" in text and "4 primitives of 3 meshes" in text, text
+
+
 def test_tangents_shows_its_steps_under_a_terminal(torus, tmp_path):
     """tangentkit tangents draws a bar over its steps (read, normals, tangents, write) on a terminal."""
     code, text = _on_a_terminal(["tangents", str(torus / "low.obj"), "-o", str(tmp_path / "t.glb")])
