@@ -1,4 +1,5 @@
-"""Fuzzing every reader: generated corruptions of each format, run in a child process under a memory cap.
+"""Fuzzing every reader (and tangents' in-place glTF writer): generated corruptions of each format, run in a
+child process under a memory cap.
 
 For every case the promise is: a TangentkitError whose message is one line, or a mesh (an image)
 whose values are finite and that the library accepts; never another exception, a crash, a hang, a
@@ -57,6 +58,8 @@ def seeds(folder) -> dict:
         tk.save(mesh, folder / f"seed{suffix}")
         out[suffix[1:]] = (suffix, (folder / f"seed{suffix}").read_bytes())
     out["ply-ascii"] = (".ply", ascii_ply(mesh))
+    for suffix in (".glb", ".gltf"):  # the same files, through tangents' in-place glTF writer
+        out[f"{suffix[1:]}-tangents"] = out[suffix[1:]]
     quads = b"v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nvt 0 0\nvt 1 0\nvt 1 1\nvn 0 0 1\no a\ng b\ns 1\nusemtl m\nf 1/1/1 2/2/1 3/3/1 4/1/1\nf -4/-3/-1 -1/-2/-1 -3/-1/-1\nf 1 2 5 3 4\n"
     out["obj-polygons"] = (".obj", quads)
     stl = b"solid t\n facet normal 0 0 1\n  outer loop\n   vertex 0 0 0\n   vertex 1 0 0\n   vertex 0 1 0\n  endloop\n endfacet\nendsolid t\n"
@@ -171,6 +174,18 @@ def check_mesh(mesh) -> str:
     return f"mesh {mesh.n_vertices} vertices"
 
 
+def check_tangents(path: Path) -> str:
+    """tangentkit tangents of a glTF: its in-place writer, then the file it wrote read back."""
+    from tangentkit.io._gltf_tangents import add_tangents
+
+    out = path.with_name("written.glb")
+    counts = add_tangents(path, out, method="mikktspace", binary=True)
+    try:
+        return f"{counts['primitives']} primitives, read back as {check_mesh(tk.load(out))}"
+    finally:
+        out.unlink()
+
+
 def check_image(image) -> str:
     assert image.dtype == np.float32 and image.ndim == 3 and image.shape[2] in (1, 2, 3, 4)
     return f"image {image.shape}"
@@ -185,12 +200,14 @@ def child_main(kind: str, folder: str) -> None:
     items = list(cases(kind, suffix, data, np.random.default_rng(SEED_KINDS.index(kind))))
     warm = folder / f"warm{suffix}"
     warm.write_bytes(data)
+    read = check_tangents if kind.endswith("-tangents") else (lambda path: check_image(tk.read_image(path))) if suffix in (".png", ".exr") else (lambda path: check_mesh(tk.load(path)))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", tk.DegenerateGeometryWarning)  # the polygon seed has faces without vt/vn
-        tk.read_image(warm) if suffix in (".png", ".exr") else tk.load(warm)  # numba's kernels loaded before the cap
+        read(warm)  # numba's kernels loaded before the cap
     limit = _address_space() + MEMORY_HEADROOM
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     warnings.simplefilter("ignore", tk.DegenerateGeometryWarning)  # a loaded mesh may warn (the promise is about errors)
+    warnings.filterwarnings("ignore", ".*scales its mesh unevenly")  # a lying node scale warns, and reads
     out = sys.stdout
     for index, (label, suffix, data) in enumerate(items):
         path = folder / f"case{index}{suffix}"
@@ -198,7 +215,7 @@ def child_main(kind: str, folder: str) -> None:
         out.write(json.dumps({"case": index, "label": label, "status": "start"}) + "\n")
         out.flush()
         try:
-            result = check_image(tk.read_image(path)) if suffix in (".png", ".exr") else check_mesh(tk.load(path))
+            result = read(path)
             status = "ok"
         except tk.TangentkitError as exc:
             message = str(exc)
@@ -221,7 +238,7 @@ def _address_space() -> int:
     return 4 * 2**30
 
 
-SEED_KINDS = ["obj", "obj-polygons", "ply", "ply-ascii", "stl", "stl-ascii", "glb", "gltf", "png", "exr"]
+SEED_KINDS = ["obj", "obj-polygons", "ply", "ply-ascii", "stl", "stl-ascii", "glb", "gltf", "png", "exr", "glb-tangents", "gltf-tangents"]
 
 
 @pytest.fixture(scope="module")
