@@ -155,69 +155,62 @@ def _read(path: Path, data: bytes):
     offset = 0
     meshes = document.get("meshes")
     uneven = []  # names of the mesh nodes whose transform is not a turn, mirror and even scale
-    for node_index, matrix in _world_matrices(document):
+    for node_index, matrix, mesh_index, number, primitive in triangle_primitives(document):
         node = document["nodes"][node_index]
-        mesh_spec = _item(meshes, node["mesh"], "mesh")
-        primitives = mesh_spec.get("primitives")
-        if not isinstance(primitives, list):
-            raise FileFormatError(f"mesh {document['nodes'][node_index]['mesh']} has no primitives list")
-        triangles = [p for p in primitives if isinstance(p, dict) and p.get("mode", 4) == 4]
+        triangles = [p for p in meshes[mesh_index]["primitives"] if isinstance(p, dict) and p.get("mode", 4) == 4]
         node_name = node.get("name") if isinstance(node.get("name"), str) and node.get("name") else f"node{node_index}"
-        for number, primitive in enumerate(primitives):
-            if not isinstance(primitive, dict) or primitive.get("mode", 4) != 4:
-                continue
-            label = node_name if len(triangles) == 1 else f"{node_name}/{_material_name(document, primitive, number)}"
-            attributes = primitive.get("attributes")
-            if not isinstance(attributes, dict) or "POSITION" not in attributes:
-                raise FileFormatError("a triangle primitive has no POSITION attribute")
-            p = _accessor(document, buffers, attributes["POSITION"], "POSITION", ("VEC3",))
-            if "indices" in primitive:
-                f = _accessor(document, buffers, primitive["indices"], "indices", ("SCALAR",), integer=True)
-                if len(f) % 3:
-                    raise FileFormatError(f"a triangle primitive has {len(f)} indices, not a multiple of 3")
-                f = f.reshape(-1, 3)
-                if f.size and f.max() >= len(p):
-                    raise FileFormatError(f"a primitive's indices refer to vertex {int(f.max())} but it has {len(p)}")
-            else:
-                if len(p) % 3:
-                    raise FileFormatError(f"a non-indexed triangle primitive has {len(p)} vertices, not a multiple of 3")
-                f = np.arange(len(p)).reshape(-1, 3)
-            linear = matrix[:3, :3]
-            determinant = np.linalg.det(linear)
-            if number == 0 and not _even(linear):
-                uneven.append(node_name)
-            parts["positions"].append(p @ linear.T + matrix[:3, 3])
-            parts["faces"].append((f[:, ::-1] if determinant < 0 else f) + offset)
-            offset += len(p)
-            labels.append(np.full(len(f), names.setdefault(label, len(names)), dtype=np.int64))
-            if isinstance(primitive.get("material"), int):
-                material_triangles[primitive["material"]] = material_triangles.get(primitive["material"], 0) + len(f)
+        label = node_name if len(triangles) == 1 else f"{node_name}/{_material_name(document, primitive, number)}"
+        attributes = primitive.get("attributes")
+        if not isinstance(attributes, dict) or "POSITION" not in attributes:
+            raise FileFormatError("a triangle primitive has no POSITION attribute")
+        p = _accessor(document, buffers, attributes["POSITION"], "POSITION", ("VEC3",))
+        if "indices" in primitive:
+            f = _accessor(document, buffers, primitive["indices"], "indices", ("SCALAR",), integer=True)
+            if len(f) % 3:
+                raise FileFormatError(f"a triangle primitive has {len(f)} indices, not a multiple of 3")
+            f = f.reshape(-1, 3)
+            if f.size and f.max() >= len(p):
+                raise FileFormatError(f"a primitive's indices refer to vertex {int(f.max())} but it has {len(p)}")
+        else:
+            if len(p) % 3:
+                raise FileFormatError(f"a non-indexed triangle primitive has {len(p)} vertices, not a multiple of 3")
+            f = np.arange(len(p)).reshape(-1, 3)
+        linear = matrix[:3, :3]
+        determinant = np.linalg.det(linear)
+        if not _even(linear) and node_name not in uneven:
+            uneven.append(node_name)
+        parts["positions"].append(p @ linear.T + matrix[:3, 3])
+        parts["faces"].append((f[:, ::-1] if determinant < 0 else f) + offset)
+        offset += len(p)
+        labels.append(np.full(len(f), names.setdefault(label, len(names)), dtype=np.int64))
+        if isinstance(primitive.get("material"), int):
+            material_triangles[primitive["material"]] = material_triangles.get(primitive["material"], 0) + len(f)
 
-            def optional(name, types):
-                if name not in attributes:
-                    return None
-                values = _accessor(document, buffers, attributes[name], name, types)
-                if len(values) != len(p):
-                    raise FileFormatError(f"{name} has {len(values)} rows but POSITION has {len(p)}")
-                return values
+        def optional(name, types):
+            if name not in attributes:
+                return None
+            values = _accessor(document, buffers, attributes[name], name, types)
+            if len(values) != len(p):
+                raise FileFormatError(f"{name} has {len(values)} rows but POSITION has {len(p)}")
+            return values
 
-            n = optional("NORMAL", ("VEC3",))
-            # the cofactor matrix is the inverse transpose times the determinant, and exists for singular
-            # matrices too (an all-zero matrix hides a node: its normals become zero, degenerate geometry)
-            # unit again after the transform, as a renderer normalizes them (zero normals stay zero)
-            parts["normals"].append(None if n is None else unit_rows(n @ _normal_matrix(linear, determinant).T)[0])
-            uv = optional("TEXCOORD_0", ("VEC2",))
-            parts["uvs"].append(None if uv is None else np.column_stack([uv[:, 0], 1.0 - uv[:, 1]]))
-            t = optional("TANGENT", ("VEC4",))
-            if t is not None:
-                t[:, :3] = unit_rows(t[:, :3] @ linear.T)[0]
-                if determinant < 0:
-                    t[:, 3] = -t[:, 3]  # a mirror flips handedness: B = w cross(N, T) must follow the mirror
-            parts["tangents"].append(t)
-            c = optional("COLOR_0", ("VEC3", "VEC4"))
-            if c is not None and c.shape[1] == 3:
-                c = np.column_stack([c, np.ones(len(c))])
-            parts["colors"].append(c)
+        n = optional("NORMAL", ("VEC3",))
+        # the cofactor matrix is the inverse transpose times the determinant, and exists for singular
+        # matrices too (an all-zero matrix hides a node: its normals become zero, degenerate geometry)
+        # unit again after the transform, as a renderer normalizes them (zero normals stay zero)
+        parts["normals"].append(None if n is None else unit_rows(n @ _normal_matrix(linear, determinant).T)[0])
+        uv = optional("TEXCOORD_0", ("VEC2",))
+        parts["uvs"].append(None if uv is None else np.column_stack([uv[:, 0], 1.0 - uv[:, 1]]))
+        t = optional("TANGENT", ("VEC4",))
+        if t is not None:
+            t[:, :3] = unit_rows(t[:, :3] @ linear.T)[0]
+            if determinant < 0:
+                t[:, 3] = -t[:, 3]  # a mirror flips handedness: B = w cross(N, T) must follow the mirror
+        parts["tangents"].append(t)
+        c = optional("COLOR_0", ("VEC3", "VEC4"))
+        if c is not None and c.shape[1] == 3:
+            c = np.column_stack([c, np.ones(len(c))])
+        parts["colors"].append(c)
     if not parts["positions"]:
         if meshes and not any(True for _ in _world_matrices(document)):  # meshes that no node of the scene shows
             raise FileFormatError(f"no node of the scene places any of its {len(meshes) if isinstance(meshes, list) else 0} meshes (nothing to load)")
@@ -482,6 +475,21 @@ def _local(node, index) -> np.ndarray:
     if not np.isfinite(matrix).all():
         raise FileFormatError(f"node {index} has a transform with NaN or Inf")
     return matrix
+
+
+def triangle_primitives(document):
+    """(node index, world matrix, mesh index, primitive number, primitive) of every triangle primitive that a
+    node of the default scene shows, in the order the reader joins them into one mesh (a mesh that two nodes
+    show comes twice)."""
+    meshes = document.get("meshes")
+    for node_index, matrix in _world_matrices(document):
+        mesh_index = document["nodes"][node_index]["mesh"]
+        primitives = _item(meshes, mesh_index, "mesh").get("primitives")
+        if not isinstance(primitives, list):
+            raise FileFormatError(f"mesh {mesh_index} has no primitives list")
+        for number, primitive in enumerate(primitives):
+            if isinstance(primitive, dict) and primitive.get("mode", 4) == 4:
+                yield node_index, matrix, mesh_index, number, primitive
 
 
 def _world_matrices(document) -> list:
