@@ -268,3 +268,47 @@ def test_a_texture_transforms_uv_set_overrides_the_normal_textures():
     materials = [{"normalTexture": {"index": 0, "texCoord": 1}},
                  {"normalTexture": {"index": 0, "texCoord": 1, "extensions": {"KHR_texture_transform": {"texCoord": 2}}}}, {}]
     assert [_uv_set(materials, {"material": i}) for i in (0, 1, 2)] == [1, 2, 0] and _uv_set(materials, {}) == 0
+
+
+def test_bake_glb_of_a_gltf_low_is_that_file_with_the_bakes_frames_and_maps(tmp_path, capsys):
+    """bake --glb onto Blender's node file (a turned, unevenly scaled parent and a mirrored node): the output is
+    the low's own document, and read back through its nodes its TANGENT is the bake's frames, corner for corner
+    (so a renderer decodes the map as it was encoded, whatever the nodes do)."""
+    low_path = CORPUS / "blender_nodes.glb"
+    argv = ["bake", str(low_path), str(low_path), "-o", str(tmp_path / "m.png"), "--size", "64", "--maps", "normal,ao", "--rays", "4",
+            "--glb", str(tmp_path / "baked.glb")]
+    assert main(argv) == 0
+    assert "scales its mesh unevenly" in capsys.readouterr().err  # said, and written the bake's way all the same
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        low, written = tk.load(low_path), tk.load(tmp_path / "baked.glb")
+        baked = tk.bake(low, low, maps=("normal",), size=64)
+    corners = written.tangents[written.faces.reshape(-1)]
+    assert written.n_faces == low.n_faces and np.allclose(corners[:, :3], baked.tangents[:, :3], atol=1e-6)
+    assert np.array_equal(corners[:, 3], baked.tangents[:, 3]) and set(np.unique(corners[:, 3])) == {-1.0, 1.0}
+    out, _ = read(tmp_path / "baked.glb")
+    before, _ = _gltf._document(low_path, low_path.read_bytes())
+    assert out["nodes"] == before["nodes"] and len(out["meshes"]) == len(before["meshes"])
+    material = out["materials"][0]  # the file had none: one for every primitive, with both maps
+    assert {p["material"] for m in out["meshes"] for p in m["primitives"]} == {0}
+    assert material["normalTexture"]["texCoord"] == 0 and "occlusionTexture" in material
+    image = out["images"][out["textures"][material["normalTexture"]["index"]]["source"]]
+    assert image["mimeType"] == "image/png"
+
+
+def test_bake_glb_of_a_gltf_low_keeps_its_materials_skin_and_attributes(tmp_path):
+    document, arrays, faces = rich_scene()
+    del document["meshes"][0]["primitives"][1]  # the triangle without UVs: a bake needs every face's UVs
+    document["meshes"][0]["primitives"][0].pop("targets")
+    document["meshes"][0].pop("weights")
+    (tmp_path / "low.glb").write_bytes(glb(document, arrays))
+    assert main(["bake", str(tmp_path / "low.glb"), str(tmp_path / "low.glb"), "-o", str(tmp_path / "m.png"), "--size", "32",
+                 "--glb", str(tmp_path / "baked.glb")]) == 0
+    out, rows = read(tmp_path / "baked.glb")
+    chrome = out["materials"][0]
+    assert chrome["name"] == "Chrome" and chrome["pbrMetallicRoughness"] == document["materials"][0]["pbrMetallicRoughness"]
+    assert chrome["normalTexture"] == {"index": 0, "texCoord": 0} and out["skins"][0]["joints"] == [2, 3]
+    grid = out["meshes"][0]["primitives"][0]
+    new_faces = rows(grid["indices"]).reshape(-1, 3)
+    for view, name in ((5, "JOINTS_0"), (6, "WEIGHTS_0"), (3, "TEXCOORD_1")):
+        assert np.array_equal(rows(grid["attributes"][name])[new_faces], arrays[view][faces]), name

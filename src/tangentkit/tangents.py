@@ -388,7 +388,7 @@ def vertex_tangents(mesh: Mesh, *, method="mikktspace", surface=None) -> Mesh:
     )
 
 
-def split_by_frames(mesh: Mesh, *, method="mikktspace", surface=None, keep_vertices=False):
+def split_by_frames(mesh: Mesh, *, method="mikktspace", surface=None, keep_vertices=False, frames=None):
     """The vertices :func:`vertex_tangents` makes, as ``(source (n',) int64, faces (m, 3), tangents (n', 4))``:
     output vertex ``i`` is input vertex ``source[i]`` with frame ``tangents[i]``.
 
@@ -396,16 +396,22 @@ def split_by_frames(mesh: Mesh, *, method="mikktspace", surface=None, keep_verti
     position, normal and UV) and their frames are: the same classes as welding the unwelded corners on
     position, normal, UV and tangent, without gathering and hashing 12 columns for every corner.
     ``keep_vertices``: two input vertices are never merged, even when bit-identical (they may differ in
-    what the mesh does not hold: a glTF primitive's joints, weights or second UV set), only split."""
-    tangents, weld_id = _corner_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.faces, method=method, surface=surface)
+    what the mesh does not hold: a glTF primitive's joints, weights or second UV set), only split.
+    ``frames`` (3m, 4): the corners' frames, given (a bake's) instead of computed; needs ``keep_vertices``."""
+    if frames is None:
+        tangents, weld_id = _corner_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.faces, method=method, surface=surface)
+    elif not keep_vertices:
+        raise OptionError("frames given to split_by_frames need keep_vertices=True (no weld of the vertices is computed)")
+    else:
+        tangents, weld_id = np.ascontiguousarray(frames, dtype=np.float64), None
     corners = mesh.faces.reshape(-1)
     if keep_vertices:
         weld_id = np.arange(mesh.n_vertices, dtype=np.int64)
     elif weld_id is None:  # analytic: no weld of its own
         weld_id = _weld_first(mesh.positions, mesh.normals, mesh.uvs)
-    frames = _frozen(np.ascontiguousarray(tangents).view(np.uint64))
+    bits = _frozen(np.ascontiguousarray(tangents).view(np.uint64))
     with _threads(corners.size):
-        first = _kernels().weld_corners(_frozen(weld_id[corners]), mesh.n_vertices, frames)
+        first = _kernels().weld_corners(_frozen(weld_id[corners]), mesh.n_vertices, bits)
     keep = first == np.arange(first.size)
     kept = np.flatnonzero(keep)  # the first corner of each class, in order of first appearance
     new_index = np.cumsum(keep) - 1

@@ -120,7 +120,9 @@ def register(subparsers) -> None:
     parser.add_argument(
         "--glb", type=Path, default=None,
         help="also write LOW with its tangents, the normal map as normalTexture and, with ao among --maps, the AO map as "
-        "occlusionTexture, with color the colour map as baseColorTexture (.glb; default: not written)",
+        "occlusionTexture, with color the colour map as baseColorTexture (.glb; default: not written). A glTF/GLB LOW is "
+        "written as its own file (nodes, materials, skins, animations kept) with the bake's frames as TANGENT and the "
+        "maps in its materials",
     )
     parser.add_argument(
         "--groups", choices=("auto", "on", "off"), default="auto",
@@ -263,7 +265,10 @@ def run(args) -> int:
             texture[..., 1] = 1.0 - texture[..., 1]
         occlusion = result.maps["ao"] if "ao" in maps else None  # glTF's occlusionTexture: 1 = open, as the ao map
         base_color = _base_color(result) if "color" in maps else None
-        writes.append((args.glb, lambda target: save(corner_mesh(low, result.tangents), target, normal_map=texture, occlusion=occlusion, base_color=base_color)))
+        if Path(args.low).suffix.lower() in (".glb", ".gltf"):  # the low's own file, with the bake's frames and maps
+            writes.append((args.glb, lambda target: _into_low_gltf(args, low, result.tangents, target, texture, occlusion, base_color)))
+        else:
+            writes.append((args.glb, lambda target: save(corner_mesh(low, result.tangents), target, normal_map=texture, occlusion=occlusion, base_color=base_color)))
     with contextlib.ExitStack() as stack:  # every output appears together, or none
         targets = [stack.enter_context(atomic_path(path)) for path, _ in writes]
         with ThreadPoolExecutor(max_workers=min(len(writes), os.cpu_count() or 1)) as pool:
@@ -273,6 +278,17 @@ def run(args) -> int:
     written = ", ".join(str(p) for p in outputs)
     print(f"{baked.summary()} -> {written}")
     return 0
+
+
+def _into_low_gltf(args, low, tangents, target, normal_map, occlusion, base_color) -> None:
+    """--glb of a glTF low: its own document (nodes, materials, skins, animations kept) with TANGENT the bake's
+    frames and the maps in its materials (tangentkit.io._gltf_tangents)."""
+    from ..io import gltf_textures
+    from ..io._gltf_tangents import add_tangents
+
+    low = low if low.normals is not None else low.with_normals()  # the normals the bake used
+    add_tangents(Path(args.low), target, binary=Path(args.glb).suffix.lower() == ".glb", baked=(low, tangents),
+                 textures=gltf_textures(normal_map, base_color, occlusion))
 
 
 def _import_writers_meanwhile() -> None:

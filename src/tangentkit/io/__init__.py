@@ -193,13 +193,7 @@ def save(mesh: Mesh, path, *, normal_map=None, base_color=None, occlusion=None) 
             if zero.any():
                 normals[zero] = mesh.vertex_normals()[zero]
                 warn_degenerate(int(zero.sum()), "normals have zero length", "written as smooth vertex normals (glTF needs unit normals)", stacklevel=2)
-        if occlusion is not None and not isinstance(occlusion, (str, Path)):
-            occlusion = _grey_rgb(occlusion)
-        textures = [
-            (key, png_bytes(image, "sRGB" if key == "baseColorTexture" else "linear"))  # glTF: base colour is sRGB
-            for key, image in (("normalTexture", normal_map), ("baseColorTexture", base_color), ("occlusionTexture", occlusion))
-            if image is not None
-        ]
+        textures = gltf_textures(normal_map, base_color, occlusion)
         with atomic_path(path) as temporary:  # its own errors name the path already
             try:
                 _gltf.write(mesh, temporary, binary=suffix == ".glb", normals=normals, textures=textures)
@@ -220,6 +214,17 @@ def save(mesh: Mesh, path, *, normal_map=None, base_color=None, occlusion=None) 
 
     with atomic_path(path) as temporary:
         (_obj.write if suffix == ".obj" else _ply.write)(temporary, mesh)
+
+
+def gltf_textures(normal_map=None, base_color=None, occlusion=None) -> list:
+    """``[(material key, PNG bytes)]`` of the maps :func:`save` embeds in a glTF (see its parameters)."""
+    if occlusion is not None and not isinstance(occlusion, (str, Path)):
+        occlusion = _grey_rgb(occlusion)
+    return [
+        (key, png_bytes(image, "sRGB" if key == "baseColorTexture" else "linear"))  # glTF: base colour is sRGB
+        for key, image in (("normalTexture", normal_map), ("baseColorTexture", base_color), ("occlusionTexture", occlusion))
+        if image is not None
+    ]
 
 
 def _grey_rgb(image) -> np.ndarray:

@@ -1,6 +1,8 @@
 """A glTF or GLB given TANGENT frames in place: everything else in the file stays as it was.
 
-``tangentkit tangents`` on a glTF input writes this way (:func:`add_tangents`). Each mesh's triangle
+``tangentkit tangents`` on a glTF input writes this way (:func:`add_tangents`), and so does ``tangentkit bake
+--glb`` onto a glTF low, with the frames the map was baked with (``baked``) and the maps in the materials
+(``textures``). Each mesh's triangle
 primitives get per-vertex tangents in the mesh's own space (what an engine computes when the file has
 none), for the UV set their material's ``normalTexture`` reads (``TEXCOORD_0`` without one). A vertex whose
 corners get different frames (a UV seam, a mirrored island) is split; every attribute of the primitive
@@ -35,12 +37,22 @@ _MIME = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".web
 _TYPES = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
 
 
-def add_tangents(source: Path, target: Path, *, method: str, binary: bool, progress: bool = False) -> dict:
+def add_tangents(source: Path, target: Path, *, method: str = "mikktspace", binary: bool, progress: bool = False, baked=None,
+                 textures=()) -> dict:
     """Write ``source`` (glTF or GLB) to ``target`` with TANGENT on every triangle primitive that has the UV
     set its normal texture uses. Returns counts for the summary: ``primitives`` (given tangents),
     ``meshes``, ``vertices_in``, ``vertices`` (after the splits), ``triangles``, ``normals`` (primitives that
     got computed normals), ``without_uvs`` and ``other_modes`` (primitives left as they were).
-    ``progress``: a bar over the primitives on stderr."""
+    ``progress``: a bar over the primitives on stderr.
+
+    ``baked``: ``(mesh, tangents)``, the mesh as :func:`tangentkit.load` read ``source`` and the per-corner
+    frames a map was baked with (``BakedMaps.tangents``). Those frames are written instead of computed, so
+    that a renderer reading TANGENT decodes the map exactly as it was encoded. Each primitive gets the
+    frames of its first instance in the loaded mesh, turned back into its mesh's own space; its UV set is
+    TEXCOORD_0, the one the bake read; a primitive without NORMAL gets the normals the bake used.
+    ``textures``: ``[(key, PNG bytes)]`` with key ``normalTexture``, ``occlusionTexture`` or
+    ``baseColorTexture``, put into the material of every primitive given tangents (a new one where it has
+    none), on TEXCOORD_0."""
     from .. import _progress
     from . import reading
     from ._files import read_bytes
@@ -48,7 +60,7 @@ def add_tangents(source: Path, target: Path, *, method: str, binary: bool, progr
     with reading(source, source.suffix.lower()):
         document, glb_binary = _document(source, read_bytes(source))
         _refuse_compressed(document)
-        rewrite = _Rewrite(document, _Buffers(source, document, glb_binary), method)
+        rewrite = _Rewrite(document, _Buffers(source, document, glb_binary), method, baked)
         meshes = document.get("meshes") or []
         if not isinstance(meshes, list) or not all(isinstance(m, dict) and isinstance(m.get("primitives"), list) for m in meshes):
             raise FileFormatError("glTF 'meshes' must be a list of meshes, each with a list of primitives")
@@ -64,7 +76,8 @@ def add_tangents(source: Path, target: Path, *, method: str, binary: bool, progr
                 f"no triangle primitive has UVs (TEXCOORD_0, or the set its normal texture reads): tangents need them; "
                 f"make them with `tangentkit unwrap {source} -o WITH_UVS.glb`"
             )
-        payload = _assemble(source, document, rewrite.buffers, rewrite.out, rewrite.new_arrays)
+        rewrite.add_textures(textures)
+        payload = _assemble(source, document, rewrite.buffers, rewrite.out, rewrite.new_arrays, rewrite.new_images)
     write_container(target, rewrite.out, payload, binary=binary)
     return rewrite.counts
 
@@ -72,10 +85,13 @@ def add_tangents(source: Path, target: Path, *, method: str, binary: bool, progr
 class _Rewrite:
     """The output document (a copy of the input's) and the accessors its changed primitives get."""
 
-    def __init__(self, document: dict, buffers, method: str) -> None:
+    def __init__(self, document: dict, buffers, method: str, baked=None) -> None:
         self.document, self.buffers, self.method = document, buffers, method
         self.out = copy.deepcopy(document)
         self.new_arrays: list = []  # (accessor spec, rows as stored): numbered after the kept accessors
+        self.new_images: list = []  # PNG bytes of the images added (bufferView -1, -2, ... until assembled)
+        self.touched: set = set()  # the primitives given tangents, (mesh index, number)
+        self.baked = None if baked is None else (baked[0], np.asarray(baked[1], dtype=np.float64), _instances(document, baked[0]))
         self.materials = document.get("materials") if isinstance(document.get("materials"), list) else []
         self.counts = dict(primitives=0, meshes=0, vertices_in=0, vertices=0, triangles=0, normals=0, without_uvs=0, other_modes=0)
 
@@ -105,9 +121,13 @@ class _Rewrite:
         attributes = primitive.get("attributes")
         if not isinstance(attributes, dict) or "POSITION" not in attributes:
             raise FileFormatError(f"mesh {mesh_index} primitive {number} has no POSITION attribute")
-        uv_name = f"TEXCOORD_{_uv_set(self.materials, primitive)}"
+        uv_name = "TEXCOORD_0" if self.baked else f"TEXCOORD_{_uv_set(self.materials, primitive)}"
         if uv_name not in attributes:
             counts["without_uvs"] += 1
+            return False
+        instance = None if self.baked is None else self.baked[2].get((mesh_index, number))
+        if self.baked is not None and instance is None:
+            counts["other_modes"] += 1  # no node of the scene shows it: the bake has no frames for it
             return False
         positions = _accessor(document, buffers, attributes["POSITION"], "POSITION", ("VEC3",))
         n = len(positions)
@@ -123,10 +143,15 @@ class _Rewrite:
         uv = _rows(document, buffers, attributes, uv_name, ("VEC2",), n)
         normals = _rows(document, buffers, attributes, "NORMAL", ("VEC3",), n) if "NORMAL" in attributes else None
         mesh = Mesh(positions, faces, normals=None if normals is None else unit_rows(normals)[0], uvs=np.column_stack([uv[:, 0], 1.0 - uv[:, 1]]))
-        if normals is None:
+        frames = None
+        if instance is not None:  # the bake's frames (and normals), back in the mesh's own space
+            frames, used_normals = self._baked_frames(instance, n, len(faces))
+            if normals is None:
+                mesh = Mesh(positions, faces, normals=used_normals, uvs=mesh.uvs)
+        if mesh.normals is None:
             mesh = mesh.with_normals()
-            counts["normals"] += 1
-        where, new_faces, tangents = split_by_frames(mesh, method=self.method, keep_vertices=True)
+        counts["normals"] += normals is None
+        where, new_faces, tangents = split_by_frames(mesh, method=self.method, keep_vertices=True, frames=frames)
 
         def gathered(index, name):  # an attribute's rows, as stored, for the output's vertices
             spec, raw = _stored(document, buffers, index, name)
@@ -145,11 +170,78 @@ class _Rewrite:
             target["targets"] = [{name: gathered(index, name) for name, index in morph.items()} for morph in primitive["targets"]]
         kind = "<u2" if len(where) < 65535 else "<u4"
         target["indices"] = self.new_accessor(None, new_faces.reshape(-1, 1).astype(kind), bounds=False, indices=True)
+        self.touched.add((mesh_index, number))
         counts["primitives"] += 1
         counts["vertices_in"] += n
         counts["vertices"] += len(where)
         counts["triangles"] += len(faces)
         return True
+
+    def _baked_frames(self, instance, n: int, m: int):
+        """The bake's per-corner frames (3m, 4) and vertex normals (n, 3) of one primitive, in its mesh's space."""
+        mesh, tangents, _ = self.baked
+        vertices, first_face, matrix = instance
+        linear = matrix[:3, :3]
+        determinant = float(np.linalg.det(linear))
+        world = tangents[3 * first_face : 3 * (first_face + m)].reshape(m, 3, 4)
+        if determinant < 0:
+            world = world[:, ::-1]  # the reader turned a mirrored node's faces around
+        # a tangent turns with the mesh (T_world = L t), a normal with the inverse transpose (n ~ L^T N_world);
+        # under a mirror the reader flips w (B = w cross(N, T) follows the mirror), so it is flipped back
+        inverse = np.linalg.pinv(linear)
+        frames = np.empty((3 * m, 4))
+        frames[:, :3] = unit_rows(world[..., :3].reshape(-1, 3) @ inverse.T)[0]
+        frames[:, 3] = world[..., 3].reshape(-1) * (-1.0 if determinant < 0 else 1.0)
+        normals = unit_rows(mesh.normals[vertices : vertices + n] @ linear)[0] if mesh.normals is not None else None
+        return frames, normals
+
+    def add_textures(self, textures) -> None:
+        """Put each (key, PNG) into the materials of the primitives given tangents, on TEXCOORD_0."""
+        textures = list(textures)
+        if not textures or not self.touched:
+            return
+        out = self.out
+        images, textures_out = out.setdefault("images", []), out.setdefault("textures", [])
+        samplers = out.setdefault("samplers", [])
+        samplers.append({"magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497})
+        indices = {}
+        for key, png in textures:
+            self.new_images.append(png)
+            images.append({"bufferView": -len(self.new_images), "mimeType": "image/png"})
+            textures_out.append({"source": len(images) - 1, "sampler": len(samplers) - 1})
+            indices[key] = len(textures_out) - 1
+        materials = out.setdefault("materials", [])
+        created = None
+        for mesh_index, number in sorted(self.touched):
+            primitive = out["meshes"][mesh_index]["primitives"][number]
+            if not (isinstance(primitive.get("material"), int) and 0 <= primitive["material"] < len(materials)):
+                if created is None:
+                    materials.append({"name": "baked", "pbrMetallicRoughness": {"metallicFactor": 0.0, "roughnessFactor": 0.5}})
+                    created = len(materials) - 1
+                primitive["material"] = created
+        for index in sorted({out["meshes"][mi]["primitives"][k]["material"] for mi, k in self.touched}):
+            material = materials[index]
+            for key, texture in indices.items():
+                if key == "baseColorTexture":
+                    material.setdefault("pbrMetallicRoughness", {})[key] = {"index": texture, "texCoord": 0}
+                else:
+                    material[key] = {"index": texture, "texCoord": 0}
+
+
+def _instances(document, mesh) -> dict:
+    """Per (mesh index, primitive number), where its first instance lies in ``mesh`` as tangentkit.load read
+    the file: (first vertex, first face, world matrix)."""
+    from ._gltf import triangle_primitives
+
+    first, vertices, faces = {}, 0, 0
+    for _, matrix, mesh_index, number, primitive in triangle_primitives(document):
+        count = _item(document.get("accessors"), primitive["attributes"]["POSITION"], "accessor").get("count", 0)
+        triangles = (_item(document.get("accessors"), primitive["indices"], "accessor").get("count", 0) if "indices" in primitive else count) // 3
+        first.setdefault((mesh_index, number), (vertices, faces, matrix))
+        vertices, faces = vertices + count, faces + triangles
+    if (vertices, faces) != (mesh.n_vertices, mesh.n_faces):
+        raise FileFormatError(f"the mesh read from the file ({mesh.n_vertices} vertices, {mesh.n_faces} faces) is not the file's ({vertices}, {faces})")
+    return first
 
 
 def _uv_set(materials, primitive) -> int:
@@ -231,7 +323,7 @@ def _references(document):
     return places
 
 
-def _assemble(source: Path, document, buffers, out, new_arrays) -> bytes:
+def _assemble(source: Path, document, buffers, out, new_arrays, new_images=()) -> bytes:
     """Renumber ``out``'s accessors and buffer views (the new accessors after the kept ones), gather every
     byte it uses into one buffer (returned) and embed images that were files beside the asset."""
     used = [name for name in document.get("extensionsUsed") or () if isinstance(name, str)]
@@ -292,7 +384,11 @@ def _assemble(source: Path, document, buffers, out, new_arrays) -> bytes:
     for index, image in enumerate(out.get("images") or ()):
         if not isinstance(image, dict):
             continue
-        if "bufferView" in image:
+        if isinstance(image.get("bufferView"), int) and image["bufferView"] < 0:  # added: new_images[-1 - view]
+            payload = new_images[-1 - image["bufferView"]]
+            views.append({"buffer": 0, "byteOffset": add(payload), "byteLength": len(payload)})
+            image["bufferView"] = len(views) - 1
+        elif "bufferView" in image:
             image["bufferView"] = old_view(image["bufferView"])
         elif isinstance(image.get("uri"), str) and not image["uri"].startswith("data:"):
             embedded = _embedded(source, image["uri"], index)
