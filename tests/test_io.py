@@ -335,7 +335,7 @@ def test_a_gltf_node_that_scales_unevenly_warns_once_and_an_even_one_does_not(tm
         said = [str(w.message) for w in caught if "unevenly" in str(w.message)]
         assert said == (["t.glb: node 'a' and 1 more scales its mesh unevenly (or shears it): " + said[0].split("(or shears it): ", 1)[1]] if warns else []), transform
         if warns:
-            assert "Apply > Scale" in said[0] and "tangentkit tangents of the glTF itself" in said[0]
+            assert "Apply > Scale" in said[0] and "bake --glb writes the bake's" in said[0]
 
 
 @pytest.mark.parametrize("name", ["blender_colors.obj", "blender_colors.ply", "blender_colors.glb"])

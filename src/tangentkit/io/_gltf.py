@@ -244,10 +244,10 @@ def _read(path: Path, data: bytes):
 
         warnings.warn(
             f"{path.name}: node {uneven[0]!r}" + (f" and {len(uneven) - 1} more" if len(uneven) > 1 else "") + " scales its mesh unevenly (or shears it): "
-            "tangentkit computes tangent frames on the mesh as the scene places it, an engine in the mesh's own space (turning "
-            "them with the node), and under an uneven scale the two differ, so a map baked or checked here may not decode right "
-            "there; apply the scale before exporting (Blender: Object > Apply > Scale). tangentkit tangents of the glTF itself "
-            "writes the engine's frames",
+            "tangentkit computes tangent frames on the mesh as the scene places it, an engine that computes its own in the mesh's "
+            "own space (turning them with the node), and under an uneven scale the two differ: a map baked here decodes right "
+            "where the renderer reads the file's TANGENT (bake --glb writes the bake's), else apply the scale before exporting "
+            "(Blender: Object > Apply > Scale)",
             UserWarning,
             stacklevel=4,
         )
