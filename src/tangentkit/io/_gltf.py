@@ -161,20 +161,7 @@ def _read(path: Path, data: bytes):
         node_name = node.get("name") if isinstance(node.get("name"), str) and node.get("name") else f"node{node_index}"
         label = node_name if len(triangles) == 1 else f"{node_name}/{_material_name(document, primitive, number)}"
         attributes = primitive.get("attributes")
-        if not isinstance(attributes, dict) or "POSITION" not in attributes:
-            raise FileFormatError("a triangle primitive has no POSITION attribute")
-        p = _accessor(document, buffers, attributes["POSITION"], "POSITION", ("VEC3",))
-        if "indices" in primitive:
-            f = _accessor(document, buffers, primitive["indices"], "indices", ("SCALAR",), integer=True)
-            if len(f) % 3:
-                raise FileFormatError(f"a triangle primitive has {len(f)} indices, not a multiple of 3")
-            f = f.reshape(-1, 3)
-            if f.size and f.max() >= len(p):
-                raise FileFormatError(f"a primitive's indices refer to vertex {int(f.max())} but it has {len(p)}")
-        else:
-            if len(p) % 3:
-                raise FileFormatError(f"a non-indexed triangle primitive has {len(p)} vertices, not a multiple of 3")
-            f = np.arange(len(p)).reshape(-1, 3)
+        p, f = triangles_of(document, buffers, primitive)
         linear = matrix[:3, :3]
         determinant = np.linalg.det(linear)
         if not _even(linear) and node_name not in uneven:
@@ -187,12 +174,7 @@ def _read(path: Path, data: bytes):
             material_triangles[primitive["material"]] = material_triangles.get(primitive["material"], 0) + len(f)
 
         def optional(name, types):
-            if name not in attributes:
-                return None
-            values = _accessor(document, buffers, attributes[name], name, types)
-            if len(values) != len(p):
-                raise FileFormatError(f"{name} has {len(values)} rows but POSITION has {len(p)}")
-            return values
+            return None if name not in attributes else rows_of(_accessor(document, buffers, attributes[name], name, types), name, len(p))
 
         n = optional("NORMAL", ("VEC3",))
         # the cofactor matrix is the inverse transpose times the determinant, and exists for singular
@@ -273,6 +255,34 @@ def _read(path: Path, data: bytes):
     if texture is not None:
         extras["texture"] = texture
     return (*geometry, extras)
+
+
+def triangles_of(document, buffers, primitive) -> tuple[np.ndarray, np.ndarray]:
+    """A triangle primitive's POSITION (n, 3) float64 and faces (m, 3) int64, its indices checked (or 0, 1, 2, ...
+    without any)."""
+    attributes = primitive.get("attributes")
+    if not isinstance(attributes, dict) or "POSITION" not in attributes:
+        raise FileFormatError("a triangle primitive has no POSITION attribute")
+    p = _accessor(document, buffers, attributes["POSITION"], "POSITION", ("VEC3",))
+    if "indices" in primitive:
+        f = _accessor(document, buffers, primitive["indices"], "indices", ("SCALAR",), integer=True)
+        if len(f) % 3:
+            raise FileFormatError(f"a triangle primitive has {len(f)} indices, not a multiple of 3")
+        f = f.reshape(-1, 3)
+        if f.size and f.max() >= len(p):
+            raise FileFormatError(f"a primitive's indices refer to vertex {int(f.max())} but it has {len(p)}")
+    else:
+        if len(p) % 3:
+            raise FileFormatError(f"a non-indexed triangle primitive has {len(p)} vertices, not a multiple of 3")
+        f = np.arange(len(p)).reshape(-1, 3)
+    return p, f
+
+
+def rows_of(values: np.ndarray, name: str, n: int) -> np.ndarray:
+    """``values``, an attribute of a primitive with ``n`` positions, refused unless it has one row per position."""
+    if len(values) != n:
+        raise FileFormatError(f"{name} has {len(values)} rows but POSITION has {n}")
+    return values
 
 
 def _even(linear: np.ndarray) -> bool:
@@ -632,20 +642,32 @@ def write(mesh, path: Path, *, binary: bool, normals=None, textures=()) -> None:
     if textures:
         image_views = [add_view(png) for _, png in textures]
         document["images"] = [{"bufferView": view, "mimeType": "image/png"} for view in image_views]
-        document["samplers"] = [{"magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497}]
+        document["samplers"] = [dict(SAMPLER)]
         document["textures"] = [{"source": i, "sampler": 0} for i in range(len(textures))]
-        material: dict = {"pbrMetallicRoughness": {"metallicFactor": 0.0, "roughnessFactor": 0.5}, "name": "baked"}
-        for i, (key, _) in enumerate(textures):
-            if key in ("normalTexture", "occlusionTexture"):  # occlusion is read from the R channel
-                material[key] = {"index": i}
-            else:
-                material["pbrMetallicRoughness"]["baseColorTexture"] = {"index": i}
+        material = baked_material()
+        put_textures(material, {key: i for i, (key, _) in enumerate(textures)})
         document["materials"] = [material]
         for primitive in primitives:
             primitive["material"] = 0
     document["bufferViews"] = views
     document["accessors"] = accessors
     write_container(path, document, b"".join(chunks), binary=binary)
+
+
+SAMPLER = {"magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497}  # the baked maps': linear, mipmapped, repeating
+
+
+def baked_material() -> dict:
+    """The material tangentkit gives what it writes without one: not metallic, half rough."""
+    return {"name": "baked", "pbrMetallicRoughness": {"metallicFactor": 0.0, "roughnessFactor": 0.5}}
+
+
+def put_textures(material: dict, textures: dict) -> None:
+    """Texture indices by material key into ``material``, on TEXCOORD_0: ``normalTexture`` and
+    ``occlusionTexture`` (read from R) at its top, ``baseColorTexture`` in its pbrMetallicRoughness."""
+    for key, index in textures.items():
+        place = material.setdefault("pbrMetallicRoughness", {}) if key == "baseColorTexture" else material
+        place[key] = {"index": index, "texCoord": 0}
 
 
 def write_container(path: Path, document: dict, payload: bytes, *, binary: bool) -> None:

@@ -27,7 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import FileFormatError, MeshError
-from ._gltf import _COMPONENT, _WIDTH, _Buffers, _accessor, _buffer_view, _document, _integer, _item, _raw_accessor, _refuse_compressed, float32, unit_rows, write_container
+from ._gltf import (SAMPLER, _COMPONENT, _WIDTH, _Buffers, _accessor, _buffer_view, _document, _integer, _item, _raw_accessor, _refuse_compressed,
+                    baked_material, float32, put_textures, rows_of, triangles_of, unit_rows, write_container)
 
 # extensions known not to refer to accessors or buffer views (or whose references are followed here): with
 # only these, accessors and views nothing uses any more are dropped
@@ -120,7 +121,7 @@ class _Rewrite:
             return False
         attributes = primitive.get("attributes")
         if not isinstance(attributes, dict) or "POSITION" not in attributes:
-            raise FileFormatError(f"mesh {mesh_index} primitive {number} has no POSITION attribute")
+            raise FileFormatError("a triangle primitive has no POSITION attribute")
         uv_name = "TEXCOORD_0" if self.baked else f"TEXCOORD_{_uv_set(self.materials, primitive)}"
         if uv_name not in attributes:
             counts["without_uvs"] += 1
@@ -129,19 +130,10 @@ class _Rewrite:
         if self.baked is not None and instance is None:
             counts["other_modes"] += 1  # no node of the scene shows it: the bake has no frames for it
             return False
-        positions = _accessor(document, buffers, attributes["POSITION"], "POSITION", ("VEC3",))
+        positions, faces = triangles_of(document, buffers, primitive)
         n = len(positions)
-        if "indices" in primitive:
-            faces = _accessor(document, buffers, primitive["indices"], "indices", ("SCALAR",), integer=True)
-            if len(faces) % 3 or (faces.size and faces.max() >= n):
-                raise FileFormatError(f"mesh {mesh_index} primitive {number}: its {len(faces)} indices into {n} vertices are not triangles of them")
-            faces = faces.reshape(-1, 3)
-        else:
-            if n % 3:
-                raise FileFormatError(f"mesh {mesh_index} primitive {number}: a non-indexed triangle primitive has {n} vertices, not a multiple of 3")
-            faces = np.arange(n).reshape(-1, 3)
-        uv = _rows(document, buffers, attributes, uv_name, ("VEC2",), n)
-        normals = _rows(document, buffers, attributes, "NORMAL", ("VEC3",), n) if "NORMAL" in attributes else None
+        uv = rows_of(_accessor(document, buffers, attributes[uv_name], uv_name, ("VEC2",)), uv_name, n)
+        normals = rows_of(_accessor(document, buffers, attributes["NORMAL"], "NORMAL", ("VEC3",)), "NORMAL", n) if "NORMAL" in attributes else None
         mesh = Mesh(positions, faces, normals=None if normals is None else unit_rows(normals)[0], uvs=np.column_stack([uv[:, 0], 1.0 - uv[:, 1]]))
         frames = None
         if instance is not None:  # the bake's frames (and normals), back in the mesh's own space
@@ -155,9 +147,7 @@ class _Rewrite:
 
         def gathered(index, name):  # an attribute's rows, as stored, for the output's vertices
             spec, raw = _stored(document, buffers, index, name)
-            if len(raw) != n:
-                raise FileFormatError(f"mesh {mesh_index} primitive {number}: {name} has {len(raw)} rows but POSITION has {n}")
-            return self.new_accessor(spec, raw[where], bounds="min" in spec or name == "POSITION")
+            return self.new_accessor(spec, rows_of(raw, name, n)[where], bounds="min" in spec or name == "POSITION")
 
         rewritten = {name: gathered(index, name) for name, index in attributes.items() if name != "TANGENT"}  # TANGENT: replaced
         if normals is None:
@@ -203,7 +193,7 @@ class _Rewrite:
         out = self.out
         images, textures_out = out.setdefault("images", []), out.setdefault("textures", [])
         samplers = out.setdefault("samplers", [])
-        samplers.append({"magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497})
+        samplers.append(dict(SAMPLER))
         indices = {}
         for key, png in textures:
             self.new_images.append(png)
@@ -216,16 +206,11 @@ class _Rewrite:
             primitive = out["meshes"][mesh_index]["primitives"][number]
             if not (isinstance(primitive.get("material"), int) and 0 <= primitive["material"] < len(materials)):
                 if created is None:
-                    materials.append({"name": "baked", "pbrMetallicRoughness": {"metallicFactor": 0.0, "roughnessFactor": 0.5}})
+                    materials.append(baked_material())
                     created = len(materials) - 1
                 primitive["material"] = created
         for index in sorted({out["meshes"][mi]["primitives"][k]["material"] for mi, k in self.touched}):
-            material = materials[index]
-            for key, texture in indices.items():
-                if key == "baseColorTexture":
-                    material.setdefault("pbrMetallicRoughness", {})[key] = {"index": texture, "texCoord": 0}
-                else:
-                    material[key] = {"index": texture, "texCoord": 0}
+            put_textures(materials[index], indices)
 
 
 def _instances(document, mesh) -> dict:
@@ -289,13 +274,6 @@ def _stored(document, buffers, index, name):
             raise FileFormatError(f"accessor {index} ({name}): a sparse index lies outside its {count} rows")
         rows[at] = _raw_accessor(lookup, buffers, 1, f"{name} sparse values")[1]
     return plain, rows
-
-
-def _rows(document, buffers, attributes, name, types, n) -> np.ndarray:
-    values = _accessor(document, buffers, attributes[name], name, types)
-    if len(values) != n:
-        raise FileFormatError(f"{name} has {len(values)} rows but POSITION has {n}")
-    return values
 
 
 def _references(document):
