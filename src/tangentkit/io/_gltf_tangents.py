@@ -43,7 +43,8 @@ def add_tangents(source: Path, target: Path, *, method: str = "mikktspace", bina
     """Write ``source`` (glTF or GLB) to ``target`` with TANGENT on every triangle primitive that has the UV
     set its normal texture uses. Returns counts for the summary: ``primitives`` (given tangents),
     ``meshes``, ``vertices_in``, ``vertices`` (after the splits), ``triangles``, ``normals`` (primitives that
-    got computed normals), ``without_uvs`` and ``other_modes`` (primitives left as they were).
+    got computed normals), ``without_uvs``, ``other_modes`` and, with ``baked``, ``unplaced`` (primitives left as
+    they were: no UV set, not triangles, no node of the scene showing them).
     ``progress``: a bar over the primitives on stderr.
 
     ``baked``: ``(mesh, tangents)``, the mesh as :func:`tangentkit.load` read ``source`` and the per-corner
@@ -94,7 +95,7 @@ class _Rewrite:
         self.touched: set = set()  # the primitives given tangents, (mesh index, number)
         self.baked = None if baked is None else (baked[0], np.asarray(baked[1], dtype=np.float64), _instances(document, baked[0]))
         self.materials = document.get("materials") if isinstance(document.get("materials"), list) else []
-        self.counts = dict(primitives=0, meshes=0, vertices_in=0, vertices=0, triangles=0, normals=0, without_uvs=0, other_modes=0)
+        self.counts = dict(primitives=0, meshes=0, vertices_in=0, vertices=0, triangles=0, normals=0, without_uvs=0, other_modes=0, unplaced=0)
 
     def new_accessor(self, like: dict | None, values: np.ndarray, *, bounds: bool, indices: bool = False) -> int:
         """A new accessor of ``values`` (count, width), with the component type and normalization of ``like``
@@ -128,7 +129,7 @@ class _Rewrite:
             return False
         instance = None if self.baked is None else self.baked[2].get((mesh_index, number))
         if self.baked is not None and instance is None:
-            counts["other_modes"] += 1  # no node of the scene shows it: the bake has no frames for it
+            counts["unplaced"] += 1  # no node of the scene shows it: the bake has no frames for it
             return False
         positions, faces = triangles_of(document, buffers, primitive)
         n = len(positions)
@@ -142,7 +143,7 @@ class _Rewrite:
                 mesh = Mesh(positions, faces, normals=used_normals, uvs=mesh.uvs)
         if mesh.normals is None:
             mesh = mesh.with_normals()
-        counts["normals"] += normals is None
+        counts["normals"] += normals is None and instance is None  # a bake's normals are not computed here
         where, new_faces, tangents = split_by_frames(mesh, method=self.method, keep_vertices=True, frames=frames)
 
         def gathered(index, name):  # an attribute's rows, as stored, for the output's vertices
