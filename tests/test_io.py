@@ -717,11 +717,33 @@ def test_ascii_stl_keywords_in_upper_case_and_several_solids(tmp_path):
         assert mesh.positions.tolist() == expected and mesh.faces.tolist() == [[0, 1, 2], [3, 4, 5]], name
 
 
-def test_stl_round_trip_is_a_soup_without_normals(tmp_path):
+def test_stl_round_trip_keeps_corners_without_normals(tmp_path):
     tk.save(seam_mesh(), tmp_path / "m.stl")
     back = tk.load(tmp_path / "m.stl")
     assert back.normals is None and back.uvs is None
-    np.testing.assert_allclose(back.positions, seam_mesh().corners("positions"), atol=1e-7)
+    np.testing.assert_allclose(back.corners("positions"), seam_mesh().corners("positions"), atol=1e-7)
+
+
+def test_stl_corners_at_one_position_are_one_vertex(tmp_path):
+    # an STL is a soup: unwrap and tangents wrote three vertices per triangle of it (Blender's and trimesh's
+    # importers weld them); -0.0 is the position 0.0, and triangles keep their corners' order
+    cube = tk.Mesh(np.array([[x, y, z] for x in (0.0, 1.0) for y in (0.0, 1.0) for z in (0.0, 1.0)]),
+                   [[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    tk.save(cube, tmp_path / "cube.stl")
+    data = bytearray((tmp_path / "cube.stl").read_bytes())
+    data[84 + 12 : 84 + 16] = np.float32(-0.0).tobytes()  # the first corner's x: vertex 0 written as -0.0
+    (tmp_path / "cube.stl").write_bytes(bytes(data))
+    back = tk.load(tmp_path / "cube.stl")
+    assert back.n_vertices == 8 and np.array_equal(back.corners("positions"), cube.corners("positions"))  # -0.0 compares equal
+    _, first = np.unique(back.faces.reshape(-1), return_index=True)
+    assert np.all(np.diff(first) > 0)  # vertices numbered in the order their first corners come
+
+
+def test_corpus_stl_welds_to_blenders_vertices():
+    # Blender's Suzanne written as STL by Blender: one vertex per distinct position of Blender's own mesh
+    mesh = tk.load(CORPUS / "suzanne_binary.stl")
+    reference = corpus_reference("suzanne_binary.stl")
+    assert mesh.n_vertices == len(np.unique(reference["positions"].astype(np.float32), axis=0)) < 3 * mesh.n_faces
 
 
 def test_mesh_repr_is_short():

@@ -1,4 +1,9 @@
-"""STL, binary and ascii: a triangle soup (three vertices per triangle, none shared).
+"""STL, binary and ascii: a triangle soup (three corners per triangle, none shared), welded on reading.
+
+Corners at bit-identical positions (-0.0 as 0.0) become one vertex, numbered in the order of their first
+corner, as Blender's and trimesh's STL importers weld them: an STL has nothing else per corner, so nothing
+is lost, and what tangentkit writes from it (unwrap's OBJ, tangents' GLB) has shared vertices instead of
+three per triangle. Triangles and their corner order are kept as stored.
 
 ASCII keywords are read in any case (``VERTEX`` as ``vertex``). STL's facet normals are not read:
 exporters often write zeros or stale values, and they are per face. An STL mesh has no normals, which means smooth position-welded normals (the README's conventions).
@@ -29,8 +34,7 @@ def _binary(data: bytes, count: int):
     if count == 0:
         raise FileFormatError("the STL file has no triangles")
     records = np.frombuffer(data, dtype=_RECORD, count=count, offset=84)
-    positions = records["corners"].reshape(-1, 3).astype(np.float64)
-    return positions, np.arange(3 * count, dtype=np.int64).reshape(-1, 3), None, None
+    return _welded(records["corners"].reshape(-1, 3))
 
 
 def _ascii(data: bytes):
@@ -51,7 +55,18 @@ def _ascii(data: bytes):
         positions = np.array(words[at[:, None] + np.arange(1, 4)].reshape(-1).tolist(), dtype=np.float64).reshape(-1, 3)
     except ValueError:
         raise FileFormatError("an STL 'vertex' line holds a value that is not a number") from None
-    return positions, np.arange(len(positions), dtype=np.int64).reshape(-1, 3), None, None
+    return _welded(positions)
+
+
+def _welded(corners: np.ndarray):
+    """(positions, faces, None, None) of corners ``(3m, 3)``: one vertex per distinct position (its bits,
+    with -0.0 as 0.0), in the order of its first corner."""
+    from ..tangents import _weld_first  # the compiled weld (13 ms for 330k corners here; numpy's lexsort 70 ms)
+
+    corners = np.asarray(corners, dtype=np.float64)
+    first = _weld_first(corners)
+    new = first == np.arange(len(first))
+    return corners[new], (np.cumsum(new) - 1)[first].reshape(-1, 3), None, None
 
 
 def write(path, mesh, positions32: np.ndarray) -> None:
