@@ -1,8 +1,12 @@
 """Benchmark: the maps other than the normal map, against Blender 4.5's Cycles AO bake, same files, same run.
 
-Scene: the bumped torus of ``tangentkit.scenes`` (high mesh as PLY, low mesh with 8 UV charts as OBJ,
-written to a temporary folder and read from there by both bakers); the torus shades itself on its inner
-side, so AO is not trivially 1.
+Scene (``--scene``): the bumped torus of ``tangentkit.scenes`` (the default; the torus shades itself on
+its inner side, so AO is not trivially 1), or one of ``benchmarks/unwrap.py``'s meshes as the high mesh
+(``--triangles`` of them) over a coarse version of the same shape, unwrapped by ``tangentkit.unwrap``:
+``scan`` (a bumpy blob with every vertex jittered and eight holes, over the 2k-triangle blob without
+jitter or holes) or ``sharp`` (a box and a capped cylinder with 90-degree edges and small bumps over the
+1k-triangle part). High mesh as PLY, low mesh as OBJ, written to a temporary folder and read from there
+by both bakers.
 
 It prints:
 
@@ -34,7 +38,8 @@ It prints:
 
 Usage::
 
-    PYTHONPATH=src python benchmarks/maps.py [--size 2048] [--high 570 285] [--rays 64] [--noise-size 256] [--only ao,id,groups] [--skip-ao]
+    PYTHONPATH=src python benchmarks/maps.py [--size 2048] [--scene torus|scan|sharp] [--high 570 285] [--triangles 100000]
+        [--rays 64] [--noise-size 256] [--only ao,id,groups] [--skip-ao]
 """
 
 from __future__ import annotations
@@ -408,17 +413,41 @@ def groups_embree(args):
     print(f"# the two agree on hit / miss for {100 * agree:.2f}% of the rays (extents: fixed front = rear = {front})")
 
 
+def scene_meshes(name: str, grid, triangles: int) -> tuple[tk.Mesh, tk.Mesh]:
+    """The benchmark's (high, low) pair: the bumped torus, or unwrap.py's scan or sharp part over a coarse
+    version of its shape (its UVs from tangentkit.unwrap)."""
+    if name == "torus":
+        scene = bumped_torus(high_resolution=tuple(grid))
+        return scene.high, scene.low
+    sys.path.insert(0, str(Path(__file__).parent))
+    import _organic
+    from unwrap import scan, sharp
+
+    if name == "scan":
+        high = tk.Mesh(*scan(triangles))
+        low = tk.Mesh(*_organic.blob(2000, seed=3))  # scan()'s blob (seed 3), without its jitter and holes
+    else:
+        positions, faces = sharp(triangles)
+        bumps = 0.004 * _organic._bumps(positions / np.linalg.norm(positions - positions.mean(axis=0), axis=1, keepdims=True), 5, 24, 40.0)
+        high = tk.Mesh(positions, faces)
+        high = high.replace(positions=positions + bumps[:, None] * high.vertex_normals())
+        low = tk.Mesh(*sharp(1000))
+    return high, tk.unwrap(low.with_normals()).mesh
+
+
 def rms(a, b, mask):
     return float(np.sqrt(np.mean((a[mask].astype(np.float64) - b[mask]) ** 2)))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--size", type=int, default=2048)
-    parser.add_argument("--high", type=int, nargs=2, default=[570, 285], help="high grid (2*a*b triangles)")
-    parser.add_argument("--rays", type=int, default=64)
-    parser.add_argument("--noise-size", type=int, default=256)
-    parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--size", type=int, default=2048, help="map width and height, texels (default: %(default)s)")
+    parser.add_argument("--scene", choices=("torus", "scan", "sharp"), default="torus", help="the high/low pair (default: %(default)s)")
+    parser.add_argument("--high", type=int, nargs=2, default=[570, 285], help="the torus's high grid, 2*a*b triangles (default: 570 285)")
+    parser.add_argument("--triangles", type=int, default=100_000, help="the scan's or sharp part's high triangles, about (default: %(default)s)")
+    parser.add_argument("--rays", type=int, default=64, help="AO rays per texel (default: %(default)s)")
+    parser.add_argument("--noise-size", type=int, default=256, help="map size of the noise table (default: %(default)s)")
+    parser.add_argument("--repeat", type=int, default=2, help="alternating runs of the maps-from-one-pass table (default: %(default)s)")
     parser.add_argument("--only", default="ao", help="comma-separated sections: ao (one pass, AO, noise), id (id and color), groups")
     parser.add_argument("--skip-ao", action="store_true", help="in the ao section, print only the maps-from-one-pass table")
     args = parser.parse_args()
@@ -434,13 +463,13 @@ def main() -> None:
             groups_embree(args)
         if "ao" not in sections:
             return
-    scene = bumped_torus(high_resolution=tuple(args.high))
+    scene_high, scene_low = scene_meshes(args.scene, args.high, args.triangles)
     folder = Path(tempfile.mkdtemp(prefix="tangentkit-maps-"))
     high_path, low_path = folder / "high.ply", folder / "low.obj"
-    tk.save(scene.high, high_path)
-    tk.save(scene.low, low_path)
+    tk.save(scene_high, high_path)
+    tk.save(scene_low, low_path)
     high, low = tk.load(high_path), tk.load(low_path)
-    print(f"# maps benchmark {time.strftime('%Y-%m-%d %H:%M')}, {threads} threads, high {high.n_faces} triangles (PLY), low {low.n_faces} (OBJ)")
+    print(f"# maps benchmark {time.strftime('%Y-%m-%d %H:%M')}, {threads} threads, scene {args.scene}, high {high.n_faces} triangles (PLY), low {low.n_faces} (OBJ)")
     print(f"# Blender: {blender or 'not available (set TANGENTKIT_BLENDER_PYTHON)'}")
     caster = tk.RayCaster(high)
     tk.bake(high, low, maps=("normal", "height", "position", "curvature", "id", "ao"), size=64, rays=4, caster=caster)  # load kernels

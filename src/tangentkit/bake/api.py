@@ -93,12 +93,12 @@ class _Coverage:
     @property
     def texels(self) -> int:
         """Covered texels."""
-        return int(self.mask.sum())
+        return int(np.count_nonzero(self.mask))  # a bool sum converts to integers first: 7x slower at 2048
 
     @property
     def misses(self) -> int:
         """Covered texels without a hit."""
-        return int(self.miss_mask.sum())
+        return int(np.count_nonzero(self.miss_mask))
 
     @property
     def miss_ratio(self) -> float:
