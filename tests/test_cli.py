@@ -370,6 +370,35 @@ def test_a_command_process_ends_without_teardown_but_with_its_output_and_exit_co
     assert failed.returncode == 2 and failed.stdout == "" and len(failed.stderr.splitlines()) == 1, failed.stderr
 
 
+def test_a_command_process_imports_without_collections_then_collects_what_the_command_makes(torus, tmp_path):
+    """entry() keeps the garbage collector off while numpy, numba and the kernels are imported (their objects
+    are not garbage; collecting over them was 35-60 ms of a small bake's process), then freezes them and
+    collects again for the command itself: a reference cycle the command drops is freed."""
+    probe = (
+        "import gc, json, sys\n"
+        "import tangentkit.cli.bake as command\n"
+        "def run(args):\n"
+        "    seen = {'enabled': gc.isenabled(), 'frozen': gc.get_freeze_count(), 'full': gc.get_stats()[2]['collections']}\n"
+        "    cycle = {}\n"
+        "    cycle['self'] = cycle\n"
+        "    del cycle\n"
+        "    seen['freed'] = gc.collect()\n"
+        "    print(json.dumps(seen))\n"
+        "    return 0\n"
+        "command.run = run\n"
+        f"sys.argv = ['tangentkit', 'bake', {str(torus / 'high.ply')!r}, {str(torus / 'low.obj')!r}, '-o', {str(tmp_path / 'm.png')!r}, '--size', '8']\n"
+        "from tangentkit.cli.main import entry\n"
+        "entry()\n"
+    )
+    run = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    import json
+
+    seen = json.loads(run.stdout.splitlines()[-1])
+    assert seen["enabled"] and seen["full"] == 0 and seen["frozen"] > 50_000, seen  # numba's import alone makes more
+    assert seen["freed"] >= 1, seen
+
+
 def test_a_profiled_command_process_still_ends_normally_so_the_profiler_reports(torus, tmp_path):
     out = tmp_path / "map.png"
     run = subprocess.run(

@@ -542,9 +542,23 @@ def entry() -> None:
     would skip the collection alone, but then OpenImageIO's bindings report every object still alive as a
     leak on stderr. ``batch`` ends normally (its Dask cluster shuts down in atexit handlers), and so does a
     process under a profiler, debugger or coverage tool (``python -m cProfile -m tangentkit ...``), which
-    reports at exit."""
+    reports at exit.
+
+    Until the command starts its work, the process runs without the garbage collector: importing numpy,
+    numba and the kernel modules makes hundreds of thousands of objects, none of them garbage, over which
+    the collector ran about 260 times (one full pass), 35-60 ms of a small bake's process here. They are
+    then frozen (``gc.freeze``: never traversed again) and collection resumes for what the command makes
+    (:func:`_collect_from_here`). Not for ``batch`` or under a profiler, which end normally: frozen objects
+    would outlive the interpreter's final collection."""
+    global _COLLECTING_LATER
+    import gc
+
+    ends_here = _command_in(sys.argv[1:]) != "batch" and not (sys.getprofile() or sys.gettrace())
+    if ends_here:  # no collections over the imports' objects: until the command runs (_collect_from_here)
+        gc.disable()
+        _COLLECTING_LATER = True
     code = main()
-    if _command_in(sys.argv[1:]) == "batch" or sys.getprofile() or sys.gettrace():
+    if not ends_here:
         raise SystemExit(code)  # batch, or a profiler, debugger or coverage tool that reports at exit
     for stream in (sys.stdout, sys.stderr):
         try:
@@ -552,6 +566,20 @@ def entry() -> None:
         except (OSError, ValueError):  # a closed pipe: nothing more can reach it
             pass
     os._exit(code)
+
+
+_COLLECTING_LATER = False  # set by entry(): the garbage collector is off until the command runs
+
+
+def _collect_from_here() -> None:
+    """Collection back on for the command's own objects, everything made so far frozen (see :func:`entry`)."""
+    global _COLLECTING_LATER
+    if _COLLECTING_LATER:
+        import gc
+
+        _COLLECTING_LATER = False
+        gc.freeze()
+        gc.enable()
 
 
 def main(argv=None, *, standalone: bool | None = None) -> int:
@@ -585,6 +613,7 @@ def main(argv=None, *, standalone: bool | None = None) -> int:
             _first_run_notice(args.command, args, standalone=standalone)
             try:
                 with _warnings_as_lines(args.command), _atomic.transaction():
+                    _collect_from_here()
                     outcome.append(int(args.run(args) or 0))
             except TangentkitError as exc:  # also from the transaction's renames, after the command returned 0
                 sys.stderr.write(f"tangentkit {args.command}: error: {' '.join(str(exc).split())}\n")
