@@ -195,6 +195,21 @@ def test_a_baked_map_passes_end_to_end(mirror):
     assert not flipped.passed and flipped.view_mean_angle > 10
 
 
+def test_an_object_space_bake_checks_in_object_space():
+    # `bake --space object` then `check` read the map as tangent space: FAIL at 89.9 degrees on a sound map
+    from tangentkit import scenes
+
+    scene = scenes.bumped_torus(high_resolution=(240, 120), mirror=True)
+    tangent = tk.check_normal_map(scene.high, scene.low, tk.bake_normal_map(scene.high, scene.low, size=128).image, size=80)
+    mapped = tk.bake_normal_map(scene.high, scene.low, size=128, space="object").image
+    result = tk.check_normal_map(scene.high, scene.low, mapped, size=80, space="object")
+    assert result.passed, result.summary()
+    assert result.texel_p95_angle < 0.5 and abs(result.view_mean_angle - tangent.view_mean_angle) < 0.2
+    assert not tk.check_normal_map(scene.high, scene.low, mapped, size=80).passed  # as tangent space it is wrong
+    with pytest.raises(tk.OptionError, match="space must be 'tangent' or 'object', got 'OBJECT'"):
+        tk.check_normal_map(scene.high, scene.low, mapped, size=80, space="OBJECT")
+
+
 def test_the_scale_bar_writes_the_value_of_each_tick_beside_it():
     from tangentkit._glyphs import text_mask
 

@@ -357,6 +357,21 @@ def test_no_progress_bar_when_stderr_is_not_a_terminal(torus, tmp_path):
     assert [line for line in run.stderr.splitlines() if "first run: compiling" not in line] == []
 
 
+def test_object_space_maps_check_and_render_with_space_object(torus, tmp_path, capsys):
+    # check read every map as tangent space: an object-space bake failed its own check (89.9 degrees)
+    high, low = str(torus / "high.ply"), str(torus / "low.obj")
+    assert main(["bake", high, low, "-o", str(tmp_path / "o.exr"), "--size", "64", "--space", "object"]) == 0
+    assert main(["check", high, low, str(tmp_path / "o.exr"), "--space", "object", "--size", "48"]) == 0
+    assert "check PASS" in capsys.readouterr().out
+    assert main(["check", high, low, str(tmp_path / "o.exr"), "--size", "48"]) == 1
+    assert main(["render", low, "--map", str(tmp_path / "o.exr"), "--space", "object", "-o", str(tmp_path / "r.png"), "--size", "16"]) == 0
+    assert "map " + str(tmp_path / "o.exr") + " (object space)" in capsys.readouterr().out
+    assert main(["bake", high, low, "-o", str(tmp_path / "t.png"), "--size", "64", "--glb", str(tmp_path / "t.glb")]) == 0
+    _one_error(capsys, ["render", str(tmp_path / "t.glb"), "--space", "object", "-o", str(tmp_path / "x.png")],
+               "--space object: the normal texture in t.glb is tangent space (glTF's rule)")
+    assert not (tmp_path / "x.png").exists()
+
+
 def test_a_command_process_ends_without_teardown_but_with_its_output_and_exit_code(torus, tmp_path):
     """A standalone process ends by os._exit once its outputs are written (no teardown, no final collection):
     the summary piped to stdout, the exit code and the file must all survive, and nothing extra reach stderr."""

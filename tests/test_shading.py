@@ -108,6 +108,22 @@ def test_constant_map_tilts_the_normal_in_the_tangent_frame():
     assert np.allclose(picture.normals[7, 7], [np.sin(a), 0, np.cos(a)], atol=1e-6)
 
 
+def test_an_object_space_map_is_the_normal_itself_whatever_the_tangent_frame():
+    # space="object": the texel is the normal in the mesh's axes; the tangent frame and y play no part
+    a = np.radians(40)
+    rgb = np.float32([0.5, (np.sin(a) + 1) / 2, (np.cos(a) + 1) / 2])
+    camera = tk.Camera(position=(0, 0, 4), up=(0, 1, 0), fov=20)
+    maps = np.tile(rgb, (8, 8, 1))
+    turned = flat_quad().replace(uvs=flat_quad().uvs[:, ::-1].copy())  # u along y: another tangent frame
+    for mesh, y in ((flat_quad(), "+"), (turned, "+"), (flat_quad(), "-")):
+        picture = tk.render(mesh, camera=camera, normal_map=maps, size=9, y=y, space="object")
+        assert np.allclose(picture.normals[4, 4], [0, np.sin(a), np.cos(a)], atol=1e-6)
+    tangent = tk.render(turned, camera=camera, normal_map=maps, size=9)  # read as tangent space it turns with u
+    assert not np.allclose(tangent.normals[4, 4], [0, np.sin(a), np.cos(a)], atol=1e-3)
+    with pytest.raises(tk.OptionError, match="space must be 'tangent' or 'object', got 'world'"):
+        tk.render(flat_quad(), camera=camera, normal_map=maps, size=9, space="world")
+
+
 def test_green_convention_flips_the_bitangent_component():
     a = np.radians(30)
     rgb = np.float32([0.5, (np.sin(a) + 1) / 2, (np.cos(a) + 1) / 2])

@@ -80,6 +80,13 @@ def warn_degenerate(count: int, what: str, fallback: str, *, stacklevel: int = 3
         warnings.warn(f"{count} {what}: {fallback}", DegenerateGeometryWarning, stacklevel=stacklevel)
 
 
+def map_space(space) -> str:
+    """A normal map's space, ``"tangent"`` (MikkTSpace coefficients) or ``"object"`` (the mesh's own axes), checked."""
+    if space not in ("tangent", "object"):
+        raise OptionError(f"space must be 'tangent' or 'object', got {space!r}")
+    return space
+
+
 def count(name: str, value, *, minimum: int = 1) -> int:
     """``value`` as an int ``>= minimum`` (bools and floats refused), or raise OptionError."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum:

@@ -24,7 +24,7 @@ from typing import Literal
 import numpy as np
 
 from ._errors import MeshError, OptionError
-from ._validate import image_size, warn_degenerate
+from ._validate import image_size, map_space, warn_degenerate
 from .mesh import Mesh
 
 __all__ = ["check_normal_map", "CheckResult"]
@@ -248,6 +248,7 @@ def check_normal_map(
     size=256,
     samples: int = 1,
     y: Literal["+", "-"] = "+",
+    space: Literal["tangent", "object"] = "tangent",
     tangents=None,
     max_mean_angle: float = 5.0,
     max_p95_angle: float = 15.0,
@@ -259,7 +260,7 @@ def check_normal_map(
     material=None,
     progress: bool = False,
 ) -> CheckResult:
-    """Compare the shading of ``high`` with that of ``low`` + the tangent-space normal map ``image``.
+    """Compare the shading of ``high`` with that of ``low`` + the normal map ``image`` (tangent or object space).
 
     Parameters
     ----------
@@ -268,7 +269,8 @@ def check_normal_map(
     low : Mesh
         The mesh the map belongs to; needs UVs.
     image : (H, W, 3 or 4) float array
-        The map, ``rgb = (c + 1) / 2`` in [0, 1].
+        The map, ``rgb = (c + 1) / 2`` in [0, 1]: tangent-space coefficients, or with ``space="object"``
+        the normal in the low mesh's axes.
     views : int or sequence of Camera
         Number of views spread evenly around the bounding sphere of ``high``, or the cameras themselves.
     size : int or (height, width)
@@ -276,7 +278,10 @@ def check_normal_map(
     samples : int
         Samples per pixel and axis of the renders (``samples ** 2`` rays per pixel).
     y : {'+', '-'}
-        Green convention the map claims (the renderer decodes with it).
+        Green convention the map claims (the renderer decodes with it); tangent space only.
+    space : {'tangent', 'object'}
+        What the map holds, as ``bake(..., space=)`` writes it: object-space texels are compared as they
+        are (no tangent frames, ``y`` and ``tangents`` unused).
     tangents : (3m, 4) float, optional
         The low mesh's per-corner tangents as the target renderer computes them. Default: the low
         mesh's own ``tangents``, else MikkTSpace tangents.
@@ -326,6 +331,7 @@ def check_normal_map(
     samples = _samples(samples)
     if y not in ("+", "-"):
         raise OptionError(f"y must be '+' (OpenGL, glTF, Blender) or '-' (DirectX), got {y!r}")
+    map_space(space)
     thresholds = {
         "max_mean_angle": _threshold("max_mean_angle", max_mean_angle),
         "max_p95_angle": _threshold("max_p95_angle", max_p95_angle),
@@ -361,7 +367,7 @@ def check_normal_map(
     rays = RayModel.of(low, _vertex_normals(low), caster=high_surface.caster, front=front, rear=rear)
     front, rear = rays.front, rays.rear
     high_rays = (rays, high_surface.caster, HighSurface.of(high), [])  # the last item collects fallback counts
-    low_surface = _Surface(low, tangents=tangents, need_uvs=True, need_tangents=True, caster=RayCaster(low))
+    low_surface = _Surface(low, tangents=tangents, need_uvs=True, need_tangents=space == "tangent", caster=RayCaster(low))
     # level 0 only: the high mesh is point-sampled per ray too, so fine detail is compared as it is,
     # not blurred on one side (with samples > 1 both sides average their sample normals alike)
     chain = MipChain((map_image,), (np.ones(map_image.shape[:2], dtype=np.float32),))
@@ -377,7 +383,7 @@ def check_normal_map(
             view_light = light if light is not None else default_light(camera)
             args = (camera, view_light, material, ambient, background, (height, width), samples)
             a = _render_surface(high_surface, *args, None, None, y, False, False)
-            b = _render_surface(low_surface, *args, chain, None, y, False, False)
+            b = _render_surface(low_surface, *args, chain, None, y, False, False, space=space)
             c = _render_surface(low_surface, *args, None, None, y, False, False)
             # the image difference: where both renders show a surface at about the same depth
             both = _erode(a.coverage == 1) & _erode(b.coverage == 1)
@@ -403,7 +409,7 @@ def check_normal_map(
     plain_values = np.concatenate(plain_angles)
     difference_values = np.concatenate(differences)
 
-    texel_angles, covered = _texel_angles(high_rays, low, low_surface, map_image, y, rasterize_uv, progress, _progress)
+    texel_angles, covered = _texel_angles(high_rays, low, low_surface, map_image, y, rasterize_uv, progress, _progress, space=space)
     warn_degenerate(sum(high_rays[3]), "rays or hits had a zero-length or cancelling normal", "the face's geometric normal used")
     texel_values = texel_angles[~np.isnan(texel_angles)]
     texel_coverage = float(covered.mean())
@@ -486,7 +492,7 @@ def _high_normals(high_rays, triangles, barycentrics):
     return hits.normals[hits.found], found
 
 
-def _texel_angles(high_rays, low, low_surface, map_image, y, rasterize_uv, progress, progress_bar):
+def _texel_angles(high_rays, low, low_surface, map_image, y, rasterize_uv, progress, progress_bar, *, space="tangent"):
     """Per texel: angle between the decoded map and the high normal a baker's ray finds there (NaN where
     not covered or missed), and the (h, w) mask of texels whose centre a low triangle covers."""
     from .tangentspace import decode_normals, interpolate_frames
@@ -505,8 +511,10 @@ def _texel_angles(high_rays, low, low_surface, map_image, y, rasterize_uv, progr
             tri, bary = triangles[part], weights[part]
             truth, hit = _high_normals(high_rays, tri, bary)
             rows = np.flatnonzero(hit)
-            frames = interpolate_frames(low_surface.corner_tangents, low_surface.corner_normals, tri[rows], bary[rows])
-            decoded = decode_normals(flat_map[texels[part][rows]], frames, y=y)
+            decoded = flat_map[texels[part][rows]]
+            if space == "tangent":
+                frames = interpolate_frames(low_surface.corner_tangents, low_surface.corner_normals, tri[rows], bary[rows])
+                decoded = decode_normals(decoded, frames, y=y)
             out[texels[part][rows]] = _angles(decoded, truth)
             bar.update(min(_CHUNK, texels.size - start))
     covered = np.zeros(h * w, dtype=bool)

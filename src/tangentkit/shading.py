@@ -33,7 +33,7 @@ import numpy as np
 
 from ._errors import MeshError, OptionError
 from ._progress import progress as _progress
-from ._validate import image_size
+from ._validate import image_size, map_space
 from .mesh import Mesh
 
 __all__ = ["Camera", "Light", "Material", "Rendering", "render"]
@@ -441,6 +441,7 @@ def _shade_samples(
     color_chain,
     y: str,
     toksvig: bool,
+    space: str = "tangent",
 ):
     """Cast and shade one chunk of samples: colours (k, 3), normals (k, 3), hit (k,), distances (k,)."""
     from .tangentspace import decode_normals, interpolate_frames
@@ -471,8 +472,11 @@ def _shade_samples(
         if normal_chain is not None:
             lod = _texture_lod(duv_x, duv_y, normal_chain.levels[0].shape[:2]) if len(normal_chain.levels) > 1 else None
             coefficients = 2.0 * _trilinear(normal_chain.levels, uvs, lod) - 1.0
-            frames = interpolate_frames(surface.corner_tangents, surface.corner_normals, triangles, weights)
-            shading = decode_normals(coefficients, frames, y=y)
+            if space == "object":  # the normal itself (made unit below)
+                shading = coefficients
+            else:
+                frames = interpolate_frames(surface.corner_tangents, surface.corner_normals, triangles, weights)
+                shading = decode_normals(coefficients, frames, y=y)
             if toksvig and lod is not None:
                 lengths = _trilinear([level[:, :, None] for level in normal_chain.lengths], uvs, lod)[:, 0]
                 from .bump import toksvig_shininess
@@ -512,6 +516,7 @@ def render(
     size=256,
     samples: int = 1,
     y: Literal["+", "-"] = "+",
+    space: Literal["tangent", "object"] = "tangent",
     global_ambient=0.2,
     background=0.0,
     mipmaps: bool = True,
@@ -519,7 +524,7 @@ def render(
     caster=None,
     progress: bool = False,
 ) -> Rendering:
-    """Render ``mesh`` with Blinn-Phong shading, optionally through a tangent-space normal map.
+    """Render ``mesh`` with Blinn-Phong shading, optionally through a normal map.
 
     Parameters
     ----------
@@ -532,7 +537,8 @@ def render(
     material : Material, optional
         Default: ``Material()``.
     normal_map : (h, w, 3 or 4) float array or MipChain, optional
-        Tangent-space normal map, ``rgb = (c + 1) / 2`` in [0, 1], or its :func:`normal_mipmaps` chain
+        Normal map, ``rgb = (c + 1) / 2`` in [0, 1] (tangent-space coefficients ``c``, or with
+        ``space="object"`` the normal itself in the mesh's axes), or its :func:`normal_mipmaps` chain
         (built once, reused for several views).
     base_color : (h, w, 1, 3 or 4) float array, optional
         Multiplies the diffuse term (alpha is ignored).
@@ -545,7 +551,11 @@ def render(
         Samples per pixel and axis (``samples ** 2`` rays per pixel, on a regular grid), averaged;
         the same meaning as the baker's ``samples``.
     y : {'+', '-'}
-        Green convention of the normal map.
+        Green convention of a tangent-space normal map.
+    space : {'tangent', 'object'}
+        What the normal map holds: MikkTSpace coefficients (decoded with the tangent frames) or
+        object-space normals (used as they are, after ``2 rgb - 1`` and normalization; ``y`` and the
+        tangents play no part), as ``bake(..., space=)`` writes them.
     global_ambient, background : float or (3,) float
         Scene ambient colour (OpenGL's default 0.2) and colour where no sample hits.
     mipmaps : bool
@@ -588,6 +598,7 @@ def render(
         raise OptionError(f"material must be a tangentkit.Material, got {type(material).__name__}")
     height, width = image_size(size)
     samples = _samples(samples)
+    map_space(space)
     if y not in ("+", "-"):
         raise OptionError(f"y must be '+' (OpenGL, glTF, Blender) or '-' (DirectX), got {y!r}")
     global_ambient = _colour("global_ambient", global_ambient)
@@ -607,11 +618,17 @@ def render(
         image = _texture("base_color", base_color, (1, 3, 4))
         image = np.repeat(image, 3, axis=2) if image.shape[2] == 1 else image[:, :, :3]
         color_chain = color_mipmaps(image) if mipmaps else [image]
-    surface = _Surface(mesh, tangents=tangents, need_uvs=normal_map is not None or base_color is not None, need_tangents=normal_map is not None, caster=caster)
-    return _render_surface(surface, camera, light, material, global_ambient, background, (height, width), samples, normal_chain, color_chain, y, toksvig, progress)
+    tangent_space = normal_map is not None and space == "tangent"
+    surface = _Surface(mesh, tangents=tangents, need_uvs=normal_map is not None or base_color is not None, need_tangents=tangent_space, caster=caster)
+    return _render_surface(
+        surface, camera, light, material, global_ambient, background, (height, width), samples, normal_chain, color_chain, y, toksvig, progress,
+        space=space,
+    )
 
 
-def _render_surface(surface, camera, light, material, global_ambient, background, shape, samples, normal_chain, color_chain, y, toksvig, progress) -> Rendering:
+def _render_surface(
+    surface, camera, light, material, global_ambient, background, shape, samples, normal_chain, color_chain, y, toksvig, progress, *, space="tangent"
+) -> Rendering:
     height, width = shape
     directions, step_x, step_y, _ = camera.rays(height, width, samples)
     samples = samples * samples  # rays per pixel from here on
@@ -625,7 +642,7 @@ def _render_surface(surface, camera, light, material, global_ambient, background
             stop = min(height, start + rows_per_chunk)
             chunk = directions[start:stop].reshape(-1, 3)
             colours, sample_normals, hit, distances = _shade_samples(
-                surface, camera, light, material, global_ambient, chunk, step_x, step_y, normal_chain, color_chain, y, toksvig
+                surface, camera, light, material, global_ambient, chunk, step_x, step_y, normal_chain, color_chain, y, toksvig, space
             )
             shape3 = (stop - start, width, samples)
             colours = np.where(hit[:, None], colours, background).reshape(shape3 + (3,))

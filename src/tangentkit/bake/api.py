@@ -15,7 +15,7 @@ import numpy as np
 
 from .._errors import MeshError, OptionError
 from .._validate import count as _count
-from .._validate import image_size, warn_degenerate
+from .._validate import image_size, map_space, warn_degenerate
 from .._axes import suggest, turn
 from ..mesh import Mesh
 from .padding import DEFAULT_PADDING
@@ -315,8 +315,7 @@ def bake(
     if not 0.0 <= cone <= 90.0:
         raise OptionError(f"cone must be an angle in degrees in [0, 90], got {cone!r}")
     padding = _count("padding", padding, minimum=0)
-    if space not in ("tangent", "object"):
-        raise OptionError(f"space must be 'tangent' or 'object', got {space!r}")
+    map_space(space)
     if groups not in ("auto", "on", "off"):
         raise OptionError(f"groups must be 'auto', 'on' or 'off', got {groups!r}")
     _sign_y(y)

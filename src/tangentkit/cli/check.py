@@ -16,14 +16,14 @@ def register(subparsers) -> None:
 
     parser = subparsers.add_parser(
         "check",
-        help="check a tangent-space normal map against the high mesh it was baked from (exit 0 pass, 1 fail)",
+        help="check a normal map against the high mesh it was baked from (exit 0 pass, 1 fail)",
         description="Render HIGH and LOW + MAP from several views and compare the shading normals per pixel and per "
         "texel. Exit code 0 when the map passes, 1 when it fails, 2 on bad input. The last line printed is the summary.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("high", metavar="HIGH", type=input_file, help="high-poly mesh file (its normals are the truth)")
     parser.add_argument("low", metavar="LOW", type=input_file, help="low-poly mesh file with the UVs the map belongs to")
-    parser.add_argument("map", metavar="MAP", type=input_file, help="tangent-space normal map image")
+    parser.add_argument("map", metavar="MAP", type=input_file, help="normal map image (tangent space unless --space object)")
     parser.add_argument(
         "--report",
         metavar="DIR",
@@ -34,7 +34,8 @@ def register(subparsers) -> None:
     parser.add_argument("--views", type=count(1, 64), default=4, help="views spread around the bounding sphere (1 to 64)")
     parser.add_argument("--size", type=count(8, 4096), default=256, help="render width and height per view, pixels (8 to 4096)")
     parser.add_argument("--samples", type=count(1, 8), default=1, help="samples per pixel and axis of the renders, samples^2 rays per pixel (1 to 8)")
-    parser.add_argument("--y", choices=("+", "-"), default="+", help="green convention of MAP: + OpenGL/glTF/Blender, - DirectX")
+    parser.add_argument("--y", choices=("+", "-"), default="+", help="green convention of a tangent-space MAP: + OpenGL/glTF/Blender, - DirectX")
+    parser.add_argument("--space", choices=("tangent", "object"), default="tangent", help="what MAP holds, as tangentkit bake --space wrote it: MikkTSpace coefficients or object-space normals")
     parser.add_argument("--max-mean-angle", type=number(0.0, 180.0), default=5.0, help="largest mean normal error allowed, degrees (0 to 180)")
     parser.add_argument("--max-p95-angle", type=number(0.0, 180.0, low_open=True), default=15.0, help="largest 95th-percentile normal error allowed, degrees (above 0, up to 180); the heat maps' scale runs to twice this")
     parser.add_argument("--max-error-ratio", type=number(0.0), default=0.5, help="largest fraction of the bare low mesh's error the map may leave, a ratio >= 0")
@@ -76,7 +77,8 @@ def run(args) -> int:
         size=args.size,
         samples=args.samples,
         y=args.y,
-        tangents=corner_tangents_for(low, args.tangents),
+        space=args.space,
+        tangents=corner_tangents_for(low, args.tangents) if args.space == "tangent" else None,
         max_mean_angle=args.max_mean_angle,
         max_p95_angle=args.max_p95_angle,
         max_error_ratio=args.max_error_ratio,

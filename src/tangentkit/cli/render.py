@@ -28,7 +28,7 @@ def register(subparsers) -> None:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     parser.add_argument("mesh", metavar="MESH", type=input_file, help="mesh file (OBJ, PLY, glTF, GLB)")
-    parser.add_argument("--map", dest="normal_map", metavar="MAP", type=input_file, help="tangent-space normal map image (default: the GLB's own normal texture, if any)")
+    parser.add_argument("--map", dest="normal_map", metavar="MAP", type=input_file, help="normal map image, tangent space unless --space object (default: the GLB's own normal texture, if any)")
     parser.add_argument("--no-map", action="store_true", help="ignore the normal texture embedded in a GLB/glTF")
     parser.add_argument("--texture", metavar="TEX", type=input_file, help="base colour texture image, multiplies the diffuse term (default: the mesh's own base-colour texture, glTF baseColorTexture or OBJ map_Kd, if any)")
     parser.add_argument("--no-texture", action="store_true", help="ignore the mesh's own base-colour texture")
@@ -44,7 +44,8 @@ def register(subparsers) -> None:
         default="auto",
         help="the mesh's up axis; auto: y for glTF/GLB (the glTF rule) and OBJ (what Blender, Maya and ZBrush export), z for PLY and STL",
     )
-    parser.add_argument("--y", choices=("+", "-"), default="+", help="green convention of MAP: + OpenGL/glTF/Blender, - DirectX")
+    parser.add_argument("--y", choices=("+", "-"), default="+", help="green convention of a tangent-space MAP: + OpenGL/glTF/Blender, - DirectX")
+    parser.add_argument("--space", choices=("tangent", "object"), default="tangent", help="what MAP holds, as tangentkit bake --space wrote it: MikkTSpace coefficients or object-space normals (a glTF normal texture is tangent space)")
     parser.add_argument("--no-mipmaps", action="store_true", help="sample level 0 of the textures only (default: trilinear mip-mapping)")
     parser.add_argument("--toksvig", action="store_true", help="roughen the highlight where mip levels average diverging normals (default: off)")
     add_tangent_option(parser)
@@ -126,6 +127,12 @@ def run(args) -> int:
     elif not args.no_map:
         normal_map = embedded_normal_map(args.mesh)
         source = f"the normal texture in {args.mesh.name}" if normal_map is not None else None
+        if normal_map is not None and args.space == "object":
+            from .._errors import OptionError
+
+            raise OptionError(f"--space object: {source} is tangent space (glTF's rule); give an object-space map with --map, or use --no-map")
+    if args.space == "object" and source is not None:
+        source += " (object space)"
     if normal_map is not None and mesh.uvs is None:
         from .._errors import MeshError
 
@@ -142,7 +149,7 @@ def run(args) -> int:
     up = AUTO_UP.get(args.mesh.suffix.lower(), "z") if args.up == "auto" else args.up
     direction = view_direction(args.azimuth, args.elevation, up)
     camera = Camera.framing(mesh, direction=direction, fov=args.fov, up=up_vector(up, direction))
-    tangents = corner_tangents_for(mesh, args.tangents) if normal_map is not None else None
+    tangents = corner_tangents_for(mesh, args.tangents) if normal_map is not None and args.space == "tangent" else None
     picture = render(
         mesh,
         camera=camera,
@@ -152,6 +159,7 @@ def run(args) -> int:
         size=args.size,
         samples=args.samples,
         y=args.y,
+        space=args.space,
         mipmaps=not args.no_mipmaps,
         toksvig=args.toksvig,
         progress=wanted(),
