@@ -406,6 +406,22 @@ def test_overlapping_uvs_warn_and_bake_anyway():
     assert result.mask.all() and result.misses == 0
 
 
+def test_faces_outside_the_uv_square_warn_with_their_counts():
+    # tiling UVs (0 to 2) baked silently into the part of the layout that lies in the map's square.
+    # plane(3) with UVs doubled: cells of 2/3; the 4 cells with an index 2 on some axis lie wholly outside
+    # (5 cells, 10 faces), the 3 others but cell (0, 0) cross u or v = 1 (6 faces), 2 faces lie inside
+    low = plane(3)
+    tiled = low.replace(uvs=low.uvs * 2.0)
+    with pytest.warns(BakeWarning, match=r"16 of the low mesh's 18 faces lie outside the 0-1 UV square \(10 wholly and 6 partly; its UVs span u 0 to 2, v 0 to 2\)"):
+        result = tk.bake_normal_map(plane(8, z=-0.01), tiled, size=16, tangents=mikktspace(tiled))
+    assert result.texels == 16 * 16  # the square is still baked
+    # UVs a rounding error past the square's edge (less than half a texel: no texel centre there) do not warn
+    edge = low.replace(uvs=np.clip(low.uvs, 0, 1) * (1 + 1e-7) - 5e-8)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tk.bake_normal_map(plane(8, z=-0.01), edge, size=16, tangents=mikktspace(edge))
+
+
 def test_no_warning_for_a_clean_bake():
     low = plane(4)
     with warnings.catch_warnings():

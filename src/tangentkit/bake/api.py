@@ -479,12 +479,34 @@ def outside_charts(mesh, shape, who: str) -> str:
     )
 
 
+def outside_square(mesh, shape) -> str | None:
+    """The words for faces whose UVs leave the 0-1 square (the map's, of ``shape`` (h, w) texels) by more than
+    half a texel, where a texel centre could lie, or None when none does."""
+    corners = mesh.uvs[mesh.faces]
+    low_uv, high_uv = corners.min(axis=1), corners.max(axis=1)
+    slack = 0.5 / np.array([shape[1], shape[0]], dtype=np.float64)  # (u, v): texel centres lie this far inside
+    wholly = ((high_uv < 0.0) | (low_uv > 1.0)).any(axis=1)
+    partly = ((low_uv < -slack) | (high_uv > 1.0 + slack)).any(axis=1) & ~wholly
+    if not (wholly.any() or partly.any()):
+        return None
+    where = f"{int(np.count_nonzero(wholly))} wholly" if wholly.any() else ""
+    where += (" and " if where and partly.any() else "") + (f"{int(np.count_nonzero(partly))} partly" if partly.any() else "")
+    return (
+        f"{int(np.count_nonzero(wholly | partly))} of the low mesh's {mesh.n_faces} faces lie outside the 0-1 UV square ({where}; "
+        f"its UVs span u {corners[..., 0].min():.4g} to {corners[..., 0].max():.4g}, v {corners[..., 1].min():.4g} to "
+        f"{corners[..., 1].max():.4g}): the map is that square, and what lies outside it is not baked (tiling UVs and "
+        "UDIM tiles other than 1001 need a layout inside the square)"
+    )
+
+
 def _warn(lay, result, high, low, high_axes) -> None:
-    """The bake's warnings: no texel in the UV charts, overlapping UVs, misses (and up axes that disagree),
-    degenerate geometry (one warning)."""
+    """The bake's warnings: no texel in the UV charts, faces outside the UV square, overlapping UVs, misses
+    (and up axes that disagree), degenerate geometry (one warning)."""
     if result.texels == 0 and low.n_faces:
         where = outside_charts(low, result.mask.shape, "the low mesh")
         warnings.warn(EmptyMapWarning(f"{where}: the maps hold their background only", where), stacklevel=3)
+    elif low.n_faces and (outside := outside_square(low, result.mask.shape)) is not None:
+        warnings.warn(outside, BakeWarning, stacklevel=3)
     if lay.overlaps:
         warnings.warn(
             f"the low mesh's UVs overlap: {lay.overlaps} samples lie in more than one triangle (the first face wins)", BakeWarning, stacklevel=3
