@@ -1,13 +1,16 @@
 """Mesh readers and image writers, timed in fresh processes on files written by Blender and trimesh.
 
 Usage: TANGENTKIT_BLENDER_PYTHON=/path/to/python-with-bpy python benchmarks/io.py [LEVEL]
+       python benchmarks/io.py --images MAP.png [MAP.png ...]
 
 Makes Suzanne subdivided LEVEL times (default 5: 1,007,616 triangles) with Blender's OBJ and PLY
 exporters (benchmarks/_blender_export.py), a binary PLY with normals written by trimesh from the
 same data, then times each reader in its own fresh process: the seconds to import the reader and
 the seconds of the load call (numba's first-call setup included). trimesh and libigl are the peers;
 they are needed only here (``pip install trimesh libigl``). The last table times image writes of a
-2048 x 2048 RGB normal map for each compression setting.
+2048 x 2048 RGB normal map for each compression setting. ``--images`` times only the 16-bit PNG writes
+of the given maps (baked ones: ``benchmarks/cli.py`` leaves its maps in ``~/.cache/tangentkit-benchmarks/out``)
+with tangentkit's setting (zlib level 1, the up filter) against the zlib strategies OpenImageIO offers.
 """
 
 from __future__ import annotations
@@ -157,7 +160,50 @@ def make_files(level: int, folder: Path) -> list[Path]:
     return [folder / "suzanne.ply", folder / "trimesh.ply", folder / "suzanne.obj"]
 
 
+def png_strategies(paths: list[str]) -> None:
+    """16-bit PNG writes of each map in ``paths``: tangentkit's setting against OpenImageIO's zlib strategies
+    (its ``compression`` attribute: ``rle``, ``huffman``, ``filtered``), best of 5, the same process."""
+    import numpy as np
+    import OpenImageIO as oiio
+
+    import tangentkit
+    from tangentkit.io._images import PNG_COMPRESSION_LEVEL, PNG_FILTER_UP, _quantized
+
+    print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {os.cpu_count()} cores, python benchmarks/io.py --images ...")
+    print("\n| map | size | setting | seconds | MB | x tangentkit's time | x tangentkit's bytes |")
+    print("| --- | --- | --- | ---: | ---: | ---: | ---: |")
+    for path in paths:
+        pixels = _quantized(tangentkit.read_image(path), 16)
+        height, width, channels = pixels.shape
+        first = None
+        with tempfile.TemporaryDirectory() as folder:
+            target = folder + "/map.png"
+            for label, strategy in (("zlib 1, up filter (tangentkit)", None), ("zlib 1, up filter, rle", "rle"),
+                                    ("zlib 1, up filter, huffman", "huffman"), ("zlib 1, up filter, filtered", "filtered")):
+                best = float("inf")
+                for _ in range(5):
+                    start = time.perf_counter()
+                    out = oiio.ImageOutput.create(target)
+                    spec = oiio.ImageSpec(width, height, channels, oiio.UINT16)
+                    spec.attribute("png:compressionLevel", PNG_COMPRESSION_LEVEL)
+                    spec.attribute("png:filter", PNG_FILTER_UP)
+                    if strategy:
+                        spec.attribute("compression", strategy)
+                    out.open(target, spec)
+                    out.write_image(pixels)
+                    out.close()
+                    best = min(best, time.perf_counter() - start)
+                size = Path(target).stat().st_size
+                back = np.rint(tangentkit.read_image(target) * 65535).astype(np.uint16)
+                assert np.array_equal(back, pixels), label  # lossless, every setting
+                first = first or (best, size)
+                print(f"| {Path(path).name} | {width}x{height} | {label} | {best:.3f} | {size / 1e6:.2f} | {best / first[0]:.2f} | {size / first[1]:.2f} |")
+
+
 def main() -> None:
+    if "--images" in sys.argv:
+        png_strategies(sys.argv[sys.argv.index("--images") + 1 :])
+        return
     level = int(sys.argv[1]) if len(sys.argv) > 1 else 5
     import tangentkit
 
