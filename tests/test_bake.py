@@ -10,7 +10,7 @@ from tangentkit.tangents import corner_tangents
 
 
 def mikktspace(mesh):
-    """The low mesh's MikkTSpace corner tangents (what bake_normal_map computes by default)."""
+    """The low mesh's MikkTSpace corner tangents (what bake_normal_map computes for a low without tangents)."""
     return corner_tangents(mesh.positions, mesh.normals, mesh.uvs, mesh.faces)
 
 
@@ -420,6 +420,25 @@ def test_faces_outside_the_uv_square_warn_with_their_counts():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         tk.bake_normal_map(plane(8, z=-0.01), edge, size=16, tangents=mikktspace(edge))
+
+
+def test_the_low_meshs_own_tangents_are_the_default_frames():
+    # a glTF low's TANGENT is what a renderer reading it decodes with (and check and render's default): the bake
+    # computed MikkTSpace's regardless, so a file whose tangents differ baked a map that decoded wrong there
+    from shading_meshes import orthonormal_tangents
+
+    scene = bumped_torus(high_resolution=(120, 60), low_resolution=(24, 12))
+    low = scene.low.replace(tangents=None)
+    stored = orthonormal_tangents(low)  # per corner; every corner of a vertex alike (a per-vertex attribute)
+    per_vertex = np.zeros((low.n_vertices, 4))
+    per_vertex[low.faces.reshape(-1)] = stored
+    own = low.replace(tangents=per_vertex)
+    result = tk.bake_normal_map(scene.high, own, size=64)
+    assert np.array_equal(result.tangents, own.corners("tangents"))
+    assert tk.check_normal_map(scene.high, own, result.image, size=48).passed  # decoded with the same frames
+    computed = tk.bake_normal_map(scene.high, own, size=64, tangents=mikktspace(low))
+    assert np.array_equal(computed.tangents, mikktspace(low)) and not np.allclose(computed.image, result.image, atol=0.05)
+    assert np.array_equal(tk.bake_normal_map(scene.high, low, size=64).tangents, mikktspace(low))  # none stored: MikkTSpace
 
 
 def test_no_warning_for_a_clean_bake():

@@ -372,6 +372,25 @@ def test_object_space_maps_check_and_render_with_space_object(torus, tmp_path, c
     assert not (tmp_path / "x.png").exists()
 
 
+def test_bake_and_check_use_a_glb_lows_own_tangents_unless_told(torus, tmp_path, capsys):
+    # bake computed MikkTSpace while check and render decoded with the file's TANGENT: a GLB low whose tangents
+    # are not MikkTSpace's got a map that failed its own check (and decoded wrong in a renderer reading TANGENT)
+    from shading_meshes import orthonormal_tangents
+
+    low = tk.load(torus / "low.obj")
+    per_vertex = np.zeros((low.n_vertices, 4))
+    per_vertex[low.faces.reshape(-1)] = orthonormal_tangents(low)
+    tk.save(low.replace(tangents=per_vertex), tmp_path / "own.glb")
+    high, own = str(torus / "high.ply"), str(tmp_path / "own.glb")
+    check = ["check", high, own, "--size", "48"]
+    assert main(["bake", high, own, "-o", str(tmp_path / "a.png"), "--size", "64"]) == 0
+    assert main([*check[:3], str(tmp_path / "a.png"), *check[3:]]) == 0
+    assert main(["bake", high, own, "-o", str(tmp_path / "b.png"), "--size", "64", "--tangents", "mikktspace"]) == 0
+    assert main([*check[:3], str(tmp_path / "b.png"), *check[3:]]) == 1
+    assert main([*check[:3], str(tmp_path / "b.png"), *check[3:], "--tangents", "mikktspace"]) == 0
+    capsys.readouterr()
+
+
 def test_a_command_process_ends_without_teardown_but_with_its_output_and_exit_code(torus, tmp_path):
     """A standalone process ends by os._exit once its outputs are written (no teardown, no final collection):
     the summary piped to stdout, the exit code and the file must all survive, and nothing extra reach stderr."""
@@ -697,9 +716,29 @@ def test_render_uses_the_meshs_own_base_colour_texture_unless_told_not_to(tmp_pa
     assert not np.array_equal(own, none)
 
 
+def _without_tangents(glb: Path, out: Path) -> Path:
+    """``glb`` with no TANGENT attribute (the accessors stay, unreferenced)."""
+    import json
+    import struct
+
+    data = glb.read_bytes()
+    (length,) = struct.unpack_from("<I", data, 12)
+    document = json.loads(data[20 : 20 + length])
+    for mesh in document["meshes"]:
+        for primitive in mesh["primitives"]:
+            primitive["attributes"].pop("TANGENT", None)
+    text = json.dumps(document).encode()
+    text += b" " * (-len(text) % 4)
+    rest = data[20 + length :]
+    out.write_bytes(b"glTF" + struct.pack("<II", 2, 20 + len(text) + len(rest)) + struct.pack("<I", len(text)) + b"JSON" + text + rest)
+    return out
+
+
 def test_a_warning_of_the_same_text_is_one_line(tmp_path, capsys):
-    """The same file as high and low reads twice; what its reading warns is said once."""
+    """The same file as high and low reads twice; what its reading warns is said once (Blender's node file,
+    without its TANGENT, warns of its uneven scale)."""
     corpus = Path(__file__).parent / "data" / "corpus"
-    assert main(["bake", str(corpus / "blender_nodes.glb"), str(corpus / "blender_nodes.glb"), "-o", str(tmp_path / "m.png"), "--size", "16"]) == 0
+    nodes = _without_tangents(corpus / "blender_nodes.glb", tmp_path / "nodes.glb")
+    assert main(["bake", str(nodes), str(nodes), "-o", str(tmp_path / "m.png"), "--size", "16"]) == 0
     err = capsys.readouterr().err
     assert err.count("scales its mesh unevenly") == 1 and err.count("\n") == len(set(err.splitlines())), err

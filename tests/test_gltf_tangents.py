@@ -278,7 +278,7 @@ def test_bake_glb_of_a_gltf_low_is_that_file_with_the_bakes_frames_and_maps(tmp_
     argv = ["bake", str(low_path), str(low_path), "-o", str(tmp_path / "m.png"), "--size", "64", "--maps", "normal,ao", "--rays", "4",
             "--glb", str(tmp_path / "baked.glb")]
     assert main(argv) == 0
-    assert "scales its mesh unevenly" in capsys.readouterr().err  # said, and written the bake's way all the same
+    assert "scales its mesh unevenly" not in capsys.readouterr().err  # the file's TANGENT is what the bake encoded with
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
         low, written = tk.load(low_path), tk.load(tmp_path / "baked.glb")
@@ -286,6 +286,7 @@ def test_bake_glb_of_a_gltf_low_is_that_file_with_the_bakes_frames_and_maps(tmp_
     corners = written.tangents[written.faces.reshape(-1)]
     assert written.n_faces == low.n_faces and np.allclose(corners[:, :3], baked.tangents[:, :3], atol=1e-6)
     assert np.array_equal(corners[:, 3], baked.tangents[:, 3]) and set(np.unique(corners[:, 3])) == {-1.0, 1.0}
+    assert np.allclose(corners[:, :3], low.corners("tangents")[:, :3], atol=1e-6)  # the file's own TANGENT, baked with and kept
     out, _ = read(tmp_path / "baked.glb")
     before, _ = _gltf._document(low_path, low_path.read_bytes())
     assert out["nodes"] == before["nodes"] and len(out["meshes"]) == len(before["meshes"])

@@ -249,11 +249,13 @@ def match_triangles(mesh, reference, loops):
 
 
 def load_corpus(name):
-    """tk.load of a corpus file; Blender's node file scales a node unevenly (1, 2, 0.5), which warns."""
-    if not name.startswith("blender_nodes"):
-        return tk.load(CORPUS / name)
-    with pytest.warns(UserWarning, match="blender_nodes.(glb|gltf): node 'parent' and 1 more scales its mesh unevenly"):
-        return tk.load(CORPUS / name)
+    """tk.load of a corpus file. Blender's node file scales a node unevenly (1, 2, 0.5) but carries TANGENT,
+    which bake, check and render use as an engine does, so its reading does not warn of the scale."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        mesh = tk.load(CORPUS / name)
+    assert not [w for w in caught if "unevenly" in str(w.message)], name
+    return mesh
 
 
 @pytest.mark.parametrize("name", CORPUS_FILES)
@@ -321,21 +323,33 @@ def test_corpus_gltf_nodes_primitives_tangents_and_mirror():
 
 def test_a_gltf_node_that_scales_unevenly_warns_once_and_an_even_one_does_not(tmp_path):
     """Frames computed on the placed mesh turn with it under a turn, a mirror and an even scale; under an
-    uneven scale they differ from an engine's (computed in the mesh's own space), which the warning says."""
+    uneven scale they differ from an engine's (computed in the mesh's own space), which the warning says,
+    unless the file carries TANGENT: bake, check and render then use those, as an engine reading them does."""
     positions = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype="<f4")
+    tangent = np.tile(np.float32([1, 0, 0, 1]), (3, 1))
     for transform, warns in (({"scale": [2, 2, 2], "rotation": [0, 0.6, 0, 0.8]}, False), ({"scale": [-1, -1, -1]}, False),
                              ({"scale": [1, 2, 1]}, True), ({"matrix": [1, 0, 0, 0, 0.5, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]}, True)):
-        document = triangle_document()
-        document["nodes"] = [{"mesh": 0, "name": "a", **transform}, {"mesh": 0, "name": "b", **transform}]
-        document["scenes"] = [{"nodes": [0, 1]}]
-        (tmp_path / "t.glb").write_bytes(glb_bytes(document, positions.tobytes()))
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            tk.load(tmp_path / "t.glb")
-        said = [str(w.message) for w in caught if "unevenly" in str(w.message)]
-        assert said == (["t.glb: node 'a' and 1 more scales its mesh unevenly (or shears it): " + said[0].split("(or shears it): ", 1)[1]] if warns else []), transform
-        if warns:
-            assert "Apply > Scale" in said[0] and "bake --glb writes the bake's" in said[0]
+        for with_tangents in (False, True):
+            document = triangle_document()
+            document["nodes"] = [{"mesh": 0, "name": "a", **transform}, {"mesh": 0, "name": "b", **transform}]
+            document["scenes"] = [{"nodes": [0, 1]}]
+            binary = positions.tobytes()
+            if with_tangents:
+                document["meshes"][0]["primitives"][0]["attributes"]["TANGENT"] = 1
+                document["accessors"].append({"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC4"})
+                document["bufferViews"] = [{"buffer": 0, "byteLength": 36}, {"buffer": 0, "byteOffset": 36, "byteLength": 48}]
+                document["buffers"] = [{"byteLength": 84}]
+                binary += tangent.tobytes()
+            (tmp_path / "t.glb").write_bytes(glb_bytes(document, binary))
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                mesh = tk.load(tmp_path / "t.glb")
+            assert (mesh.tangents is not None) == with_tangents
+            said = [str(w.message) for w in caught if "unevenly" in str(w.message)]
+            head = "t.glb: node 'a' and 1 more scales its mesh unevenly (or shears it) and the file has no TANGENT: "
+            assert said == ([head + said[0][len(head):]] if warns and not with_tangents else []), (transform, with_tangents)
+            if said:
+                assert "Apply > Scale" in said[0] and "bake --glb writes the bake's frames" in said[0]
 
 
 @pytest.mark.parametrize("name", ["blender_colors.obj", "blender_colors.ply", "blender_colors.glb"])

@@ -364,7 +364,9 @@ def bake(
     if any(getattr(c, "needs_tangents", False) for c in classes) and space == "tangent" or tangents is not None:
         from .._validate import float_array
 
-        if tangents is None:
+        if tangents is None and low.tangents is not None:  # the file's own (glTF TANGENT): what a renderer reading it decodes with
+            tangents = low.corners("tangents")
+        elif tangents is None:
             from ..tangents import corner_tangents
 
             tangents = corner_tangents(low.positions, low_normals, low.uvs, low.faces)
@@ -642,15 +644,17 @@ def bake_normal_map(
         and run through the low point, for at most their distance plus ``rear``; ``front`` is then
         only used where cage and low coincide.
     space : {'tangent', 'object'}
-        Tangent-space map (decoded with the low's MikkTSpace frames) or object-space map
+        Tangent-space map (decoded with the low's tangent frames, ``tangents``) or object-space map
         (``rgb = (n + 1) / 2`` of the normal itself).
     y : {'+', '-'}
         Green channel: '+' is +Y (OpenGL, glTF, Blender), '-' is -Y (DirectX). Tangent space only.
     padding : int
         Texels to grow each chart outward by (:func:`dilate`); default 16, enough for mip level 3.
     tangents : (3m, 4) float, optional
-        The low mesh's per-corner tangents; default: MikkTSpace tangents of its positions, normals and
-        UVs (:func:`tangentkit.corner_tangents`), i.e. what a MikkTSpace renderer computes.
+        The low mesh's per-corner tangents. Default: the low mesh's own ``tangents`` when it has them (a
+        glTF's TANGENT, which a renderer that reads it decodes with; as :func:`check_normal_map` and
+        :func:`render` default), else MikkTSpace tangents of its positions, normals and UVs
+        (:func:`tangentkit.corner_tangents`), i.e. what a MikkTSpace renderer computes.
     caster : RayCaster, optional
         A :class:`tangentkit.RayCaster` already built from ``high`` (it is built here otherwise).
     threads : int, optional

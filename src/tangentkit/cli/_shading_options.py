@@ -9,13 +9,14 @@ from .._errors import MeshError
 TANGENT_METHODS = ("mikktspace", "lengyel")
 
 
-def add_tangent_option(parser) -> None:
+def add_tangent_option(parser, *, say_default: bool = False) -> None:
+    """``--tangents``; ``say_default`` for a parser whose help does not append defaults itself."""
     parser.add_argument(
         "--tangents",
         choices=("auto",) + TANGENT_METHODS,
         default="auto",
-        help="tangent basis the map is decoded/encoded with: auto = the mesh's stored tangents (glTF TANGENT) "
-        "if it has them, else MikkTSpace",
+        help="tangent basis the map is decoded/encoded with: auto = the mesh's stored tangents (glTF TANGENT, which a "
+        "renderer reading them decodes with) if it has them, else MikkTSpace" + (" (default: auto)" if say_default else ""),
     )
 
 

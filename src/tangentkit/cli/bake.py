@@ -8,6 +8,7 @@ import sys
 import warnings
 from pathlib import Path
 
+from ._shading_options import add_tangent_option, corner_tangents_for
 from ._types import MAX_IMAGE_SIZE, count, distance, input_file, number
 
 # upper bounds of the counts (each stated in its help)
@@ -110,7 +111,7 @@ def register(subparsers) -> None:
         "--cage", type=input_file, default=None,
         help="cage mesh with LOW's topology: rays run from the cage through the low surface (default: none, rays start FRONT outside LOW)",
     )
-    parser.add_argument("--space", choices=("tangent", "object"), default="tangent", help="tangent-space (MikkTSpace) or object-space map (default: tangent)")
+    parser.add_argument("--space", choices=("tangent", "object"), default="tangent", help="tangent-space (see --tangents) or object-space map (default: tangent)")
     parser.add_argument("--y", choices=("+", "-"), default="+", help="green channel: + is OpenGL/glTF/Blender, - is DirectX (default: +)")
     parser.add_argument(
         "--padding", type=count(0, MAX_PADDING), default=DEFAULT_PADDING,
@@ -144,6 +145,7 @@ def register(subparsers) -> None:
     parser.add_argument("--max-distance", type=distance, default=None, help="longest occluder distance of ao and bent, mesh units, >= 0 (default: unlimited)")
     parser.add_argument("--cone", type=number(0.0, 90.0), default=90.0, help="half-angle of thickness's cone about the inward normal, degrees, 0 to 90 (default: 90, the hemisphere)")
     parser.add_argument("--threads", type=count(1, MAX_THREADS), default=None, help=f"threads to cast with (1 to {MAX_THREADS}; default: all cores)")
+    add_tangent_option(parser, say_default=True)
     parser.set_defaults(run=run)
 
 
@@ -218,6 +220,7 @@ def run(args) -> int:
             space=args.space,
             y=args.y,
             padding=args.padding,
+            tangents=corner_tangents_for(low, args.tangents) if args.space == "tangent" else None,
             rays=args.rays,
             max_distance=args.max_distance,
             cone=args.cone,

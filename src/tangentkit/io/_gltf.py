@@ -221,15 +221,15 @@ def _read(path: Path, data: bytes):
     uvs = joined("uvs", 0.0)  # as Blender's importer: (0, 0), so those triangles cover no texel of a map
     tangents = joined("tangents")  # partial: none read, every corner gets MikkTSpace's (what engines compute)
     _warn_partial(without, len(faces), normals is not None, uvs is not None, any(t is not None for t in parts["tangents"]))
-    if uneven:
+    if uneven and tangents is None:  # with the file's TANGENT, bake, check and render use the frames an engine reads
         import warnings
 
         warnings.warn(
-            f"{path.name}: node {uneven[0]!r}" + (f" and {len(uneven) - 1} more" if len(uneven) > 1 else "") + " scales its mesh unevenly (or shears it): "
-            "tangentkit computes tangent frames on the mesh as the scene places it, an engine that computes its own in the mesh's "
-            "own space (turning them with the node), and under an uneven scale the two differ: a map baked here decodes right "
-            "where the renderer reads the file's TANGENT (bake --glb writes the bake's), else apply the scale before exporting "
-            "(Blender: Object > Apply > Scale)",
+            f"{path.name}: node {uneven[0]!r}" + (f" and {len(uneven) - 1} more" if len(uneven) > 1 else "") + " scales its mesh unevenly (or shears it) "
+            "and the file has no TANGENT: tangentkit computes tangent frames on the mesh as the scene places it, an engine that "
+            "computes its own in the mesh's own space (turning them with the node), and under an uneven scale the two differ: a map "
+            "baked here decodes right where the renderer reads TANGENT (bake --glb writes the bake's frames), else apply the scale "
+            "before exporting (Blender: Object > Apply > Scale) or export with tangents",
             UserWarning,
             stacklevel=4,
         )
