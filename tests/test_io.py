@@ -459,6 +459,52 @@ def test_ply_keeps_vertex_colours_exact_as_uchar_or_double_and_linear_ones_as_sr
     assert np.array_equal(back.colors[:, 3], linear.colors[:, 3])  # alpha is never encoded
 
 
+def test_obj_and_gltf_materials_with_their_own_textures_give_each_face_its_own(tmp_path):
+    # Metashape and RealityCapture write a scan as one OBJ with several texture pages, one material each
+    from tangentkit.mesh import Texture
+
+    for name, colour in (("red.png", (1, 0, 0)), ("blue.png", (0, 0, 1))):
+        tk.write_image(tmp_path / name, np.ones((4, 4, 3), np.float32) * np.float32(colour), bits=8)
+    (tmp_path / "pages.mtl").write_text("newmtl A\nmap_Kd red.png\nnewmtl B\nmap_Kd blue.png\nnewmtl C\nKd 1 1 1\nnewmtl D\nmap_Kd red.png\n")
+    lines, v = ["mtllib pages.mtl"], 1
+    for i, material in enumerate("AABCD"):
+        lines += [f"v {i} 0 0", f"v {i + 1} 0 0", f"v {i + 1} 1 0", f"v {i} 1 0"] + [f"vt {i / 5} 0", f"vt {(i + 1) / 5} 0", f"vt {(i + 1) / 5} 1", f"vt {i / 5} 1"]
+        lines += [f"usemtl {material}", f"f {v}/{v} {v + 1}/{v + 1} {v + 2}/{v + 2} {v + 3}/{v + 3}"]
+        v += 4
+    (tmp_path / "pages.obj").write_text("\n".join(lines) + "\n")
+    mesh = tk.load(tmp_path / "pages.obj")
+    assert [Path(t.path).name for t in mesh.textures] == ["red.png", "blue.png"]  # D's map_Kd is A's image: one texture
+    assert mesh.face_textures.tolist() == [0, 0, 0, 0, 1, 1, -1, -1, 0, 0] and Path(mesh.texture.path).name == "red.png"
+    assert "2 textures" in repr(mesh)
+    (tmp_path / "one.mtl").write_text("newmtl A\nmap_Kd red.png\n")
+    (tmp_path / "one.obj").write_text("\n".join(["mtllib one.mtl", *lines[1:]]).replace("usemtl B", "usemtl A").replace("usemtl D", "usemtl A") + "\n")
+    single = tk.load(tmp_path / "one.obj")
+    assert single.face_textures is None and single.textures == () and single.texture is not None
+    # glTF: two materials with their own baseColorTexture, a third with none
+    images = [(tmp_path / n).read_bytes() for n in ("red.png", "blue.png")]
+    positions = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], dtype="<f4").tobytes()
+    binary = positions + images[0] + images[1] + b"\0" * (-(len(images[0]) + len(images[1])) % 4)
+    document = triangle_document(
+        meshes=[{"primitives": [{"attributes": {"POSITION": 0}, "material": m} for m in (0, 1, 2, 1)]}],
+        materials=[{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}, {"pbrMetallicRoughness": {"baseColorTexture": {"index": 1}}}, {}],
+        textures=[{"source": 0}, {"source": 1}],
+        images=[{"bufferView": 1, "mimeType": "image/png"}, {"bufferView": 2, "mimeType": "image/png"}],
+        bufferViews=[{"buffer": 0, "byteLength": 36}, {"buffer": 0, "byteOffset": 36, "byteLength": len(images[0])},
+                     {"buffer": 0, "byteOffset": 36 + len(images[0]), "byteLength": len(images[1])}],
+        buffers=[{"byteLength": len(binary)}],
+    )
+    (tmp_path / "pages.glb").write_bytes(glb_bytes(document, binary))
+    scene = tk.load(tmp_path / "pages.glb")
+    assert scene.face_textures.tolist() == [0, 1, -1, 1] and [t.data for t in scene.textures] == images
+    assert scene.texture.data == images[1]  # the most used
+    with pytest.raises(tk.MeshError, match=r"face_textures must lie in -1 .. 1, got other values at faces \[0\]"):
+        tk.Mesh(np.eye(3), [[0, 1, 2]], textures=(Texture("a.png"), Texture("b.png")), face_textures=[2])
+    with pytest.raises(tk.MeshError, match=r"textures need face_textures"):
+        tk.Mesh(np.eye(3), [[0, 1, 2]], textures=(Texture("a.png"),))
+    with pytest.raises(tk.MeshError, match=r"face_textures must be 1 integers \(one per face\), got float64 \(1,\)"):
+        tk.Mesh(np.eye(3), [[0, 1, 2]], textures=(Texture("a.png"),), face_textures=[0.5])
+
+
 def test_mesh_validates_parts_colours_and_texture():
     with pytest.raises(tk.MeshError, match=r"parts must have shape \(1,\) \(one per face\), got \(2,\)"):
         tk.Mesh(np.eye(3), [[0, 1, 2]], parts=[0, 0], part_names=("a",))

@@ -339,6 +339,37 @@ def test_a_linear_texture_moves_exactly(tmp_path):
     np.testing.assert_allclose(at(result.maps["color"], ids), expected, atol=2e-5)
 
 
+def test_each_face_reads_its_own_materials_texture(tmp_path):
+    # a scan's texture pages: two materials with textures of their own and one without; the color map read
+    # the most used material's texture on every face
+    ramp = np.indices((16, 16))[1][..., None] / 15.0 * np.array([1.0, 0.5, 0.0])  # red-orange ramp in u
+    flat = np.ones((16, 16, 1)) * np.array([0.2, 0.4, 0.8])
+    paths = []
+    for name, image in (("ramp.png", ramp), ("flat.png", flat)):
+        tk.write_image(tmp_path / name, image.astype(np.float32), bits=16, color_space="sRGB")
+        paths.append(tk.Texture(str(tmp_path / name)))
+    high = square_grid(6, HIGH_UV)
+    centre_x = high.positions[high.faces].mean(axis=1)[:, 0]
+    page = np.where(centre_x < 0.5, 0, np.where(centre_x < 5 / 6, 1, -1))  # left: ramp, middle: flat, right strip: none
+    colours = np.tile([0.0, 1.0, 0.0], (high.n_vertices, 1))  # vertex colours, sRGB: what the untextured strip shows
+    high = high.replace(texture=paths[0], textures=tuple(paths), face_textures=page, colors=colours)
+    low = square_grid(3, LOW_UV)
+    result = tk.bake(high, low, maps=("color",), size=64, padding=2, front=0.01, rear=0.01)
+    ids, points = centre_samples(low, 64)
+    got = at(result.maps["color"], ids)
+    texel = 1.0 / (0.9 * 64)
+    x = points[:, 0]
+    left, middle, right = x < 0.5 - texel, (x > 0.5 + texel) & (x < 5 / 6 - texel), x > 5 / 6 + texel
+    assert left.sum() > 100 and middle.sum() > 100 and right.sum() > 20
+    u = HIGH_UV(points[:, 0], points[:, 1])[:, 0]
+    expected = np.clip((u * 16 - 0.5) / 15.0, 0.0, 1.0)[:, None] * [1.0, 0.5, 0.0]  # the ramp, bilinear, clamped at its ends
+    inside = left & (u * 16 > 1.0) & (u * 16 < 15.0)
+    np.testing.assert_allclose(got[inside], expected[inside], atol=1e-4)
+    np.testing.assert_allclose(got[middle], np.broadcast_to([0.2, 0.4, 0.8], got[middle].shape), atol=1e-4)
+    np.testing.assert_allclose(got[right], np.broadcast_to([0.0, 1.0, 0.0], got[right].shape), atol=1e-6)
+    assert result.color_spaces["color"] == "sRGB"
+
+
 def test_vertex_colours_are_interpolated_at_the_hit():
     low = square_grid(3, LOW_UV)
     high = square_grid(5, LOW_UV)

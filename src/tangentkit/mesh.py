@@ -85,7 +85,14 @@ class Mesh:
     part_names : tuple of str
         One name per part; required (and only allowed) with ``parts``, distinct.
     texture : Texture, optional
-        The base-colour texture, sampled through ``uvs`` (OBJ ``map_Kd``, glTF ``baseColorTexture``).
+        The base-colour texture, sampled through ``uvs`` (OBJ ``map_Kd``, glTF ``baseColorTexture``); for
+        a mesh of several textured materials, the one the most faces use.
+    textures : tuple of Texture
+        With ``face_textures``: every base-colour texture of a mesh whose materials have different ones
+        (a scan's texture pages), one per index.
+    face_textures : (m,) int64, optional
+        Per face, the index of its texture in ``textures``, -1 for a face whose material has none.
+        Required (and only allowed) with ``textures``. The ``color`` map reads each face's own texture.
 
     Notes
     -----
@@ -111,6 +118,8 @@ class Mesh:
     parts: np.ndarray | None = None
     part_names: tuple = ()
     texture: Texture | None = None
+    textures: tuple = ()
+    face_textures: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         positions = float_array("positions", self.positions, 3)
@@ -137,6 +146,11 @@ class Mesh:
             raise MeshError(f"part_names need parts (one part index per face), got {len(self.part_names)} names and no parts")
         if self.texture is not None and not isinstance(self.texture, Texture):
             raise MeshError(f"texture must be a tangentkit.mesh.Texture, got {type(self.texture).__name__}")
+        if self.face_textures is not None:
+            values["face_textures"] = _face_textures(self.face_textures, self.textures, faces.shape[0])
+            object.__setattr__(self, "textures", tuple(self.textures))
+        elif len(self.textures):
+            raise MeshError(f"textures need face_textures (one texture index per face, -1 for none), got {len(self.textures)} textures and no face_textures")
         for attribute, value in values.items():
             value.setflags(write=False)
             object.__setattr__(self, attribute, value)
@@ -145,7 +159,9 @@ class Mesh:
         present = [name for name in ("normals", "uvs", "tangents", "colors") if getattr(self, name) is not None]
         if self.parts is not None:
             present.append(f"{len(self.part_names)} parts")
-        if self.texture is not None:
+        if len(self.textures):
+            present.append(f"{len(self.textures)} textures")
+        elif self.texture is not None:
             present.append("texture")
         name = f"{self.name!r}, " if self.name else ""
         return f"Mesh({name}{self.n_vertices} vertices, {self.n_faces} faces, {', '.join(present) or 'no normals, uvs or tangents'})"
@@ -214,6 +230,20 @@ def _colors(value, n: int) -> np.ndarray:
         raise MeshError(f"colors must lie in [0, 1], got values outside at rows {bad}")
     if array.shape[1] == 3:
         array = np.column_stack([array, np.ones(n)])
+    return array
+
+
+def _face_textures(value, textures, m: int) -> np.ndarray:
+    """Per-face texture indices (m,) int64 into ``textures`` (Texture objects), -1 for none."""
+    if isinstance(textures, (str, Texture)) or not all(isinstance(t, Texture) for t in textures) or not len(textures):
+        raise MeshError(f"textures must be a non-empty sequence of tangentkit.mesh.Texture, got {textures!r:.80}")
+    array = np.asarray(value)
+    if array.shape != (m,) or not (np.issubdtype(array.dtype, np.integer) or array.size == 0):
+        raise MeshError(f"face_textures must be {m} integers (one per face), got {array.dtype} {array.shape}")
+    array = array.astype(np.int64)
+    if array.size and (array.min() < -1 or array.max() >= len(textures)):
+        bad = np.flatnonzero((array < -1) | (array >= len(textures)))[:8].tolist()
+        raise MeshError(f"face_textures must lie in -1 .. {len(textures) - 1}, got other values at faces {bad}")
     return array
 
 

@@ -146,6 +146,14 @@ def run(args) -> int:
         except FileFormatError as exc:
             raise FileFormatError(f"{args.mesh.name}: its base-colour texture cannot be read ({exc}); give one with --texture or use --no-texture") from None
         texture_source = f"the base-colour texture of {args.mesh.name}"
+        if len(mesh.textures) > 1:
+            import warnings
+
+            warnings.warn(
+                f"{args.mesh.name}: its materials have {len(mesh.textures)} base-colour textures; the render shows every face with "
+                f"the one the most faces use ({Path(mesh.texture.path).name}) (bake --maps color reads each face's own)",
+                UserWarning,
+            )
     up = AUTO_UP.get(args.mesh.suffix.lower(), "z") if args.up == "auto" else args.up
     direction = view_direction(args.azimuth, args.elevation, up)
     camera = Camera.framing(mesh, direction=direction, fov=args.fov, up=up_vector(up, direction))

@@ -151,7 +151,7 @@ def _read(path: Path, data: bytes):
     _refuse_compressed(document)
     buffers = _Buffers(path, document, binary)
     parts = {key: [] for key in ("positions", "faces", "normals", "uvs", "tangents", "colors")}
-    labels, names, material_triangles = [], {}, {}
+    labels, names, material_triangles, face_materials = [], {}, {}, []
     offset = 0
     meshes = document.get("meshes")
     uneven = []  # names of the mesh nodes whose transform is not a turn, mirror and even scale
@@ -172,6 +172,7 @@ def _read(path: Path, data: bytes):
         labels.append(np.full(len(f), names.setdefault(label, len(names)), dtype=np.int64))
         if isinstance(primitive.get("material"), int):
             material_triangles[primitive["material"]] = material_triangles.get(primitive["material"], 0) + len(f)
+        face_materials.append(np.full(len(f), primitive["material"] if isinstance(primitive.get("material"), int) else -1, dtype=np.int64))
 
         def optional(name, types):
             return None if name not in attributes else rows_of(_accessor(document, buffers, attributes[name], name, types), name, len(p))
@@ -254,7 +255,34 @@ def _read(path: Path, data: bytes):
     texture = _base_color(path, document, buffers, material_triangles)
     if texture is not None:
         extras["texture"] = texture
+        extras.update(_face_textures(path, document, buffers, material_triangles, np.concatenate(face_materials)))
     return (*geometry, extras)
+
+
+def _face_textures(path: Path, document, buffers, material_triangles, face_materials) -> dict:
+    """``textures`` and ``face_textures`` when the faces' materials have different base-colour textures
+    (each face then reads its own material's), else nothing."""
+    sources = {}  # material -> its baseColorTexture's texture index
+    for index in material_triangles:
+        info = _base_color_info(document, index)
+        if info is not None:
+            sources[index] = info.get("index")
+    distinct = list(dict.fromkeys(sources.values()))
+    if len(distinct) < 2:
+        return {}
+    textures = tuple(_base_color(path, document, buffers, {next(m for m, s in sources.items() if s == source): 1}) for source in distinct)
+    lookup = np.full(max(material_triangles) + 2, -1, dtype=np.int64)  # material + 1 -> texture (-1: none)
+    for material, source in sources.items():
+        lookup[material + 1] = distinct.index(source)
+    return {"textures": textures, "face_textures": lookup[face_materials + 1]}
+
+
+def _base_color_info(document, index):
+    """Material ``index``'s ``baseColorTexture`` (read through TEXCOORD_0), or None."""
+    material = _item(document.get("materials"), index, "material")
+    pbr = material.get("pbrMetallicRoughness")
+    info = pbr.get("baseColorTexture") if isinstance(pbr, dict) else None
+    return info if isinstance(info, dict) and info.get("texCoord", 0) == 0 else None
 
 
 def triangles_of(document, buffers, primitive) -> tuple[np.ndarray, np.ndarray]:
@@ -350,13 +378,10 @@ def _base_color(path: Path, document, buffers, material_triangles):
     from ..mesh import Texture
     from ._files import inside_folder
 
-    materials = document.get("materials")
     candidates = []
     for index, count in material_triangles.items():
-        material = _item(materials, index, "material")
-        pbr = material.get("pbrMetallicRoughness")
-        info = pbr.get("baseColorTexture") if isinstance(pbr, dict) else None
-        if isinstance(info, dict) and info.get("texCoord", 0) == 0:
+        info = _base_color_info(document, index)
+        if info is not None:
             candidates.append((count, -index, info))
     if not candidates:
         return None

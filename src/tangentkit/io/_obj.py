@@ -126,7 +126,7 @@ def _parts(labels, before, sizes, path) -> dict:
             continue
         runs.append((first, object_name, material))
     if not runs:
-        return {"texture": _texture(libraries, {}, path)} if libraries else {}
+        return {"texture": _textures(libraries, {}, path)[0]} if libraries else {}
     starts = np.array([0] + [first for first, _, _ in runs], dtype=np.int64)
     keys = [("", "")] + [(name, mat) for _, name, mat in runs]
     lengths = np.diff(np.append(starts, sizes.size))
@@ -148,9 +148,14 @@ def _parts(labels, before, sizes, path) -> dict:
     per_triangle = np.repeat(run_part[run_of_face], sizes - 2)
     out = {"parts": per_triangle, "part_names": tuple(names)}
     if libraries:
-        texture = _texture(libraries, material_faces, path)
+        texture, textures = _textures(libraries, material_faces, path)
         if texture is not None:
             out["texture"] = texture
+        distinct = list(dict.fromkeys(t.path for m, t in textures.items() if material_faces.get(m, 0)))
+        if len(distinct) > 1:  # materials with textures of their own: each face reads its material's
+            run_texture = np.array([distinct.index(textures[mat].path) if mat in textures else -1 for _, mat in keys], dtype=np.int64)
+            out["face_textures"] = np.repeat(run_texture[run_of_face], sizes - 2)
+            out["textures"] = tuple(next(t for t in textures.values() if t.path == p) for p in distinct)
     return out
 
 
@@ -182,20 +187,21 @@ def _is_number(word: str) -> bool:
     return True
 
 
-def _texture(libraries, material_faces, path):
-    """The base-colour texture: ``map_Kd`` of the most used material that has one (None without)."""
+def _textures(libraries, material_faces, path):
+    """The base-colour texture, ``map_Kd`` of the most used material that has one (None without), and
+    every material's that has one, {material: Texture}."""
     from pathlib import Path
 
     from ..mesh import Texture
     from ._files import inside_folder
 
     if path is None:
-        return None
+        return None, {}
     maps = {}
     for library in libraries:
         mtl = inside_folder(Path(path), library)
         if mtl is None:  # the mesh loads; a color map that needs the texture says why it has none
-            return Texture(library, refused=f"{path}: mtllib {library!r:.80} points outside the asset's folder {Path(path).parent}; refused")
+            return Texture(library, refused=f"{path}: mtllib {library!r:.80} points outside the asset's folder {Path(path).parent}; refused"), {}
         if not mtl.is_file():
             continue  # a missing material library is not a broken mesh (Blender imports without it)
         material = None
@@ -208,13 +214,18 @@ def _texture(libraries, material_faces, path):
             elif words[0] == "map_Kd" and material is not None and len(words) > 1 and material not in maps:
                 maps[material] = (mtl, _map_file(words[1]))
     if not maps:
-        return None
+        return None, {}
+
+    def texture(material):
+        mtl, name = maps[material]
+        image = inside_folder(mtl, name.replace("\\", "/"))
+        if image is None:
+            return Texture(name, refused=f"{mtl}: material {material!r}'s map_Kd {name!r:.80} points outside the asset's folder {mtl.parent}; refused")
+        return Texture(str(image), color_space=None)
+
+    textures = {material: texture(material) for material in maps}
     best = max(maps, key=lambda name: (material_faces.get(name, 0), -list(maps).index(name)))
-    mtl, name = maps[best]
-    image = inside_folder(mtl, name.replace("\\", "/"))
-    if image is None:
-        return Texture(name, refused=f"{mtl}: material {best!r}'s map_Kd {name!r:.80} points outside the asset's folder {mtl.parent}; refused")
-    return Texture(str(image), color_space=None)
+    return textures[best], textures
 
 
 def _convert_slow(data: bytes, slow: np.ndarray, arrays, original: bytes) -> None:
