@@ -391,16 +391,21 @@ def test_bake_and_check_use_a_glb_lows_own_tangents_unless_told(torus, tmp_path,
     capsys.readouterr()
 
 
-def test_render_says_it_shows_one_of_several_texture_pages(tmp_path, capsys):
+def test_render_shows_each_face_with_its_own_texture_page(tmp_path, capsys):
+    # render showed every face of a multi-page mesh with the most used page's image
     for name, colour in (("red.png", (1, 0, 0)), ("blue.png", (0, 0, 1))):
         tk.write_image(tmp_path / name, np.ones((4, 4, 3), np.float32) * np.float32(colour), bits=8)
     (tmp_path / "pages.mtl").write_text("newmtl A\nmap_Kd red.png\nnewmtl B\nmap_Kd blue.png\n")
-    lines = ["mtllib pages.mtl", "v 0 0 0", "v 1 0 0", "v 1 1 0", "v 0 1 0", "vt 0 0", "vt 1 0", "vt 1 1", "vt 0 1"]
-    lines += ["usemtl A", "f 1/1 2/2 3/3", "f 1/1 3/3 4/4", "usemtl B", "f 1/1 3/3 4/4"]
+    lines = ["mtllib pages.mtl", "v -1 -1 0", "v 0 -1 0", "v 0 1 0", "v -1 1 0", "v 1 -1 0", "v 1 1 0", "vt 0 0", "vt 1 0", "vt 1 1", "vt 0 1"]
+    lines += ["usemtl A", "f 1/1 2/2 3/3", "f 1/1 3/3 4/4", "usemtl A", "f 2/1 5/2 6/3", "usemtl B", "f 2/1 6/3 3/4"]
     (tmp_path / "pages.obj").write_text("\n".join(lines) + "\n")
-    assert main(["render", str(tmp_path / "pages.obj"), "-o", str(tmp_path / "r.png"), "--size", "16"]) == 0
-    err = capsys.readouterr().err
-    assert "pages.obj: its materials have 2 base-colour textures; the render shows every face with the one the most faces use (red.png)" in err
+    out = tmp_path / "r.png"
+    assert main(["render", str(tmp_path / "pages.obj"), "-o", str(out), "--size", "32", "--up", "z", "--elevation", "90", "--samples", "1"]) == 0
+    assert "texture the 2 base-colour textures of pages.obj" in capsys.readouterr().out
+    picture = tk.read_image(out)
+    covered = picture.sum(axis=2) > 0.05
+    red, blue = covered & (picture[..., 0] > 2 * picture[..., 2]), covered & (picture[..., 2] > 2 * picture[..., 0])
+    assert red.sum() > 2 * blue.sum() > 0  # three red triangles, one blue
 
 
 def test_a_command_process_ends_without_teardown_but_with_its_output_and_exit_code(torus, tmp_path):

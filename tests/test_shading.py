@@ -124,6 +124,23 @@ def test_an_object_space_map_is_the_normal_itself_whatever_the_tangent_frame():
         tk.render(flat_quad(), camera=camera, normal_map=maps, size=9, space="world")
 
 
+def test_base_colour_pages_each_face_its_own_and_white_without():
+    # a mesh of several texture pages: each face multiplies the diffuse term by its own page's colour
+    from tangentkit.mesh import Texture
+
+    quad = flat_quad().replace(textures=(Texture("a.png"), Texture("b.png")), face_textures=[1, -1])
+    camera = tk.Camera(position=(0, 0, 4), up=(0, 1, 0), fov=20)
+    light, material = tk.Light(direction=(0, 0, 1)), tk.Material(specular=0.0)
+    pages = [np.ones((4, 4, 3), np.float32) * np.float32([1, 0, 0]), np.ones((4, 4, 3), np.float32) * np.float32([0.5, 0.25, 1.0])]
+    picture = tk.render(quad, camera=camera, light=light, material=material, base_color=pages, size=15, samples=1)
+    lit = 0.2 * 0.2 + 0.8  # ambient + Lambert facing the light; the page multiplies the diffuse part only
+    # face 0 (corners 0, 1, 2: below the diagonal y = x) shows page 1; face 1 has none: white
+    assert picture.image[11, 10] == pytest.approx(0.2 * 0.2 + 0.8 * np.array([0.5, 0.25, 1.0]), abs=1e-6)
+    assert picture.image[3, 4] == pytest.approx(np.full(3, lit), abs=1e-6)
+    with pytest.raises(tk.OptionError, match=r"base_color as a sequence needs one image per texture of the mesh \(Mesh.textures, 2\), got 1"):
+        tk.render(quad, camera=camera, base_color=pages[:1], size=8)
+
+
 def test_green_convention_flips_the_bitangent_component():
     a = np.radians(30)
     rgb = np.float32([0.5, (np.sin(a) + 1) / 2, (np.cos(a) + 1) / 2])

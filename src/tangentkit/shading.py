@@ -482,7 +482,13 @@ def _shade_samples(
                 from .bump import toksvig_shininess
 
                 spec_exponent, spec_scale = toksvig_shininess(lengths, material.shininess)
-        if color_chain is not None:
+        if isinstance(color_chain, _Pages):  # each face its own page; a face without one stays white
+            page = color_chain.faces[triangles]
+            for p in np.unique(page[page >= 0]).tolist():
+                chosen, levels = np.flatnonzero(page == p), color_chain.chains[p]
+                lod = _texture_lod(duv_x[chosen], duv_y[chosen], levels[0].shape[:2]) if len(levels) > 1 else None
+                base[chosen] = _trilinear(levels, uvs[chosen], lod)[:, :3]
+        elif color_chain is not None:
             lod = _texture_lod(duv_x, duv_y, color_chain[0].shape[:2]) if len(color_chain) > 1 else None
             base = _trilinear(color_chain, uvs, lod)[:, :3]
     length = _length(shading)
@@ -540,8 +546,10 @@ def render(
         Normal map, ``rgb = (c + 1) / 2`` in [0, 1] (tangent-space coefficients ``c``, or with
         ``space="object"`` the normal itself in the mesh's axes), or its :func:`normal_mipmaps` chain
         (built once, reused for several views).
-    base_color : (h, w, 1, 3 or 4) float array, optional
-        Multiplies the diffuse term (alpha is ignored).
+    base_color : (h, w, 1, 3 or 4) float array, or a sequence of them, optional
+        Multiplies the diffuse term (alpha is ignored). A sequence holds one image per texture of a mesh
+        of several pages (``mesh.textures``), each face showing its own (``mesh.face_textures``; a face
+        with -1 stays white).
     tangents : (3m, 4) float, optional
         Per-corner tangents the map was made for. Default: the mesh's own ``tangents`` (per vertex,
         as a glTF renderer uses TANGENT), else MikkTSpace tangents of the mesh.
@@ -615,15 +623,35 @@ def render(
     if base_color is not None:
         from .bump import color_mipmaps
 
-        image = _texture("base_color", base_color, (1, 3, 4))
-        image = np.repeat(image, 3, axis=2) if image.shape[2] == 1 else image[:, :, :3]
-        color_chain = color_mipmaps(image) if mipmaps else [image]
+        def chain(name, value):
+            image = _texture(name, value, (1, 3, 4))
+            image = np.repeat(image, 3, axis=2) if image.shape[2] == 1 else image[:, :, :3]
+            return color_mipmaps(image) if mipmaps else [image]
+
+        if isinstance(base_color, (list, tuple)):  # one image per texture page of the mesh
+            if mesh.face_textures is None or len(base_color) != len(mesh.textures):
+                raise OptionError(
+                    f"base_color as a sequence needs one image per texture of the mesh (Mesh.textures, {len(mesh.textures)}), got {len(base_color)}"
+                )
+            color_chain = _Pages([chain(f"base_color[{i}]", image) for i, image in enumerate(base_color)], mesh.face_textures)
+        else:
+            color_chain = chain("base_color", base_color)
     tangent_space = normal_map is not None and space == "tangent"
     surface = _Surface(mesh, tangents=tangents, need_uvs=normal_map is not None or base_color is not None, need_tangents=tangent_space, caster=caster)
     return _render_surface(
         surface, camera, light, material, global_ambient, background, (height, width), samples, normal_chain, color_chain, y, toksvig, progress,
         space=space,
     )
+
+
+class _Pages:
+    """Base-colour mip chains, one per texture page, and each face's page (-1: none)."""
+
+    def __init__(self, chains: list, faces: np.ndarray) -> None:
+        self.chains, self.faces = chains, faces
+
+    def __len__(self) -> int:  # levels, as a chain's length tells whether a footprint (LOD) is needed
+        return max(len(chain) for chain in self.chains)
 
 
 def _render_surface(

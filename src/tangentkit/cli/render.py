@@ -142,18 +142,13 @@ def run(args) -> int:
         from .._errors import FileFormatError
 
         try:
-            texture = io.read_texture(mesh.texture)[0]  # its stored values, as --texture takes a file's
+            if len(mesh.textures) > 1:  # texture pages: each face its own material's
+                texture = [io.read_texture(page)[0] for page in mesh.textures]
+            else:
+                texture = io.read_texture(mesh.texture)[0]  # its stored values, as --texture takes a file's
         except FileFormatError as exc:
             raise FileFormatError(f"{args.mesh.name}: its base-colour texture cannot be read ({exc}); give one with --texture or use --no-texture") from None
-        texture_source = f"the base-colour texture of {args.mesh.name}"
-        if len(mesh.textures) > 1:
-            import warnings
-
-            warnings.warn(
-                f"{args.mesh.name}: its materials have {len(mesh.textures)} base-colour textures; the render shows every face with "
-                f"the one the most faces use ({Path(mesh.texture.path).name}) (bake --maps color reads each face's own)",
-                UserWarning,
-            )
+        texture_source = f"the base-colour texture of {args.mesh.name}" if len(mesh.textures) < 2 else f"the {len(mesh.textures)} base-colour textures of {args.mesh.name}"
     up = AUTO_UP.get(args.mesh.suffix.lower(), "z") if args.up == "auto" else args.up
     direction = view_direction(args.azimuth, args.elevation, up)
     camera = Camera.framing(mesh, direction=direction, fov=args.fov, up=up_vector(up, direction))
