@@ -40,7 +40,9 @@ def load(path) -> Mesh:
     Mesh
         Positions, faces and, when the file has them, normals, UVs (v up), for glTF TANGENT, vertex
         colours, parts (OBJ objects/groups/materials, glTF nodes/primitives) and the base-colour
-        texture reference (OBJ ``map_Kd``, glTF ``baseColorTexture``; decoded only when used).
+        texture reference (OBJ ``map_Kd``, glTF ``baseColorTexture``; decoded only when used); where
+        the faces' materials have different textures, all of them and each face's (``textures``,
+        ``face_textures``).
 
     Raises
     ------

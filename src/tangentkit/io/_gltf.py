@@ -8,7 +8,8 @@ Beyond the geometry the reader keeps: a part per node (named after the node; a m
 primitives is one part per primitive, ``node/material``, nodes of one name merge), ``COLOR_0`` (linear,
 the glTF rule; RGB gets alpha 1), and the base-colour texture of the material that the most triangles
 use among those with a ``baseColorTexture`` (sRGB, the glTF rule; an image in the GLB's buffer or a data
-URI is kept as bytes, a file beside the asset as its path). Only ``TEXCOORD_0`` is read: a texture
+URI is kept as bytes, a file beside the asset as its path), and, where the faces' materials have
+different ones, every one with each face's (``textures``, ``face_textures``). Only ``TEXCOORD_0`` is read: a texture
 that names another set is not taken. A file that requires a geometry compression extension (Draco,
 meshoptimizer) is refused by its name.
 

@@ -14,8 +14,10 @@ Reading rules
   material, named ``object/material`` (``material`` for faces before any ``o``/``g`` line). Faces
   before any ``o``/``g`` line are otherwise the part ``""`` (the loader names it after the file). A file without ``o``, ``g`` or ``usemtl`` lines has no parts.
 - Texture: ``mtllib`` files (beside the OBJ, inside its folder) are read for ``map_Kd``; the base-colour
-  texture is the ``map_Kd`` of the material that the most faces use among those that have one (one
-  texture per mesh), its colour space what the image file says (sRGB unless it says linear). A
+  texture is the ``map_Kd`` of the material that the most faces use among those that have one, its
+  colour space what the image file says (sRGB unless it says linear). Where the faces' materials have
+  different images (a scan's texture pages), every one is kept with each face's (``textures``,
+  ``face_textures``: -1 for a material without ``map_Kd``). A
   library or image outside the OBJ's folder is not read: the mesh loads, and the ``color`` map that
   would need it says so.
 - Each distinct ``v/vt/vn`` triplet used by a face corner is one vertex; vertices are ordered by
