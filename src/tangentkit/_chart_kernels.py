@@ -399,6 +399,53 @@ def unfold_developable(positions, faces, neighbours, face_chart, vertex_chart, p
     return unfolded
 
 
+@njit(cache=True)
+def chart_pins(u, vertex_chart, count):
+    """Per chart its vertex of least ``u`` (the first such vertex) and of greatest ``u`` (the last such),
+    -1 for a chart without vertices, and the (n,) mask of those pins: what sorting the vertices by
+    (chart, u) stably and taking each chart's first and last gives, in one pass."""
+    low = np.full(count, -1, np.int64)
+    high = np.full(count, -1, np.int64)
+    for i in range(u.shape[0]):
+        c = vertex_chart[i]
+        if low[c] < 0 or u[i] < u[low[c]]:
+            low[c] = i
+        if high[c] < 0 or u[i] >= u[high[c]]:
+            high[c] = i
+    pinned = np.zeros(u.shape[0], np.bool_)
+    for c in range(count):
+        if low[c] >= 0:
+            pinned[low[c]] = True
+            pinned[high[c]] = True
+    return low, high, pinned
+
+
+@njit(cache=True)
+def among(adjacency, subset):
+    """The adjacency (m, 3) of the faces ``subset`` only (k,), numbered among them: -1 across to a face outside."""
+    local = np.full(adjacency.shape[0], -1, np.int64)
+    for i in range(subset.shape[0]):
+        local[subset[i]] = i
+    out = np.empty((subset.shape[0], 3), np.int64)
+    for i in range(subset.shape[0]):
+        for e in range(3):
+            g = adjacency[subset[i], e]
+            out[i, e] = local[g] if g >= 0 else -1
+    return out
+
+
+@njit(cache=True)
+def folded_faces(uvs, faces):
+    """Faces whose map (``uvs`` (n, 2) at ``faces``) is not counter-clockwise: twice the signed area <= 0."""
+    out = np.empty(faces.shape[0], np.bool_)
+    for f in range(faces.shape[0]):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        d1x, d1y = uvs[b, 0] - uvs[a, 0], uvs[b, 1] - uvs[a, 1]
+        d2x, d2y = uvs[c, 0] - uvs[a, 0], uvs[c, 1] - uvs[a, 1]
+        out[f] = d1x * d2y - d1y * d2x <= 0
+    return out
+
+
 @njit(cache=True, inline="always")
 def _dot(a, b):
     """Sum of a * b over (n, 2) arrays, in row order (the order numba's np.sum(a * b) adds in, without the temporary)."""

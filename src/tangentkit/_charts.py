@@ -205,10 +205,7 @@ _PEEL_ROUNDS = 64  # then at most this many rounds of cutting off the faces at t
 
 def _among(adjacency, subset):
     """The adjacency (m, 3) of the faces ``subset`` only, numbered among them: -1 across to a face outside."""
-    local = np.full(len(adjacency), -1, dtype=np.int64)
-    local[subset] = np.arange(len(subset))
-    across = adjacency[subset]
-    return np.where(across >= 0, local[np.maximum(across, 0)], -1)
+    return kernels.among(np.ascontiguousarray(adjacency, dtype=np.int64), np.ascontiguousarray(subset, dtype=np.int64))
 
 
 def _outline(adjacency, chart):
@@ -335,24 +332,13 @@ def _conformal(positions, faces, planar, vertex_chart, face_chart, count, iterat
     its steps on the other charts (a 7k-face box and cylinder: 400 steps before, none now).
     ``neighbours`` (m, 3): the face across each edge within the same chart, -1 where none.
     """
-    pinned = np.zeros(len(positions), dtype=bool)
-    order = np.lexsort((planar[:, 0], vertex_chart))
-    boundaries = np.flatnonzero(np.diff(vertex_chart[order])) + 1
-    starts = np.concatenate([[0], boundaries])
-    ends = np.concatenate([boundaries, [len(order)]]) - 1
-    pinned[order[starts]] = True
-    pinned[order[ends]] = True
+    vertex_chart = np.ascontiguousarray(vertex_chart, dtype=np.int64)
+    pin_low, pin_high, pinned = kernels.chart_pins(np.ascontiguousarray(planar[:, 0]), vertex_chart, count)
     uvs = planar.copy()
-    pin_low = np.full(count, -1, dtype=np.int64)
-    pin_high = np.full(count, -1, dtype=np.int64)
-    pin_low[vertex_chart[order[starts]]] = order[starts]
-    pin_high[vertex_chart[order[ends]]] = order[ends]
     kernels.unfold_developable(positions, faces, np.ascontiguousarray(neighbours), face_chart, vertex_chart, pin_low, pin_high, uvs, _DEVELOPABLE, _DEVELOPABLE_FACES)
     kernels.lscm(positions, faces, uvs, pinned, iterations, 1e-4)
     # keep the planar map of every chart in which the relaxed map folds a triangle
-    t = uvs[faces]
-    d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
-    folded = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0] <= 0
+    folded = kernels.folded_faces(uvs, np.ascontiguousarray(faces, dtype=np.int64))
     if folded.any():
         bad = np.zeros(count, dtype=bool)
         bad[face_chart[folded]] = True
