@@ -345,8 +345,8 @@ def test_each_face_reads_its_own_materials_texture(tmp_path):
     ramp = np.indices((16, 16))[1][..., None] / 15.0 * np.array([1.0, 0.5, 0.0])  # red-orange ramp in u
     flat = np.ones((16, 16, 1)) * np.array([0.2, 0.4, 0.8])
     paths = []
-    for name, image in (("ramp.png", ramp), ("flat.png", flat)):
-        tk.write_image(tmp_path / name, image.astype(np.float32), bits=16, color_space="sRGB")
+    for name, image, space in (("ramp.png", ramp, "sRGB"), ("flat.exr", flat, "linear")):  # the second page linear
+        tk.write_image(tmp_path / name, image.astype(np.float32), color_space=space)
         paths.append(tk.Texture(str(tmp_path / name)))
     high = square_grid(6, HIGH_UV)
     centre_x = high.positions[high.faces].mean(axis=1)[:, 0]
@@ -365,7 +365,10 @@ def test_each_face_reads_its_own_materials_texture(tmp_path):
     expected = np.clip((u * 16 - 0.5) / 15.0, 0.0, 1.0)[:, None] * [1.0, 0.5, 0.0]  # the ramp, bilinear, clamped at its ends
     inside = left & (u * 16 > 1.0) & (u * 16 < 15.0)
     np.testing.assert_allclose(got[inside], expected[inside], atol=1e-4)
-    np.testing.assert_allclose(got[middle], np.broadcast_to([0.2, 0.4, 0.8], got[middle].shape), atol=1e-4)
+    from tangentkit import _srgb
+
+    encoded = _srgb.encode(np.array([0.2, 0.4, 0.8]))  # the linear page, in the main (sRGB) page's space
+    np.testing.assert_allclose(got[middle], np.broadcast_to(encoded, got[middle].shape), atol=1e-4)
     np.testing.assert_allclose(got[right], np.broadcast_to([0.0, 1.0, 0.0], got[right].shape), atol=1e-6)
     assert result.color_spaces["color"] == "sRGB"
 

@@ -44,13 +44,16 @@ class ColorMap:
         self.check(mesh)
         self.texture = self.pages = None
         self.colors = None if mesh.colors is None else mesh.colors[:, :3]
-        if mesh.texture is not None and mesh.uvs is not None:
+        if mesh.texture is not None and mesh.uvs is not None and mesh.face_textures is not None:
+            # each face its own material's texture (each page decoded once), in the main texture's colour space
+            decoded = [read_texture(t) for t in mesh.textures]  # FileFormatError names the file
+            main = next((i for i, t in enumerate(mesh.textures) if (t.path, t.data) == (mesh.texture.path, mesh.texture.data)), 0)
+            self.color_space = decoded[main][1]
+            self.pages = [_rgb(pixels, space, self.color_space)[0] for pixels, space in decoded]
+            self.uvs, self.face_textures, self.vertex_color_space = mesh.uvs, mesh.face_textures, mesh.color_space
+        elif mesh.texture is not None and mesh.uvs is not None:
             self.texture, self.color_space = _rgb(*read_texture(mesh.texture))  # FileFormatError names the file
             self.uvs = mesh.uvs
-            if mesh.face_textures is not None:  # each face its own material's texture, in the main one's colour space
-                self.pages = [_rgb(*read_texture(t), self.color_space)[0] for t in mesh.textures]
-                self.face_textures = mesh.face_textures
-                self.vertex_color_space = mesh.color_space
         else:
             self.color_space = mesh.color_space
 
