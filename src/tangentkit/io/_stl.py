@@ -60,13 +60,12 @@ def _ascii(data: bytes):
 
 def _welded(corners: np.ndarray):
     """(positions, faces, None, None) of corners ``(3m, 3)``: one vertex per distinct position (its bits,
-    with -0.0 as 0.0), in the order of its first corner."""
-    from ..tangents import _weld_first  # the compiled weld (13 ms for 330k corners here; numpy's lexsort 70 ms)
+    with -0.0 as 0.0), in the order of its first corner (:func:`tangentkit.tangents.weld`)."""
+    from ..mesh import Mesh
+    from ..tangents import weld
 
-    corners = np.asarray(corners, dtype=np.float64)
-    first = _weld_first(corners)
-    new = first == np.arange(len(first))
-    return corners[new], (np.cumsum(new) - 1)[first].reshape(-1, 3), None, None
+    welded = weld(Mesh(corners, np.arange(len(corners), dtype=np.int64).reshape(-1, 3)))
+    return welded.positions, welded.faces, None, None
 
 
 def write(path, mesh, positions32: np.ndarray) -> None:
