@@ -495,7 +495,7 @@ def _high_normals(high_rays, triangles, barycentrics):
 def _texel_angles(high_rays, low, low_surface, map_image, y, rasterize_uv, progress, progress_bar, *, space="tangent"):
     """Per texel: angle between the decoded map and the high normal a baker's ray finds there (NaN where
     not covered or missed), and the (h, w) mask of texels whose centre a low triangle covers."""
-    from .tangentspace import decode_normals, interpolate_frames
+    from .shading import _decoded
 
     h, w = map_image.shape[:2]
     raster = rasterize_uv(low.uvs, low.faces, h, w, samples=1)
@@ -511,10 +511,7 @@ def _texel_angles(high_rays, low, low_surface, map_image, y, rasterize_uv, progr
             tri, bary = triangles[part], weights[part]
             truth, hit = _high_normals(high_rays, tri, bary)
             rows = np.flatnonzero(hit)
-            decoded = flat_map[texels[part][rows]]
-            if space == "tangent":
-                frames = interpolate_frames(low_surface.corner_tangents, low_surface.corner_normals, tri[rows], bary[rows])
-                decoded = decode_normals(decoded, frames, y=y)
+            decoded = _decoded(low_surface, flat_map[texels[part][rows]], tri[rows], bary[rows], y, space)
             out[texels[part][rows]] = _angles(decoded, truth)
             bar.update(min(_CHUNK, texels.size - start))
     covered = np.zeros(h * w, dtype=bool)

@@ -428,6 +428,18 @@ def _uv_differentials(surface: "_Surface", triangles, points, directions, step_x
     return out[0], out[1]
 
 
+def _decoded(surface, coefficients, triangles, weights, y: str, space: str) -> np.ndarray:
+    """The normals a map's ``coefficients`` (``2 rgb - 1``, (k, 3)) stand for at the hits (triangle, barycentric
+    weights): decoded in the surface's interpolated tangent frames, or, in object space, the coefficients
+    themselves (not made unit)."""
+    if space == "object":
+        return coefficients
+    from .tangentspace import decode_normals, interpolate_frames
+
+    frames = interpolate_frames(surface.corner_tangents, surface.corner_normals, triangles, weights)
+    return decode_normals(coefficients, frames, y=y)
+
+
 def _shade_samples(
     surface: _Surface,
     camera: Camera,
@@ -444,8 +456,6 @@ def _shade_samples(
     space: str = "tangent",
 ):
     """Cast and shade one chunk of samples: colours (k, 3), normals (k, 3), hit (k,), distances (k,)."""
-    from .tangentspace import decode_normals, interpolate_frames
-
     k = directions.shape[0]
     origin = camera.position
     hits = surface.caster.first_hit(np.broadcast_to(origin, (k, 3)), directions)
@@ -471,12 +481,7 @@ def _shade_samples(
             duv_x, duv_y = _uv_differentials(surface, triangles, points, directions[rows], step_x, step_y, origin)
         if normal_chain is not None:
             lod = _texture_lod(duv_x, duv_y, normal_chain.levels[0].shape[:2]) if len(normal_chain.levels) > 1 else None
-            coefficients = 2.0 * _trilinear(normal_chain.levels, uvs, lod) - 1.0
-            if space == "object":  # the normal itself (made unit below)
-                shading = coefficients
-            else:
-                frames = interpolate_frames(surface.corner_tangents, surface.corner_normals, triangles, weights)
-                shading = decode_normals(coefficients, frames, y=y)
+            shading = _decoded(surface, 2.0 * _trilinear(normal_chain.levels, uvs, lod) - 1.0, triangles, weights, y, space)
             if toksvig and lod is not None:
                 lengths = _trilinear([level[:, :, None] for level in normal_chain.lengths], uvs, lod)[:, 0]
                 from .bump import toksvig_shininess

@@ -20,9 +20,10 @@ def add_tangent_option(parser, *, say_default: bool = False) -> None:
     )
 
 
-def corner_tangents_for(mesh, choice: str):
-    """Per-corner tangents for a CLI ``--tangents`` choice (None = let the library choose)."""
-    if choice == "auto":
+def corner_tangents_for(mesh, choice: str, space: str = "tangent"):
+    """Per-corner tangents for a CLI ``--tangents`` choice (None = let the library choose; an object-space
+    map has no use for them)."""
+    if choice == "auto" or space != "tangent":
         return None
     if mesh.uvs is None:
         raise MeshError(f"{mesh.name or 'mesh'} has no UVs; a normal map needs them")

@@ -220,7 +220,7 @@ def run(args) -> int:
             space=args.space,
             y=args.y,
             padding=args.padding,
-            tangents=corner_tangents_for(low, args.tangents) if args.space == "tangent" else None,
+            tangents=corner_tangents_for(low, args.tangents, args.space),
             rays=args.rays,
             max_distance=args.max_distance,
             cone=args.cone,

@@ -78,7 +78,7 @@ def run(args) -> int:
         samples=args.samples,
         y=args.y,
         space=args.space,
-        tangents=corner_tangents_for(low, args.tangents) if args.space == "tangent" else None,
+        tangents=corner_tangents_for(low, args.tangents, args.space),
         max_mean_angle=args.max_mean_angle,
         max_p95_angle=args.max_p95_angle,
         max_error_ratio=args.max_error_ratio,

@@ -152,7 +152,7 @@ def run(args) -> int:
     up = AUTO_UP.get(args.mesh.suffix.lower(), "z") if args.up == "auto" else args.up
     direction = view_direction(args.azimuth, args.elevation, up)
     camera = Camera.framing(mesh, direction=direction, fov=args.fov, up=up_vector(up, direction))
-    tangents = corner_tangents_for(mesh, args.tangents) if normal_map is not None and args.space == "tangent" else None
+    tangents = corner_tangents_for(mesh, args.tangents, args.space) if normal_map is not None else None
     picture = render(
         mesh,
         camera=camera,
