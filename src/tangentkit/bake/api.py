@@ -473,12 +473,14 @@ def _tiles(tiles, height: int, width: int) -> tuple[int, int]:
 
 def outside_charts(mesh, shape, who: str) -> str:
     """The words for a map of ``shape`` (h, w) none of whose texels lies in ``mesh``'s UV charts: where its UVs are."""
+    return f"no texel of the {shape[1]}x{shape[0]} map lies in {who}'s UV charts (its UVs span {_uv_span(mesh)}; the map is the square 0 to 1)"
+
+
+def _uv_span(mesh) -> str:
+    """Where the UVs of ``mesh``'s faces lie: ``u A to B, v C to D``."""
     corners = mesh.uvs[mesh.faces].reshape(-1, 2)
     low_uv, high_uv = corners.min(axis=0), corners.max(axis=0)
-    return (
-        f"no texel of the {shape[1]}x{shape[0]} map lies in {who}'s UV charts (its UVs span "
-        f"u {low_uv[0]:.4g} to {high_uv[0]:.4g}, v {low_uv[1]:.4g} to {high_uv[1]:.4g}; the map is the square 0 to 1)"
-    )
+    return f"u {low_uv[0]:.4g} to {high_uv[0]:.4g}, v {low_uv[1]:.4g} to {high_uv[1]:.4g}"
 
 
 def outside_square(mesh, shape) -> str | None:
@@ -489,15 +491,14 @@ def outside_square(mesh, shape) -> str | None:
     slack = 0.5 / np.array([shape[1], shape[0]], dtype=np.float64)  # (u, v): texel centres lie this far inside
     wholly = ((high_uv < 0.0) | (low_uv > 1.0)).any(axis=1)
     partly = ((low_uv < -slack) | (high_uv > 1.0 + slack)).any(axis=1) & ~wholly
-    if not (wholly.any() or partly.any()):
+    counts = {"wholly": int(np.count_nonzero(wholly)), "partly": int(np.count_nonzero(partly))}
+    if not any(counts.values()):
         return None
-    where = f"{int(np.count_nonzero(wholly))} wholly" if wholly.any() else ""
-    where += (" and " if where and partly.any() else "") + (f"{int(np.count_nonzero(partly))} partly" if partly.any() else "")
+    where = " and ".join(f"{n} {word}" for word, n in counts.items() if n)
     return (
-        f"{int(np.count_nonzero(wholly | partly))} of the low mesh's {mesh.n_faces} faces lie outside the 0-1 UV square ({where}; "
-        f"its UVs span u {corners[..., 0].min():.4g} to {corners[..., 0].max():.4g}, v {corners[..., 1].min():.4g} to "
-        f"{corners[..., 1].max():.4g}): the map is that square, and what lies outside it is not baked (tiling UVs and "
-        "UDIM tiles other than 1001 need a layout inside the square)"
+        f"{sum(counts.values())} of the low mesh's {mesh.n_faces} faces lie outside the 0-1 UV square ({where}; its UVs span "
+        f"{_uv_span(mesh)}): the map is that square, and what lies outside it is not baked (tiling UVs and UDIM tiles "
+        "other than 1001 need a layout inside the square)"
     )
 
 
