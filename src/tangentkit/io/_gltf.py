@@ -263,15 +263,16 @@ def _read(path: Path, data: bytes):
 def _face_textures(path: Path, document, buffers, material_triangles, face_materials) -> dict:
     """``textures`` and ``face_textures`` when the faces' materials have different base-colour textures
     (each face then reads its own material's), else nothing."""
-    sources = {}  # material -> its baseColorTexture's texture index
+    sources, infos = {}, {}  # material -> its baseColorTexture's texture index; texture index -> the reference
     for index in material_triangles:
         info = _base_color_info(document, index)
         if info is not None:
             sources[index] = info.get("index")
-    distinct = list(dict.fromkeys(sources.values()))
+            infos.setdefault(info.get("index"), info)
+    distinct = list(infos)
     if len(distinct) < 2:
         return {}
-    textures = tuple(_base_color(path, document, buffers, {next(m for m, s in sources.items() if s == source): 1}) for source in distinct)
+    textures = tuple(_texture_of(path, document, buffers, infos[source]) for source in distinct)
     lookup = np.full(max(material_triangles) + 2, -1, dtype=np.int64)  # material + 1 -> texture (-1: none)
     for material, source in sources.items():
         lookup[material + 1] = distinct.index(source)
@@ -376,9 +377,6 @@ def _material_name(document, primitive, number) -> str:
 
 def _base_color(path: Path, document, buffers, material_triangles):
     """The Texture of the most used material's ``baseColorTexture`` (see the module notes), or None."""
-    from ..mesh import Texture
-    from ._files import inside_folder
-
     candidates = []
     for index, count in material_triangles.items():
         info = _base_color_info(document, index)
@@ -386,7 +384,14 @@ def _base_color(path: Path, document, buffers, material_triangles):
             candidates.append((count, -index, info))
     if not candidates:
         return None
-    info = max(candidates, key=lambda c: c[:2])[2]
+    return _texture_of(path, document, buffers, max(candidates, key=lambda c: c[:2])[2])
+
+
+def _texture_of(path: Path, document, buffers, info):
+    """The Texture that a material's texture reference ``info`` (``{"index": ...}``) names."""
+    from ..mesh import Texture
+    from ._files import inside_folder
+
     texture = _item(document.get("textures"), info.get("index"), "texture")
     image = _item(document.get("images"), texture.get("source"), "image")
     mime = image.get("mimeType", "")

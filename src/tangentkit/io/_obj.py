@@ -153,11 +153,15 @@ def _parts(labels, before, sizes, path) -> dict:
         texture, textures = _textures(libraries, material_faces, path)
         if texture is not None:
             out["texture"] = texture
-        distinct = list(dict.fromkeys(t.path for m, t in textures.items() if material_faces.get(m, 0)))
-        if len(distinct) > 1:  # materials with textures of their own: each face reads its material's
-            run_texture = np.array([distinct.index(textures[mat].path) if mat in textures else -1 for _, mat in keys], dtype=np.int64)
+        pages = {}  # image path -> its Texture, for the materials that faces use
+        for material, page in textures.items():
+            if material_faces.get(material, 0):
+                pages.setdefault(page.path, page)
+        if len(pages) > 1:  # materials with textures of their own: each face reads its material's
+            number = {path: i for i, path in enumerate(pages)}
+            run_texture = np.array([number.get(textures[mat].path, -1) if mat in textures else -1 for _, mat in keys], dtype=np.int64)
             out["face_textures"] = np.repeat(run_texture[run_of_face], sizes - 2)
-            out["textures"] = tuple(next(t for t in textures.values() if t.path == p) for p in distinct)
+            out["textures"] = tuple(pages.values())
     return out
 
 
