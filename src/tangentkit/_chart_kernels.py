@@ -434,18 +434,6 @@ def among(adjacency, subset):
     return out
 
 
-@njit(cache=True)
-def folded_faces(uvs, faces):
-    """Faces whose map (``uvs`` (n, 2) at ``faces``) is not counter-clockwise: twice the signed area <= 0."""
-    out = np.empty(faces.shape[0], np.bool_)
-    for f in range(faces.shape[0]):
-        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
-        d1x, d1y = uvs[b, 0] - uvs[a, 0], uvs[b, 1] - uvs[a, 1]
-        d2x, d2y = uvs[c, 0] - uvs[a, 0], uvs[c, 1] - uvs[a, 1]
-        out[f] = d1x * d2y - d1y * d2x <= 0
-    return out
-
-
 @njit(cache=True, inline="always")
 def _dot(a, b):
     """Sum of a * b over (n, 2) arrays, in row order (the order numba's np.sum(a * b) adds in, without the temporary)."""

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _chart_kernels as kernels
-from . import _overlap_kernels
+from . import _overlap_kernels, _pack_kernels
 
 # cosine below which a face, although within its chart's cone, is too tilted for a planar map to keep it
 # far from folding over (it becomes a chart of its own)
@@ -338,7 +338,7 @@ def _conformal(positions, faces, planar, vertex_chart, face_chart, count, iterat
     kernels.unfold_developable(positions, faces, np.ascontiguousarray(neighbours), face_chart, vertex_chart, pin_low, pin_high, uvs, _DEVELOPABLE, _DEVELOPABLE_FACES)
     kernels.lscm(positions, faces, uvs, pinned, iterations, 1e-4)
     # keep the planar map of every chart in which the relaxed map folds a triangle
-    folded = kernels.folded_faces(uvs, np.ascontiguousarray(faces, dtype=np.int64))
+    folded = _pack_kernels.signed_areas(uvs, np.ascontiguousarray(faces, dtype=np.int64)) <= 0
     if folded.any():
         bad = np.zeros(count, dtype=bool)
         bad[face_chart[folded]] = True
