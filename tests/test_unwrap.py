@@ -628,6 +628,17 @@ def test_seam_length_of_the_result_is_that_of_its_uvs(messy_mesh, preset):
     assert f"seam length {result.seam_length:.2f}" in result.summary() and f"{result.charts} charts" in result.summary()
 
 
+def test_figures_measured_on_first_read_survive_a_pickle(messy_mesh):
+    # seam length and stretch are measured when first read: a result pickled before that carries them measured
+    import pickle
+
+    fresh, read = (unwrap(messy_mesh, resolution=256, padding=2, preset="fast") for _ in range(2))
+    expected = (read.seam_length, read.area_stretch, read.angle_stretch)
+    copy = pickle.loads(pickle.dumps(fresh))
+    assert (copy.seam_length, copy.area_stretch, copy.angle_stretch) == expected
+    assert expected[0] > 0 and expected[1] >= 1.0 and expected[2] >= 1.0
+
+
 @pytest.mark.parametrize("preset", ["balanced", "fast"])
 def test_a_box_is_cut_along_its_twelve_sharp_edges_only(preset):
     # six flat sides meeting at 90 degrees: one chart per side, and the seams are exactly the box's edges

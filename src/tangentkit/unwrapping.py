@@ -12,8 +12,9 @@ through the vertex map (and the parts with the faces).
 from __future__ import annotations
 
 import math
+import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -115,22 +116,33 @@ class UnwrapResult:
     resolution, padding : int
         The atlas size and chart padding, in texels, that the atlas was packed for.
     seconds : float
-        Wall time of the call.
+        Wall time of the call (the layout; ``seam_length``, ``area_stretch`` and ``angle_stretch`` are
+        measured when first read, 2.7 ms of a 10k-face mesh here, and cached).
     """
 
     mesh: Mesh
     vertex_map: np.ndarray
     charts: int
-    seam_length: float
     utilization: float
     texels_per_unit: float
-    area_stretch: float
-    angle_stretch: float
     face_charts: np.ndarray
     degenerate_faces: int
     resolution: int
     padding: int
     seconds: float
+    _figures: "_Figures" = field(repr=False)
+
+    @property
+    def seam_length(self) -> float:
+        return self._figures.value("seam_length")
+
+    @property
+    def area_stretch(self) -> float:
+        return self._figures.value("area_stretch")
+
+    @property
+    def angle_stretch(self) -> float:
+        return self._figures.value("angle_stretch")
 
     def summary(self) -> str:
         """The quality figures on one line."""
@@ -852,9 +864,7 @@ def _finish(mesh, geometry, corner_vertex, uv, indices, good, degenerate, charts
     kept = ~collapsed
     surface = _areas(geometry.positions, mesh.faces[kept]).sum() if kept.any() else 0.0
     uv_area = _areas(uvs, faces[kept]).sum() if kept.any() else 0.0
-    area_stretch, angle_stretch = _stretch(geometry.positions[vertex_map], faces[kept], uvs) if kept.any() else (1.0, 1.0)
-    # in unwrap's units (seam_length's own, scaled to the bounding box, differ in the last bits only)
-    seams = _seams(geometry.positions, geometry.weld, mesh.faces[kept], uvs, faces[kept], surface) if kept.any() else 0.0
+    figures = _Figures(geometry, vertex_map, mesh.faces[kept], faces[kept], uvs, surface)
     count = int(collapsed.sum())
     warn_degenerate(count, "degenerate faces (zero area or a repeated vertex)", "not parametrized, collapsed onto one UV point", stacklevel=4)
     vertex_map.setflags(write=False)
@@ -864,13 +874,44 @@ def _finish(mesh, geometry, corner_vertex, uv, indices, good, degenerate, charts
         vertex_map=vertex_map,
         charts=charts,
         utilization=float(uv_area),
-        seam_length=seams,
         texels_per_unit=float(resolution * math.sqrt(uv_area / surface) / geometry.scale) if surface > 0 else 0.0,
-        area_stretch=area_stretch,
-        angle_stretch=angle_stretch,
         face_charts=face_charts,
         degenerate_faces=count,
         resolution=resolution,
         padding=options["padding"],
         seconds=time.perf_counter() - started,
+        _figures=figures,
     )
+
+
+class _Figures:
+    """An unwrap's seam length and stretch (:class:`UnwrapResult`), measured on first read, once.
+
+    Holds what they are measured on: unwrap's geometry (its positions in unwrap's units and their weld ids),
+    the output's vertex map, the charted faces on the input's and the output's vertices, the UVs and the
+    surface area. In unwrap's units (seam_length's own, scaled to the bounding box, differ in the last bits only)."""
+
+    def __init__(self, geometry, vertex_map, input_faces, faces, uvs, surface) -> None:
+        self._inputs = (geometry, vertex_map, input_faces, faces, uvs, surface)
+        self._values = None
+        self._lock = threading.Lock()
+
+    def value(self, name: str) -> float:
+        with self._lock:
+            if self._values is None:
+                geometry, vertex_map, input_faces, faces, uvs, surface = self._inputs
+                if len(faces):
+                    area, angle = _stretch(geometry.positions[vertex_map], faces, uvs)
+                    seams = _seams(geometry.positions, geometry.weld, input_faces, uvs, faces, surface)
+                else:
+                    area, angle, seams = 1.0, 1.0, 0.0
+                self._values = {"seam_length": seams, "area_stretch": area, "angle_stretch": angle}
+                self._inputs = None
+            return self._values[name]
+
+    def __getstate__(self) -> dict:  # a result sent to another process carries its figures, measured
+        self.value("seam_length")
+        return {"values": self._values}
+
+    def __setstate__(self, state: dict) -> None:
+        self._inputs, self._values, self._lock = None, state["values"], threading.Lock()
