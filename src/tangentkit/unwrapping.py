@@ -59,10 +59,12 @@ PRESETS = {
         # up to 3k faces the time is Smart UV Project's ~1 ms times 3: no polish (its two densities never fit
         # where the search did not, on the five 1k benchmark meshes: the same layouts, 4 skyline packs fewer)
         (3_000, {"charts": _FAST_CHARTS, **_FAST_PACK}),
-        # up to 30k a short conformal relaxation (10 steps from the projection): planar charts of the 10k torus
-        # packed to 50.4%, below Smart UV Project's 50.7%; relaxed, 51.4% (5 steps 51.2%, 30 steps 53.2% in
-        # 6 ms more), the other 10k meshes 55-78%; ~3 ms more than planar
-        (30_000, {"charts": {**_FAST_CHARTS, "conformal": True, "lscm_iterations": 10}, **_FAST_PACK, "polish": (1.02, 1.04)}),
+        # up to 30k a short conformal relaxation (15 steps from the projection): planar charts of the 10k torus
+        # packed to 50.4%, below Smart UV Project's 50.7%; relaxed, 51.4-55.8% (5 steps 51.2%, 30 steps 53.2%
+        # in 6 ms more), the other 10k meshes 55-78%; ~3 ms more than planar. 10 steps left the 16k Suzanne
+        # at 51.7% (Smart UV Project 52.3%); 15 steps: 53.9%, the 10k meshes 52.2-77.9%, in the same time
+        # (benchmarks/results/unwrap.txt, 2026-12-18 02:35)
+        (30_000, {"charts": {**_FAST_CHARTS, "conformal": True, "lscm_iterations": 15}, **_FAST_PACK, "polish": (1.02, 1.04)}),
         # above, the relaxation needs more steps than the time allows, but the gap-filling packs pay: measured on
         # the 100k torus 49.7% -> 53.8%, the 63k Suzanne 50.8% -> 57.1% (Smart UV Project 52.0%, 56.5%), ~10% more time
         (None, {"charts": _FAST_CHARTS, **_FAST_PACK, "polish": (1.02, 1.04), "gaps": _GAPS, "gap_orders": (0, 2, 1)}),
