@@ -684,6 +684,51 @@ def test_conformal_relaxation_removes_most_of_a_projections_shear():
     np.testing.assert_array_equal(relaxed[pinned], planar[pinned])
 
 
+def test_each_chart_is_relaxed_on_its_own_whatever_shares_the_call():
+    # two spherical caps as two charts on vertices of their own: relaxing both in one call, or each alone,
+    # or either in a group with the other, gives each the map lscm gives it as a mesh by itself, to the bit
+    from tangentkit import _chart_kernels, _charts
+
+    positions, faces = icosphere(3)
+    cap = faces[(positions[faces][:, :, 2] > np.cos(np.radians(55))).all(axis=1)]
+    used, local = np.unique(cap, return_inverse=True)
+    one = positions[used]
+    tilted = one @ np.array([[1.0, 0.0, 0.0], [0.0, 0.8, 0.6], [0.0, -0.6, 0.8]])
+    both = np.concatenate([one, tilted + [3.0, 0.0, 0.0]])
+    k = len(used)
+    faces2 = np.concatenate([local.reshape(-1, 3), local.reshape(-1, 3) + k])
+    vertex_chart = np.repeat([0, 1], k)
+    face_chart = np.repeat([0, 1], len(cap))
+    planar = _charts._planar(both, np.array([[0.0, 0.0, 1.0], [0.0, -0.6, 0.8]]), vertex_chart)
+    pinned = np.zeros(2 * k, dtype=bool)
+    for c in (0, 1):
+        ids = np.flatnonzero(vertex_chart == c)
+        pinned[ids[np.argmin(planar[ids, 0])]] = pinned[ids[np.argmax(planar[ids, 0])]] = True
+    alone = []
+    for c in (0, 1):
+        ids = np.flatnonzero(vertex_chart == c)
+        uvs = planar[ids].copy()
+        _chart_kernels.lscm(both[ids], local.reshape(-1, 3), uvs, pinned[ids], 30, 1e-4)
+        alone.append(uvs)
+    expected = np.concatenate(alone)
+    assert np.abs(expected - planar).max() > 1e-3  # the caps' projections are sheared: the relaxation moved them
+    for groups in ([[0, 1]], [[0], [1]], [[1], [0]]):
+        uvs = planar.copy()
+        for group in groups:
+            _chart_kernels.lscm_charts(both, faces2, uvs, pinned, 30, 1e-4, face_chart, vertex_chart, 2, np.array(group, dtype=np.int64))
+        np.testing.assert_array_equal(uvs, expected)
+    # the threaded driver: the same, whether the charts share a thread or not
+    for per_thread in (10**9, 1):
+        uvs = planar.copy()
+        original = _charts._FACES_PER_THREAD
+        _charts._FACES_PER_THREAD = per_thread
+        try:
+            _charts._relax(both, faces2, uvs, pinned, 30, face_chart, vertex_chart, 2)
+        finally:
+            _charts._FACES_PER_THREAD = original
+        np.testing.assert_array_equal(uvs, expected)
+
+
 def test_split_vertices_numbers_vertex_chart_pairs_as_sorted_unique_keys():
     # the reference: np.unique of vertex * count + chart (sorted by vertex, then chart)
     from tangentkit import _chart_kernels

@@ -532,6 +532,80 @@ def lscm(positions, faces, uvs, pinned, iterations, tolerance):
     return steps
 
 
+@njit(cache=True, nogil=True)
+def lscm_charts(positions, faces, uvs, pinned, iterations, tolerance, face_chart, vertex_chart, count, charts):
+    """:func:`lscm` of each of ``charts`` (k,) on its own, in place: every chart its own conjugate gradients
+    (its own steps, its own stop), so a chart's result does not depend on which charts share the call.
+
+    positions (n, 3), faces (m, 3), uvs (n, 2), pinned (n,) as in lscm; face_chart (m,) and vertex_chart
+    (n,): the chart, 0 .. count - 1, of every face and vertex (a chart's faces use only its own vertices).
+    Returns the steps taken, summed over the charts.
+    """
+    n = positions.shape[0]
+    m = faces.shape[0]
+    wanted = np.zeros(count, np.bool_)
+    for i in range(charts.shape[0]):
+        wanted[charts[i]] = True
+    # the chosen charts' faces and vertices, grouped by chart (in index order within each), and every
+    # vertex's index within its chart
+    face_start = np.zeros(count + 1, np.int64)
+    vertex_start = np.zeros(count + 1, np.int64)
+    for f in range(m):
+        if wanted[face_chart[f]]:
+            face_start[face_chart[f] + 1] += 1
+    for v in range(n):
+        if wanted[vertex_chart[v]]:
+            vertex_start[vertex_chart[v] + 1] += 1
+    for c in range(count):
+        face_start[c + 1] += face_start[c]
+        vertex_start[c + 1] += vertex_start[c]
+    face_members = np.empty(face_start[count], np.int64)
+    vertex_members = np.empty(vertex_start[count], np.int64)
+    local = np.full(n, -1, np.int64)
+    fill = face_start[:-1].copy()
+    for f in range(m):
+        c = face_chart[f]
+        if wanted[c]:
+            face_members[fill[c]] = f
+            fill[c] += 1
+    fill = vertex_start[:-1].copy()
+    for v in range(n):
+        c = vertex_chart[v]
+        if wanted[c]:
+            local[v] = fill[c] - vertex_start[c]
+            vertex_members[fill[c]] = v
+            fill[c] += 1
+    steps = 0
+    for i in range(charts.shape[0]):
+        c = charts[i]
+        f0, f1 = face_start[c], face_start[c + 1]
+        v0, v1 = vertex_start[c], vertex_start[c + 1]
+        if f1 == f0:
+            continue
+        k = v1 - v0
+        chart_positions = np.empty((k, 3))
+        chart_uvs = np.empty((k, 2))
+        chart_pinned = np.empty(k, np.bool_)
+        for j in range(k):
+            v = vertex_members[v0 + j]
+            for a in range(3):
+                chart_positions[j, a] = positions[v, a]
+            chart_uvs[j, 0] = uvs[v, 0]
+            chart_uvs[j, 1] = uvs[v, 1]
+            chart_pinned[j] = pinned[v]
+        chart_faces = np.empty((f1 - f0, 3), np.int64)
+        for j in range(f1 - f0):
+            f = face_members[f0 + j]
+            for a in range(3):
+                chart_faces[j, a] = local[faces[f, a]]
+        steps += lscm(chart_positions, chart_faces, chart_uvs, chart_pinned, iterations, tolerance)
+        for j in range(k):
+            v = vertex_members[v0 + j]
+            uvs[v, 0] = chart_uvs[j, 0]
+            uvs[v, 1] = chart_uvs[j, 1]
+    return steps
+
+
 @njit(cache=True)
 def merge_small(normals, adjacency, chart, count, axes, min_faces, cos_min):
     """Merge every chart of fewer than ``min_faces`` faces into the neighbour it shares most edges with.

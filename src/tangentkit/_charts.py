@@ -33,6 +33,9 @@ _DEVELOPABLE = 1e-6
 # only charts of this many faces are unfolded: a smaller one relaxes in a few steps anyway, and a strip of
 # faces with no inner vertex always unfolds (nothing to gain, and its relaxed map would change by rounding)
 _DEVELOPABLE_FACES = 64
+# faces of conformal relaxation that pay for a thread of their own (a thread costs ~0.1 ms; a 15-step relaxation
+# of 2000 faces ~1 ms)
+_FACES_PER_THREAD = 2000
 
 
 @dataclass(frozen=True)
@@ -324,8 +327,27 @@ def _planar(positions, axes, vertex_chart) -> np.ndarray:
     return np.stack([np.einsum("ij,ij->i", positions, first), np.einsum("ij,ij->i", positions, second)], axis=1)
 
 
+def _relax(positions, faces, uvs, pinned, iterations, face_chart, vertex_chart, count) -> None:
+    """kernels.lscm_charts of every chart, in place: each chart relaxed on its own, the charts shared among the
+    threads (balanced by faces) once there are enough faces to pay for a thread; the same result on any number."""
+    from ._executor import local
+
+    sizes = np.bincount(face_chart, minlength=count)
+    charts = np.flatnonzero(sizes)
+    threads = min(local().threads, charts.size, max(1, len(faces) // _FACES_PER_THREAD))
+    groups = [[] for _ in range(threads)]
+    loads = [0] * threads
+    for c in charts[np.argsort(-sizes[charts], kind="stable")].tolist():  # largest first, onto the lightest group
+        g = loads.index(min(loads))
+        groups[g].append(c)
+        loads[g] += int(sizes[c])
+    args = (np.ascontiguousarray(positions), np.ascontiguousarray(faces, dtype=np.int64), uvs, pinned, int(iterations), 1e-4,
+            np.ascontiguousarray(face_chart, dtype=np.int64), np.ascontiguousarray(vertex_chart, dtype=np.int64), int(count))
+    list(local().map(lambda group: kernels.lscm_charts(*args, np.array(sorted(group), dtype=np.int64)), groups))
+
+
 def _conformal(positions, faces, planar, vertex_chart, face_chart, count, iterations, neighbours) -> np.ndarray:
-    """LSCM relaxation of all charts at once (pinned: each chart's vertices of least and greatest u).
+    """LSCM relaxation of every chart, each on its own (pinned: each chart's vertices of least and greatest u).
 
     A developable chart (one that unfolds flat keeping every edge length: a cylinder's side, a cone) starts
     from its unfolding, moved onto the pins: that is already its conformal map, so the relaxation spends
@@ -336,7 +358,7 @@ def _conformal(positions, faces, planar, vertex_chart, face_chart, count, iterat
     pin_low, pin_high, pinned = kernels.chart_pins(np.ascontiguousarray(planar[:, 0]), vertex_chart, count)
     uvs = planar.copy()
     kernels.unfold_developable(positions, faces, np.ascontiguousarray(neighbours), face_chart, vertex_chart, pin_low, pin_high, uvs, _DEVELOPABLE, _DEVELOPABLE_FACES)
-    kernels.lscm(positions, faces, uvs, pinned, iterations, 1e-4)
+    _relax(positions, faces, uvs, pinned, iterations, face_chart, vertex_chart, count)
     # keep the planar map of every chart in which the relaxed map folds a triangle
     folded = _pack_kernels.signed_areas(uvs, np.ascontiguousarray(faces, dtype=np.int64)) <= 0
     if folded.any():
