@@ -1176,3 +1176,31 @@ def test_connected_pieces_gives_each_disconnected_piece_of_a_chart_its_own_label
     assert count == 3 and chart.tolist() == [0, 0, 1, 1, 2]
     whole = np.array([0, 0, 0, 1, 1], dtype=np.int64)
     assert connected_pieces(whole, adjacency, 2) == 2 and whole.tolist() == [0, 0, 0, 1, 1]
+
+
+@pytest.mark.parametrize("preset", ["fast", "quality"])
+def test_vertices_apart_only_for_old_uvs_are_one_vertex_after_an_unwrap(preset):
+    # a sphere as ZBrush writes it: every corner its own vertex (its own vt); the unwrap drops those UVs,
+    # so it unwraps to the indexed sphere's layout, not to 1280 triangles that share no vertex
+    positions, faces = icosphere(3)
+    indexed = Mesh(positions, faces)
+    soup = Mesh(positions[faces.reshape(-1)], np.arange(faces.size).reshape(-1, 3), uvs=np.random.default_rng(1).random((faces.size, 2)))
+    a, b = (unwrap(m, resolution=256, padding=2, preset=preset) for m in (indexed, soup))
+    assert b.mesh.n_vertices == a.mesh.n_vertices < faces.size
+    # corner by corner (the vertices are numbered by their first corners, the indexed sphere's by its own order)
+    np.testing.assert_array_equal(b.mesh.positions[b.mesh.faces], a.mesh.positions[a.mesh.faces])
+    np.testing.assert_array_equal(b.mesh.uvs[b.mesh.faces], a.mesh.uvs[a.mesh.faces])
+    np.testing.assert_array_equal(b.mesh.positions, soup.positions[b.vertex_map])
+    # a corner whose normal (or colour) differs keeps its vertex: a hard edge stays hard
+    normals = np.repeat(Mesh(positions, faces).face_normals(), 3, axis=0)  # flat shading: every corner its face's normal
+    flat = unwrap(soup.replace(normals=normals), resolution=256, padding=2, preset=preset)
+    assert flat.mesh.n_vertices == faces.size
+    np.testing.assert_array_equal(flat.mesh.normals, normals[flat.vertex_map])
+    colors = np.ones((faces.size, 4))
+    colors[::3, 0] = 0.5  # one corner of every face another colour
+    painted = unwrap(soup.replace(colors=colors), resolution=256, padding=2, preset=preset)
+    assert a.mesh.n_vertices < painted.mesh.n_vertices
+    np.testing.assert_array_equal(painted.mesh.colors, colors[painted.vertex_map])
+    # keep_uvs keeps the vertices the UVs split
+    kept = unwrap(soup, resolution=256, padding=2, keep_uvs=True)
+    assert kept.mesh.n_vertices == faces.size

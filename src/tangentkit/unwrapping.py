@@ -267,6 +267,9 @@ def unwrap(
     chart whose relaxed map would fold keeps its projection.
 
     Vertices are split only where a new seam runs: output vertices are (input vertex, chart) pairs.
+    Without ``keep_uvs``, input vertices with the same position, normal and colour are one input vertex
+    first (the first of them): what kept them apart were the old UVs, so a file split at its old seams or
+    at every corner (ZBrush's OBJ) does not come out as triangles that share no vertex.
     Normals and colours go with their vertex; the parts (``parts``, ``part_names``: OBJ objects, glTF
     nodes, the ``X_low`` names of bake groups) stay, per face. Tangents and the texture are dropped
     (they depend on the old UVs); vertices not used by any face are dropped.
@@ -314,6 +317,8 @@ def unwrap(
         from ._charts import _weld
 
         geometry = _Units(unit, scale, _weld(unit))  # one id per position: charts and seams
+        if not keep_uvs:
+            mesh = _merged(mesh, geometry.weld)
         if good.size == 0 or surface <= 0.0:
             bar.update(3)
             return _finish(mesh, geometry, np.empty(0, np.int64), np.zeros((0, 2)), np.zeros((0, 3), np.int64), good, degenerate, 0, options, started)
@@ -684,6 +689,24 @@ def _pack_own(layout, positions, faces, resolution, padding, rotate, user_densit
         f"texels_per_unit={user_value!r} does not fit: the charts need {packed.pages} atlases of "
         f"{resolution}x{resolution}; lower texels_per_unit or raise resolution"
     )
+
+
+def _merged(mesh: Mesh, weld: np.ndarray) -> Mesh:
+    """``mesh`` with each corner on the first vertex of its position, normal and colour (those present).
+
+    An unwrap replaces the UVs (and drops the tangents) that kept such vertices apart: a file split at its
+    old UV seams, or at every corner (ZBrush's OBJ), would otherwise come out as triangles that share no
+    vertex. Vertices that differ in normal or colour stay apart. ``weld``: unwrap's ids per position (a
+    mesh with no position twice is returned as it is, without comparing).
+    """
+    if weld.size == 0 or int(weld.max()) + 1 == mesh.n_vertices:
+        return mesh
+    from .tangents import _weld_first
+
+    first = _weld_first(*[c for c in (mesh.positions, mesh.normals, mesh.colors) if c is not None])
+    if (first == np.arange(mesh.n_vertices)).all():
+        return mesh
+    return mesh.replace(faces=first[mesh.faces])
 
 
 def _check_density(geometry, input_faces, corner_vertex, uv, indices, good, vertex_chart, resolution, texels_per_unit) -> None:
