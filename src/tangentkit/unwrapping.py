@@ -203,7 +203,7 @@ def unwrap(
         Notes), normal cones of 55 degrees, each curved chart relaxed to a conformal map, packed by
         tangentkit's packer (see Notes) with a search of 10-25 skyline packs and 3-9 gap-filling ones.
         ``"fast"``: cones of 60 degrees (fewer charts), each chart projected onto its plane (from 3k faces
-        relaxed for 10 conformal steps, from 30k packed into the gaps as well), a search of 6-18 skyline
+        relaxed for 15 conformal steps, from 30k packed into the gaps as well), a search of 6-18 skyline
         packs. ``"quality"``: xatlas's default chart
         options on the whole mesh, packed by xatlas with up to 8 extra packs.
         Measured in benchmarks/unwrap.py: balanced and fast have shorter seams than xatlas's defaults on
