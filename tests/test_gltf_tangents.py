@@ -208,6 +208,29 @@ def test_an_image_beside_a_gltf_goes_into_the_output(tmp_path):
     assert raw[start : start + length] == png
 
 
+def test_an_image_given_as_a_data_uri_goes_into_the_glb_buffer(tmp_path):
+    # Khronos's glTF-Embedded samples carry their images as data URIs; a GLB keeps none (the validator
+    # warns DATA_URI_GLB): the bytes go into the binary chunk with the URI's media type
+    import base64
+
+    document, arrays, _ = rich_scene()
+    png = (CORPUS / "blender_texture.png").read_bytes()
+    document.update(images=[{"uri": "data:image/png;base64," + base64.b64encode(png).decode()}], textures=[{"source": 0}])
+    document["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] = {"index": 0}
+    (tmp_path / "scene.glb").write_bytes(glb(document, arrays))
+    assert main(["tangents", str(tmp_path / "scene.glb"), "-o", str(tmp_path / "out.glb")]) == 0
+    out, binary = _gltf._document(tmp_path / "out.glb", (tmp_path / "out.glb").read_bytes())
+    image = out["images"][0]
+    assert "uri" not in image and image["mimeType"] == "image/png"
+    view = out["bufferViews"][image["bufferView"]]
+    assert binary[view["byteOffset"] : view["byteOffset"] + view["byteLength"]] == png
+    # a data URI that is not base64 is one line naming the image, and no file
+    document["images"][0]["uri"] = "data:image/png,rawbytes"
+    (tmp_path / "bad.glb").write_bytes(glb(document, arrays))
+    assert main(["tangents", str(tmp_path / "bad.glb"), "-o", str(tmp_path / "bad_out.glb")]) == 2
+    assert not (tmp_path / "bad_out.glb").exists()
+
+
 def test_an_unknown_extension_keeps_every_old_accessor(tmp_path):
     document, arrays, _ = rich_scene()
     document["extensionsUsed"] = ["VENDOR_something"]

@@ -109,15 +109,9 @@ class _Buffers:
         elif not isinstance(uri, str):
             raise FileFormatError(f"buffer {index} uri must be a string, got {uri!r:.40}")
         elif uri.startswith("data:"):
-            head, _, payload = uri.partition(",")
-            if not head.endswith(";base64"):
-                raise FileFormatError(f"buffer {index}: only base64 data URIs are supported")
-            if len(payload) > 4 * (declared + 2) // 3 + 4 + 64:
+            if len(uri.partition(",")[2]) > 4 * (declared + 2) // 3 + 4 + 64:
                 raise FileFormatError(f"buffer {index}: data URI is longer than its byteLength {declared} needs")
-            try:
-                data = base64.b64decode(payload, validate=True)
-            except (binascii.Error, ValueError):
-                raise FileFormatError(f"buffer {index}: data URI is not valid base64") from None
+            data, _ = data_uri(uri, f"buffer {index}")
         else:
             data = self._external(index, uri)
         if len(data) < declared:
@@ -402,18 +396,23 @@ def _texture_of(path: Path, document, buffers, info):
     if not isinstance(uri, str):
         raise FileFormatError(f"image {texture.get('source')} has neither a bufferView nor a uri")
     if uri.startswith("data:"):
-        head, _, payload = uri.partition(",")
-        if not head.endswith(";base64"):
-            raise FileFormatError("an image data URI is not base64")
-        try:
-            data = base64.b64decode(payload, validate=True)
-        except (binascii.Error, ValueError):
-            raise FileFormatError("an image data URI is not valid base64") from None
-        return Texture(str(path), color_space="sRGB", data=data, mime_type=head[5:].split(";")[0])
+        data, mime = data_uri(uri, f"image {texture.get('source')}")
+        return Texture(str(path), color_space="sRGB", data=data, mime_type=mime)
     target = inside_folder(path, urllib.parse.unquote(uri))
     if target is None:  # the mesh loads; a color map that needs the texture says why it has none
         return Texture(uri, color_space="sRGB", refused=f"{path}: image uri {uri!r:.80} points outside the asset's folder {path.parent.resolve()}; refused")
     return Texture(str(target), color_space="sRGB")
+
+
+def data_uri(uri: str, what: str) -> tuple[bytes, str]:
+    """(bytes, media type) of a base64 ``data:`` URI, or FileFormatError naming ``what`` (a buffer, an image)."""
+    head, _, payload = uri.partition(",")
+    if not head.endswith(";base64"):
+        raise FileFormatError(f"{what}: only base64 data URIs are supported")
+    try:
+        return base64.b64decode(payload, validate=True), head[5:].split(";")[0]
+    except (binascii.Error, ValueError):
+        raise FileFormatError(f"{what}: data URI is not valid base64") from None
 
 
 def _normal_matrix(linear: np.ndarray, determinant: float) -> np.ndarray:

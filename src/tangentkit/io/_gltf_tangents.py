@@ -28,7 +28,7 @@ import numpy as np
 
 from .._errors import FileFormatError, MeshError
 from ._gltf import (SAMPLER, _COMPONENT, _WIDTH, _Buffers, _accessor, _buffer_view, _document, _integer, _item, _raw_accessor, _refuse_compressed,
-                    baked_material, float32, put_textures, rows_of, triangles_of, unit_rows, write_container)
+                    baked_material, data_uri, float32, put_textures, rows_of, triangles_of, unit_rows, write_container)
 
 # extensions known not to refer to accessors or buffer views (or whose references are followed here): with
 # only these, accessors and views nothing uses any more are dropped
@@ -369,8 +369,8 @@ def _assemble(source: Path, document, buffers, out, new_arrays, new_images=()) -
             image["bufferView"] = len(views) - 1
         elif "bufferView" in image:
             image["bufferView"] = old_view(image["bufferView"])
-        elif isinstance(image.get("uri"), str) and not image["uri"].startswith("data:"):
-            embedded = _embedded(source, image["uri"], index)
+        elif isinstance(image.get("uri"), str):
+            embedded = _data_image(image["uri"], index) if image["uri"].startswith("data:") else _embedded(source, image["uri"], index)
             if embedded is not None:
                 payload, mime = embedded
                 views.append({"buffer": 0, "byteOffset": add(payload), "byteLength": len(payload)})
@@ -380,6 +380,12 @@ def _assemble(source: Path, document, buffers, out, new_arrays, new_images=()) -
     out["bufferViews"] = views
     out.pop("buffers", None)  # write_container writes the one buffer
     return b"".join(chunks)
+
+
+def _data_image(uri: str, index: int):
+    """(bytes, MIME type) of an image given as a data URI: into the buffer like a file's (a GLB keeps no data URIs)."""
+    data, mime = data_uri(uri, f"image {index}")
+    return data, mime or "image/png"
 
 
 def _embedded(source: Path, uri: str, index: int):
