@@ -585,6 +585,44 @@ def test_glb_headers_that_ask_for_more_than_the_file_holds(tmp_path, accessor, v
 
 
 
+def test_a_sparse_position_accessor_reads_as_its_rows_with_the_substitutions(tmp_path):
+    # as Khronos's SimpleSparseAccessor stores its mesh: base positions in a buffer view, and a sparse part
+    # that moves some of them (indices and values in two more views); without a base view the rows are zeros
+    base = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], "<f4")
+    moved = np.array([[1, 1, 2], [0, 1, 3]], "<f4")
+    indices = np.array([3, 2], "<u2")
+    faces = np.array([0, 1, 2, 2, 1, 3], "<u2")
+    binary = base.tobytes() + moved.tobytes() + indices.tobytes() + faces.tobytes()
+    views = [{"buffer": 0, "byteOffset": 0, "byteLength": 48}, {"buffer": 0, "byteOffset": 48, "byteLength": 24},
+             {"buffer": 0, "byteOffset": 72, "byteLength": 4}, {"buffer": 0, "byteOffset": 76, "byteLength": 12}]
+    sparse = {"count": 2, "indices": {"bufferView": 2, "componentType": 5123}, "values": {"bufferView": 1}}
+    accessors = [{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "sparse": sparse},
+                 {"bufferView": 3, "componentType": 5123, "count": 6, "type": "SCALAR"}]
+    primitives = [{"attributes": {"POSITION": 0}, "indices": 1}]
+    document = triangle_document(accessors=accessors, bufferViews=views, buffers=[{"byteLength": len(binary)}],
+                                 meshes=[{"primitives": primitives}])
+    (tmp_path / "sparse.glb").write_bytes(glb_bytes(document, binary))
+    mesh = tk.load(tmp_path / "sparse.glb")
+    expected = base.astype(np.float64)
+    expected[[3, 2]] = moved
+    np.testing.assert_array_equal(np.sort(mesh.positions[mesh.faces].reshape(-1, 3), axis=0),
+                                  np.sort(expected[faces.reshape(-1).astype(int)], axis=0))
+    # no base view: the rows are zeros but for the substitutions
+    del accessors[0]["bufferView"]
+    (tmp_path / "zeros.glb").write_bytes(glb_bytes(document, binary))
+    zeros = tk.load(tmp_path / "zeros.glb")
+    expected = np.zeros((4, 3))
+    expected[[3, 2]] = moved
+    np.testing.assert_array_equal(np.sort(zeros.positions[zeros.faces].reshape(-1, 3), axis=0),
+                                  np.sort(expected[faces.reshape(-1).astype(int)], axis=0))
+    # a sparse index past the rows is one error naming it
+    sparse["count"], views[2]["byteLength"] = 2, 4
+    binary_bad = base.tobytes() + moved.tobytes() + np.array([3, 9], "<u2").tobytes() + faces.tobytes()
+    (tmp_path / "bad.glb").write_bytes(glb_bytes(document, binary_bad))
+    with pytest.raises(tk.FileFormatError, match="a sparse index lies outside its 4 rows"):
+        tk.load(tmp_path / "bad.glb")
+
+
 @pytest.mark.parametrize("extension", ["KHR_draco_mesh_compression", "EXT_meshopt_compression"])
 def test_a_gltf_whose_geometry_is_compressed_is_refused_by_the_extensions_name(tmp_path, extension):
     # Blender's glTF export with Draco compression on writes accessors without a bufferView, the data in the

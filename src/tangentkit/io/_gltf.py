@@ -1,8 +1,9 @@
 """glTF 2.0 and GLB, read and written by tangentkit itself (TANGENT and the v flip exact).
 
 Reading bounds everything a header may ask for by the bytes present before allocating: every
-accessor must lie inside its buffer view and every view inside its buffer. The node graph is walked
-with a visited set; buffer URIs are percent-decoded and must stay inside the asset's folder.
+accessor must lie inside its buffer view and every view inside its buffer; a sparse accessor (or one
+without a view: zeros) is read dense, its substitutions applied. The node graph is walked with a visited
+set; buffer URIs are percent-decoded and must stay inside the asset's folder.
 
 Beyond the geometry the reader keeps: a part per node (named after the node; a mesh of several
 primitives is one part per primitive, ``node/material``, nodes of one name merge), ``COLOR_0`` (linear,
@@ -444,20 +445,20 @@ def _buffer_view(document, buffers, view_index):
 
 def _raw_accessor(document, buffers, index, name, types=tuple(_WIDTH)):
     """``(spec, values)`` of accessor ``index``: its (count, width) elements as stored (a view of the
-    buffer in the accessor's component type), checked to lie inside its buffer view."""
+    buffer in the accessor's component type), checked to lie inside its buffer view. A sparse accessor, or
+    one without a buffer view (zeros), comes dense (a new array) with its spec as the values are: no
+    ``sparse``."""
     spec = _item(document.get("accessors"), index, "accessor")
-    if "sparse" in spec:
-        raise FileFormatError(f"accessor {index} ({name}) is sparse; sparse accessors are not supported")
     kind = spec.get("type")
     if kind not in types:
         raise FileFormatError(f"accessor {index} ({name}) has type {kind!r:.20}, expected {' or '.join(types)}")
     component = spec.get("componentType")
     if component not in _COMPONENT:
         raise FileFormatError(f"accessor {index} ({name}) has componentType {component!r:.20}, not supported here")
+    if "sparse" in spec or "bufferView" not in spec:
+        return _dense(document, buffers, index, name, spec)
     width, dtype = _WIDTH[kind], np.dtype(_COMPONENT[component])
     count = _integer(spec.get("count"), f"accessor {index} count", 0)
-    if "bufferView" not in spec:
-        raise FileFormatError(f"accessor {index} ({name}) has no bufferView (all zeros); not supported")
     view_index = spec["bufferView"]
     view, raw, view_start, view_length = _buffer_view(document, buffers, view_index)
     element = width * dtype.itemsize
@@ -472,6 +473,38 @@ def _raw_accessor(document, buffers, index, name, types=tuple(_WIDTH)):
     if (view_start + start) % dtype.itemsize:
         raise FileFormatError(f"accessor {index} ({name}) is not aligned to its component size")
     return spec, np.ndarray((count, width), dtype=dtype, buffer=raw, offset=view_start + start, strides=(stride, dtype.itemsize))
+
+
+def _dense(document, buffers, index, name, spec):
+    """_raw_accessor of a sparse accessor or one without a buffer view: its rows (zeros without one) with
+    the sparse substitutions applied (Blender writes shape keys sparse, Khronos's SimpleSparseAccessor its
+    positions)."""
+    sparse = spec.get("sparse")
+    plain = {key: value for key, value in spec.items() if key != "sparse"}
+    kind, component = plain["type"], plain["componentType"]
+    count = _integer(plain.get("count"), f"accessor {index} count", 0)
+    if "bufferView" in plain:
+        rows = _raw_accessor({**document, "accessors": [plain]}, buffers, 0, name)[1].copy()
+    else:
+        rows = np.zeros((count, _WIDTH[kind]), dtype=np.dtype(_COMPONENT[component]))
+    if sparse is not None:
+        if not isinstance(sparse, dict) or not isinstance(sparse.get("indices"), dict) or not isinstance(sparse.get("values"), dict):
+            raise FileFormatError(f"accessor {index} ({name}): its sparse part needs indices and values")
+        changed = _integer(sparse.get("count"), f"accessor {index} sparse count", 1)
+        lookup = {"accessors": [
+            {"bufferView": sparse["indices"].get("bufferView"), "byteOffset": sparse["indices"].get("byteOffset", 0),
+             "componentType": sparse["indices"].get("componentType"), "count": changed, "type": "SCALAR"},
+            {"bufferView": sparse["values"].get("bufferView"), "byteOffset": sparse["values"].get("byteOffset", 0),
+             "componentType": component, "count": changed, "type": kind},
+        ], "bufferViews": document.get("bufferViews")}
+        for part in (0, 1):
+            if lookup["accessors"][part].get("bufferView") is None:
+                raise FileFormatError(f"accessor {index} ({name}): its sparse {('indices', 'values')[part]} need a bufferView")
+        at = _accessor(lookup, buffers, 0, f"{name} sparse indices", ("SCALAR",), integer=True)
+        if at.size and (at.min() < 0 or at.max() >= count):
+            raise FileFormatError(f"accessor {index} ({name}): a sparse index lies outside its {count} rows")
+        rows[at] = _raw_accessor(lookup, buffers, 1, f"{name} sparse values")[1]
+    return plain, rows
 
 
 def _accessor(document, buffers, index, name, types, *, integer=False):

@@ -147,7 +147,7 @@ class _Rewrite:
         where, new_faces, tangents = split_by_frames(mesh, method=self.method, keep_vertices=True, frames=frames)
 
         def gathered(index, name):  # an attribute's rows, as stored, for the output's vertices
-            spec, raw = _stored(document, buffers, index, name)
+            spec, raw = _raw_accessor(document, buffers, index, name)
             return self.new_accessor(spec, rows_of(raw, name, n)[where], bounds="min" in spec or name == "POSITION")
 
         rewritten = {name: gathered(index, name) for name, index in attributes.items() if name != "TANGENT"}  # TANGENT: replaced
@@ -242,39 +242,6 @@ def _uv_set(materials, primitive) -> int:
                 if isinstance(chosen, int) and not isinstance(chosen, bool) and chosen >= 0:
                     return chosen
     return 0
-
-
-def _stored(document, buffers, index, name):
-    """``(spec, rows)`` of an accessor as stored, dense: a sparse accessor's substitutions applied to its
-    rows (or to zeros, as an accessor without a buffer view holds); Blender writes shape keys sparse."""
-    spec = _item(document.get("accessors"), index, "accessor")
-    sparse = spec.get("sparse")
-    if sparse is None and "bufferView" in spec:
-        return _raw_accessor(document, buffers, index, name)
-    plain = {key: value for key, value in spec.items() if key != "sparse"}
-    kind, component = plain.get("type"), plain.get("componentType")
-    if kind not in _WIDTH or component not in _COMPONENT:
-        raise FileFormatError(f"accessor {index} ({name}) has type {kind!r:.20} of componentType {component!r:.20}, not supported here")
-    count = _integer(plain.get("count"), f"accessor {index} count", 0)
-    if "bufferView" in plain:
-        rows = _raw_accessor({**document, "accessors": [plain]}, buffers, 0, name)[1].copy()
-    else:
-        rows = np.zeros((count, _WIDTH[kind]), dtype=np.dtype(_COMPONENT[component]))
-    if sparse is not None:
-        if not isinstance(sparse, dict) or not isinstance(sparse.get("indices"), dict) or not isinstance(sparse.get("values"), dict):
-            raise FileFormatError(f"accessor {index} ({name}): its sparse part needs indices and values")
-        changed = _integer(sparse.get("count"), f"accessor {index} sparse count", 1)
-        lookup = {"accessors": [
-            {"bufferView": sparse["indices"].get("bufferView"), "byteOffset": sparse["indices"].get("byteOffset", 0),
-             "componentType": sparse["indices"].get("componentType"), "count": changed, "type": "SCALAR"},
-            {"bufferView": sparse["values"].get("bufferView"), "byteOffset": sparse["values"].get("byteOffset", 0),
-             "componentType": component, "count": changed, "type": kind},
-        ], "bufferViews": document.get("bufferViews")}
-        at = _accessor(lookup, buffers, 0, f"{name} sparse indices", ("SCALAR",), integer=True)
-        if at.size and (at.min() < 0 or at.max() >= count):
-            raise FileFormatError(f"accessor {index} ({name}): a sparse index lies outside its {count} rows")
-        rows[at] = _raw_accessor(lookup, buffers, 1, f"{name} sparse values")[1]
-    return plain, rows
 
 
 def _references(document):
