@@ -141,12 +141,26 @@ def test_image_row_zero_is_the_top(tmp_path):
     [
         (b"", "0 'v' lines and 0 'f' lines"),
         (b"v 0 0 0\nv 1 0 0\n", "2 'v' lines and 0 'f' lines"),
+        (b"v 0 0 0\nv 1 0 0\nf 1 2\nf 2\n", "each of its 2 'f' lines has fewer than 3 corners"),
     ],
 )
 def test_bad_obj_files(tmp_path, content, message):
     (tmp_path / "bad.obj").write_bytes(content)
     with pytest.raises(tk.FileFormatError, match=message):
         tk.load(tmp_path / "bad.obj")
+
+
+def test_obj_f_lines_of_one_or_two_corners_are_not_faces_and_keep_the_parts_in_step(tmp_path):
+    # an exporter may write an edge or a point as an f line (Blender imports them as such, no face): they are
+    # left out, counted in one warning, and the faces after them keep their objects
+    (tmp_path / "edges.obj").write_text(
+        "o wire\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2\no quad\nf 1 2 3 4\no point\nf 3\nf\no tri\nf 1 3 4\n"
+    )
+    with pytest.warns(tk.DegenerateGeometryWarning, match="2 of 4 'f' lines have fewer than 3 corners"):
+        mesh = tk.load(tmp_path / "edges.obj")
+    assert mesh.n_faces == 3 and mesh.part_names == ("quad", "tri")
+    np.testing.assert_array_equal(mesh.parts, [0, 0, 1])
+    np.testing.assert_array_equal(np.sort(mesh.positions[mesh.faces[2]], axis=0), [[0, 0, 0], [0, 1, 0], [1, 1, 0]])
 
 
 def test_truncated_glb_is_a_clear_error(tmp_path):

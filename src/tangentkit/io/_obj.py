@@ -25,7 +25,8 @@ Reading rules
   with the same vertex order.
 - Negative indices count back from the elements read so far.
 - Polygons: as :mod:`._polygons` fills them (quads split as Blender's exporters split them, larger
-  polygons inside their outline).
+  polygons inside their outline). An ``f`` line of one or two corners is a point or an edge (Blender
+  imports it as one): it is not a face, and one ``DegenerateGeometryWarning`` counts such lines.
 - A file where some face corners have a ``vt`` (``vn``) and others not keeps its UVs (normals): the
   corners without one get UV (0, 0), as Blender's importer gives them (so their faces cover no texel of
   a map), and the smooth normal of their position (:meth:`tangentkit.Mesh.vertex_normals`); one
@@ -40,7 +41,6 @@ from .._errors import FileFormatError
 from ._polygons import triangulate as _triangulate
 
 _MESSAGES = {
-    1: "a face has fewer than 3 corners",
     2: "a face uses index 0 (OBJ indices start at 1)",
     3: "a face corner is not of the form v, v/vt, v//vn or v/vt/vn",
     4: "a negative face index points before the first element",
@@ -74,6 +74,18 @@ def read(data: bytes, path=None):
         raise FileFormatError(f"line {line}: {_MESSAGES[status]}: {text.decode('utf-8', 'replace').strip()!r}")
     _convert_slow(data, slow[:n_slow], (v, vt, vn), original)
     corners, sizes = corners[:n_corners], sizes[:n_faces]
+    line_sizes = sizes  # per face line, for the parts (their label lines count face lines)
+    short = sizes < 3
+    if short.any():  # an f line of one or two corners is a point or an edge (Blender imports it as one): no face
+        if short.all():
+            raise FileFormatError(f"not an OBJ mesh: each of its {sizes.size} 'f' lines has fewer than 3 corners (points or edges, no face)")
+        import warnings
+
+        from .._errors import DegenerateGeometryWarning
+
+        corners, sizes = corners[np.repeat(~short, sizes)], sizes[~short]
+        warnings.warn(f"{int(short.sum())} of {short.size} 'f' lines have fewer than 3 corners (points or edges): not read as faces",
+                      DegenerateGeometryWarning, stacklevel=4)
     positions, faces, normals, uvs, rows = _assemble(v, vt, vn, corners, sizes)
     extras = {}
     if colored == nv:
@@ -82,7 +94,7 @@ def read(data: bytes, path=None):
             raise FileFormatError(f"vertex colours must lie in [0, 1], got values from {colors.min():g} to {colors.max():g}")
         extras["colors"] = colors
     if labels:
-        extras.update(_parts(labels, before, sizes, path))
+        extras.update(_parts(labels, before, line_sizes, path))
     return positions, faces, normals, uvs, extras
 
 
@@ -133,7 +145,7 @@ def _parts(labels, before, sizes, path) -> dict:
     keys = [("", "")] + [(name, mat) for _, name, mat in runs]
     lengths = np.diff(np.append(starts, sizes.size))
     run_of_face = np.repeat(np.arange(len(keys)), lengths)  # per face line
-    used = np.unique(run_of_face)
+    used = np.unique(run_of_face[sizes >= 3])  # runs with faces (an f line of fewer corners makes none)
     materials_of = {}
     for r in used.tolist():
         materials_of.setdefault(keys[r][0], set()).add(keys[r][1])
@@ -147,7 +159,8 @@ def _parts(labels, before, sizes, path) -> dict:
             names.append(label)
         run_part[r] = index[label]
         material_faces[mat] = material_faces.get(mat, 0) + int(lengths[r])
-    per_triangle = np.repeat(run_part[run_of_face], sizes - 2)
+    triangles = np.maximum(sizes - 2, 0)  # per face line: an f line of fewer than 3 corners makes none
+    per_triangle = np.repeat(run_part[run_of_face], triangles)
     out = {"parts": per_triangle, "part_names": tuple(names)}
     if libraries:
         texture, textures = _textures(libraries, material_faces, path)
@@ -160,7 +173,7 @@ def _parts(labels, before, sizes, path) -> dict:
         if len(pages) > 1:  # materials with textures of their own: each face reads its material's
             number = {path: i for i, path in enumerate(pages)}
             run_texture = np.array([number.get(textures[mat].path, -1) if mat in textures else -1 for _, mat in keys], dtype=np.int64)
-            out["face_textures"] = np.repeat(run_texture[run_of_face], sizes - 2)
+            out["face_textures"] = np.repeat(run_texture[run_of_face], triangles)
             out["textures"] = tuple(pages.values())
     return out
 

@@ -14,7 +14,7 @@ from numba import njit
 
 SPACE, TAB, CR, LF, SLASH, HASH = 32, 9, 13, 10, 47, 35
 MISSING = -1
-TOO_FEW_CORNERS, ZERO_INDEX, BAD_INDEX, INDEX_BEFORE_START, TOO_FEW_VALUES, MORE_ROOM = 1, 2, 3, 4, 5, 6
+ZERO_INDEX, BAD_INDEX, INDEX_BEFORE_START, TOO_FEW_VALUES, MORE_ROOM = 2, 3, 4, 5, 6
 
 _POWERS = np.array([10.0**i for i in range(23)])
 
@@ -238,9 +238,7 @@ def parse(buf, v, vt, vn, corners, sizes, slow):
                 if i < n and buf[i] == SLASH:
                     return BAD_INDEX, line, n_slow, corner, face, colored
                 corner += 1
-            if corner - first < 3:
-                return TOO_FEW_CORNERS, line, n_slow, corner, face, colored
-            sizes[face] = corner - first
+            sizes[face] = corner - first  # fewer than 3 (an edge, a point): the reader drops it
             face += 1
         while i < n and buf[i] != LF:
             i += 1
