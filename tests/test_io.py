@@ -150,6 +150,21 @@ def test_bad_obj_files(tmp_path, content, message):
         tk.load(tmp_path / "bad.obj")
 
 
+def test_ply_faces_of_one_or_two_corners_are_not_faces_and_their_texcoords_go_with_them(tmp_path):
+    header = ("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+              "element face 3\nproperty list uchar int vertex_indices\nproperty list uchar float texcoord\nend_header\n")
+    body = "0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2 6 0 0 1 0 1 1\n2 0 3 4 9 9 9 9\n3 0 2 3 6 0 0 1 1 0 1\n"
+    (tmp_path / "wire.ply").write_text(header + body)
+    with pytest.warns(tk.DegenerateGeometryWarning, match="1 of 3 PLY faces have fewer than 3 corners"):
+        mesh = tk.load(tmp_path / "wire.ply")
+    assert mesh.n_faces == 2
+    # every corner's UV is its own texcoord pair (the edge's 9s are gone with it)
+    np.testing.assert_array_equal(mesh.uvs[mesh.faces], [[[0, 0], [1, 0], [1, 1]], [[0, 0], [1, 1], [0, 1]]])
+    (tmp_path / "points.ply").write_text(header.replace("element face 3", "element face 1") + "0 0 0\n1 0 0\n1 1 0\n0 1 0\n2 0 1 4 0 0 1 0\n")
+    with pytest.raises(tk.FileFormatError, match="each of its 1 faces has fewer than 3 corners"):
+        tk.load(tmp_path / "points.ply")
+
+
 def test_obj_f_lines_of_one_or_two_corners_are_not_faces_and_keep_the_parts_in_step(tmp_path):
     # an exporter may write an edge or a point as an f line (Blender imports them as such, no face): they are
     # left out, counted in one warning, and the faces after them keep their objects

@@ -9,7 +9,8 @@ Reading rules
 - ``face``: the list ``vertex_indices`` (or ``vertex_index``); quads and larger polygons are split as in
   :mod:`._polygons`. Per-corner UVs, the float list ``texcoord`` (u, v of each corner: MeshLab's wedge
   texture coordinates), are the mesh's UVs when the vertices have none: each distinct (vertex, u, v) of a
-  corner is one vertex, ordered by vertex, then u, then v. Other elements are skipped.
+  corner is one vertex, ordered by vertex, then u, then v. A face of one or two corners (a point, an
+  edge) is not read, and one ``DegenerateGeometryWarning`` counts such faces. Other elements are skipped.
 - Every count is checked against the bytes that are present before anything is allocated.
 """
 
@@ -119,13 +120,28 @@ def _mesh(values, types):
             raise FileFormatError(f"PLY vertex colours must lie in [0, 1] (or 0 to the integer type's largest), got {colors.min():g} to {colors.max():g}")
         extras["colors"] = colors
     items, sizes = face.get("vertex_indices", face.get("vertex_index"))
-    if sizes.size and sizes.min() < 3:
-        raise FileFormatError(f"PLY face {int(np.argmax(sizes < 3))} has {int(sizes.min())} corners (at least 3 needed)")
     indices = np.asarray(items)
     if indices.dtype.kind == "f":
         raise FileFormatError("PLY face indices are floats; they must be integers")
     indices = indices.astype(np.int64).reshape(-1)  # one copy; Mesh checks the range and names the index
     corner_uvs = face.get("texcoord") if uvs is None else None
+    short = sizes < 3
+    if short.any():  # a face of one or two corners is a point or an edge: no face (as OBJ's f lines)
+        if short.all():
+            raise FileFormatError(f"not a PLY mesh: each of its {sizes.size} faces has fewer than 3 corners (points or edges, no face)")
+        import warnings
+
+        from .._errors import DegenerateGeometryWarning
+
+        warnings.warn(f"{int(short.sum())} of {sizes.size} PLY faces have fewer than 3 corners (points or edges): not read as faces",
+                      DegenerateGeometryWarning, stacklevel=4)
+        indices = indices[np.repeat(~short, sizes)]
+        if corner_uvs is not None:
+            uv_items, uv_lengths = corner_uvs
+            uv_lengths = np.asarray(uv_lengths)
+            if uv_lengths.shape == sizes.shape:
+                corner_uvs = (np.asarray(uv_items).reshape(-1)[np.repeat(~short, uv_lengths)], uv_lengths[~short])
+        sizes = sizes[~short]
     if (sizes.size and not (sizes == 3).all()) or corner_uvs is not None:
         high = int(indices.max()) if indices.size else 0
         if indices.size and (indices.min() < 0 or high >= len(positions)):
