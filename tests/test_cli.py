@@ -428,8 +428,10 @@ def test_a_command_process_imports_without_collections_then_collects_what_the_co
     probe = (
         "import gc, json, sys\n"
         "import tangentkit.cli.bake as command\n"
+        "import os\n"
         "def run(args):\n"
         "    seen = {'enabled': gc.isenabled(), 'frozen': gc.get_freeze_count(), 'full': gc.get_stats()[2]['collections']}\n"
+        "    seen.update(blas=os.environ.get('OPENBLAS_NUM_THREADS'))\n"
         "    cycle = {}\n"
         "    cycle['self'] = cycle\n"
         "    del cycle\n"
@@ -441,13 +443,23 @@ def test_a_command_process_imports_without_collections_then_collects_what_the_co
         "from tangentkit.cli.main import entry\n"
         "entry()\n"
     )
-    run = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
-    assert run.returncode == 0, run.stderr
     import json
+    import os
 
+    environment = {key: value for key, value in os.environ.items() if key != "OPENBLAS_NUM_THREADS"}
+    run = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, env=environment)
+    assert run.returncode == 0, run.stderr
     seen = json.loads(run.stdout.splitlines()[-1])
     assert seen["enabled"] and seen["full"] == 0 and seen["frozen"] > 50_000, seen  # numba's import alone makes more
     assert seen["freed"] >= 1, seen
+    # OpenBLAS on one thread (its idle workers spin): set by entry(), before numpy is imported (the installed
+    # command imports only tangentkit.cli.main first, which does not import numpy), since numpy reads it
+    # once; a user's own choice stays
+    assert seen["blas"] == "1", seen
+    script = "import sys\nfrom tangentkit.cli.main import entry\nprint('numpy' in sys.modules)\n"
+    assert subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120).stdout.strip() == "False"
+    chosen = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, env={**environment, "OPENBLAS_NUM_THREADS": "2"})
+    assert json.loads(chosen.stdout.splitlines()[-1])["blas"] == "2", chosen.stderr
 
 
 def test_a_profiled_command_process_still_ends_normally_so_the_profiler_reports(torus, tmp_path):

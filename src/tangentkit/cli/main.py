@@ -553,6 +553,7 @@ def entry() -> None:
     global _COLLECTING_LATER
     import gc
 
+    _blas_on_one_thread()
     ends_here = _command_in(sys.argv[1:]) != "batch" and not (sys.getprofile() or sys.gettrace())
     if ends_here:  # no collections over the imports' objects: until the command runs (_collect_from_here)
         gc.disable()
@@ -566,6 +567,19 @@ def entry() -> None:
         except (OSError, ValueError):  # a closed pipe: nothing more can reach it
             pass
     os._exit(code)
+
+
+def _blas_on_one_thread() -> None:
+    """OpenBLAS (numpy's BLAS) on the calling thread alone, unless the user chose (``OPENBLAS_NUM_THREADS``).
+
+    A command's BLAS calls are small (3 x 3 transforms of a mesh); its heavy work runs in numba and Embree
+    on threads of its own. OpenBLAS starts a worker per core when numpy is imported, and each spins while
+    it waits for work: on a scan's bake at 1024, perf put 10.5% of the process's CPU samples in
+    ``blas_thread_server``, and farm-bench, 15 alternating pairs, measured the process's CPU time 0.936 ->
+    0.839 s without them (wall clock the same here, where the second core was idle meanwhile; on a loaded
+    machine, or beside other processes, that core is someone's). Set before numpy is imported (it reads the
+    variable once); processes the command starts inherit it."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 
 _COLLECTING_LATER = False  # set by entry(): the garbage collector is off until the command runs
