@@ -575,7 +575,7 @@ def _blas_on_one_thread() -> None:
     A command's BLAS calls are small (3 x 3 transforms of a mesh); its heavy work runs in numba and Embree
     on threads of its own. OpenBLAS starts a worker per core when numpy is imported, and each spins while
     it waits for work: on a scan's bake at 1024, perf put 10.5% of the process's CPU samples in
-    ``blas_thread_server``, and farm-bench, 15 alternating pairs, measured the process's CPU time 0.936 ->
+    ``blas_thread_server``, and 15 alternating pairs of whole processes measured its CPU time 0.936 ->
     0.839 s without them (wall clock the same here, where the second core was idle meanwhile; on a loaded
     machine, or beside other processes, that core is someone's). Set before numpy is imported (it reads the
     variable once); processes the command starts inherit it."""
