@@ -38,6 +38,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._errors import FileFormatError
+from ._polygons import polygon_corners as _polygon_corners
 from ._polygons import triangulate as _triangulate
 
 _MESSAGES = {
@@ -75,17 +76,9 @@ def read(data: bytes, path=None):
     _convert_slow(data, slow[:n_slow], (v, vt, vn), original)
     corners, sizes = corners[:n_corners], sizes[:n_faces]
     line_sizes = sizes  # per face line, for the parts (their label lines count face lines)
-    short = sizes < 3
-    if short.any():  # an f line of one or two corners is a point or an edge (Blender imports it as one): no face
-        if short.all():
-            raise FileFormatError(f"not an OBJ mesh: each of its {sizes.size} 'f' lines has fewer than 3 corners (points or edges, no face)")
-        import warnings
-
-        from .._errors import DegenerateGeometryWarning
-
-        corners, sizes = corners[np.repeat(~short, sizes)], sizes[~short]
-        warnings.warn(f"{int(short.sum())} of {short.size} 'f' lines have fewer than 3 corners (points or edges): not read as faces",
-                      DegenerateGeometryWarning, stacklevel=4)
+    kept = _polygon_corners(sizes, "an OBJ mesh", "'f' lines")  # an f line of one or two corners: a point or an edge
+    if kept is not None:
+        corners, sizes = corners[kept], sizes[sizes >= 3]
     positions, faces, normals, uvs, rows = _assemble(v, vt, vn, corners, sizes)
     extras = {}
     if colored == nv:

@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import _srgb
 from .._errors import FileFormatError
-from ._polygons import triangulate
+from ._polygons import polygon_corners, triangulate
 
 _TYPES = {
     "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
@@ -125,23 +125,13 @@ def _mesh(values, types):
         raise FileFormatError("PLY face indices are floats; they must be integers")
     indices = indices.astype(np.int64).reshape(-1)  # one copy; Mesh checks the range and names the index
     corner_uvs = face.get("texcoord") if uvs is None else None
-    short = sizes < 3
-    if short.any():  # a face of one or two corners is a point or an edge: no face (as OBJ's f lines)
-        if short.all():
-            raise FileFormatError(f"not a PLY mesh: each of its {sizes.size} faces has fewer than 3 corners (points or edges, no face)")
-        import warnings
-
-        from .._errors import DegenerateGeometryWarning
-
-        warnings.warn(f"{int(short.sum())} of {sizes.size} PLY faces have fewer than 3 corners (points or edges): not read as faces",
-                      DegenerateGeometryWarning, stacklevel=4)
-        indices = indices[np.repeat(~short, sizes)]
-        if corner_uvs is not None:
-            uv_items, uv_lengths = corner_uvs
-            uv_lengths = np.asarray(uv_lengths)
-            if uv_lengths.shape == sizes.shape:
-                corner_uvs = (np.asarray(uv_items).reshape(-1)[np.repeat(~short, uv_lengths)], uv_lengths[~short])
-        sizes = sizes[~short]
+    kept = polygon_corners(sizes, "a PLY mesh", "PLY faces", "faces")  # a face of one or two corners: a point or an edge
+    if kept is not None:
+        faces_kept = sizes >= 3
+        indices, sizes = indices[kept], sizes[faces_kept]
+        if corner_uvs is not None:  # its texcoord values go with it (one list per face, as vertex_indices)
+            uv_items, uv_lengths = np.asarray(corner_uvs[0]).reshape(-1), np.asarray(corner_uvs[1])
+            corner_uvs = (uv_items[np.repeat(faces_kept, uv_lengths)], uv_lengths[faces_kept])
     if (sizes.size and not (sizes == 3).all()) or corner_uvs is not None:
         high = int(indices.max()) if indices.size else 0
         if indices.size and (indices.min() < 0 or high >= len(positions)):

@@ -6,7 +6,8 @@ polygon exactly. A concave one is filled by ear clipping in that plane, each ste
 with the largest smallest angle, so no triangle leaves the polygon (a fan of an L-shaped hexagon from the
 wrong corner covers its notch with a reversed triangle). A polygon whose turning angles do not add
 up to one turn (it crosses itself, or collapsed to a line) has no such filling: it is filled as a fan,
-counted, with one ``DegenerateGeometryWarning`` per file.
+counted, with one ``DegenerateGeometryWarning`` per file. A "polygon" of one or two corners (a point or
+an edge, as OBJ ``f`` lines and PLY faces may hold) is no face: :func:`polygon_corners` leaves it out.
 """
 
 from __future__ import annotations
@@ -15,11 +16,27 @@ import warnings
 
 import numpy as np
 
-from .._errors import DegenerateGeometryWarning
+from .._errors import DegenerateGeometryWarning, FileFormatError
 
 BEST_EAR_LIMIT = 64  # corners up to which each step looks for the best-shaped ear (quadratic); beyond, the first ear
 
-__all__ = ["triangulate"]
+__all__ = ["triangulate", "polygon_corners"]
+
+
+def polygon_corners(sizes: np.ndarray, mesh: str, what: str, each: str | None = None) -> np.ndarray | None:
+    """Which corners belong to polygons of 3 or more (a (sum(sizes),) mask), or None when all do.
+
+    The others are points and edges (Blender imports them as such), not faces: one
+    ``DegenerateGeometryWarning`` counts them ("N of M ``what`` have fewer than 3 corners"), and a file
+    with nothing else is a FileFormatError ("not ``mesh``: each of its M ``each`` (default ``what``) has ...")."""
+    short = sizes < 3
+    if not short.any():
+        return None
+    if short.all():
+        raise FileFormatError(f"not {mesh}: each of its {sizes.size} {each or what} has fewer than 3 corners (points or edges, no face)")
+    warnings.warn(f"{int(short.sum())} of {sizes.size} {what} have fewer than 3 corners (points or edges): not read as faces",
+                  DegenerateGeometryWarning, stacklevel=5)
+    return np.repeat(~short, sizes)
 
 
 def triangulate(vertex: np.ndarray, sizes: np.ndarray, positions: np.ndarray) -> np.ndarray:
