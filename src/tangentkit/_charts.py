@@ -332,9 +332,10 @@ def _relax(positions, faces, uvs, pinned, iterations, face_chart, vertex_chart, 
     threads (balanced by faces) once there are enough faces to pay for a thread; the same result on any number."""
     from ._executor import local
 
+    pool = local()
     sizes = np.bincount(face_chart, minlength=count)
     charts = np.flatnonzero(sizes)
-    threads = min(local().threads, charts.size, max(1, len(faces) // _FACES_PER_THREAD))
+    threads = min(pool.threads, charts.size, max(1, len(faces) // _FACES_PER_THREAD))
     groups = [[] for _ in range(threads)]
     loads = [0] * threads
     for c in charts[np.argsort(-sizes[charts], kind="stable")].tolist():  # largest first, onto the lightest group
@@ -343,7 +344,7 @@ def _relax(positions, faces, uvs, pinned, iterations, face_chart, vertex_chart, 
         loads[g] += int(sizes[c])
     args = (np.ascontiguousarray(positions), np.ascontiguousarray(faces, dtype=np.int64), uvs, pinned, int(iterations), 1e-4,
             np.ascontiguousarray(face_chart, dtype=np.int64), np.ascontiguousarray(vertex_chart, dtype=np.int64), int(count))
-    list(local().map(lambda group: kernels.lscm_charts(*args, np.array(sorted(group), dtype=np.int64)), groups))
+    list(pool.map(lambda group: kernels.lscm_charts(*args, np.array(sorted(group), dtype=np.int64)), groups))
 
 
 def _conformal(positions, faces, planar, vertex_chart, face_chart, count, iterations, neighbours) -> np.ndarray:

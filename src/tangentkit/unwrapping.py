@@ -119,7 +119,7 @@ class UnwrapResult:
         The atlas size and chart padding, in texels, that the atlas was packed for.
     seconds : float
         Wall time of the call (the layout; ``seam_length``, ``area_stretch`` and ``angle_stretch`` are
-        measured when first read, 2.7 ms of a 10k-face mesh here, and cached).
+        measured when first read, 1.8 ms of a 10k-face mesh here, and cached).
     """
 
     mesh: Mesh
